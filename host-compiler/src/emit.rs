@@ -1,0 +1,1 @@
+//! Writing shield tables from synthesis results.

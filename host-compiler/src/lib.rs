@@ -1,0 +1,13 @@
+//! # host-compiler
+//!
+//! The library behind `shieldc`: it reads a safety LTL formula ([`ltl`]) and
+//! an abstract labelled MDP ([`model`]), computes the product, the
+//! almost-sure winning region and the maximally permissive allowed actions
+//! ([`synth`]), and writes a shield table in the format that `shield-core`
+//! loads ([`emit`]).
+
+pub mod emit;
+pub mod fingerprint;
+pub mod ltl;
+pub mod model;
+pub mod synth;

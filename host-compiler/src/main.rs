@@ -1,0 +1,65 @@
+//! `shieldc`, the shield compiler.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cli;
+
+/// Compiles safety LTL formulas and labelled MDPs into shield tables.
+#[derive(Debug, Parser)]
+#[command(name = "shieldc", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Compile a shield table from a model and a formula.
+    Compile(cli::compile::Args),
+    /// Compute the winning region and allowed actions without writing a table.
+    Solve(cli::solve::Args),
+    /// Print what a table holds.
+    Inspect(cli::inspect::Args),
+    /// Re-verify a table against its model and formula.
+    Check(cli::check::Args),
+    /// Explain why an action is blocked in a state.
+    Explain(cli::explain::Args),
+    /// Build the bad-prefix DFA of a formula and export it.
+    Monitor(cli::monitor::Args),
+    /// Explore a model and print its size.
+    Explore(cli::explore::Args),
+    /// Run a table over a CAN log on the host.
+    Simulate(cli::simulate::Args),
+    /// Write a table to a microcontroller's table region with probe-rs.
+    Flash(cli::flash::Args),
+    /// Draw a DFA or a heat map of the winning region.
+    Render(cli::render::Args),
+    /// Generate an Ed25519 key pair for signing tables.
+    Keygen(cli::keygen::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Compile(a) => cli::compile::run(a),
+        Command::Solve(a) => cli::solve::run(a),
+        Command::Inspect(a) => cli::inspect::run(a),
+        Command::Check(a) => cli::check::run(a),
+        Command::Explain(a) => cli::explain::run(a),
+        Command::Monitor(a) => cli::monitor::run(a),
+        Command::Explore(a) => cli::explore::run(a),
+        Command::Simulate(a) => cli::simulate::run(a),
+        Command::Flash(a) => cli::flash::run(a),
+        Command::Render(a) => cli::render::run(a),
+        Command::Keygen(a) => cli::keygen::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(report) => {
+            eprintln!("{report:?}");
+            ExitCode::from(2)
+        }
+    }
+}

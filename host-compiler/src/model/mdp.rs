@@ -1,0 +1,94 @@
+//! The one in-memory representation of a labelled MDP: compressed sparse
+//! rows, states → choices → successors.
+
+/// A labelled MDP.
+///
+/// Choices of state `s` are `state_choices[s]..state_choices[s + 1]`;
+/// successors of choice `c` are `choice_trans[c]..choice_trans[c + 1]`
+/// into `succ` / `prob`. 12 bytes per transition (`u32` successor, `f64`
+/// probability) plus 8 bytes per choice.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mdp {
+    /// Number of states.
+    pub num_states: u32,
+    /// Initial states.
+    pub initial: Vec<u32>,
+    /// Choice ranges per state (`num_states + 1` entries).
+    pub state_choices: Vec<u32>,
+    /// Action index of each choice, into `action_names`.
+    pub choice_action: Vec<u32>,
+    /// Transition ranges per choice (`choices + 1` entries).
+    pub choice_trans: Vec<u32>,
+    /// Successor state of each transition.
+    pub succ: Vec<u32>,
+    /// Probability of each transition.
+    pub prob: Vec<f64>,
+    /// Action names; PRISM's unlabelled commands have the name `""`.
+    pub action_names: Vec<String>,
+    /// State labels.
+    pub labels: Vec<Label>,
+    /// Variable valuations (PRISM models).
+    pub valuations: Option<Valuations>,
+    /// The file's own index of each state (DRN, JSON), when it differs from
+    /// the internal index.
+    pub file_index: Option<Vec<u32>>,
+}
+
+/// A named set of states.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Label {
+    /// The label's name (`"init"`, `"deadlock"` and the model's own labels).
+    pub name: String,
+    /// Membership bit set, one bit per state (`(num_states + 63) / 64` words).
+    pub bits: Vec<u64>,
+}
+
+impl Label {
+    /// Whether state `s` has this label.
+    pub fn contains(&self, s: u32) -> bool {
+        self.bits
+            .get(s as usize / 64)
+            .is_some_and(|w| (w >> (s % 64)) & 1 == 1)
+    }
+
+    /// Number of states with this label.
+    pub fn count(&self) -> u64 {
+        self.bits.iter().map(|w| w.count_ones() as u64).sum()
+    }
+}
+
+/// Variable valuations of explored states: `values[s * names.len() + v]`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Valuations {
+    /// Variable names in declaration order.
+    pub names: Vec<String>,
+    /// Values (booleans as 0/1).
+    pub values: Vec<i32>,
+}
+
+impl Mdp {
+    /// Number of choices.
+    pub fn num_choices(&self) -> usize {
+        self.choice_action.len()
+    }
+
+    /// Number of transitions.
+    pub fn num_transitions(&self) -> usize {
+        self.succ.len()
+    }
+
+    /// The choice range of state `s`.
+    pub fn choices(&self, s: u32) -> std::ops::Range<usize> {
+        self.state_choices[s as usize] as usize..self.state_choices[s as usize + 1] as usize
+    }
+
+    /// The transition range of choice `c`.
+    pub fn transitions(&self, c: usize) -> std::ops::Range<usize> {
+        self.choice_trans[c] as usize..self.choice_trans[c + 1] as usize
+    }
+
+    /// The label called `name`.
+    pub fn label(&self, name: &str) -> Option<&Label> {
+        self.labels.iter().find(|l| l.name == name)
+    }
+}

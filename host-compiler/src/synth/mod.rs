@@ -1,0 +1,1 @@
+//! Shield synthesis: product MDP, winning region, allowed actions.

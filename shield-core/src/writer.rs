@@ -1,0 +1,241 @@
+//! Writing tables (feature `std`): the host compiler's side of the format.
+//!
+//! [`OwnedBody`] holds the arrays as owned vectors in their final encoding;
+//! [`OwnedBody::to_bytes`] adds the header and CRCs. The helpers
+//! [`default_fallback_order`] and [`fallback_table`] compute the derived
+//! arrays exactly as the loader checks them.
+
+use std::string::String;
+use std::vec;
+use std::vec::Vec;
+
+use crate::header::{flags, Header, FORMAT_VERSION, HEADER_LEN};
+use crate::table::{AgentInfo, Body, Quant};
+use crate::{TableError, MAX_ACTIONS};
+
+/// An owned table body, ready to be encoded.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OwnedBody {
+    /// `S`.
+    pub num_states: u32,
+    /// `C`.
+    pub num_classes: u32,
+    /// `Q`.
+    pub dfa_states: u32,
+    /// `q0`.
+    pub dfa_initial: u32,
+    /// The fail-safe action.
+    pub fail_safe: u32,
+    /// Letter class of each abstract state (`S` entries).
+    pub state_class: Vec<u16>,
+    /// `delta[q * C + c]` target states (`Q × C` entries, without the bad bit).
+    pub delta: Vec<u16>,
+    /// Bad DFA states (`Q` entries).
+    pub dfa_bad: Vec<bool>,
+    /// Mask id of each product state `s * Q + q` (`S × Q` entries).
+    pub product_mask: Vec<u16>,
+    /// The mask dictionary; entries 0 and 1 must be 0.
+    pub masks: Vec<u32>,
+    /// Preference order per action (`K` rows of `K`).
+    pub fallback_order: Vec<Vec<u8>>,
+    /// Action names (`K`).
+    pub action_names: Vec<String>,
+    /// Quantitative section: horizon and `S × Q × K` values.
+    pub quant: Option<(u32, Vec<u16>)>,
+    /// Agent section: (agent, number of agents, name).
+    pub agent: Option<(u32, u32, String)>,
+    /// CAN binding section.
+    pub binding: Option<Vec<u8>>,
+}
+
+/// What the header carries besides the body.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Provenance {
+    /// Fingerprint of the sources (model, formula, options).
+    pub fingerprint: u64,
+    /// Compiler version `(major, minor, patch)`.
+    pub compiler_version: (u8, u8, u16),
+}
+
+/// The default preference order for replacing action `p` among `k`
+/// actions: `p` first, then the others by distance `|a - p|`, the lower
+/// index first on ties. Suits actions that are ordered levels (accelerations,
+/// steering angles); override it per table for anything else.
+///
+/// ```
+/// assert_eq!(shield_core::writer::default_fallback_order(4, 2), vec![2, 1, 3, 0]);
+/// ```
+pub fn default_fallback_order(k: usize, p: usize) -> Vec<u8> {
+    let mut v: Vec<u8> = (0..k as u8).collect();
+    v.sort_by_key(|&a| ((a as isize - p as isize).unsigned_abs(), a));
+    v
+}
+
+/// The fallback array the loader expects: for each mask `m` and proposal
+/// column `p` in `0..=k`, the first action of `order[p]` (`order[fail_safe]`
+/// for column `k`) that `m` allows; the fail-safe for masks 0 and 1.
+pub fn fallback_table(masks: &[u32], order: &[Vec<u8>], fail_safe: u32) -> Vec<u8> {
+    let k = order.len();
+    let mut out = Vec::with_capacity(masks.len() * (k + 1));
+    for (id, &mask) in masks.iter().enumerate() {
+        for p in 0..=k {
+            if id < 2 {
+                out.push(fail_safe as u8);
+                continue;
+            }
+            let row = if p == k { &order[fail_safe as usize] } else { &order[p] };
+            let a = row
+                .iter()
+                .copied()
+                .find(|&a| (mask >> a) & 1 == 1)
+                .unwrap_or(fail_safe as u8);
+            out.push(a);
+        }
+    }
+    out
+}
+
+fn le16(v: &[u16]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+impl OwnedBody {
+    /// The number of actions `K`.
+    pub fn num_actions(&self) -> usize {
+        self.action_names.len()
+    }
+
+    /// Encodes the body with a header. The result is checked by loading it
+    /// with [`Table::from_bytes`](crate::Table::from_bytes), so a writer bug
+    /// surfaces here rather than on the target.
+    pub fn to_bytes(&self, provenance: Provenance) -> Result<Vec<u8>, TableError> {
+        let k = self.num_actions();
+        if k == 0 || k > MAX_ACTIONS {
+            return Err(TableError::BadDimensions);
+        }
+        let delta: Vec<u16> = self
+            .delta
+            .iter()
+            .map(|&t| {
+                let bad = self.dfa_bad.get(t as usize).copied().unwrap_or(false);
+                t | if bad { 0x8000 } else { 0 }
+            })
+            .collect();
+        let dfa_bad: Vec<u8> = self.dfa_bad.iter().map(|&b| b as u8).collect();
+        let masks: Vec<u8> = self.masks.iter().flat_map(|m| m.to_le_bytes()).collect();
+        let fallback = fallback_table(&self.masks, &self.fallback_order, self.fail_safe);
+        let order: Vec<u8> = self.fallback_order.iter().flatten().copied().collect();
+        let state_class = le16(&self.state_class);
+        let delta = le16(&delta);
+        let product_mask = le16(&self.product_mask);
+        let quant_values = self.quant.as_ref().map(|(_, v)| le16(v));
+        let mut names = heapless::Vec::<&str, MAX_ACTIONS>::new();
+        for n in &self.action_names {
+            names.push(n.as_str()).map_err(|_| TableError::BadDimensions)?;
+        }
+        let body = Body {
+            num_states: self.num_states,
+            num_classes: self.num_classes,
+            dfa_states: self.dfa_states,
+            dfa_initial: self.dfa_initial,
+            num_actions: k as u32,
+            fail_safe: self.fail_safe,
+            state_class: &state_class,
+            delta: &delta,
+            dfa_bad: &dfa_bad,
+            product_mask: &product_mask,
+            masks: &masks,
+            fallback: &fallback,
+            fallback_order: &order,
+            action_names: names,
+            quant: self.quant.as_ref().map(|(h, _)| Quant {
+                horizon: *h,
+                values: quant_values.as_deref().unwrap_or(&[]),
+            }),
+            agent: self.agent.as_ref().map(|(a, n, name)| AgentInfo {
+                agent: *a,
+                num_agents: *n,
+                name,
+            }),
+            binding: self.binding.as_deref(),
+        };
+        let bytes = encode(&body, provenance)?;
+        crate::Table::from_bytes(&bytes)?;
+        Ok(bytes)
+    }
+}
+
+/// Encodes a borrowed body with its header (flags derived from the sections present).
+pub fn encode(body: &Body<'_>, provenance: Provenance) -> Result<Vec<u8>, TableError> {
+    let body_bytes = postcard::to_stdvec(body).map_err(|_| TableError::Malformed)?;
+    let mut fl = 0;
+    if body.quant.is_some() {
+        fl |= flags::QUANT;
+    }
+    if body.agent.is_some() {
+        fl |= flags::AGENT;
+    }
+    if body.binding.is_some() {
+        fl |= flags::BINDING;
+    }
+    let header = Header {
+        version: FORMAT_VERSION,
+        flags: fl,
+        body_len: u32::try_from(body_bytes.len()).map_err(|_| TableError::BadDimensions)?,
+        body_crc: crate::crc32::crc32(&body_bytes),
+        fingerprint: provenance.fingerprint,
+        compiler_version: provenance.compiler_version,
+    };
+    let mut out = Vec::with_capacity(HEADER_LEN + body_bytes.len());
+    out.extend_from_slice(&header.to_bytes());
+    out.extend_from_slice(&body_bytes);
+    Ok(out)
+}
+
+/// Appends an Ed25519 (or any 64-byte) signature trailer: sets the SIGNED
+/// flag, recomputes the header CRC and appends `signature`, which must be
+/// over the returned table's first `len - 64` bytes. Use
+/// [`signing_payload`] to get the bytes to sign.
+pub fn attach_signature(table: &[u8], signature: &[u8; 64]) -> Result<Vec<u8>, TableError> {
+    let mut out = signing_payload(table)?;
+    out.extend_from_slice(signature);
+    Ok(out)
+}
+
+/// The bytes a signature covers: the table's header with the SIGNED flag
+/// set (and its CRC recomputed) followed by the body.
+pub fn signing_payload(table: &[u8]) -> Result<Vec<u8>, TableError> {
+    let mut header = Header::parse(table)?;
+    let end = HEADER_LEN + header.body_len as usize;
+    let body = table.get(HEADER_LEN..end).ok_or(TableError::Truncated)?;
+    header.flags |= flags::SIGNED;
+    let mut out = Vec::with_capacity(end + 64);
+    out.extend_from_slice(&header.to_bytes());
+    out.extend_from_slice(body);
+    Ok(out)
+}
+
+/// The documentation example: the tutorial's four-state winning-region
+/// example reduced to two abstract states, actions `stay` and `go`.
+pub(crate) fn example() -> Vec<u8> {
+    // DFA of `G !bad` over one proposition: q0 --bad--> q1 (sink).
+    // Abstract state 0 is labelled {}, state 1 is labelled {bad}.
+    let body = OwnedBody {
+        num_states: 2,
+        num_classes: 2,
+        dfa_states: 2,
+        dfa_initial: 0,
+        fail_safe: 0,
+        state_class: vec![0, 1],
+        delta: vec![0, 1, 1, 1],
+        dfa_bad: vec![false, true],
+        // (0, q0) allows {stay}; (1, q1) is losing; others unreachable.
+        product_mask: vec![2, 0, 0, 1],
+        masks: vec![0, 0, 0b01],
+        fallback_order: vec![vec![0, 1], vec![1, 0]],
+        action_names: vec!["stay".into(), "go".into()],
+        ..Default::default()
+    };
+    body.to_bytes(Provenance::default())
+        .expect("the example table is valid")
+}
