@@ -6,6 +6,7 @@
 //! ([`synth`]), and writes a shield table in the format that `shield-core`
 //! loads ([`emit`]).
 
+pub mod binding;
 pub mod emit;
 pub mod fingerprint;
 pub mod ltl;

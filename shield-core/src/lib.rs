@@ -39,6 +39,7 @@ mod bytes;
 pub mod crc32;
 mod error;
 pub mod header;
+pub mod binding;
 mod shield;
 mod table;
 #[cfg(feature = "std")]

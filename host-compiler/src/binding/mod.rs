@@ -1,0 +1,1 @@
+//! Binding files (TOML) and DBC signal definitions.

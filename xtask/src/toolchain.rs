@@ -1,0 +1,1 @@
+//! Choosing how to build for bare-metal Arm targets (owned by the firmware work).
