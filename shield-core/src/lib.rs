@@ -35,11 +35,11 @@
 extern crate std;
 
 mod action;
+pub mod binding;
 mod bytes;
 pub mod crc32;
 mod error;
 pub mod header;
-pub mod binding;
 mod shield;
 mod table;
 #[cfg(feature = "std")]

@@ -231,7 +231,11 @@ impl<'t, 'a> Shield<'t, 'a> {
         let fresh = ((self.flags & FRESH) >> 3) as u32;
         let violated = select(monitor, bad, losing);
         let out = lost | fresh | (unknown & (1 - monitor));
-        select(out, STATUS_OUT, select(violated, STATUS_VIOLATED, STATUS_SAFE))
+        select(
+            out,
+            STATUS_OUT,
+            select(violated, STATUS_VIOLATED, STATUS_SAFE),
+        )
     }
 
     /// The verdict for the current state.

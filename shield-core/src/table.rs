@@ -373,7 +373,10 @@ impl<'a> Table<'a> {
         if s >= self.s || q >= self.q {
             return MASK_UNKNOWN;
         }
-        u16_at(self.body.product_mask, s as usize * self.q as usize + q as usize)
+        u16_at(
+            self.body.product_mask,
+            s as usize * self.q as usize + q as usize,
+        )
     }
 
     /// The allowed actions of product state `(s, q)` (empty when out of range).

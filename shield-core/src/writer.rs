@@ -83,7 +83,11 @@ pub fn fallback_table(masks: &[u32], order: &[Vec<u8>], fail_safe: u32) -> Vec<u
                 out.push(fail_safe as u8);
                 continue;
             }
-            let row = if p == k { &order[fail_safe as usize] } else { &order[p] };
+            let row = if p == k {
+                &order[fail_safe as usize]
+            } else {
+                &order[p]
+            };
             let a = row
                 .iter()
                 .copied()
@@ -131,7 +135,9 @@ impl OwnedBody {
         let quant_values = self.quant.as_ref().map(|(_, v)| le16(v));
         let mut names = heapless::Vec::<&str, MAX_ACTIONS>::new();
         for n in &self.action_names {
-            names.push(n.as_str()).map_err(|_| TableError::BadDimensions)?;
+            names
+                .push(n.as_str())
+                .map_err(|_| TableError::BadDimensions)?;
         }
         let body = Body {
             num_states: self.num_states,

@@ -1,21 +1,35 @@
 //! `cargo xtask`: the project's task runner.
 //!
-//! `cargo xtask ci` is the one test command; the other tasks are its stages.
+//! `cargo xtask ci` is the one test command; the other tasks are its
+//! stages, runnable alone.
 
 use std::process::ExitCode;
 
+mod ci;
 mod cross;
 mod qemu;
+mod setup;
 mod toolchain;
+mod util;
+
+const USAGE: &str = "usage: cargo xtask <task>
+
+tasks:
+  ci      everything: setup, fmt, clippy, host tests, cross-checks, QEMU tests
+  setup   install missing system packages and Python oracles
+  cross   build shield-core for thumbv6m/7m/7em/8m
+  qemu    on-target tests under QEMU (Cortex-M4F and M3)";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let task = args.first().map(String::as_str).unwrap_or("help");
     let result = match task {
+        "ci" => ci::run_all(),
+        "setup" => ci::setup(),
         "cross" => cross::run(),
         "qemu" => qemu::run(),
         _ => {
-            eprintln!("usage: cargo xtask <ci|cross|qemu>");
+            eprintln!("{USAGE}");
             return ExitCode::from(2);
         }
     };

@@ -1,0 +1,112 @@
+//! `cargo xtask ci`: the one test command.
+//!
+//! Stages, in order; the first failing stage stops the run:
+//! 1. `setup`: installs what a fresh Debian machine lacks (apt packages for
+//!    the Arm route, the Python oracles) and says what it installs;
+//! 2. `fmt`: `cargo fmt --check` on both workspaces;
+//! 3. `clippy`: `-D warnings` on all targets;
+//! 4. `test`: host tests (nextest when installed, else `cargo test`) and doctests;
+//! 5. `cross`: shield-core for the four Cortex-M targets;
+//! 6. `qemu`: on-target tests on the emulated Cortex-M4F and M3.
+
+use std::time::Instant;
+
+use crate::util::{cargo, command_exists, run, Cmd};
+
+/// Runs every stage.
+pub fn run_all() -> Result<(), String> {
+    let started = Instant::now();
+    let mut timings = Vec::new();
+    let stages: [(&str, fn() -> Result<(), String>); 6] = [
+        ("setup", setup),
+        ("fmt", fmt),
+        ("clippy", clippy),
+        ("test", test),
+        ("cross", crate::cross::run),
+        ("qemu", crate::qemu::run),
+    ];
+    for (name, stage) in stages {
+        println!("\n==> xtask ci: {name}");
+        let t = Instant::now();
+        stage().map_err(|e| format!("stage `{name}` failed: {e}"))?;
+        timings.push((name, t.elapsed()));
+    }
+    println!(
+        "\n==> xtask ci: all stages passed in {:.0?}",
+        started.elapsed()
+    );
+    for (name, d) in timings {
+        println!("    {name:<8} {d:.1?}");
+    }
+    Ok(())
+}
+
+/// Installs missing system packages and Python oracles.
+pub fn setup() -> Result<(), String> {
+    crate::setup::ensure_system_packages()?;
+    ensure_python_oracles();
+    Ok(())
+}
+
+/// Installs `spottl` and `stormpy` with pip when Python is present and they
+/// are missing. Failure is not fatal: the oracle tests then print a skip.
+fn ensure_python_oracles() {
+    if !command_exists("python3") {
+        println!("setup: python3 not found; the Spot/Storm differential tests will be skipped");
+        return;
+    }
+    for (module, package) in [("spot", "spottl"), ("stormpy", "stormpy")] {
+        let present = Cmd::new("python3")
+            .args(["-c", &format!("import {module}")])
+            .quiet()
+            .status_ok();
+        if present {
+            continue;
+        }
+        println!(
+            "setup: installing the Python package `{package}` (oracle for differential tests)"
+        );
+        let ok = Cmd::new("python3")
+            .args(["-m", "pip", "install", "--quiet", package])
+            .status_ok();
+        if !ok {
+            println!(
+                "setup: could not install `{package}`; its differential tests will be skipped"
+            );
+        }
+    }
+}
+
+fn fmt() -> Result<(), String> {
+    run(cargo().args(["fmt", "--all", "--check"]))?;
+    run(cargo()
+        .args(["fmt", "--all", "--check"])
+        .dir(crate::util::repo_root().join("firmware")))
+}
+
+fn clippy() -> Result<(), String> {
+    run(cargo().args([
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--",
+        "-D",
+        "warnings",
+    ]))
+}
+
+fn test() -> Result<(), String> {
+    if command_exists("cargo-nextest") {
+        run(cargo().args([
+            "nextest",
+            "run",
+            "--workspace",
+            "--no-fail-fast",
+            "--cargo-profile",
+            "test",
+        ]))?;
+    } else {
+        run(cargo().args(["test", "--workspace", "--no-fail-fast"]))?;
+    }
+    run(cargo().args(["test", "--workspace", "--doc"]))
+}
