@@ -11,4 +11,5 @@ pub mod emit;
 pub mod fingerprint;
 pub mod ltl;
 pub mod model;
+pub mod signing;
 pub mod synth;

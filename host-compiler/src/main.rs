@@ -38,6 +38,8 @@ enum Command {
     Render(cli::render::Args),
     /// Generate an Ed25519 key pair for signing tables.
     Keygen(cli::keygen::Args),
+    /// Sign a table with a secret key.
+    Sign(cli::sign::Args),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +56,7 @@ fn main() -> ExitCode {
         Command::Flash(a) => cli::flash::run(a),
         Command::Render(a) => cli::render::run(a),
         Command::Keygen(a) => cli::keygen::run(a),
+        Command::Sign(a) => cli::sign::run(a),
     };
     match result {
         Ok(code) => code,

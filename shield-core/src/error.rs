@@ -43,6 +43,10 @@ pub enum TableError {
     /// A bad (violating) DFA state is marked as allowing actions, or the bad
     /// bits of the transition table disagree with the bad-state list.
     BadState,
+    /// A signature was required but the table carries none.
+    Unsigned,
+    /// The signature does not verify with the given public key.
+    BadSignature,
 }
 
 impl fmt::Display for TableError {
@@ -64,6 +68,8 @@ impl fmt::Display for TableError {
             TableError::BadMask => f.write_str("invalid action-mask dictionary"),
             TableError::BadFallback => f.write_str("invalid fallback table"),
             TableError::BadState => f.write_str("a bad DFA state allows actions"),
+            TableError::Unsigned => f.write_str("table is not signed"),
+            TableError::BadSignature => f.write_str("table signature does not verify"),
         }
     }
 }

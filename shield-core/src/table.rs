@@ -114,7 +114,8 @@ pub struct Table<'a> {
     pub(crate) q: u32,
     pub(crate) k: u32,
     pub(crate) signature: Option<&'a [u8]>,
-    pub(crate) signed_len: usize,
+    /// Header and body: what a signature covers.
+    pub(crate) signed: &'a [u8],
 }
 
 impl<'a> Table<'a> {
@@ -176,7 +177,7 @@ impl<'a> Table<'a> {
             header,
             body,
             signature,
-            signed_len: body_end,
+            signed: &bytes[..body_end],
         };
         table.validate()?;
         Ok(table)
@@ -404,8 +405,37 @@ impl<'a> Table<'a> {
         self.signature
     }
 
-    /// The number of leading bytes of the table a signature covers (header and body).
-    pub fn signed_len(&self) -> usize {
-        self.signed_len
+    /// The bytes a signature covers: header and body.
+    pub fn signed_bytes(&self) -> &'a [u8] {
+        self.signed
+    }
+
+    /// Checks the table's Ed25519 signature against `public_key`
+    /// (feature `signature`). Done once at load time, never in the step.
+    ///
+    /// ```
+    /// # let bytes = shield_core::example_table();
+    /// let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    /// assert_eq!(table.verify_signature(&[0; 32]), Err(shield_core::TableError::Unsigned));
+    /// ```
+    #[cfg(feature = "signature")]
+    pub fn verify_signature(&self, public_key: &[u8; 32]) -> Result<(), TableError> {
+        use ed25519_compact::{PublicKey, Signature};
+        let sig = self.signature.ok_or(TableError::Unsigned)?;
+        let sig = Signature::from_slice(sig).map_err(|_| TableError::BadSignature)?;
+        PublicKey::new(*public_key)
+            .verify(self.signed, &sig)
+            .map_err(|_| TableError::BadSignature)
+    }
+
+    /// Loads a table and requires a valid signature by `public_key`.
+    #[cfg(feature = "signature")]
+    pub fn from_bytes_signed(
+        bytes: &'a [u8],
+        public_key: &[u8; 32],
+    ) -> Result<Table<'a>, TableError> {
+        let table = Table::from_bytes(bytes)?;
+        table.verify_signature(public_key)?;
+        Ok(table)
     }
 }

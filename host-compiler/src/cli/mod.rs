@@ -11,5 +11,6 @@ pub mod inspect;
 pub mod keygen;
 pub mod monitor;
 pub mod render;
+pub mod sign;
 pub mod simulate;
 pub mod solve;
