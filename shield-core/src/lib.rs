@@ -36,6 +36,7 @@ extern crate std;
 
 mod action;
 pub mod binding;
+pub mod slcan;
 mod bytes;
 pub mod crc32;
 mod error;

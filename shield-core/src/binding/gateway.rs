@@ -1,0 +1,344 @@
+//! The CAN gateway: frames in, (possibly rewritten) frames out.
+
+use super::frame::Frame;
+use super::spec::{
+    i64_at, BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+};
+use super::state::{abstract_index, bin_of, table_state};
+use super::{BindingError, MAX_SIGNALS, MAX_VARIABLES};
+use crate::{ActionId, Mode, Shield, Table, Verdict};
+
+/// What the gateway did with one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Output {
+    /// The frame to send on, if any (the input unchanged, or rewritten).
+    pub frame: Option<Frame>,
+    /// What happened.
+    pub event: Event,
+}
+
+/// The kind of frame processed and the shield's decision for commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Event {
+    /// A frame whose identifier the binding does not know; forwarded
+    /// unchanged or dropped, as the binding says.
+    Unknown {
+        /// Whether it was forwarded.
+        forwarded: bool,
+    },
+    /// A frame carrying observed signals (forwarded unchanged).
+    Observation {
+        /// Index of the message in the binding.
+        message: u8,
+        /// Whether its signals were taken: false for a remote frame, a frame
+        /// shorter than the message, or a wrong checksum (the signals then
+        /// keep their old values and ages).
+        accepted: bool,
+    },
+    /// A command frame: one step of the model.
+    Command(CommandEvent),
+}
+
+/// The shield's decision on one command frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct CommandEvent {
+    /// The action the controller proposed, or `K` (the number of actions)
+    /// when the frame could not be read (too short or wrong checksum).
+    pub proposed: ActionId,
+    /// The action emitted.
+    pub action: ActionId,
+    /// Whether the shield replaced the proposal.
+    pub intervened: bool,
+    /// Whether the emitted frame differs from the received one.
+    pub rewritten: bool,
+    /// The shield's verdict.
+    pub verdict: Verdict,
+    /// Whether every observed signal was fresh.
+    pub fresh: bool,
+    /// The mixed-radix index of the valuation (meaningful when `fresh`).
+    pub index: u32,
+    /// The table's abstract state observed ([`NO_STATE`] when stale or not
+    /// a model state).
+    pub state: u32,
+}
+
+/// Counters of what the gateway has processed since it started.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Stats {
+    /// Frames processed.
+    pub frames: u32,
+    /// Command frames.
+    pub commands: u32,
+    /// Command frames where the shield replaced the proposal.
+    pub interventions: u32,
+    /// Command frames decided while the verdict was not `Safe`.
+    pub not_safe: u32,
+    /// Command frames decided with a stale or missing signal.
+    pub stale: u32,
+    /// Frames of known messages that were rejected (length, checksum).
+    pub rejected: u32,
+    /// Frames of unknown messages.
+    pub unknown: u32,
+}
+
+/// A shield gateway: a binding, a [`Shield`] and the latest value and age
+/// of every observed signal.
+///
+/// Fixed capacity, no heap: at most [`MAX_MESSAGES`](super::MAX_MESSAGES)
+/// messages, [`MAX_SIGNALS`] signals, [`MAX_VARIABLES`] variables and
+/// [`MAX_AFFINE_MAPS`](super::MAX_AFFINE_MAPS) affine maps of
+/// [`AFFINE_DIM`](super::AFFINE_DIM)² weights. Its size is
+/// `size_of::<Gateway>()` (about 1.3 KiB on a 32-bit target, most of it the
+/// decoded descriptors); the large arrays stay in the table.
+///
+/// Protocol: pass every received frame to [`process`](Gateway::process)
+/// with a monotonic timestamp in microseconds and send on the frame it
+/// returns. Every command frame is one step of the model: the gateway maps
+/// the latest signal values to an abstract state, lets the shield
+/// [`observe`](Shield::observe) it, classifies the proposed command into an
+/// action and [`filter`](Shield::filter)s it. Until every signal has been
+/// received once the shield has observed nothing and the fail-safe command
+/// goes out; afterwards a stale signal makes the shield
+/// [`OutOfModel`](Verdict::OutOfModel) (latched, or reset on recovery if the
+/// binding says so).
+///
+/// ```
+/// # let (table_bytes, _) = shield_core::binding::example();
+/// use shield_core::binding::{Event, Frame, Gateway};
+/// use shield_core::Table;
+/// let table = Table::from_bytes(&table_bytes).unwrap();
+/// let mut gw = Gateway::new(&table).unwrap();
+/// // SPEED (0xB4) = 10 km/h, then ACC_CONTROL (835) proposing +2 m/s^2.
+/// let speed = Frame::new(0xB4, false, &[0, 0, 0, 0, 0, 0x03, 0xE8, 0xA7]).unwrap();
+/// gw.process(&speed, 0);
+/// let cmd = Frame::new(835, false, &[0x07, 0xD0, 0, 0, 0, 0, 0, 0x25]).unwrap();
+/// let out = gw.process(&cmd, 1_000);
+/// assert!(matches!(out.event, Event::Command(_)));
+/// ```
+#[derive(Debug, Clone)]
+pub struct Gateway<'t, 'a> {
+    spec: BindingSpec<'a>,
+    shield: Shield<'t, 'a>,
+    values: [i64; MAX_SIGNALS],
+    stamp: [u64; MAX_SIGNALS],
+    /// Bit `i`: signal `i` has been received at least once.
+    seen: u32,
+    /// Set once every signal has been received: from then on every command
+    /// frame is an observation.
+    started: bool,
+    /// A staleness episode is in progress (for the reset-on-recovery option).
+    stale_episode: bool,
+    /// The gateway's own counter ([`CounterMode::Own`]).
+    counter: u32,
+    stats: Stats,
+}
+
+impl<'t, 'a> Gateway<'t, 'a> {
+    /// A gateway for the binding section stored in `table`.
+    pub fn new(table: &'t Table<'a>) -> Result<Self, BindingError> {
+        let bytes = table.body().binding.ok_or(BindingError::Missing)?;
+        Self::with_binding(table, BindingSpec::from_bytes(bytes)?)
+    }
+
+    /// A gateway for `spec` (validated here against `table`).
+    pub fn with_binding(table: &'t Table<'a>, spec: BindingSpec<'a>) -> Result<Self, BindingError> {
+        spec.validate(table)?;
+        Ok(Gateway {
+            spec,
+            shield: Shield::new(table),
+            values: [0; MAX_SIGNALS],
+            stamp: [0; MAX_SIGNALS],
+            seen: 0,
+            started: false,
+            stale_episode: false,
+            counter: 0,
+            stats: Stats::default(),
+        })
+    }
+
+    /// The binding.
+    pub fn binding(&self) -> &BindingSpec<'a> {
+        &self.spec
+    }
+
+    /// The shield.
+    pub fn shield(&self) -> &Shield<'t, 'a> {
+        &self.shield
+    }
+
+    /// Switches the shield between enforcing and monitoring.
+    pub fn set_mode(&mut self, mode: Mode) {
+        self.shield.set_mode(mode);
+    }
+
+    /// What the gateway has processed so far.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// The latest raw value of signal `i` (0 before it was received).
+    pub fn signal_value(&self, i: usize) -> Option<i64> {
+        (i < self.spec.signals.len()).then(|| self.values[i])
+    }
+
+    /// The index of the message with this frame's identifier.
+    fn message_of(&self, frame: &Frame) -> Option<usize> {
+        let key = frame.key();
+        self.spec.messages.iter().position(|m| m.key == key)
+    }
+
+    /// Whether every signal is fresh at `now_us` (constant time per binding).
+    fn all_fresh(&self, now_us: u64) -> bool {
+        let mut fresh = 1u32;
+        for (i, s) in self.spec.signals.iter().enumerate() {
+            let age = now_us.saturating_sub(self.stamp[i]);
+            let seen = (self.seen >> i) & 1;
+            let timely = ((s.timeout_us == 0) | (age <= s.timeout_us as u64)) as u32;
+            fresh &= seen & timely;
+        }
+        fresh == 1
+    }
+
+    /// Processes one received frame at time `now_us` (microseconds, monotonic).
+    pub fn process(&mut self, frame: &Frame, now_us: u64) -> Output {
+        self.stats.frames = self.stats.frames.wrapping_add(1);
+        let Some(m) = self.message_of(frame) else {
+            self.stats.unknown = self.stats.unknown.wrapping_add(1);
+            let forwarded = self.spec.options & OPT_PASS_UNKNOWN != 0;
+            return Output {
+                frame: forwarded.then_some(*frame),
+                event: Event::Unknown { forwarded },
+            };
+        };
+        let msg = self.spec.messages[m];
+        let data = frame.padded();
+        let accepted = !frame.is_remote()
+            && frame.len() >= msg.len
+            && msg
+                .checksum
+                .is_none_or(|c| c.verify(frame.id(), data, frame.len()));
+        if accepted {
+            for (i, s) in self.spec.signals.iter().enumerate() {
+                if s.message as usize == m {
+                    self.values[i] = s.layout.decode(data);
+                    self.stamp[i] = now_us;
+                    self.seen |= 1 << i;
+                }
+            }
+        } else {
+            self.stats.rejected = self.stats.rejected.wrapping_add(1);
+        }
+        if m != self.spec.command.message as usize || frame.is_remote() {
+            return Output {
+                frame: Some(*frame),
+                event: Event::Observation {
+                    message: m as u8,
+                    accepted,
+                },
+            };
+        }
+        self.command(frame, &msg, accepted, now_us)
+    }
+
+    /// One model step on a command frame.
+    fn command(
+        &mut self,
+        frame: &Frame,
+        msg: &super::MessageSpec,
+        accepted: bool,
+        now_us: u64,
+    ) -> Output {
+        self.stats.commands = self.stats.commands.wrapping_add(1);
+        let all_seen = self.spec.signals.len() as u32;
+        let all_seen = if all_seen >= 32 {
+            u32::MAX
+        } else {
+            (1u32 << all_seen) - 1
+        };
+        self.started |= self.seen & all_seen == all_seen;
+        let fresh = self.all_fresh(now_us);
+
+        let mut digits = [0u32; MAX_VARIABLES];
+        let index = abstract_index(&self.spec, &self.values, &mut digits);
+        let state = if fresh {
+            table_state(&self.spec, index)
+        } else {
+            NO_STATE
+        };
+        if self.started {
+            if fresh && self.stale_episode && self.spec.options & OPT_RESET_ON_RECOVERY != 0 {
+                self.shield.reset();
+            }
+            self.stale_episode = !fresh;
+            // A stale observation is an index the table does not have: the
+            // shield becomes OutOfModel (sticky until reset).
+            self.shield.observe(state);
+        }
+
+        let c = &self.spec.command;
+        let k = self.shield.table().num_actions();
+        let raw = c.layout.decode(frame.padded());
+        let bins = c.bin_action.len();
+        let bin = bin_of(raw, c.thresholds, 0, bins - 1, c.descending) as usize;
+        let proposed = if accepted {
+            c.bin_action.get(bin).copied().unwrap_or(k as u8)
+        } else {
+            k as u8
+        };
+        let decision = self.shield.filter(proposed as u32);
+
+        // The emitted frame has the message's length (a short command frame
+        // is rebuilt at full length around the fail-safe value).
+        let mut out = *frame;
+        let mut data = *frame.padded();
+        if frame.len() < msg.len {
+            out = Frame::new(frame.id(), frame.is_extended(), &data[..msg.len as usize])
+                .unwrap_or(*frame);
+        }
+        let own_counter = msg.counter.filter(|c| c.mode == CounterMode::Own);
+        let rewrite = decision.intervened || own_counter.is_some();
+        if decision.intervened {
+            let send = i64_at(c.send, decision.action as usize) as u64;
+            c.layout.insert(&mut data, send);
+        }
+        if let Some(counter) = own_counter {
+            counter.layout.insert(&mut data, self.counter as u64);
+            self.counter = self.counter.wrapping_add(1);
+        }
+        if rewrite {
+            if let Some(cs) = &msg.checksum {
+                cs.apply(out.id(), &mut data, out.len());
+            }
+        }
+        out.set_padded(data);
+        let rewritten = out != *frame;
+
+        let verdict = decision.verdict();
+        self.stats.interventions = self
+            .stats
+            .interventions
+            .wrapping_add(decision.intervened as u32);
+        self.stats.not_safe = self
+            .stats
+            .not_safe
+            .wrapping_add((verdict != Verdict::Safe) as u32);
+        self.stats.stale = self.stats.stale.wrapping_add(!fresh as u32);
+        Output {
+            frame: Some(out),
+            event: Event::Command(CommandEvent {
+                proposed,
+                action: decision.action,
+                intervened: decision.intervened,
+                rewritten,
+                verdict,
+                fresh,
+                index,
+                state,
+            }),
+        }
+    }
+}

@@ -1,0 +1,382 @@
+//! The binding section: the postcard blob stored in the table body's
+//! `binding` field, its capacities and its validation.
+//!
+//! The host compiler (`shieldc`) writes a [`BindingSpec`]; the target
+//! decodes it with [`BindingSpec::from_bytes`] and checks it against the
+//! table with [`BindingSpec::validate`], once, so that the gateway's step
+//! path never reads out of range. Fixed-size descriptors are decoded into
+//! `heapless` vectors (RAM, bounded by the capacities below); the arrays
+//! whose size depends on the model (thresholds, representative values, the
+//! state map) stay borrowed from the table bytes (flash).
+
+use serde::{Deserialize, Serialize};
+
+use super::checksum::ChecksumSpec;
+use super::layout::Layout;
+use super::BindingError;
+use crate::{Table, MAX_ACTIONS};
+
+/// Version of the binding section format.
+pub const BINDING_VERSION: u8 = 1;
+
+/// At most this many distinct CAN messages (identifiers) in a binding.
+pub const MAX_MESSAGES: usize = 16;
+/// At most this many observed signals.
+pub const MAX_SIGNALS: usize = 16;
+/// At most this many model variables (digits of the abstract state index).
+pub const MAX_VARIABLES: usize = 8;
+/// At most this many affine maps.
+pub const MAX_AFFINE_MAPS: usize = 2;
+/// Inputs and outputs per affine map (the map is always evaluated as a full
+/// `AFFINE_DIM × AFFINE_DIM` product, unused entries are zero).
+pub const AFFINE_DIM: usize = 4;
+/// At most this many thresholds over all variables.
+pub const MAX_THRESHOLDS: usize = 1024;
+/// At most this many abstract valuations (entries of the state map).
+pub const MAX_VALUATIONS: u32 = 1 << 20;
+/// Fractional bits of the fixed-point affine maps: a weight `w` is stored
+/// as `round(w * 2^AFFINE_FRAC)`, and `floor` is an arithmetic shift.
+pub const AFFINE_FRAC: u32 = 32;
+/// A state map entry meaning "this valuation is not a state of the model":
+/// the shield is told an out-of-range state and reports `OutOfModel`.
+pub const NO_STATE: u32 = u32::MAX;
+
+/// Option bit: frames of unknown identifiers are forwarded (otherwise dropped).
+pub const OPT_PASS_UNKNOWN: u8 = 1 << 0;
+/// Option bit: when every signal is fresh again after a staleness episode,
+/// the shield is reset to its initial DFA state. Without it the
+/// out-of-model verdict is latched until the gateway is restarted — the
+/// sound choice for any formula whose DFA must not miss a letter.
+pub const OPT_RESET_ON_RECOVERY: u8 = 1 << 1;
+
+/// The decoded binding section.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BindingSpec<'a> {
+    /// [`BINDING_VERSION`].
+    pub version: u8,
+    /// `OPT_*` bits.
+    pub options: u8,
+    /// The messages the binding reads or writes.
+    pub messages: heapless::Vec<MessageSpec, MAX_MESSAGES>,
+    /// The observed signals.
+    pub signals: heapless::Vec<SignalSpec, MAX_SIGNALS>,
+    /// The model variables in index order: the first is the most significant
+    /// digit of the mixed-radix abstract index.
+    pub variables: heapless::Vec<VariableSpec, MAX_VARIABLES>,
+    /// The affine maps used by [`Source::Affine`] variables.
+    pub affine: heapless::Vec<AffineSpec, MAX_AFFINE_MAPS>,
+    /// `i64` little endian: the raw thresholds of all [`Source::Bins`]
+    /// variables, each variable a contiguous run.
+    #[serde(borrow)]
+    pub thresholds: &'a [u8],
+    /// The command (actuator) signal.
+    pub command: CommandSpec<'a>,
+    /// `u32` little endian, one per abstract valuation (mixed-radix index):
+    /// the table's abstract state, or [`NO_STATE`]. Empty: the mixed-radix
+    /// index is the table's abstract state.
+    #[serde(borrow)]
+    pub state_map: &'a [u8],
+}
+
+/// A CAN message the binding knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MessageSpec {
+    /// The identifier, with bit 31 set for extended frames (DBC convention).
+    pub key: u32,
+    /// The data length the message must have (shorter frames are rejected).
+    pub len: u8,
+    /// A checksum verified on input and recomputed on rewritten frames.
+    pub checksum: Option<ChecksumSpec>,
+    /// A counter field (only meaningful on the command message).
+    pub counter: Option<CounterSpec>,
+}
+
+/// An alive-counter field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct CounterSpec {
+    /// Where the counter is.
+    pub layout: Layout,
+    /// Who numbers the frames.
+    pub mode: CounterMode,
+}
+
+/// Who owns a counter field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum CounterMode {
+    /// The controller's counter is kept as it is in rewritten frames (the
+    /// receiver sees the controller's sequence).
+    Keep,
+    /// The gateway numbers every command frame it forwards itself (modulo
+    /// `2^len`), rewriting the field and the checksum in every frame.
+    Own,
+}
+
+/// An observed signal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct SignalSpec {
+    /// Index into [`BindingSpec::messages`].
+    pub message: u8,
+    /// Where the signal is.
+    pub layout: Layout,
+    /// The signal is stale when not refreshed within this many
+    /// microseconds; 0: never stale (but it must have been received once).
+    pub timeout_us: u32,
+}
+
+/// A model variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct VariableSpec {
+    /// The smallest value of the variable.
+    pub lo: i32,
+    /// The largest value; the radix of the digit is `hi - lo + 1`.
+    pub hi: i32,
+    /// How the value is computed.
+    pub source: Source,
+}
+
+/// How a variable gets its value from the signals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Source {
+    /// `value = lo + #{ i : raw passes threshold i }` over
+    /// `thresholds[first..first + count]` (`count = hi - lo`), where a raw
+    /// value passes `t` when `raw >= t`, or `raw <= t` when `descending`
+    /// (a negative DBC factor reverses the order of raw values).
+    Bins {
+        /// Index into [`BindingSpec::signals`].
+        signal: u8,
+        /// First threshold.
+        first: u16,
+        /// Compare with `<=` instead of `>=`.
+        descending: bool,
+    },
+    /// `value = clamp(floor(y[row]), lo, hi)` where `y` is the output of
+    /// affine map `map`.
+    Affine {
+        /// Index into [`BindingSpec::affine`].
+        map: u8,
+        /// Output row of the map.
+        row: u8,
+    },
+}
+
+/// A fixed-point affine map `y = W · raw + b` over up to
+/// [`AFFINE_DIM`] raw signal values. The host folds the DBC factor and
+/// offset and the user's map into `W` and `b`; entries are
+/// `round(x * 2^AFFINE_FRAC)`. The loader proves that no sum overflows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct AffineSpec {
+    /// Number of inputs used, `1..=AFFINE_DIM`.
+    pub num_inputs: u8,
+    /// Signal index of each input (unused entries 0).
+    pub inputs: [u8; AFFINE_DIM],
+    /// Row-major weights `W[row][input]` (unused entries 0).
+    pub weights: [[i64; AFFINE_DIM]; AFFINE_DIM],
+    /// Offsets `b[row]`.
+    pub bias: [i64; AFFINE_DIM],
+}
+
+/// The command signal and the action classification.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CommandSpec<'a> {
+    /// Index into [`BindingSpec::messages`].
+    pub message: u8,
+    /// Where the proposed value is.
+    pub layout: Layout,
+    /// Compare with `<=` instead of `>=` (negative factor).
+    pub descending: bool,
+    /// `i64` little endian, `B - 1` raw thresholds for `B` bins (bin =
+    /// number of thresholds passed, as for [`Source::Bins`]).
+    #[serde(borrow)]
+    pub thresholds: &'a [u8],
+    /// The table action of each bin, `B` entries.
+    pub bin_action: heapless::Vec<u8, MAX_ACTIONS>,
+    /// `u64` little endian, one per table action: the raw value written into
+    /// the command signal when the shield emits that action.
+    #[serde(borrow)]
+    pub send: &'a [u8],
+}
+
+/// Entry `i` of an `i64` little-endian array (0 out of range; the loader
+/// proves the gateway never reads out of range).
+#[inline(always)]
+pub(crate) fn i64_at(bytes: &[u8], i: usize) -> i64 {
+    let mut v = [0u8; 8];
+    if let Some(src) = bytes.get(i.wrapping_mul(8)..i.wrapping_mul(8).wrapping_add(8)) {
+        v.copy_from_slice(src);
+    }
+    i64::from_le_bytes(v)
+}
+
+impl<'a> BindingSpec<'a> {
+    /// Decodes the section (the whole of `bytes`). Does not validate: call
+    /// [`validate`](BindingSpec::validate).
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<BindingSpec<'a>, BindingError> {
+        let (spec, rest): (BindingSpec<'a>, &[u8]) =
+            postcard::take_from_bytes(bytes).map_err(|_| BindingError::Malformed)?;
+        if !rest.is_empty() {
+            return Err(BindingError::Malformed);
+        }
+        if spec.version != BINDING_VERSION {
+            return Err(BindingError::UnsupportedVersion(spec.version));
+        }
+        Ok(spec)
+    }
+
+    /// Number of thresholds of variable `v`'s bins (`hi - lo`).
+    pub(crate) fn radix(v: &VariableSpec) -> u32 {
+        (v.hi as i64 - v.lo as i64 + 1) as u32
+    }
+
+    /// The number of abstract valuations (product of the radices).
+    pub fn num_valuations(&self) -> u32 {
+        self.variables
+            .iter()
+            .fold(1u32, |n, v| n.saturating_mul(Self::radix(v)))
+    }
+
+    /// Checks every invariant the gateway relies on, against `table`.
+    pub fn validate(&self, table: &Table<'_>) -> Result<(), BindingError> {
+        use BindingError as E;
+        let nmsg = self.messages.len();
+        for (i, m) in self.messages.iter().enumerate() {
+            if m.len as usize > 8 || m.len == 0 {
+                return Err(E::BadLayout);
+            }
+            let id = m.key & !(1 << 31);
+            let max = if m.key >> 31 == 1 { 0x1fff_ffff } else { 0x7ff };
+            if id > max || self.messages[..i].iter().any(|o| o.key == m.key) {
+                return Err(E::BadMessage);
+            }
+            if let Some(c) = &m.checksum {
+                if !c.layout.fits(m.len) || c.layout.len > 8 || c.layout.signed {
+                    return Err(E::BadLayout);
+                }
+            }
+            if let Some(c) = &m.counter {
+                if !c.layout.fits(m.len) || c.layout.len > 32 || c.layout.signed {
+                    return Err(E::BadLayout);
+                }
+            }
+        }
+        let signal_ok = |msg: u8, layout: &Layout| -> Result<(), BindingError> {
+            let m = self.messages.get(msg as usize).ok_or(E::IndexOutOfRange)?;
+            if !layout.fits(m.len) || (!layout.signed && layout.len > 63) {
+                return Err(E::BadLayout);
+            }
+            Ok(())
+        };
+        for s in &self.signals {
+            signal_ok(s.message, &s.layout)?;
+        }
+        if self.thresholds.len() % 8 != 0 || self.thresholds.len() / 8 > MAX_THRESHOLDS {
+            return Err(E::BadDimensions);
+        }
+        let nthr = self.thresholds.len() / 8;
+        if self.variables.is_empty() {
+            return Err(E::BadDimensions);
+        }
+        let mut product: u64 = 1;
+        for v in &self.variables {
+            if v.hi < v.lo {
+                return Err(E::BadDimensions);
+            }
+            let radix = Self::radix(v) as u64;
+            product = product.saturating_mul(radix);
+            match v.source {
+                Source::Bins { signal, first, .. } => {
+                    if signal as usize >= self.signals.len() {
+                        return Err(E::IndexOutOfRange);
+                    }
+                    if first as u64 + radix - 1 > nthr as u64 {
+                        return Err(E::IndexOutOfRange);
+                    }
+                }
+                Source::Affine { map, row } => {
+                    if map as usize >= self.affine.len() || row as usize >= AFFINE_DIM {
+                        return Err(E::IndexOutOfRange);
+                    }
+                }
+            }
+        }
+        if product > MAX_VALUATIONS as u64 {
+            return Err(E::BadDimensions);
+        }
+        for m in &self.affine {
+            let n = m.num_inputs as usize;
+            if n == 0 || n > AFFINE_DIM {
+                return Err(E::BadDimensions);
+            }
+            let mut bound = [0i128; AFFINE_DIM];
+            for (j, &sig) in m.inputs.iter().enumerate() {
+                let range = if j < n {
+                    let s = self.signals.get(sig as usize).ok_or(E::IndexOutOfRange)?;
+                    let (lo, hi) = s.layout.raw_range();
+                    lo.unsigned_abs().max(hi.unsigned_abs())
+                } else {
+                    // Unused inputs read 0; their weights must be 0 as well.
+                    if m.weights.iter().any(|row| row[j] != 0) {
+                        return Err(E::BadDimensions);
+                    }
+                    0
+                };
+                for (r, row) in m.weights.iter().enumerate() {
+                    let w = row[j].unsigned_abs() as u128;
+                    let term = w.checked_mul(range).ok_or(E::AffineOverflow)?;
+                    bound[r] = bound[r]
+                        .checked_add(i128::try_from(term).map_err(|_| E::AffineOverflow)?)
+                        .ok_or(E::AffineOverflow)?;
+                }
+            }
+            for (r, b) in bound.iter().enumerate() {
+                let total = b
+                    .checked_add(m.bias[r].unsigned_abs() as i128)
+                    .ok_or(E::AffineOverflow)?;
+                // Every partial sum of a row is bounded by `total`, so the
+                // step path's additions cannot overflow.
+                if total > i64::MAX as i128 {
+                    return Err(E::AffineOverflow);
+                }
+            }
+        }
+        if !self.state_map.is_empty() {
+            if self.state_map.len() as u64 != product * 4 {
+                return Err(E::BadDimensions);
+            }
+            let s = table.num_states();
+            let ok = self.state_map.chunks_exact(4).all(|c| {
+                let v = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                v < s || v == NO_STATE
+            });
+            if !ok {
+                return Err(E::IndexOutOfRange);
+            }
+        } else if product != table.num_states() as u64 {
+            return Err(E::StateCountMismatch);
+        }
+
+        let c = &self.command;
+        if c.message as usize >= nmsg {
+            return Err(E::IndexOutOfRange);
+        }
+        signal_ok(c.message, &c.layout)?;
+        let k = table.num_actions() as usize;
+        let bins = c.bin_action.len();
+        if bins == 0 || c.thresholds.len() != (bins - 1) * 8 {
+            return Err(E::BadDimensions);
+        }
+        if c.bin_action.iter().any(|&a| a as usize >= k) {
+            return Err(E::IndexOutOfRange);
+        }
+        if c.send.len() != k * 8 {
+            return Err(E::BadDimensions);
+        }
+        Ok(())
+    }
+}
