@@ -1,1 +1,320 @@
 //! Shield synthesis: product MDP, winning region, allowed actions.
+//!
+//! The pipeline, one module per step:
+//!
+//! 1. [`letters`]: bind the formula's atomic propositions to model labels
+//!    and compute the DFA letter class of every model state.
+//! 2. [`groups`]: group each model state's choices by action name (the
+//!    shield restricts action *names*; see below).
+//! 3. [`product`]: explore the reachable product `M ⊗ D` on the fly.
+//! 4. [`winning`]: the almost-sure winning region of `G ¬bad` and the
+//!    maximally permissive allowed actions, in time linear in the product.
+//! 5. [`quant`]: optional per-action maximal safety probabilities
+//!    (interval iteration, or exact finite-horizon iteration).
+//! 6. [`quotient`]: the coarsest partition of model states that the table
+//!    cannot tell apart, and the bisimulation quotient of the product.
+//!
+//! [`check`] re-verifies a written table independently of all of the above;
+//! [`explain`] turns the winning-region ranks into readable counterexamples.
+//!
+//! # Action names and choices
+//!
+//! A shield allows or blocks *action names*. When a state has several
+//! choices with the same name (PRISM's unlabelled commands of different
+//! modules, say), the shield cannot tell them apart, so whoever executes the
+//! name may end up in any of them. The engine therefore treats the
+//! resolution among same-named choices as adversarial: a name is allowed in
+//! a state only if **every** choice with that name keeps the whole support
+//! inside the winning region, and its safety value is the **minimum** over
+//! those choices. When every state has at most one choice per name (the
+//! usual case for controlled models), this is exactly the MDP semantics.
+
+pub mod check;
+pub mod explain;
+pub mod groups;
+pub mod letters;
+pub mod product;
+pub mod quant;
+pub mod quotient;
+pub mod winning;
+
+use std::time::{Duration, Instant};
+
+use crate::ltl::Dfa;
+use crate::model::Mdp;
+
+pub use groups::ActionGroups;
+pub use product::Product;
+pub use quant::{QuantOptions, QuantResult, Threshold};
+pub use winning::Winning;
+
+/// Why synthesis failed (all of these are problems with the input).
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum SynthError {
+    /// The formula mentions a proposition that is not a label of the model.
+    #[error("the formula's proposition `{name}` is not a label of the model")]
+    #[diagnostic(
+        code(shieldc::unknown_proposition),
+        help("the model's labels are: {labels}")
+    )]
+    UnknownProposition {
+        /// The proposition.
+        name: String,
+        /// The model's labels, comma separated.
+        labels: String,
+    },
+    /// More than 64 atomic propositions.
+    #[error("the formula has {0} atomic propositions; at most 64 are supported")]
+    #[diagnostic(code(shieldc::too_many_propositions))]
+    TooManyPropositions(usize),
+    /// More action names than a table can hold.
+    #[error("the model has {0} action names; a shield table holds at most 32")]
+    #[diagnostic(
+        code(shieldc::too_many_actions),
+        help("merge actions in the model or split the shield")
+    )]
+    TooManyActions(usize),
+    /// The model has no initial state.
+    #[error("the model has no initial state")]
+    #[diagnostic(code(shieldc::no_initial_state))]
+    NoInitialState,
+    /// The product (or its transition count) does not fit 32-bit indices.
+    #[error("the product is too large: {0}")]
+    #[diagnostic(code(shieldc::too_large))]
+    TooLarge(String),
+    /// The model or DFA arrays are inconsistent (a bug in a front end or a
+    /// hand-built value).
+    #[error("malformed input: {0}")]
+    #[diagnostic(code(shieldc::malformed))]
+    Malformed(String),
+    /// A probability option is out of range.
+    #[error("invalid option: {0}")]
+    #[diagnostic(code(shieldc::invalid_option))]
+    InvalidOption(String),
+}
+
+/// Observes long phases (for progress bars). All methods default to no-ops.
+pub trait Progress {
+    /// A phase starts; `total` is its expected amount of work, if known.
+    fn start(&mut self, _phase: &'static str, _total: Option<u64>) {}
+    /// `done` units of the current phase are finished.
+    fn update(&mut self, _done: u64) {}
+    /// The current phase is over.
+    fn finish(&mut self) {}
+}
+
+/// A [`Progress`] that shows nothing.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {}
+
+/// What to compute besides the qualitative winning region.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Probabilistic shield settings; `None` for the qualitative shield.
+    pub quant: Option<QuantOptions>,
+}
+
+/// Wall-clock time of each phase.
+#[derive(Debug, Clone, Default)]
+pub struct Timings {
+    /// Binding propositions, letter classes and action groups.
+    pub prepare: Duration,
+    /// Product exploration.
+    pub product: Duration,
+    /// Winning region and allowed actions.
+    pub winning: Duration,
+    /// Value iteration (zero without a probabilistic shield).
+    pub quant: Duration,
+}
+
+/// Everything synthesis computed, enough to emit, dump or explain a shield.
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    /// Letter class of every model state.
+    pub state_class: Vec<u32>,
+    /// Choices grouped by action name.
+    pub groups: ActionGroups,
+    /// The reachable product.
+    pub product: Product,
+    /// Winning region, allowed masks and removal ranks.
+    pub winning: Winning,
+    /// Probabilistic values and thresholded masks, when asked for.
+    pub quant: Option<QuantResult>,
+    /// Time per phase.
+    pub timings: Timings,
+}
+
+/// Summary numbers of a synthesis run (what `compile` and `solve` print).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Summary {
+    /// DFA states.
+    pub dfa_states: u32,
+    /// Model states.
+    pub model_states: u32,
+    /// Model transitions.
+    pub model_transitions: u64,
+    /// Reachable product states.
+    pub product_states: u64,
+    /// Product transitions (of expanded, non-bad states).
+    pub product_transitions: u64,
+    /// Winning product states.
+    pub winning_states: u64,
+    /// Winning (product state, allowed action) pairs.
+    pub winning_pairs: u64,
+    /// Number of actions (names) of the table.
+    pub actions: u32,
+    /// Whether every initial product state is winning (allowed by the table).
+    pub initial_winning: bool,
+}
+
+impl Synthesis {
+    /// The allowed-action mask of product state `p` as the table will store
+    /// it: the thresholded probabilistic mask when a threshold is set,
+    /// otherwise the maximally permissive winning mask.
+    pub fn table_mask(&self, p: u32) -> u32 {
+        match &self.quant {
+            Some(q) if q.masks.is_some() => q.masks.as_ref().map_or(0, |m| m[p as usize]),
+            _ => self.winning.allowed[p as usize],
+        }
+    }
+
+    /// The summary numbers.
+    pub fn summary(&self, mdp: &Mdp, dfa: &Dfa) -> Summary {
+        let n = self.product.num_states();
+        let mut winning_states = 0u64;
+        let mut winning_pairs = 0u64;
+        for p in 0..n {
+            let m = self.table_mask(p);
+            if m != 0 {
+                winning_states += 1;
+                winning_pairs += m.count_ones() as u64;
+            }
+        }
+        Summary {
+            dfa_states: dfa.num_states,
+            model_states: mdp.num_states,
+            model_transitions: mdp.num_transitions() as u64,
+            product_states: n as u64,
+            product_transitions: self.product.num_transitions() as u64,
+            winning_states,
+            winning_pairs,
+            actions: mdp.action_names.len() as u32,
+            initial_winning: self.initial_winning(),
+        }
+    }
+
+    /// Whether every initial product state has a non-empty table mask.
+    pub fn initial_winning(&self) -> bool {
+        self.product
+            .initial
+            .iter()
+            .all(|&p| self.table_mask(p) != 0)
+    }
+}
+
+/// Runs the whole synthesis: letters, groups, product, winning region and,
+/// when `options.quant` is set, the probabilistic values.
+pub fn synthesize(
+    mdp: &Mdp,
+    dfa: &Dfa,
+    options: &Options,
+    progress: &mut dyn Progress,
+) -> Result<Synthesis, SynthError> {
+    let t0 = Instant::now();
+    validate(mdp, dfa)?;
+    if mdp.action_names.len() > shield_core::MAX_ACTIONS {
+        return Err(SynthError::TooManyActions(mdp.action_names.len()));
+    }
+    let state_class = letters::state_classes(mdp, dfa)?;
+    let groups = ActionGroups::new(mdp);
+    let prepare = t0.elapsed();
+
+    let t1 = Instant::now();
+    let product = Product::explore(mdp, dfa, &state_class, progress)?;
+    let product_time = t1.elapsed();
+
+    let t2 = Instant::now();
+    let winning = Winning::compute(mdp, &groups, &product, progress)?;
+    let winning_time = t2.elapsed();
+
+    let t3 = Instant::now();
+    let quant = match &options.quant {
+        Some(q) => Some(quant::compute(
+            mdp, &groups, &product, &winning, q, progress,
+        )?),
+        None => None,
+    };
+    let quant_time = t3.elapsed();
+
+    Ok(Synthesis {
+        state_class,
+        groups,
+        product,
+        winning,
+        quant,
+        timings: Timings {
+            prepare,
+            product: product_time,
+            winning: winning_time,
+            quant: quant_time,
+        },
+    })
+}
+
+/// Checks the structural invariants of the CSR arrays and the DFA that the
+/// engine indexes without further checks.
+pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
+    let bad = |m: &str| Err(SynthError::Malformed(m.to_string()));
+    let n = mdp.num_states as usize;
+    if mdp.initial.is_empty() {
+        return Err(SynthError::NoInitialState);
+    }
+    if mdp.state_choices.len() != n + 1 || mdp.state_choices.first() != Some(&0) {
+        return bad("state_choices must have num_states + 1 entries starting at 0");
+    }
+    if mdp.state_choices.windows(2).any(|w| w[0] > w[1]) {
+        return bad("state_choices is not monotone");
+    }
+    let nc = mdp.choice_action.len();
+    if mdp.state_choices[n] as usize != nc || mdp.choice_trans.len() != nc + 1 {
+        return bad("choice arrays do not match state_choices");
+    }
+    if mdp.choice_trans.first() != Some(&0) || mdp.choice_trans.windows(2).any(|w| w[0] > w[1]) {
+        return bad("choice_trans is not monotone from 0");
+    }
+    let nt = mdp.succ.len();
+    if mdp.choice_trans[nc] as usize != nt || mdp.prob.len() != nt {
+        return bad("transition arrays do not match choice_trans");
+    }
+    if mdp.succ.iter().any(|&s| s >= mdp.num_states)
+        || mdp.initial.iter().any(|&s| s >= mdp.num_states)
+    {
+        return bad("a successor or initial state is out of range");
+    }
+    if mdp.prob.iter().any(|&p| !(p > 0.0 && p <= 1.0)) {
+        return bad("a transition probability is not in (0, 1]");
+    }
+    if mdp
+        .choice_action
+        .iter()
+        .any(|&a| a as usize >= mdp.action_names.len())
+    {
+        return bad("a choice's action index is out of range");
+    }
+    let q = dfa.num_states as usize;
+    let c = dfa.num_classes as usize;
+    if q == 0
+        || c == 0
+        || dfa.bad.len() != q
+        || dfa.delta.len() != q * c
+        || dfa.initial as usize >= q
+    {
+        return bad("DFA arrays do not match its dimensions");
+    }
+    if dfa.delta.iter().any(|&t| t as usize >= q) || dfa.classes.cubes.len() != c {
+        return bad("DFA transition or class out of range");
+    }
+    Ok(())
+}

@@ -1,0 +1,452 @@
+//! Probabilistic shields: per product state and action name, the maximal
+//! probability of staying safe after taking that action.
+//!
+//! With the name semantics of the [module docs](super), the value of name
+//! `a` in product state `p` is `min_{c ∈ a} Σ_t P(t) · x(succ t)` and the
+//! state value is `x(p) = max_a value(p, a)`, with `x = 1` on the winning
+//! region and `x = 0` on bad states. With one choice per name this is
+//! `Pmax[G ¬bad]` of the product MDP after the action.
+//!
+//! # Soundness
+//!
+//! * **Unbounded** (`G ¬bad`): interval iteration. `lo` starts at 0 and `hi`
+//!   at 1 outside the winning region `W`; both are updated in place
+//!   (Gauss–Seidel, which keeps them monotone). `lo` converges to the
+//!   least fixed point, which is the value because every bottom component
+//!   of a play that never reaches bad lies in `W` (a safe end component is
+//!   almost-surely winning, hence in `W`); `hi` converges to the value
+//!   because `1 - hi` is the least fixed point of the reachability of bad.
+//!   States that cannot reach `W` (computed exactly by a graph pass) have
+//!   value 0. Iteration stops when `hi - lo ≤ precision` on every state.
+//! * **Finite horizon** `G≤H ¬bad`: `H` exact backward steps.
+//! * Floating-point rounding: every computed lower bound is lowered and every
+//!   upper bound raised by [`ROUNDING_MARGIN`]; values known exactly by the
+//!   graph analysis (1 for an allowed action of a winning state, 0 for bad
+//!   states) are stored exactly.
+//!
+//! # Thresholds
+//!
+//! * [`Threshold::Absolute`] `ε`: allow `a` iff `lo(p, a) ≥ 1 − ε`.
+//! * [`Threshold::Relative`] `δ` (Jansen et al.): allow `a` iff
+//!   `lo(p, a) ≥ δ · max_b hi(p, b)`, and always the actions with the best
+//!   lower bound (so a relative shield never leaves a state without action).
+//!
+//! Both decisions use the lower bound of the action and the upper bound of
+//! the comparison value, so an imprecise solution can only block more.
+
+use crate::model::Mdp;
+
+use super::groups::ActionGroups;
+use super::product::{first_trans, Product};
+use super::winning::Winning;
+use super::{Progress, SynthError};
+
+/// Subtracted from computed lower bounds (added to upper bounds) to absorb
+/// floating-point rounding of the sums.
+pub const ROUNDING_MARGIN: f64 = 1e-12;
+
+/// How the probabilistic shield turns values into allowed sets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// Compute the values only (for `solve --quantitative` and the run-time
+    /// section); the allowed sets stay the qualitative ones.
+    None,
+    /// Allow the actions whose value is at least `1 − ε`.
+    Absolute(f64),
+    /// Allow the actions whose value is at least `δ ×` the best action's.
+    Relative(f64),
+}
+
+/// Settings of the probabilistic computation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuantOptions {
+    /// Threshold for the allowed sets.
+    pub threshold: Threshold,
+    /// `Some(H)` for `Pmax[G≤H ¬bad]`, `None` for `G ¬bad`.
+    pub horizon: Option<u32>,
+    /// Absolute precision `hi − lo` at which interval iteration stops.
+    pub precision: f64,
+    /// Give up (with an error) after this many sweeps.
+    pub max_sweeps: u64,
+}
+
+impl Default for QuantOptions {
+    fn default() -> Self {
+        QuantOptions {
+            threshold: Threshold::None,
+            horizon: None,
+            precision: 1e-6,
+            max_sweeps: 1_000_000,
+        }
+    }
+}
+
+/// Values per product group (product state × action name of its model
+/// state, indexed like [`Winning`]'s groups: `group_start[p] + i` for the
+/// `i`-th group of `p`'s model state).
+#[derive(Debug, Clone, Default)]
+pub struct QuantResult {
+    /// Group ranges per product state (`num_states + 1` entries).
+    pub group_start: Vec<u32>,
+    /// Lower bound of each group's value.
+    pub lo: Vec<f64>,
+    /// Upper bound of each group's value.
+    pub hi: Vec<f64>,
+    /// Lower bound of each product state's value.
+    pub state_lo: Vec<f64>,
+    /// Upper bound of each product state's value.
+    pub state_hi: Vec<f64>,
+    /// Thresholded allowed masks, when a threshold was set.
+    pub masks: Option<Vec<u32>>,
+    /// The horizon (`None`: unbounded).
+    pub horizon: Option<u32>,
+    /// Sweeps (unbounded) or steps (finite horizon) performed.
+    pub sweeps: u64,
+    /// The largest `hi − lo` over all states at the end.
+    pub max_gap: f64,
+}
+
+impl QuantResult {
+    /// The value bounds of action `a` in product state `p`, `None` when `p`'s
+    /// model state has no choice named `a` (or `p` is bad).
+    pub fn action_value(
+        &self,
+        groups: &ActionGroups,
+        product: &Product,
+        p: u32,
+        a: u32,
+    ) -> Option<(f64, f64)> {
+        let s = product.model_state[p as usize];
+        let base = self.group_start[p as usize] as usize;
+        let len = self.group_start[p as usize + 1] as usize - base;
+        let gs = groups.of_state(s);
+        gs.take(len)
+            .enumerate()
+            .find(|&(_, g)| groups.group_action[g] == a)
+            .map(|(i, _)| (self.lo[base + i], self.hi[base + i]))
+    }
+
+    /// `floor(lo · 65535)` of action `a` in product state `p` (0 when the
+    /// action is not available): the table's conservative quantised value.
+    pub fn quantised(&self, groups: &ActionGroups, product: &Product, p: u32, a: u32) -> u16 {
+        self.action_value(groups, product, p, a)
+            .map_or(0, |(lo, _)| quantise_down(lo))
+    }
+}
+
+/// `floor(v · 65535)`, clamped to `0..=65535`.
+pub fn quantise_down(v: f64) -> u16 {
+    (v.clamp(0.0, 1.0) * 65535.0).floor() as u16
+}
+
+/// The value of each group of expanded product state `p` under state values
+/// `x`, written to `out` (one entry per group).
+fn group_values(
+    mdp: &Mdp,
+    groups: &ActionGroups,
+    product: &Product,
+    p: usize,
+    x: &[f64],
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    let s = product.model_state[p];
+    let first = first_trans(mdp, s);
+    let base = product.trans_start[p] as usize;
+    for g in groups.of_state(s) {
+        let mut v = f64::INFINITY;
+        for &c in groups.choices(g) {
+            let mut sum = 0.0;
+            for t in mdp.transitions(c as usize) {
+                sum += mdp.prob[t] * x[product.succ[base + (t - first)] as usize];
+            }
+            v = v.min(sum);
+        }
+        out.push(v);
+    }
+}
+
+/// The states that can reach the winning region with positive probability
+/// whatever the same-named choices do: the least `Z ⊇ W` closed under "some
+/// name all of whose choices have a successor in `Z`". Naive rounds are not
+/// needed: a worklist over reverse edges with a per-(state, choice) flag and
+/// a per-group counter keeps it linear.
+fn can_reach_winning(
+    mdp: &Mdp,
+    groups: &ActionGroups,
+    product: &Product,
+    winning: &Winning,
+) -> Vec<bool> {
+    let n = product.num_states() as usize;
+    // Product choice instances: `pc_start[p] + (c - state_choices[s])`.
+    let mut pc_start = Vec::with_capacity(n + 1);
+    pc_start.push(0usize);
+    for p in 0..n {
+        let k = if product.bad[p] {
+            0
+        } else {
+            mdp.choices(product.model_state[p]).len()
+        };
+        pc_start.push(pc_start[p] + k);
+    }
+    let npc = pc_start[n];
+    let mut rev_start = vec![0usize; n + 1];
+    for &t in &product.succ {
+        rev_start[t as usize + 1] += 1;
+    }
+    for i in 0..n {
+        rev_start[i + 1] += rev_start[i];
+    }
+    let mut fill = rev_start.clone();
+    let mut rev = vec![0u32; product.succ.len()];
+    let mut pc_state = vec![0u32; npc];
+    let mut pc_choice = vec![0u32; npc];
+    for p in 0..n {
+        if product.bad[p] {
+            continue;
+        }
+        let s = product.model_state[p];
+        let first = first_trans(mdp, s);
+        let c0 = mdp.state_choices[s as usize] as usize;
+        let base = product.trans_start[p] as usize;
+        for c in mdp.choices(s) {
+            let pc = pc_start[p] + (c - c0);
+            pc_state[pc] = p as u32;
+            pc_choice[pc] = c as u32;
+            for t in mdp.transitions(c) {
+                let target = product.succ[base + (t - first)] as usize;
+                rev[fill[target]] = pc as u32;
+                fill[target] += 1;
+            }
+        }
+    }
+    drop(fill);
+    // Per product group: choices not yet known to reach Z.
+    let mut pending: std::collections::HashMap<(u32, u32), u32> = Default::default();
+    let mut pc_hit = vec![false; npc];
+    let mut in_z = vec![false; n];
+    let mut queue: Vec<u32> = Vec::new();
+    for p in 0..n {
+        if winning.winning[p] {
+            in_z[p] = true;
+            queue.push(p as u32);
+        }
+    }
+    let mut head = 0;
+    while head < queue.len() {
+        let x = queue[head] as usize;
+        head += 1;
+        for &pc in &rev[rev_start[x]..rev_start[x + 1]] {
+            let pc = pc as usize;
+            if pc_hit[pc] {
+                continue;
+            }
+            pc_hit[pc] = true;
+            let p = pc_state[pc];
+            if in_z[p as usize] {
+                continue;
+            }
+            let g = groups.choice_group[pc_choice[pc] as usize];
+            let left = pending
+                .entry((p, g))
+                .or_insert(groups.choices(g as usize).len() as u32);
+            *left -= 1;
+            if *left == 0 {
+                in_z[p as usize] = true;
+                queue.push(p);
+            }
+        }
+    }
+    in_z
+}
+
+/// Computes the values and, with a threshold, the allowed masks.
+pub fn compute(
+    mdp: &Mdp,
+    groups: &ActionGroups,
+    product: &Product,
+    winning: &Winning,
+    options: &QuantOptions,
+    progress: &mut dyn Progress,
+) -> Result<QuantResult, SynthError> {
+    if !(options.precision > 0.0 && options.precision < 1.0) {
+        return Err(SynthError::InvalidOption(format!(
+            "precision {} must be in (0, 1)",
+            options.precision
+        )));
+    }
+    match options.threshold {
+        Threshold::Absolute(e) if !(0.0..=1.0).contains(&e) => {
+            return Err(SynthError::InvalidOption(format!(
+                "risk {e} must be in [0, 1]"
+            )))
+        }
+        Threshold::Relative(d) if !(0.0..=1.0).contains(&d) => {
+            return Err(SynthError::InvalidOption(format!(
+                "relative threshold {d} must be in [0, 1]"
+            )))
+        }
+        _ => {}
+    }
+    if options.horizon == Some(0) {
+        return Err(SynthError::InvalidOption(
+            "the horizon must be at least 1".into(),
+        ));
+    }
+    let n = product.num_states() as usize;
+    let mut lo = vec![0.0f64; n];
+    let mut hi = vec![0.0f64; n];
+    let mut sweeps = 0u64;
+    let mut buf = Vec::new();
+    let mut buf2 = Vec::new();
+
+    match options.horizon {
+        None => {
+            let reach = can_reach_winning(mdp, groups, product, winning);
+            let mut maybe = Vec::new();
+            for p in 0..n {
+                if winning.winning[p] {
+                    lo[p] = 1.0;
+                    hi[p] = 1.0;
+                } else if !product.bad[p] && reach[p] {
+                    hi[p] = 1.0;
+                    maybe.push(p);
+                }
+            }
+            // Successors usually have larger ids (breadth-first numbering),
+            // so a descending sweep propagates values backwards quickly.
+            maybe.reverse();
+            progress.start("interval iteration", None);
+            loop {
+                let mut gap = 0.0f64;
+                for &p in &maybe {
+                    group_values(mdp, groups, product, p, &lo, &mut buf);
+                    group_values(mdp, groups, product, p, &hi, &mut buf2);
+                    let l = buf.iter().copied().fold(0.0, f64::max);
+                    let h = buf2.iter().copied().fold(0.0, f64::max);
+                    // Monotone by construction; the max/min guard against
+                    // rounding moving a bound the wrong way.
+                    lo[p] = lo[p].max(l);
+                    hi[p] = hi[p].min(h);
+                    gap = gap.max(hi[p] - lo[p]);
+                }
+                sweeps += 1;
+                progress.update(sweeps);
+                if gap <= options.precision {
+                    break;
+                }
+                if sweeps >= options.max_sweeps {
+                    return Err(SynthError::InvalidOption(format!(
+                        "interval iteration did not reach precision {} in {} sweeps (gap {gap})",
+                        options.precision, sweeps
+                    )));
+                }
+            }
+            progress.finish();
+        }
+        Some(h) => {
+            progress.start("finite-horizon iteration", Some(h as u64));
+            // V_0 = 1 on non-bad states; V_k = max_a value under V_{k-1}.
+            for p in 0..n {
+                lo[p] = if product.bad[p] { 0.0 } else { 1.0 };
+            }
+            let mut next = lo.clone();
+            for _ in 1..h {
+                for p in 0..n {
+                    if product.bad[p] || winning.winning[p] {
+                        continue;
+                    }
+                    group_values(mdp, groups, product, p, &lo, &mut buf);
+                    next[p] = buf.iter().copied().fold(0.0, f64::max);
+                }
+                std::mem::swap(&mut lo, &mut next);
+                sweeps += 1;
+                progress.update(sweeps);
+            }
+            hi.clone_from(&lo);
+            progress.finish();
+        }
+    }
+
+    // Per-group values from the final state values.
+    let mut group_start = Vec::with_capacity(n + 1);
+    group_start.push(0u32);
+    let mut glo = Vec::new();
+    let mut ghi = Vec::new();
+    for p in 0..n {
+        if !product.bad[p] {
+            let s = product.model_state[p];
+            group_values(mdp, groups, product, p, &lo, &mut buf);
+            group_values(mdp, groups, product, p, &hi, &mut buf2);
+            for (i, g) in groups.of_state(s).enumerate() {
+                let a = groups.group_action[g];
+                if winning.winning[p] && winning.allowed[p] & (1 << a) != 0 {
+                    // Known exactly: the action keeps the play inside W.
+                    glo.push(1.0);
+                    ghi.push(1.0);
+                } else {
+                    glo.push((buf[i] - ROUNDING_MARGIN).clamp(0.0, 1.0));
+                    ghi.push((buf2[i] + ROUNDING_MARGIN).clamp(0.0, 1.0));
+                }
+            }
+        }
+        group_start.push(glo.len() as u32);
+    }
+    let mut state_lo = vec![0.0; n];
+    let mut state_hi = vec![0.0; n];
+    for p in 0..n {
+        let r = group_start[p] as usize..group_start[p + 1] as usize;
+        state_lo[p] = glo[r.clone()].iter().copied().fold(0.0, f64::max);
+        state_hi[p] = ghi[r].iter().copied().fold(0.0, f64::max);
+    }
+    let max_gap = (0..n)
+        .map(|p| state_hi[p] - state_lo[p])
+        .fold(0.0, f64::max);
+
+    let masks = match options.threshold {
+        Threshold::None => None,
+        t => Some(
+            (0..n)
+                .map(|p| {
+                    let r = group_start[p] as usize..group_start[p + 1] as usize;
+                    let gs = groups.of_state(product.model_state[p]);
+                    threshold_mask(
+                        t,
+                        &glo[r.clone()],
+                        &ghi[r],
+                        gs.map(|g| groups.group_action[g]),
+                    )
+                })
+                .collect(),
+        ),
+    };
+    Ok(QuantResult {
+        group_start,
+        lo: glo,
+        hi: ghi,
+        state_lo,
+        state_hi,
+        masks,
+        horizon: options.horizon,
+        sweeps,
+        max_gap,
+    })
+}
+
+/// The allowed mask of one state from its groups' bounds.
+fn threshold_mask(t: Threshold, lo: &[f64], hi: &[f64], actions: impl Iterator<Item = u32>) -> u32 {
+    let best_hi = hi.iter().copied().fold(0.0, f64::max);
+    let best_lo = lo.iter().copied().fold(0.0, f64::max);
+    let mut mask = 0;
+    for (i, a) in actions.enumerate() {
+        let ok = match t {
+            Threshold::None => false,
+            Threshold::Absolute(eps) => lo[i] >= 1.0 - eps,
+            Threshold::Relative(delta) => lo[i] >= delta * best_hi || lo[i] == best_lo,
+        };
+        if ok {
+            mask |= 1 << a;
+        }
+    }
+    mask
+}
