@@ -1,7 +1,53 @@
-//! `cargo xtask cross`: cross-checks shield-core for the Cortex-M targets.
+//! `cargo xtask cross`: builds shield-core for every supported Cortex-M
+//! target, and the gateway firmware for the real board (STM32F407 with
+//! bxCAN), so that the no_std crate is known to compile for each core and
+//! the firmware for a real controller.
 
-/// Builds shield-core for every supported bare-metal target.
+use crate::toolchain;
+
+/// The bare-metal targets shield-core supports: Cortex-M0/M0+ (v6-M),
+/// M3 (v7-M), M4F/M7F (v7E-M with FPU) and M33F (v8-M Mainline with FPU).
+pub const TARGETS: [&str; 4] = [
+    "thumbv6m-none-eabi",
+    "thumbv7m-none-eabi",
+    "thumbv7em-none-eabihf",
+    "thumbv8m.main-none-eabihf",
+];
+
+/// Builds shield-core (plain and with `defmt`) for [`TARGETS`] and the
+/// gateway for the STM32F407.
 pub fn run() -> Result<(), String> {
-    println!("cross: not implemented yet");
+    for target in TARGETS {
+        println!(
+            "cross: shield-core for {target} ({:?} route)",
+            toolchain::route_for(target)
+        );
+        for features in [None, Some("shield-core/defmt")] {
+            let mut cmd = toolchain::cargo_build(target)?;
+            cmd.args(["--release", "-p", "shield-core"]);
+            if let Some(f) = features {
+                cmd.args(["--features", f]);
+            }
+            toolchain::run(&mut cmd)?;
+        }
+    }
+    build_real_board()?;
+    println!("cross: shield-core builds for {}", TARGETS.join(", "));
     Ok(())
+}
+
+/// The gateway for the real board: STM32F407 (bxCAN1), Cortex-M4F.
+pub fn build_real_board() -> Result<(), String> {
+    let target = "thumbv7em-none-eabihf";
+    println!("cross: gateway firmware for stm32f407 (bxCAN)");
+    let mut cmd = toolchain::cargo_build(target)?;
+    cmd.args([
+        "--release",
+        "-p",
+        "shield-gateway",
+        "--no-default-features",
+        "--features",
+        "stm32f407",
+    ]);
+    toolchain::run(&mut cmd)
 }

@@ -1,7 +1,490 @@
-//! `cargo xtask qemu`: on-target tests under QEMU.
+//! `cargo xtask qemu`: on-target tests under QEMU, on the Cortex-M4F
+//! (`mps2-an386`) and the Cortex-M3 (`mps2-an385`).
+//!
+//! For each board it
+//! 1. builds the test firmware (`firmware/qemu-tests`) for the board;
+//! 2. generates tables with `shield_core::writer` (valid ones of several
+//!    shapes and corrupted images), and for each valid one a script whose
+//!    expected results the host computes with its own shield-core;
+//! 3. runs `shield-check` once per table, the table placed in the board's
+//!    `TABLE` flash region and the script in `SCRIPT` by `-device loader`,
+//!    and checks that the target loaded (or rejected) the table as the host
+//!    did and reproduced every result;
+//! 4. runs `step-count` under an instruction trace and checks that every
+//!    call of `Shield::observe` and of `Shield::filter` executes the same
+//!    number of instructions (constant time), printing the counts;
+//! 5. prints the firmware's flash and RAM footprint.
+//!
+//! It prints `N passed, N failed` per board and in total, and fails when
+//! any test failed.
 
-/// Runs the on-target test suites under QEMU.
+mod elf;
+mod script;
+mod tables;
+mod trace;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use shield_core::Table;
+
+use crate::toolchain;
+
+/// A QEMU board the tests run on.
+#[derive(Debug, Clone, Copy)]
+pub struct Board {
+    /// QEMU machine and the firmware feature of the same name.
+    pub machine: &'static str,
+    /// QEMU `-cpu`.
+    pub cpu: &'static str,
+    /// Rust target.
+    pub target: &'static str,
+}
+
+/// The QEMU boards: Cortex-M4F first (the default), then Cortex-M3.
+pub const BOARDS: [Board; 2] = [
+    Board {
+        machine: "mps2-an386",
+        cpu: "cortex-m4",
+        target: "thumbv7em-none-eabihf",
+    },
+    Board {
+        machine: "mps2-an385",
+        cpu: "cortex-m3",
+        target: "thumbv7m-none-eabi",
+    },
+];
+
+/// `TABLE` in `firmware/boards/memory/mps2.x`.
+pub const TABLE_ADDR: u32 = 0x0003_0000;
+/// Length of the `TABLE` region.
+pub const TABLE_LEN: usize = 64 * 1024;
+/// `SCRIPT` in `firmware/boards/memory/mps2.x`.
+const SCRIPT_ADDR: u32 = 0x0004_0000;
+/// Length of the `SCRIPT` region.
+const SCRIPT_LEN: usize = 256 * 1024;
+/// Target for `observe` + `filter` on Cortex-M4.
+const STEP_BUDGET_M4: u64 = 40;
+/// Longest a single QEMU run may take.
+const QEMU_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// The outcome of one test.
+struct Outcome {
+    name: String,
+    result: Result<String, String>,
+}
+
+/// Runs every on-target test on every board.
 pub fn run() -> Result<(), String> {
-    println!("qemu: not implemented yet");
-    Ok(())
+    let started = Instant::now();
+    ensure_qemu()?;
+    let work = toolchain::firmware_target_dir().join("qemu-work");
+    std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
+    let cases = cases()?;
+    let (mut passed, mut failed) = (0usize, 0usize);
+    for board in BOARDS {
+        println!("\n==> qemu: {} ({})", board.machine, board.target);
+        build_tests(board)?;
+        let dir = work.join(board.machine);
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut outcomes = Vec::new();
+        for case in &cases {
+            outcomes.push(Outcome {
+                name: format!("shield-check: {}", case.name),
+                result: run_check(board, &dir, case),
+            });
+        }
+        for case in cases.iter().filter(|c| c.count_steps) {
+            outcomes.push(Outcome {
+                name: format!("step-count: {}", case.name),
+                result: run_step_count(board, &dir, case),
+            });
+        }
+        outcomes.push(Outcome {
+            name: "footprint of the test firmware".into(),
+            result: report_footprint(board),
+        });
+        let (p, f) = report(board, &outcomes);
+        passed += p;
+        failed += f;
+    }
+    println!("\nqemu: all boards in {:.1?}", started.elapsed());
+    println!("qemu: {passed} passed, {failed} failed");
+    if failed == 0 {
+        Ok(())
+    } else {
+        Err(format!("{failed} on-target test(s) failed"))
+    }
+}
+
+/// Prints each outcome and the board's `N passed, N failed` line.
+fn report(board: Board, outcomes: &[Outcome]) -> (usize, usize) {
+    let (mut p, mut f) = (0, 0);
+    for o in outcomes {
+        match &o.result {
+            Ok(detail) => {
+                p += 1;
+                println!("  ok    {} — {detail}", o.name);
+            }
+            Err(why) => {
+                f += 1;
+                println!(
+                    "  FAIL  {}\n        {}",
+                    o.name,
+                    why.replace('\n', "\n        ")
+                );
+            }
+        }
+    }
+    println!("{}: {p} passed, {f} failed", board.machine);
+    (p, f)
+}
+
+fn ensure_qemu() -> Result<(), String> {
+    if BOARDS
+        .iter()
+        .any(|b| toolchain::route_for(b.target) == toolchain::Route::DebianBuildStd)
+    {
+        toolchain::ensure_debian_tools()?;
+    }
+    let found = Command::new("qemu-system-arm")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if found {
+        Ok(())
+    } else {
+        Err("qemu-system-arm not found (Debian: apt-get install qemu-system-arm)".into())
+    }
+}
+
+/// Builds the test firmware for `board`.
+fn build_tests(board: Board) -> Result<(), String> {
+    let mut cmd = toolchain::cargo_build(board.target)?;
+    cmd.args([
+        "--release",
+        "-p",
+        "qemu-tests",
+        "--features",
+        &format!("qemu-tests/{}", board.machine),
+    ]);
+    toolchain::run(&mut cmd)
+}
+
+/// One table the tests load.
+struct Case {
+    name: String,
+    /// The bytes placed at the start of the `TABLE` region.
+    table: Vec<u8>,
+    /// The script for `shield-check` (valid tables only).
+    script: Option<(Vec<u8>, u32)>,
+    /// The line the target must print for the load: the host's own result.
+    expect_load: String,
+    /// Whether the instruction-count test runs on this table.
+    count_steps: bool,
+}
+
+/// The slot contents QEMU presents: the table, then zeroed memory.
+fn slot(table: &[u8]) -> Vec<u8> {
+    let mut s = table.to_vec();
+    s.resize(TABLE_LEN.max(table.len()), 0);
+    s
+}
+
+/// What `shield-check` prints for loading `table` from its slot, computed
+/// with the host's loader.
+fn expected_load(table: &[u8]) -> String {
+    let region = slot(table);
+    let line = match Table::from_prefix(&region) {
+        Ok(t) => format!(
+            "load: Ok(S={}, Q={}, K={})",
+            t.num_states(),
+            t.dfa_states(),
+            t.num_actions()
+        ),
+        Err(e) => format!("load: Err({e:?})"),
+    };
+    line
+}
+
+/// The tables of the tests.
+fn cases() -> Result<Vec<Case>, String> {
+    use tables::Shape;
+    let shapes = [
+        (
+            "random S=10 Q=4 K=5 with safety values",
+            Shape {
+                states: 10,
+                classes: 3,
+                dfa: 4,
+                bad: 1,
+                actions: 5,
+                masks: 6,
+                shuffled_orders: false,
+                quant: true,
+            },
+            true,
+        ),
+        (
+            "random S=60 Q=9 K=32 shuffled fallback orders",
+            Shape {
+                states: 60,
+                classes: 7,
+                dfa: 9,
+                bad: 2,
+                actions: 32,
+                masks: 40,
+                shuffled_orders: true,
+                quant: false,
+            },
+            // 61 × 61 state pairs × 35 proposals would trace for minutes;
+            // the two smaller tables cover the same code.
+            false,
+        ),
+        (
+            "minimal S=1 Q=1 K=1",
+            Shape {
+                states: 1,
+                classes: 1,
+                dfa: 1,
+                bad: 0,
+                actions: 1,
+                masks: 1,
+                shuffled_orders: false,
+                quant: false,
+            },
+            false,
+        ),
+    ];
+    let max_steps = (SCRIPT_LEN - 8) / 12;
+    let mut cases = Vec::new();
+    let mut valid = vec![(
+        "example (2 states, stay/go)".to_string(),
+        shield_core::example_table(),
+        true,
+    )];
+    for (i, (name, shape, count)) in shapes.into_iter().enumerate() {
+        valid.push((
+            name.to_string(),
+            tables::generate(shape, 0x5eed + i as u64)?,
+            count,
+        ));
+    }
+    for (i, (name, table, count_steps)) in valid.iter().enumerate() {
+        if table.len() > TABLE_LEN {
+            return Err(format!("test table `{name}` does not fit the TABLE region"));
+        }
+        let parsed = Table::from_bytes(table).map_err(|e| format!("{name}: {e}"))?;
+        let script = script::build(&parsed, 0xabc + i as u64, max_steps.min(12_000));
+        cases.push(Case {
+            name: name.clone(),
+            expect_load: expected_load(table),
+            table: table.clone(),
+            script: Some(script),
+            count_steps: *count_steps,
+        });
+    }
+    for (name, bytes) in tables::corruptions(&valid[1].1, TABLE_LEN)? {
+        let expect_load = expected_load(&bytes);
+        if !expect_load.starts_with("load: Err(") {
+            return Err(format!(
+                "corruption `{name}` is accepted by the host loader"
+            ));
+        }
+        cases.push(Case {
+            name: format!("{name} → {}", expect_load.trim_start_matches("load: ")),
+            table: bytes,
+            script: None,
+            expect_load,
+            count_steps: false,
+        });
+    }
+    Ok(cases)
+}
+
+/// A file name for `name`.
+fn file_stem(name: &str) -> String {
+    name.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// `qemu-system-arm` for `board` running `elf` with `table` and `script`
+/// loaded into their regions.
+fn qemu(board: Board, elf: &Path, table: Option<&Path>, script: Option<&Path>) -> Command {
+    let mut cmd = Command::new("qemu-system-arm");
+    cmd.args(["-machine", board.machine, "-cpu", board.cpu])
+        .args(["-nographic", "-monitor", "none", "-serial", "none"])
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .arg("-kernel")
+        .arg(elf);
+    for (file, addr) in [(table, TABLE_ADDR), (script, SCRIPT_ADDR)] {
+        if let Some(f) = file {
+            cmd.arg("-device").arg(format!(
+                "loader,file={},addr={addr:#x},force-raw=on",
+                f.display()
+            ));
+        }
+    }
+    cmd
+}
+
+/// Runs `cmd` to completion (killed after [`QEMU_TIMEOUT`]), returning its
+/// exit status and stdout.
+fn run_qemu(mut cmd: Command, stdout_file: &Path) -> Result<(i32, String), String> {
+    let out = std::fs::File::create(stdout_file)
+        .map_err(|e| format!("{}: {e}", stdout_file.display()))?;
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("could not start qemu-system-arm: {e}"))?;
+    let started = Instant::now();
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) if started.elapsed() > QEMU_TIMEOUT => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!("QEMU did not finish within {QEMU_TIMEOUT:?}"));
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => return Err(format!("waiting for QEMU: {e}")),
+        }
+    };
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut stderr);
+    }
+    let stdout = std::fs::read_to_string(stdout_file)
+        .map_err(|e| format!("{}: {e}", stdout_file.display()))?;
+    match status.code() {
+        Some(code) => Ok((code, stdout)),
+        None => Err(format!("QEMU was killed by a signal; stderr: {stderr}")),
+    }
+}
+
+/// Runs `shield-check` on one case and compares with the host.
+fn run_check(board: Board, dir: &Path, case: &Case) -> Result<String, String> {
+    let stem = file_stem(&case.name);
+    let table_path = dir.join(format!("{stem}.table.bin"));
+    write(&table_path, &case.table)?;
+    let script_path = match &case.script {
+        Some((bytes, _)) => {
+            let p = dir.join(format!("{stem}.script.bin"));
+            write(&p, bytes)?;
+            Some(p)
+        }
+        None => None,
+    };
+    let elf = toolchain::firmware_binary(board.target, "shield-check");
+    let table_arg = (!case.table.is_empty()).then_some(table_path.as_path());
+    let cmd = qemu(board, &elf, table_arg, script_path.as_deref());
+    let (code, out) = run_qemu(cmd, &dir.join(format!("{stem}.out.txt")))?;
+    let load = out
+        .lines()
+        .find(|l| l.starts_with("load: "))
+        .ok_or_else(|| format!("no `load:` line in the output:\n{out}"))?;
+    if load != case.expect_load {
+        return Err(format!(
+            "target says `{load}`, host says `{}`",
+            case.expect_load
+        ));
+    }
+    let steps = case.script.as_ref().map_or(0, |(_, n)| *n);
+    let want = format!("checked {steps} steps, 0 mismatches");
+    if !out.lines().any(|l| l == want) || code != 0 {
+        return Err(format!(
+            "expected `{want}` and exit 0, got exit {code}:\n{}",
+            tail(&out, 20)
+        ));
+    }
+    Ok(if steps == 0 {
+        "rejected like on the host".to_string()
+    } else {
+        format!("{steps} steps match the host")
+    })
+}
+
+/// The last `n` lines of `s`.
+fn tail(s: &str, n: usize) -> String {
+    let lines: Vec<&str> = s.lines().collect();
+    lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+/// Runs `step-count` under the instruction trace and checks that every call
+/// of `observe` and of `filter` takes the same number of instructions.
+fn run_step_count(board: Board, dir: &Path, case: &Case) -> Result<String, String> {
+    let elf_path = toolchain::firmware_binary(board.target, "step-count");
+    let elf_bytes = elf::read(&elf_path)?;
+    let observe = elf::function(&elf_bytes, "6Shield7observe")?;
+    let filter = elf::function(&elf_bytes, "6Shield6filter")?;
+    let stem = file_stem(&case.name);
+    let table_path = dir.join(format!("{stem}.table.bin"));
+    write(&table_path, &case.table)?;
+    let log = dir.join(format!("{stem}.trace.log"));
+    let mut cmd = qemu(board, &elf_path, Some(&table_path), None);
+    cmd.args(["-singlestep", "-d", "exec,nochain", "-D"])
+        .arg(&log);
+    let (code, out) = run_qemu(cmd, &dir.join(format!("{stem}.count.txt")))?;
+    if code != 0 {
+        return Err(format!("step-count exited with {code}:\n{out}"));
+    }
+    let calls_line = out
+        .lines()
+        .find(|l| l.starts_with("calls: "))
+        .ok_or_else(|| format!("no `calls:` line:\n{out}"))?;
+    let trace_text =
+        std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let _ = std::fs::remove_file(&log); // large; the counts are what matter
+    let calls = trace::count_calls(&trace_text, &[observe, filter]);
+    let (obs, fil) = (&calls.counts[0], &calls.counts[1]);
+    let seen = format!("calls: observe={} filter={}", obs.len(), fil.len());
+    if seen != calls_line {
+        return Err(format!(
+            "the trace shows `{seen}`, the firmware made `{calls_line}`"
+        ));
+    }
+    let (d_obs, d_fil) = (trace::distinct(obs), trace::distinct(fil));
+    let summary = format!(
+        "observe {:?} + filter {:?} instructions over {} + {} calls (code {} + {} bytes)",
+        d_obs,
+        d_fil,
+        obs.len(),
+        fil.len(),
+        observe.len(),
+        filter.len()
+    );
+    if d_obs.len() != 1 || d_fil.len() != 1 {
+        return Err(format!("not constant time: {summary}"));
+    }
+    let total = d_obs[0] + d_fil[0];
+    println!(
+        "  step path on {}: observe = {} + filter = {} = {} instructions, same for all {} (state, proposal) calls",
+        board.cpu, d_obs[0], d_fil[0], total, fil.len()
+    );
+    if board.cpu == "cortex-m4" && total > STEP_BUDGET_M4 {
+        return Err(format!(
+            "{summary}: {total} instructions exceed the budget of {STEP_BUDGET_M4}"
+        ));
+    }
+    Ok(format!("{total} instructions per step; {summary}"))
+}
+
+/// Prints the flash/RAM footprint of the test firmware.
+fn report_footprint(board: Board) -> Result<String, String> {
+    let path: PathBuf = toolchain::firmware_binary(board.target, "shield-check");
+    let fp = elf::footprint(&elf::read(&path)?)?;
+    Ok(format!(
+        "shield-check: flash {} B, static RAM {} B",
+        fp.flash, fp.static_ram
+    ))
 }

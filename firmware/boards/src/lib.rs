@@ -1,0 +1,40 @@
+//! Board support of the shield firmware.
+//!
+//! One feature selects the board (and with it the `memory.x` that the linker
+//! uses):
+//!
+//! | feature      | board                      | core        | target                   |
+//! |--------------|----------------------------|-------------|--------------------------|
+//! | `mps2-an386` | ARM MPS2 + AN386 (QEMU)    | Cortex-M4F  | `thumbv7em-none-eabihf`  |
+//! | `mps2-an385` | ARM MPS2 + AN385 (QEMU)    | Cortex-M3   | `thumbv7m-none-eabi`     |
+//! | `stm32f407`  | STM32F407 with bxCAN1      | Cortex-M4F  | `thumbv7em-none-eabihf`  |
+//!
+//! Every board provides the same things to the firmware: the flash slot of
+//! the shield table ([`regions::table`]), a monotonic millisecond clock and
+//! an `embedded-hal` 1.0 `DelayNs`, an `OutputPin` for the intervention
+//! indicator, and a CAN port of `embedded-can` frames (on the QEMU boards:
+//! SLCAN over the CMSDK UART; on the STM32: bxCAN).
+#![no_std]
+
+#[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
+pub mod regions;
+
+#[cfg(all(target_os = "none", feature = "mps2"))]
+pub mod mps2;
+
+#[cfg(all(target_os = "none", feature = "stm32f407"))]
+pub mod stm32f4;
+
+#[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
+pub mod clock;
+
+/// The name of the board this crate was built for.
+pub const BOARD: &str = if cfg!(feature = "mps2-an386") {
+    "mps2-an386 (Cortex-M4F)"
+} else if cfg!(feature = "mps2-an385") {
+    "mps2-an385 (Cortex-M3)"
+} else if cfg!(feature = "stm32f407") {
+    "stm32f407 (Cortex-M4F, bxCAN)"
+} else {
+    "none"
+};

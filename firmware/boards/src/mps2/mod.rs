@@ -1,0 +1,25 @@
+//! The ARM MPS2 boards with the AN385 (Cortex-M3) and AN386 (Cortex-M4F)
+//! FPGA images, as QEMU models them (`-machine mps2-an385` / `mps2-an386`).
+//!
+//! Both images have the same peripherals at the same addresses; the drivers
+//! here are the few the firmware needs: the CMSDK APB UART (the simulated
+//! CAN bus, in SLCAN framing), the FPGA I/O LEDs (the intervention
+//! indicator) and semihosting exit.
+
+mod led;
+mod mmio;
+mod uart;
+
+pub use led::Led;
+pub use uart::Uart;
+
+/// The core clock of both FPGA images (SYSCLK), in Hz.
+pub const CORE_HZ: u32 = 25_000_000;
+
+/// Base address of UART0 (the SLCAN channel).
+pub const UART0: usize = 0x4000_4000;
+
+/// Ends the QEMU run with an exit status (semihosting `SYS_EXIT`).
+pub fn exit(code: i32) -> ! {
+    semihosting::process::exit(code)
+}

@@ -1,0 +1,42 @@
+//! The flash regions named in the board's `memory.x`.
+
+/// Builds a `'static` slice over a region whose bounds the linker script
+/// defines.
+macro_rules! linker_region {
+    ($start:ident, $end:ident) => {{
+        extern "C" {
+            static $start: u8;
+            static $end: u8;
+        }
+        // SAFETY: `$start`/`$end` are symbols of the board's `memory.x` that
+        // delimit a MEMORY region reserved for this data: no output section
+        // of the firmware is placed there, so nothing Rust owns aliases it,
+        // and the firmware never writes it (only a flash programmer or QEMU's
+        // `-device loader` does, before reset). The region is mapped for the
+        // whole run, hence `'static`, and any byte pattern is a valid `u8`.
+        // The addresses are taken with `addr_of!` and never dereferenced as
+        // the 1-byte statics they are declared as; the slice is built from
+        // the exposed address, which is what the memory really is.
+        unsafe {
+            let start = core::ptr::addr_of!($start) as usize;
+            let end = core::ptr::addr_of!($end) as usize;
+            core::slice::from_raw_parts(
+                core::ptr::with_exposed_provenance::<u8>(start),
+                end.saturating_sub(start),
+            )
+        }
+    }};
+}
+
+/// The shield table slot (`TABLE` in `memory.x`): the table, if one was
+/// flashed, followed by erased flash (0xFF on a real part, 0x00 on QEMU).
+/// Load it with `shield_core::Table::from_prefix`.
+pub fn table() -> &'static [u8] {
+    linker_region!(__shield_table_start, __shield_table_end)
+}
+
+/// The on-target test script slot (`SCRIPT` in the MPS2 `memory.x`).
+#[cfg(feature = "mps2")]
+pub fn test_script() -> &'static [u8] {
+    linker_region!(__test_script_start, __test_script_end)
+}

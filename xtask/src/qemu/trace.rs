@@ -1,0 +1,103 @@
+//! Counting the instructions of single calls in a QEMU execution trace.
+//!
+//! QEMU runs with `-singlestep -d exec,nochain`: every translation block is
+//! one guest instruction and is logged each time it executes, as
+//! `Trace 0: 0x... [00000000/<pc>/<flags>/<cflags>] <symbol>`. The
+//! instructions of one call of a leaf function are the consecutive lines
+//! whose pc lies inside the function, starting at its entry address.
+
+use super::elf::Range;
+
+/// Instruction counts of every call of each traced function, in call order.
+#[derive(Debug, Default)]
+pub struct Calls {
+    /// One entry per function passed to [`count_calls`], same order.
+    pub counts: Vec<Vec<u64>>,
+}
+
+/// The guest pc of one `-d exec` line.
+fn pc_of(line: &str) -> Option<u64> {
+    let rest = line.strip_prefix("Trace ")?;
+    let inside = rest.split_once('[')?.1;
+    let pc = inside.split('/').nth(1)?;
+    u64::from_str_radix(pc.trim(), 16).ok()
+}
+
+/// Splits the trace `log` into calls of the functions `fns` and counts the
+/// instructions executed in each call.
+pub fn count_calls(log: &str, fns: &[Range]) -> Calls {
+    let mut calls = Calls {
+        counts: vec![Vec::new(); fns.len()],
+    };
+    // (function index, instructions so far) of the call in progress.
+    let mut current: Option<(usize, u64)> = None;
+    for pc in log.lines().filter_map(pc_of) {
+        let inside = fns.iter().position(|r| r.contains(pc));
+        match (inside, current) {
+            (Some(f), Some((g, n))) if f == g && pc != fns[f].start => {
+                current = Some((g, n + 1));
+            }
+            (Some(f), prev) => {
+                if let Some((g, n)) = prev {
+                    calls.counts[g].push(n);
+                }
+                // Entering a function anywhere but its entry would mean a
+                // call we cannot delimit; count it anyway so the totals
+                // disagree and the check fails loudly.
+                current = Some((f, 1));
+            }
+            (None, Some((g, n))) => {
+                calls.counts[g].push(n);
+                current = None;
+            }
+            (None, None) => {}
+        }
+    }
+    if let Some((g, n)) = current {
+        calls.counts[g].push(n);
+    }
+    calls
+}
+
+/// The distinct values of `counts`, sorted.
+pub fn distinct(counts: &[u64]) -> Vec<u64> {
+    let mut v = counts.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_qemu_exec_lines() {
+        let line = "Trace 0: 0x7f5a6c000100 [00000000/000004c8/00000110/ff200000] main";
+        assert_eq!(pc_of(line), Some(0x4c8));
+        assert_eq!(pc_of("IN: main"), None);
+    }
+
+    #[test]
+    fn splits_calls_at_entries_and_exits() {
+        let f = Range {
+            start: 0x100,
+            end: 0x110,
+        };
+        let g = Range {
+            start: 0x200,
+            end: 0x204,
+        };
+        let line = |pc: u64| format!("Trace 0: 0x1 [00000000/{pc:08x}/00000110/ff200000] x\n");
+        let mut log = String::new();
+        for pc in [
+            0x50, 0x100, 0x102, 0x104, 0x60, 0x200, 0x202, 0x100, 0x102, 0x70,
+        ] {
+            log.push_str(&line(pc));
+        }
+        let calls = count_calls(&log, &[f, g]);
+        assert_eq!(calls.counts[0], vec![3, 2]);
+        assert_eq!(calls.counts[1], vec![2]);
+        assert_eq!(distinct(&[3, 2, 3]), vec![2, 3]);
+    }
+}
