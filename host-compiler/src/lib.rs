@@ -7,6 +7,7 @@
 //! loads ([`emit`]).
 
 pub mod binding;
+pub mod candump;
 pub mod emit;
 pub mod fingerprint;
 pub mod ltl;

@@ -243,6 +243,13 @@ impl<'a> BindingSpec<'a> {
 
     /// Checks every invariant the gateway relies on, against `table`.
     pub fn validate(&self, table: &Table<'_>) -> Result<(), BindingError> {
+        self.validate_for(table.num_states(), table.num_actions())
+    }
+
+    /// [`validate`](BindingSpec::validate) for a table of `num_states`
+    /// abstract states and `num_actions` actions (the host compiler checks a
+    /// binding before the table exists).
+    pub fn validate_for(&self, num_states: u32, num_actions: u32) -> Result<(), BindingError> {
         use BindingError as E;
         let nmsg = self.messages.len();
         for (i, m) in self.messages.iter().enumerate() {
@@ -349,7 +356,7 @@ impl<'a> BindingSpec<'a> {
             if self.state_map.len() as u64 != product * 4 {
                 return Err(E::BadDimensions);
             }
-            let s = table.num_states();
+            let s = num_states;
             let ok = self.state_map.chunks_exact(4).all(|c| {
                 let v = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
                 v < s || v == NO_STATE
@@ -357,7 +364,7 @@ impl<'a> BindingSpec<'a> {
             if !ok {
                 return Err(E::IndexOutOfRange);
             }
-        } else if product != table.num_states() as u64 {
+        } else if product != num_states as u64 {
             return Err(E::StateCountMismatch);
         }
 
@@ -366,7 +373,7 @@ impl<'a> BindingSpec<'a> {
             return Err(E::IndexOutOfRange);
         }
         signal_ok(c.message, &c.layout)?;
-        let k = table.num_actions() as usize;
+        let k = num_actions as usize;
         let bins = c.bin_action.len();
         if bins == 0 || c.thresholds.len() != (bins - 1) * 8 {
             return Err(E::BadDimensions);
