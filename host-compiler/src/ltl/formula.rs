@@ -1,0 +1,648 @@
+//! Hash-consed formulas in negation normal form.
+//!
+//! Every formula lives once in a [`FormulaArena`] and is named by its
+//! [`FId`]. The constructors normalise as they build: `&` and `|` are
+//! flattened, sorted by id, deduplicated, absorb `true`/`false`, and a
+//! literal next to its complement collapses the operator; temporal
+//! operators fold constants (`G true = true`, `a U false = false`, ...).
+//! Hence two formulas with the same normal form are the same id, which is
+//! what makes the set of progression states finite and lets DFA states be
+//! identified syntactically.
+
+use rustc_hash::FxHashMap;
+
+/// The id of a formula in a [`FormulaArena`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct FId(pub u32);
+
+/// A formula node in negation normal form; negation only on literals.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum Node {
+    /// `true`.
+    True,
+    /// `false`.
+    False,
+    /// Proposition `ap` (index into the sorted proposition list), or its negation.
+    Lit {
+        /// Proposition index.
+        ap: u32,
+        /// `false` for `!ap`.
+        positive: bool,
+    },
+    /// The value at the current position of pure-past formula `index`, or its negation.
+    Past {
+        /// Index into the past observer's formulas.
+        index: u32,
+        /// `false` for the negation.
+        positive: bool,
+    },
+    /// Conjunction of at least two formulas, sorted by id.
+    And(Box<[FId]>),
+    /// Disjunction of at least two formulas, sorted by id.
+    Or(Box<[FId]>),
+    /// `X^steps φ`, `steps >= 1`.
+    Next(u32, FId),
+    /// `G φ`.
+    Globally(FId),
+    /// `F φ`.
+    Finally(FId),
+    /// `φ U ψ`.
+    Until(FId, FId),
+    /// `φ W ψ`.
+    WeakUntil(FId, FId),
+    /// `φ R ψ`.
+    Release(FId, FId),
+    /// `φ M ψ`.
+    StrongRelease(FId, FId),
+    /// `G[lo,hi] φ`, `lo < hi`.
+    GloballyIn(u32, u32, FId),
+    /// `F[lo,hi] φ`, `lo < hi`.
+    FinallyIn(u32, u32, FId),
+    /// `φ U[lo,hi] ψ`: some `j` in `[lo,hi]` has `ψ`, and `φ` holds on `[lo,j)`.
+    UntilIn(u32, u32, FId, FId),
+    /// `φ R[lo,hi] ψ`, the dual: every `j` in `[lo,hi]` has `ψ` unless `φ` held on `[lo,j)`.
+    ReleaseIn(u32, u32, FId, FId),
+}
+
+/// Facts about a node, computed once when it is created.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Info {
+    /// The node contains an unbounded liveness operator (`F`, `U`, `M`).
+    pub live: bool,
+    /// Propositions that occur outside any temporal operator (the ones
+    /// the current letter decides).
+    pub now_aps: u64,
+    /// Past observer memory bits that the formula's past atoms read.
+    pub past_mask: u64,
+    /// The node contains a past atom outside any temporal operator.
+    pub now_past: bool,
+}
+
+/// The store of hash-consed formulas.
+#[derive(Debug, Default)]
+pub struct FormulaArena {
+    nodes: Vec<Node>,
+    info: Vec<Info>,
+    ids: FxHashMap<Node, FId>,
+    /// `past_masks[i]`: memory bits read by past formula `i` (set by the lowering).
+    pub past_masks: Vec<u64>,
+}
+
+impl FormulaArena {
+    /// The constant `true`.
+    pub const TRUE: FId = FId(0);
+    /// The constant `false`.
+    pub const FALSE: FId = FId(1);
+
+    /// An arena holding the two constants.
+    pub fn new() -> Self {
+        let mut a = FormulaArena::default();
+        a.intern(Node::True);
+        a.intern(Node::False);
+        a
+    }
+
+    /// Number of distinct formulas created so far.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Whether only the constants exist.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.len() <= 2
+    }
+
+    /// The node of `f`.
+    pub fn node(&self, f: FId) -> &Node {
+        &self.nodes[f.0 as usize]
+    }
+
+    /// The facts about `f`.
+    pub fn info(&self, f: FId) -> Info {
+        self.info[f.0 as usize]
+    }
+
+    /// The id of `n` if it already exists (never creates).
+    fn lookup(&self, n: &Node) -> Option<FId> {
+        self.ids.get(n).copied()
+    }
+
+    fn intern(&mut self, n: Node) -> FId {
+        if let Some(&id) = self.ids.get(&n) {
+            return id;
+        }
+        let info = self.compute_info(&n);
+        let id = FId(self.nodes.len() as u32);
+        self.nodes.push(n.clone());
+        self.info.push(info);
+        self.ids.insert(n, id);
+        id
+    }
+
+    fn compute_info(&self, n: &Node) -> Info {
+        let i = |f: &FId| self.info[f.0 as usize];
+        let under = |fs: &[FId], live: bool| Info {
+            live: live || fs.iter().any(|f| i(f).live),
+            now_aps: 0,
+            past_mask: fs.iter().fold(0, |m, f| m | i(f).past_mask),
+            now_past: false,
+        };
+        match n {
+            Node::True | Node::False => Info::default(),
+            Node::Lit { ap, .. } => Info {
+                now_aps: 1 << ap,
+                ..Info::default()
+            },
+            Node::Past { index, .. } => Info {
+                past_mask: self.past_masks.get(*index as usize).copied().unwrap_or(0),
+                now_past: true,
+                ..Info::default()
+            },
+            Node::And(fs) | Node::Or(fs) => fs.iter().fold(Info::default(), |acc, f| {
+                let x = i(f);
+                Info {
+                    live: acc.live || x.live,
+                    now_aps: acc.now_aps | x.now_aps,
+                    past_mask: acc.past_mask | x.past_mask,
+                    now_past: acc.now_past || x.now_past,
+                }
+            }),
+            Node::Next(_, f)
+            | Node::Globally(f)
+            | Node::GloballyIn(_, _, f)
+            | Node::FinallyIn(_, _, f) => under(&[*f], false),
+            Node::Finally(f) => under(&[*f], true),
+            Node::Until(a, b) | Node::StrongRelease(a, b) => under(&[*a, *b], true),
+            Node::WeakUntil(a, b)
+            | Node::Release(a, b)
+            | Node::UntilIn(_, _, a, b)
+            | Node::ReleaseIn(_, _, a, b) => under(&[*a, *b], false),
+        }
+    }
+
+    /// The literal `ap` or `!ap`.
+    pub fn lit(&mut self, ap: u32, positive: bool) -> FId {
+        self.intern(Node::Lit { ap, positive })
+    }
+
+    /// The past atom `index` or its negation.
+    pub fn past(&mut self, index: u32, positive: bool) -> FId {
+        self.intern(Node::Past { index, positive })
+    }
+
+    /// The complement of a literal or past atom, if `f` is one.
+    fn complement(&self, f: FId) -> Option<Node> {
+        match *self.node(f) {
+            Node::Lit { ap, positive } => Some(Node::Lit {
+                ap,
+                positive: !positive,
+            }),
+            Node::Past { index, positive } => Some(Node::Past {
+                index,
+                positive: !positive,
+            }),
+            _ => None,
+        }
+    }
+
+    /// The normalised conjunction of `fs`.
+    pub fn and(&mut self, fs: impl IntoIterator<Item = FId>) -> FId {
+        self.junction(fs, true)
+    }
+
+    /// The normalised disjunction of `fs`.
+    pub fn or(&mut self, fs: impl IntoIterator<Item = FId>) -> FId {
+        self.junction(fs, false)
+    }
+
+    /// `and` (`conj == true`) or `or`: flatten, drop the neutral element,
+    /// stop at the absorbing one, sort, deduplicate, detect complements.
+    fn junction(&mut self, fs: impl IntoIterator<Item = FId>, conj: bool) -> FId {
+        let (neutral, absorbing) = if conj {
+            (Self::TRUE, Self::FALSE)
+        } else {
+            (Self::FALSE, Self::TRUE)
+        };
+        let mut items: Vec<FId> = Vec::new();
+        for f in fs {
+            if f == absorbing {
+                return absorbing;
+            }
+            if f == neutral {
+                continue;
+            }
+            match (self.node(f), conj) {
+                (Node::And(cs), true) | (Node::Or(cs), false) => items.extend(cs.iter()),
+                _ => items.push(f),
+            }
+        }
+        items.sort_unstable();
+        items.dedup();
+        for &f in &items {
+            if let Some(c) = self.complement(f) {
+                if let Some(cid) = self.lookup(&c) {
+                    if items.binary_search(&cid).is_ok() {
+                        return absorbing;
+                    }
+                }
+            }
+        }
+        if !conj {
+            self.merge_weak_until(&mut items);
+        }
+        match items.len() {
+            0 => neutral,
+            1 => items[0],
+            _ => {
+                let items = items.into_boxed_slice();
+                self.intern(if conj {
+                    Node::And(items)
+                } else {
+                    Node::Or(items)
+                })
+            }
+        }
+    }
+
+    /// In a disjunction, `(a U b) | G a` is `a W b` and `(a M b) | G b` is
+    /// `a R b`; this keeps such semantically safe disjunctions in the
+    /// syntactic safety fragment.
+    fn merge_weak_until(&mut self, items: &mut Vec<FId>) {
+        let mut changed = false;
+        for k in 0..items.len() {
+            let (weak, g) = match *self.node(items[k]) {
+                Node::Until(a, b) => (Node::WeakUntil(a, b), Node::Globally(a)),
+                Node::StrongRelease(a, b) => (Node::Release(a, b), Node::Globally(b)),
+                _ => continue,
+            };
+            let Some(gid) = self.lookup(&g) else { continue };
+            if let Ok(pos) = items.binary_search(&gid) {
+                let w = self.intern(weak);
+                items[k] = w;
+                // `G a` is implied by the weak form only together with the
+                // strong one, but `(a U b) | G a == a W b` exactly, so the
+                // `G a` disjunct is absorbed.
+                items[pos] = w;
+                changed = true;
+            }
+        }
+        if changed {
+            items.sort_unstable();
+            items.dedup();
+        }
+    }
+
+    /// `X^steps f`.
+    pub fn next(&mut self, steps: u32, f: FId) -> FId {
+        if steps == 0 || f == Self::TRUE || f == Self::FALSE {
+            return f;
+        }
+        if let Node::Next(k, g) = *self.node(f) {
+            return self.intern(Node::Next(steps.saturating_add(k), g));
+        }
+        self.intern(Node::Next(steps, f))
+    }
+
+    /// `G f`.
+    pub fn globally(&mut self, f: FId) -> FId {
+        match self.node(f) {
+            Node::True | Node::False | Node::Globally(_) => f,
+            _ => self.intern(Node::Globally(f)),
+        }
+    }
+
+    /// `F f`.
+    pub fn finally(&mut self, f: FId) -> FId {
+        match self.node(f) {
+            Node::True | Node::False | Node::Finally(_) => f,
+            _ => self.intern(Node::Finally(f)),
+        }
+    }
+
+    /// `a U b`.
+    pub fn until(&mut self, a: FId, b: FId) -> FId {
+        if b == Self::TRUE || b == Self::FALSE || a == Self::FALSE || a == b {
+            return b;
+        }
+        if a == Self::TRUE {
+            return self.finally(b);
+        }
+        self.intern(Node::Until(a, b))
+    }
+
+    /// `a W b`.
+    pub fn weak_until(&mut self, a: FId, b: FId) -> FId {
+        if b == Self::TRUE || a == Self::TRUE || a == Self::FALSE || a == b {
+            return if a == Self::TRUE { Self::TRUE } else { b };
+        }
+        if b == Self::FALSE {
+            return self.globally(a);
+        }
+        self.intern(Node::WeakUntil(a, b))
+    }
+
+    /// `a R b`.
+    pub fn release(&mut self, a: FId, b: FId) -> FId {
+        if b == Self::TRUE || b == Self::FALSE || a == Self::TRUE || a == b {
+            return b;
+        }
+        if a == Self::FALSE {
+            return self.globally(b);
+        }
+        self.intern(Node::Release(a, b))
+    }
+
+    /// `a M b`.
+    pub fn strong_release(&mut self, a: FId, b: FId) -> FId {
+        if b == Self::FALSE || a == Self::FALSE {
+            return Self::FALSE;
+        }
+        if a == Self::TRUE || a == b {
+            return b;
+        }
+        if b == Self::TRUE {
+            return self.finally(a);
+        }
+        self.intern(Node::StrongRelease(a, b))
+    }
+
+    /// `G[lo,hi] f`.
+    pub fn globally_in(&mut self, lo: u32, hi: u32, f: FId) -> FId {
+        if lo == hi || f == Self::TRUE || f == Self::FALSE {
+            return self.next(lo, f);
+        }
+        self.intern(Node::GloballyIn(lo, hi, f))
+    }
+
+    /// `F[lo,hi] f`.
+    pub fn finally_in(&mut self, lo: u32, hi: u32, f: FId) -> FId {
+        if lo == hi || f == Self::TRUE || f == Self::FALSE {
+            return self.next(lo, f);
+        }
+        self.intern(Node::FinallyIn(lo, hi, f))
+    }
+
+    /// `a U[lo,hi] b`.
+    pub fn until_in(&mut self, lo: u32, hi: u32, a: FId, b: FId) -> FId {
+        if lo == hi || b == Self::FALSE || a == Self::FALSE {
+            return self.next(lo, b);
+        }
+        if a == Self::TRUE {
+            return self.finally_in(lo, hi, b);
+        }
+        self.intern(Node::UntilIn(lo, hi, a, b))
+    }
+
+    /// `a R[lo,hi] b`.
+    pub fn release_in(&mut self, lo: u32, hi: u32, a: FId, b: FId) -> FId {
+        if lo == hi || b == Self::TRUE || a == Self::TRUE {
+            return self.next(lo, b);
+        }
+        if a == Self::FALSE {
+            return self.globally_in(lo, hi, b);
+        }
+        self.intern(Node::ReleaseIn(lo, hi, a, b))
+    }
+
+    /// The one-step expansion of `f`: a Boolean combination of literals,
+    /// past atoms and `X` formulas equivalent to `f` (`G a = a & X G a`, ...).
+    /// Memoised in `memo`; recursion depth is bounded by the formula depth.
+    pub fn expand(&mut self, f: FId, memo: &mut FxHashMap<FId, FId>) -> FId {
+        if let Some(&e) = memo.get(&f) {
+            return e;
+        }
+        super::parser::grow(|| self.expand_node(f, memo))
+    }
+
+    fn expand_node(&mut self, f: FId, memo: &mut FxHashMap<FId, FId>) -> FId {
+        let e = match self.node(f).clone() {
+            Node::True | Node::False | Node::Lit { .. } | Node::Past { .. } | Node::Next(..) => f,
+            Node::And(fs) => {
+                let es: Vec<FId> = fs.iter().map(|&g| self.expand(g, memo)).collect();
+                self.and(es)
+            }
+            Node::Or(fs) => {
+                let es: Vec<FId> = fs.iter().map(|&g| self.expand(g, memo)).collect();
+                self.or(es)
+            }
+            Node::Globally(a) => {
+                let ea = self.expand(a, memo);
+                let x = self.next(1, f);
+                self.and([ea, x])
+            }
+            Node::Finally(a) => {
+                let ea = self.expand(a, memo);
+                let x = self.next(1, f);
+                self.or([ea, x])
+            }
+            Node::Until(a, b) | Node::WeakUntil(a, b) => {
+                let (ea, eb) = (self.expand(a, memo), self.expand(b, memo));
+                let x = self.next(1, f);
+                let stay = self.and([ea, x]);
+                self.or([eb, stay])
+            }
+            Node::Release(a, b) | Node::StrongRelease(a, b) => {
+                let (ea, eb) = (self.expand(a, memo), self.expand(b, memo));
+                let x = self.next(1, f);
+                let stay = self.or([ea, x]);
+                self.and([eb, stay])
+            }
+            Node::GloballyIn(lo, hi, a) => {
+                if lo > 0 {
+                    f_shift(self, f)
+                } else {
+                    let ea = self.expand(a, memo);
+                    let rest = self.globally_in(0, hi - 1, a);
+                    let x = self.next(1, rest);
+                    self.and([ea, x])
+                }
+            }
+            Node::FinallyIn(lo, hi, a) => {
+                if lo > 0 {
+                    f_shift(self, f)
+                } else {
+                    let ea = self.expand(a, memo);
+                    let rest = self.finally_in(0, hi - 1, a);
+                    let x = self.next(1, rest);
+                    self.or([ea, x])
+                }
+            }
+            Node::UntilIn(lo, hi, a, b) => {
+                if lo > 0 {
+                    f_shift(self, f)
+                } else {
+                    let (ea, eb) = (self.expand(a, memo), self.expand(b, memo));
+                    let rest = self.until_in(0, hi - 1, a, b);
+                    let x = self.next(1, rest);
+                    let stay = self.and([ea, x]);
+                    self.or([eb, stay])
+                }
+            }
+            Node::ReleaseIn(lo, hi, a, b) => {
+                if lo > 0 {
+                    f_shift(self, f)
+                } else {
+                    let (ea, eb) = (self.expand(a, memo), self.expand(b, memo));
+                    let rest = self.release_in(0, hi - 1, a, b);
+                    let x = self.next(1, rest);
+                    let stay = self.or([ea, x]);
+                    self.and([eb, stay])
+                }
+            }
+        };
+        memo.insert(f, e);
+        e
+    }
+
+    /// Substitutes `value` for proposition `ap` in an expansion (a Boolean
+    /// combination of literals, past atoms and `X` formulas).
+    pub fn restrict(&mut self, f: FId, ap: u32, value: bool) -> FId {
+        if self.info(f).now_aps & (1 << ap) == 0 {
+            return f;
+        }
+        match self.node(f).clone() {
+            Node::Lit { ap: a, positive } if a == ap => {
+                if positive == value {
+                    Self::TRUE
+                } else {
+                    Self::FALSE
+                }
+            }
+            Node::And(fs) => {
+                let rs: Vec<FId> = fs.iter().map(|&g| self.restrict(g, ap, value)).collect();
+                self.and(rs)
+            }
+            Node::Or(fs) => {
+                let rs: Vec<FId> = fs.iter().map(|&g| self.restrict(g, ap, value)).collect();
+                self.or(rs)
+            }
+            _ => f,
+        }
+    }
+
+    /// Replaces the past atoms outside temporal operators by `value(index)`
+    /// (a formula over literals).
+    pub fn substitute_past(&mut self, f: FId, value: &mut dyn FnMut(&mut Self, u32) -> FId) -> FId {
+        if !self.info(f).now_past {
+            return f;
+        }
+        match self.node(f).clone() {
+            Node::Past { index, positive } => {
+                let v = value(self, index);
+                if positive {
+                    v
+                } else {
+                    self.negate_boolean(v)
+                }
+            }
+            Node::And(fs) => {
+                let rs: Vec<FId> = fs.iter().map(|&g| self.substitute_past(g, value)).collect();
+                self.and(rs)
+            }
+            Node::Or(fs) => {
+                let rs: Vec<FId> = fs.iter().map(|&g| self.substitute_past(g, value)).collect();
+                self.or(rs)
+            }
+            _ => f,
+        }
+    }
+
+    /// The negation of a Boolean combination of literals.
+    pub fn negate_boolean(&mut self, f: FId) -> FId {
+        match self.node(f).clone() {
+            Node::True => Self::FALSE,
+            Node::False => Self::TRUE,
+            Node::Lit { ap, positive } => self.lit(ap, !positive),
+            Node::Past { index, positive } => self.past(index, !positive),
+            Node::And(fs) => {
+                let ns: Vec<FId> = fs.iter().map(|&g| self.negate_boolean(g)).collect();
+                self.or(ns)
+            }
+            Node::Or(fs) => {
+                let ns: Vec<FId> = fs.iter().map(|&g| self.negate_boolean(g)).collect();
+                self.and(ns)
+            }
+            // Only called on Boolean formulas over literals.
+            _ => f,
+        }
+    }
+
+    /// The successor of an expansion whose letter part is fully decided:
+    /// every `X^k φ` becomes `X^(k-1) φ`.
+    pub fn strip_next(&mut self, f: FId, memo: &mut FxHashMap<FId, FId>) -> FId {
+        if let Some(&s) = memo.get(&f) {
+            return s;
+        }
+        let s = match self.node(f).clone() {
+            Node::Next(k, g) => self.next(k - 1, g),
+            Node::And(fs) => {
+                let ss: Vec<FId> = fs.iter().map(|&g| self.strip_next(g, memo)).collect();
+                self.and(ss)
+            }
+            Node::Or(fs) => {
+                let ss: Vec<FId> = fs.iter().map(|&g| self.strip_next(g, memo)).collect();
+                self.or(ss)
+            }
+            _ => f,
+        };
+        memo.insert(f, s);
+        s
+    }
+}
+
+/// `Op[lo,hi] ... = X Op[lo-1,hi-1] ...` for `lo > 0`.
+fn f_shift(arena: &mut FormulaArena, f: FId) -> FId {
+    let shifted = match arena.node(f).clone() {
+        Node::GloballyIn(lo, hi, a) => arena.globally_in(lo - 1, hi - 1, a),
+        Node::FinallyIn(lo, hi, a) => arena.finally_in(lo - 1, hi - 1, a),
+        Node::UntilIn(lo, hi, a, b) => arena.until_in(lo - 1, hi - 1, a, b),
+        Node::ReleaseIn(lo, hi, a, b) => arena.release_in(lo - 1, hi - 1, a, b),
+        _ => f,
+    };
+    arena.next(1, shifted)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boolean_normalisation_is_syntactic_identity() {
+        let mut a = FormulaArena::new();
+        let (p, q, r) = (a.lit(0, true), a.lit(1, true), a.lit(2, true));
+        let x = a.and([p, q]);
+        let left = a.and([x, r]);
+        let y = a.and([r, q]);
+        let right = a.and([y, p, p]);
+        assert_eq!(left, right);
+        let np = a.lit(0, false);
+        assert_eq!(a.and([p, q, np]), FormulaArena::FALSE);
+        assert_eq!(a.or([p, np]), FormulaArena::TRUE);
+        assert_eq!(a.or([p, FormulaArena::TRUE]), FormulaArena::TRUE);
+        assert_eq!(a.and([p, FormulaArena::TRUE]), p);
+    }
+
+    #[test]
+    fn constants_fold_in_temporal_operators() {
+        let mut a = FormulaArena::new();
+        let p = a.lit(0, true);
+        assert_eq!(a.finally(FormulaArena::FALSE), FormulaArena::FALSE);
+        assert_eq!(a.until(p, FormulaArena::FALSE), FormulaArena::FALSE);
+        let gp = a.globally(p);
+        assert_eq!(a.weak_until(p, FormulaArena::FALSE), gp);
+        let x2 = a.next(2, p);
+        assert_eq!(a.next(1, x2), a.next(3, p));
+        assert_eq!(a.globally_in(2, 2, p), x2);
+    }
+
+    #[test]
+    fn until_or_globally_becomes_weak_until() {
+        let mut a = FormulaArena::new();
+        let (p, q) = (a.lit(0, true), a.lit(1, true));
+        let u = a.until(p, q);
+        let g = a.globally(p);
+        let w = a.weak_until(p, q);
+        assert_eq!(a.or([u, g]), w);
+        assert!(!a.info(w).live);
+    }
+}
