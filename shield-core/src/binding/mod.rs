@@ -38,6 +38,8 @@ mod gateway;
 mod layout;
 mod spec;
 mod state;
+#[cfg(test)]
+mod tests;
 
 pub use checksum::{ChecksumKind, ChecksumSpec};
 pub use error::BindingError;

@@ -1,0 +1,454 @@
+//! Unit and property tests of the binding layer against hand-computed
+//! frames of the Toyota 2017 DBC (opendbc).
+
+use std::vec::Vec;
+
+use proptest::prelude::*;
+
+use super::*;
+use crate::{Table, Verdict};
+
+fn be(start: u8, len: u8, signed: bool) -> Layout {
+    Layout {
+        start,
+        len,
+        order: ByteOrder::Motorola,
+        signed,
+    }
+}
+
+fn le(start: u8, len: u8, signed: bool) -> Layout {
+    Layout {
+        start,
+        len,
+        order: ByteOrder::Intel,
+        signed,
+    }
+}
+
+const TOYOTA: ChecksumSpec = ChecksumSpec {
+    layout: Layout {
+        start: 63,
+        len: 8,
+        order: ByteOrder::Motorola,
+        signed: false,
+    },
+    kind: ChecksumKind::Toyota,
+    init: 0,
+};
+
+#[test]
+fn speed_0xb4_decodes_and_encodes_by_hand() {
+    // SG_ SPEED : 47|16@0+ (0.01,0): bytes 5 (MSB) and 6.
+    // 72.5 km/h = raw 7250 = 0x1C52; checksum 8 + 0xB4 + 0x1C + 0x52 = 0x12A.
+    let frame = [0, 0, 0, 0, 0, 0x1C, 0x52, 0x2A];
+    let speed = be(47, 16, false);
+    assert_eq!(speed.decode(&frame), 7250);
+    let mut d = [0u8; 8];
+    speed.insert(&mut d, 7250);
+    TOYOTA.apply(0xB4, &mut d, 8);
+    assert_eq!(d, frame);
+    assert!(TOYOTA.verify(0xB4, &frame, 8));
+    // The issue's example frame: SPEED raw 0x001A, ENCODER 0, CHECKSUM 0x2B.
+    let ex = [0, 0, 0, 0, 0, 0, 0x1A, 0x2B];
+    assert_eq!(speed.decode(&ex), 0x1A);
+    assert_eq!(be(39, 8, false).decode(&ex), 0);
+    assert_eq!(be(63, 8, false).decode(&ex), 0x2B);
+}
+
+#[test]
+fn acc_control_accel_cmd_and_checksum_by_hand() {
+    // SG_ ACCEL_CMD : 7|16@0- (0.001,0): -1.5 m/s^2 = raw -1500 = 0xFA24.
+    // opendbc toyota_checksum: len 8 + 0x43 + 0x03 (id 835 = 0x343) + 0xFA + 0x24 = 0x16C.
+    let frame = [0xFA, 0x24, 0, 0, 0, 0, 0, 0x6C];
+    let accel = be(7, 16, true);
+    assert_eq!(accel.decode(&frame), -1500);
+    let mut d = [0u8; 8];
+    accel.insert(&mut d, (-1500i64) as u64);
+    TOYOTA.apply(835, &mut d, 8);
+    assert_eq!(d, frame);
+    assert_eq!(TOYOTA.compute(835, &frame, 8), 0x6C);
+    // ACC_TYPE : 23|2@0+ sits in byte 2 bits 7..6; PERMIT_BRAKING 30|1 in byte 3 bit 6.
+    let mut d2 = frame;
+    be(23, 2, false).insert(&mut d2, 1);
+    be(30, 1, false).insert(&mut d2, 1);
+    assert_eq!(d2[2], 0x40);
+    assert_eq!(d2[3], 0x40);
+    assert_eq!(accel.decode(&d2), -1500);
+}
+
+#[test]
+fn motorola_sawtooth_and_intel_across_bytes() {
+    // STEER_ANGLE : 3|12@0- : byte 0 bits 3..0 then byte 1. raw -67 = 0xFBD.
+    let d = [0x0F, 0xBD, 0, 0, 0, 0, 0, 0];
+    assert_eq!(be(3, 12, true).decode(&d), -67);
+    // ACCEL_NET : 48|16@1+ : byte 6 low, byte 7 high.
+    let d = [0, 0, 0, 0, 0, 0, 0x34, 0x12];
+    assert_eq!(le(48, 16, false).decode(&d), 0x1234);
+    // Intel 4|12: high nibble of byte 0 is the low nibble of the value.
+    let mut d = [0u8; 8];
+    le(4, 12, false).insert(&mut d, 0xABC);
+    assert_eq!(&d[..2], &[0xC0, 0xAB]);
+    // A 64-bit signal in either order.
+    let all = [1, 2, 3, 4, 5, 6, 7, 8];
+    assert_eq!(le(0, 64, true).decode(&all) as u64, u64::from_le_bytes(all));
+    assert_eq!(be(7, 64, true).decode(&all) as u64, u64::from_be_bytes(all));
+}
+
+#[test]
+fn layout_fit_checks() {
+    assert!(be(47, 16, false).fits(8));
+    assert!(!be(47, 16, false).fits(6)); // byte 6 is past a 6-byte frame
+                                         // 3|5@0 continues from byte 0 bit 0 into byte 1 bit 7.
+    assert!(be(3, 5, false).fits(2));
+    assert!(!be(3, 5, false).fits(1));
+    assert!(!be(0, 9, false).fits(1));
+    assert!(!le(60, 8, false).fits(8));
+    assert!(le(56, 8, false).fits(8));
+    assert!(!le(0, 0, false).fits(8));
+}
+
+#[test]
+fn xor_and_sum_checksums_clear_their_own_field() {
+    let xor = ChecksumSpec {
+        layout: le(0, 8, false),
+        kind: ChecksumKind::Xor,
+        init: 0xFF,
+    };
+    let mut d = [0x99, 0x01, 0x02, 0x04, 0, 0, 0, 0];
+    xor.apply(0x100, &mut d, 4);
+    assert_eq!(d[0], 0xFF ^ 0x01 ^ 0x02 ^ 0x04);
+    assert!(xor.verify(0x100, &d, 4));
+    let sum = ChecksumSpec {
+        layout: be(63, 4, false),
+        kind: ChecksumKind::Sum,
+        init: 0,
+    };
+    let mut d = [0x10, 0x20, 0, 0, 0, 0, 0, 0xF0];
+    sum.apply(0x100, &mut d, 8);
+    // Sum of bytes with the field (byte 7 bits 7..4) cleared = 0x30, 4 bits = 0.
+    assert_eq!(d[7], 0x00);
+    d[0] = 0x11;
+    sum.apply(0x100, &mut d, 8);
+    assert_eq!(d[7], 0x10);
+}
+
+fn layouts() -> impl Strategy<Value = Layout> {
+    (any::<bool>(), 0u8..64, 1u8..=64, any::<bool>())
+        .prop_map(|(motorola, start, len, signed)| Layout {
+            start,
+            len,
+            order: if motorola {
+                ByteOrder::Motorola
+            } else {
+                ByteOrder::Intel
+            },
+            signed,
+        })
+        .prop_filter("fits a frame", |l| l.fits(8))
+}
+
+proptest! {
+    #[test]
+    fn insert_then_decode_round_trips(layout in layouts(), raw in any::<u64>(), background in any::<[u8; 8]>()) {
+        let (lo, hi) = layout.raw_range();
+        // A value in the signal's range.
+        let span = (hi - lo + 1) as u128;
+        let v = lo + (raw as u128 % span) as i128;
+        let mut d = background;
+        layout.insert(&mut d, v as i64 as u64);
+        if layout.signed || layout.len < 64 {
+            prop_assert_eq!(layout.decode(&d) as i128, v);
+        } else {
+            prop_assert_eq!(layout.decode(&d) as u64 as i128, v);
+        }
+        // Every other bit is unchanged.
+        let mut mask = [0u8; 8];
+        layout.insert(&mut mask, u64::MAX);
+        for i in 0..8 {
+            prop_assert_eq!(d[i] & !mask[i], background[i] & !mask[i]);
+        }
+        prop_assert_eq!(mask.iter().map(|b| b.count_ones()).sum::<u32>(), layout.len as u32);
+    }
+
+    #[test]
+    fn slcan_round_trips(id in any::<u32>(), extended in any::<bool>(), remote in any::<bool>(), data in proptest::collection::vec(any::<u8>(), 0..=8)) {
+        let id = if extended { id & MAX_EXTENDED_ID } else { id & MAX_STANDARD_ID };
+        let f = if remote {
+            Frame::remote(id, extended, data.len() as u8).unwrap()
+        } else {
+            Frame::new(id, extended, &data).unwrap()
+        };
+        let mut line = [0u8; crate::slcan::MAX_LINE];
+        let n = crate::slcan::encode(&f, &mut line);
+        let mut dec = crate::slcan::Decoder::new();
+        let got: Vec<_> = line[..n].iter().filter_map(|&b| dec.push(b)).collect();
+        prop_assert_eq!(got, std::vec![Ok(f)]);
+        prop_assert_eq!(crate::slcan::parse_line(&line[..n - 1]), Ok(f));
+    }
+
+    #[test]
+    fn slcan_garbage_never_panics_and_resynchronises(garbage in proptest::collection::vec(any::<u8>(), 0..200)) {
+        let mut dec = crate::slcan::Decoder::new();
+        for &b in &garbage {
+            let _ = dec.push(b);
+        }
+        // After a terminator the decoder reads the next good line.
+        let _ = dec.push(b'\r');
+        let got: Vec<_> = b"t1232ABCD\r".iter().filter_map(|&b| dec.push(b)).collect();
+        prop_assert_eq!(got, std::vec![Ok(Frame::new(0x123, false, &[0xAB, 0xCD]).unwrap())]);
+    }
+
+    #[test]
+    fn gateway_never_panics_on_any_frame(id in 0u32..0x800, data in proptest::collection::vec(any::<u8>(), 0..=8), t in any::<u32>()) {
+        let (bytes, _) = example();
+        let table = Table::from_bytes(&bytes).unwrap();
+        let mut gw = Gateway::new(&table).unwrap();
+        let f = Frame::new(id, false, &data).unwrap();
+        let out = gw.process(&f, t as u64);
+        if let Event::Command(c) = out.event {
+            prop_assert!(c.action < 3);
+            prop_assert_eq!(out.frame.unwrap().len(), 8);
+        }
+    }
+}
+
+#[test]
+fn slcan_rejects_malformed_lines() {
+    use crate::slcan::{parse_line, SlcanError};
+    assert_eq!(parse_line(b"t12"), Err(SlcanError::BadLength));
+    assert_eq!(parse_line(b"t1239"), Err(SlcanError::BadLength));
+    assert_eq!(parse_line(b"t1231G0"), Err(SlcanError::BadDigit));
+    assert_eq!(parse_line(b"T2000000011"), Err(SlcanError::BadLength));
+    assert_eq!(parse_line(b"T20000000100"), Err(SlcanError::IdOutOfRange));
+    assert_eq!(parse_line(b"z"), Err(SlcanError::NotAFrame(b'z')));
+    // With a Lawicel time stamp, and lower-case hex.
+    assert_eq!(
+        parse_line(b"t0b42abcd1234"),
+        Ok(Frame::new(0xB4, false, &[0xAB, 0xCD]).unwrap())
+    );
+    let mut dec = crate::slcan::Decoder::new();
+    let long = [b'1'; 100];
+    assert!(long.iter().all(|&b| dec.push(b).is_none()));
+    assert_eq!(dec.push(b'\r'), Some(Err(SlcanError::TooLong)));
+}
+
+/// SPEED frame with the right checksum.
+fn speed_frame(kmh_x100: u16) -> Frame {
+    let mut d = [0u8; 8];
+    be(47, 16, false).insert(&mut d, kmh_x100 as u64);
+    TOYOTA.apply(0xB4, &mut d, 8);
+    Frame::new(0xB4, false, &d).unwrap()
+}
+
+/// ACC_CONTROL frame proposing `milli` mm/s^2, with the right checksum.
+fn cmd_frame(milli: i16) -> Frame {
+    let mut d = [0u8; 8];
+    be(7, 16, true).insert(&mut d, milli as i64 as u64);
+    TOYOTA.apply(835, &mut d, 8);
+    Frame::new(835, false, &d).unwrap()
+}
+
+fn command(out: &Output) -> CommandEvent {
+    match out.event {
+        Event::Command(c) => c,
+        other => panic!("expected a command event, got {other:?}"),
+    }
+}
+
+#[test]
+fn gateway_keeps_safe_proposals_bit_identical() {
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = Gateway::new(&table).unwrap();
+    assert!(matches!(
+        gw.process(&speed_frame(1000), 0).event,
+        Event::Observation {
+            message: 0,
+            accepted: true
+        }
+    ));
+    let cmd = cmd_frame(2000);
+    let out = gw.process(&cmd, 10_000);
+    let c = command(&out);
+    assert_eq!(
+        (c.proposed, c.action, c.intervened, c.rewritten),
+        (2, 2, false, false)
+    );
+    assert_eq!(c.verdict, Verdict::Safe);
+    assert_eq!((c.index, c.state), (0, 0));
+    assert_eq!(out.frame, Some(cmd));
+}
+
+#[test]
+fn gateway_rewrites_unsafe_proposals_with_representative_and_checksum() {
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = Gateway::new(&table).unwrap();
+    gw.process(&speed_frame(3000), 0); // 30 km/h: medium
+    let out = gw.process(&cmd_frame(2000), 10_000);
+    let c = command(&out);
+    assert_eq!(
+        (c.proposed, c.action, c.intervened, c.rewritten),
+        (2, 1, true, true)
+    );
+    // coast = 0 m/s^2; checksum 8 + 0x43 + 0x03 = 0x4E.
+    assert_eq!(out.frame.unwrap().data(), &[0, 0, 0, 0, 0, 0, 0, 0x4E]);
+    // 60 km/h: fast is losing, the fail-safe brake (-1.5) goes out.
+    gw.process(&speed_frame(6000), 20_000);
+    let out = gw.process(&cmd_frame(0), 30_000);
+    let c = command(&out);
+    assert_eq!(c.verdict, Verdict::Violated);
+    assert_eq!(c.action, 0);
+    assert_eq!(
+        out.frame.unwrap().data(),
+        &[0xFA, 0x24, 0, 0, 0, 0, 0, 0x6C]
+    );
+    assert_eq!(gw.stats().interventions, 2);
+}
+
+#[test]
+fn gateway_is_fail_safe_before_signals_and_when_stale() {
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = Gateway::new(&table).unwrap();
+    // Nothing observed yet: fail-safe, out of model, nothing latched.
+    let c = command(&gw.process(&cmd_frame(0), 0));
+    assert_eq!(
+        (c.action, c.verdict, c.fresh),
+        (0, Verdict::OutOfModel, false)
+    );
+    gw.process(&speed_frame(1000), 1_000);
+    let c = command(&gw.process(&cmd_frame(0), 2_000));
+    assert_eq!((c.action, c.verdict, c.fresh), (1, Verdict::Safe, true));
+    // 100 ms timeout: at 101.001 ms the speed is stale.
+    let c = command(&gw.process(&cmd_frame(0), 101_001));
+    assert_eq!(
+        (c.action, c.intervened, c.verdict, c.fresh),
+        (0, true, Verdict::OutOfModel, false)
+    );
+    assert_eq!(c.state, NO_STATE);
+    // Fresh again, but the shield latched: still fail-safe.
+    gw.process(&speed_frame(1000), 110_000);
+    let c = command(&gw.process(&cmd_frame(0), 111_000));
+    assert_eq!(
+        (c.action, c.verdict, c.fresh),
+        (0, Verdict::OutOfModel, true)
+    );
+    assert_eq!(gw.stats().stale, 2);
+}
+
+#[test]
+fn gateway_resets_on_recovery_when_the_binding_says_so() {
+    let (_, binding) = example();
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut spec = BindingSpec::from_bytes(&binding).unwrap();
+    spec.options |= OPT_RESET_ON_RECOVERY;
+    let mut gw = Gateway::with_binding(&table, spec).unwrap();
+    gw.process(&speed_frame(1000), 0);
+    assert_eq!(
+        command(&gw.process(&cmd_frame(0), 200_000)).verdict,
+        Verdict::OutOfModel
+    );
+    gw.process(&speed_frame(1000), 210_000);
+    let c = command(&gw.process(&cmd_frame(0), 211_000));
+    assert_eq!((c.action, c.verdict), (1, Verdict::Safe));
+}
+
+#[test]
+fn gateway_rejects_bad_checksums_and_passes_unknown_frames() {
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = Gateway::new(&table).unwrap();
+    let mut bad = *speed_frame(1000).padded();
+    bad[7] ^= 1;
+    let out = gw.process(&Frame::new(0xB4, false, &bad).unwrap(), 0);
+    assert!(matches!(
+        out.event,
+        Event::Observation {
+            accepted: false,
+            ..
+        }
+    ));
+    assert_eq!(gw.signal_value(0), Some(0));
+    // A command with a wrong checksum is not trusted: replaced, re-checksummed.
+    gw.process(&speed_frame(1000), 0);
+    let mut badc = *cmd_frame(0).padded();
+    badc[7] ^= 1;
+    let out = gw.process(&Frame::new(835, false, &badc).unwrap(), 1_000);
+    let c = command(&out);
+    assert_eq!((c.proposed, c.intervened), (3, true));
+    let f = out.frame.unwrap();
+    assert!(TOYOTA.verify(835, f.padded(), 8));
+    // Unknown ids pass unchanged.
+    let other = Frame::new(0x123, false, &[1, 2, 3]).unwrap();
+    let out = gw.process(&other, 2_000);
+    assert_eq!(out.frame, Some(other));
+    assert_eq!(out.event, Event::Unknown { forwarded: true });
+    assert_eq!(gw.stats().rejected, 2);
+}
+
+#[test]
+fn validation_refuses_inconsistent_bindings() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let good = BindingSpec::from_bytes(&binding).unwrap();
+    let mut s = good.clone();
+    s.variables[0].hi = 3; // 4 valuations, 3 states, no map
+    assert!(matches!(
+        s.validate(&table),
+        Err(BindingError::StateCountMismatch) | Err(BindingError::IndexOutOfRange)
+    ));
+    let mut s = good.clone();
+    s.command.bin_action[0] = 9;
+    assert_eq!(s.validate(&table), Err(BindingError::IndexOutOfRange));
+    let mut s = good.clone();
+    s.signals[0].layout.start = 63; // 16 bits from bit 63 Motorola: fine; from 7 in a 1-byte message: not
+    s.messages[0].len = 1;
+    assert_eq!(s.validate(&table), Err(BindingError::BadLayout));
+    let mut s = good.clone();
+    s.command.send = &[];
+    assert_eq!(s.validate(&table), Err(BindingError::BadDimensions));
+    // Truncated sections never decode.
+    for n in 0..binding.len() {
+        assert!(BindingSpec::from_bytes(&binding[..n]).is_err());
+    }
+}
+
+#[test]
+fn affine_map_floors_and_clamps() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut s = BindingSpec::from_bytes(&binding).unwrap();
+    // speed digit = clamp(floor(raw * 0.0005 - 0.5), 0, 2): raw 1000 -> 0, 5000 -> 2.
+    let mut weights = [[0i64; AFFINE_DIM]; AFFINE_DIM];
+    weights[0][0] = (0.0005 * (1u64 << AFFINE_FRAC) as f64).round() as i64;
+    let mut bias = [0i64; AFFINE_DIM];
+    bias[0] = -(1i64 << (AFFINE_FRAC - 1));
+    let _ = s.affine.push(AffineSpec {
+        num_inputs: 1,
+        inputs: [0; AFFINE_DIM],
+        weights,
+        bias,
+    });
+    s.variables[0].source = Source::Affine { map: 0, row: 0 };
+    s.validate(&table).unwrap();
+    let mut values = [0i64; MAX_SIGNALS];
+    let mut digits = [0u32; MAX_VARIABLES];
+    for (raw, want) in [
+        (0, 0),
+        (1000, 0),
+        (2999, 0),
+        (3000, 1),
+        (4999, 1),
+        (5000, 2),
+        (65535, 2),
+    ] {
+        values[0] = raw;
+        assert_eq!(abstract_index(&s, &values, &mut digits), want, "raw {raw}");
+    }
+    // Overflowing weights are refused.
+    s.affine[0].weights[0][0] = i64::MAX / 2;
+    assert_eq!(s.validate(&table), Err(BindingError::AffineOverflow));
+}
