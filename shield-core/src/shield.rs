@@ -64,12 +64,51 @@ fn verdict_of(status: u8) -> Verdict {
     }
 }
 
+/// The verdict code of a shield with `flags` in a product state of mask
+/// `mask_id`: one read of [`STATUS`], whose index has at most six bits so
+/// that the compiler proves it in range (no check, no branch).
+#[inline(always)]
+fn status_of(flags: u8, mask_id: u32) -> u32 {
+    let class = min(mask_id, 2) as usize; // 0 unknown, 1 losing, 2 winning
+    STATUS[(flags & 0xf) as usize | class << 4] as u32
+}
+
+/// [`status_of`] tabulated over the four flag bits and the mask class.
+static STATUS: [u8; 64] = status_table();
+
+/// Builds [`STATUS`]: out of model, violated or safe.
+const fn status_table() -> [u8; 64] {
+    let mut t = [STATUS_OUT as u8; 64];
+    let mut i = 0;
+    while i < 64 {
+        let flags = (i & 0xf) as u8;
+        let class = i >> 4;
+        let monitor = flags & MONITOR != 0;
+        let lost = flags & LOST != 0;
+        let bad = flags & BAD != 0;
+        let fresh = flags & FRESH != 0;
+        // Enforce: unknown -> out, losing -> violated. Monitor: only the
+        // DFA matters, except that an unknown state still means out of model.
+        let out = lost || fresh || (class == 0 && !monitor);
+        let violated = if monitor { bad } else { class == 1 };
+        t[i] = if out {
+            STATUS_OUT
+        } else if violated {
+            STATUS_VIOLATED
+        } else {
+            STATUS_SAFE
+        } as u8;
+        i += 1;
+    }
+    t
+}
+
 /// Flag bits of [`Shield::flags`].
-const LOST: u16 = 1 << 0;
-const BAD: u16 = 1 << 1;
-const MONITOR: u16 = 1 << 2;
+const LOST: u8 = 1 << 0;
+const BAD: u8 = 1 << 1;
+const MONITOR: u8 = 1 << 2;
 /// Set until the first observation.
-const FRESH: u16 = 1 << 3;
+const FRESH: u8 = 1 << 3;
 
 /// A running shield: a reference to a validated [`Table`] and 12 bytes of
 /// state (16 bytes in all on a 32-bit target).
@@ -94,8 +133,12 @@ pub struct Shield<'t, 'a> {
     table: &'t Table<'a>,
     /// Current DFA state (has read the label of the last observed state).
     q: u16,
-    /// LOST | BAD | MONITOR.
-    flags: u16,
+    /// LOST | BAD | MONITOR | FRESH.
+    flags: u8,
+    /// The verdict code of the current state in the current mode. It only
+    /// changes when `observe`, `set_mode` or `reset` run, so they compute it
+    /// and `filter` copies it: the status logic is off the proposal path.
+    status: u8,
     /// Index `s * Q + q` of the current product state.
     product: u32,
     /// Mask id of the current product state (0 = unknown).
@@ -109,6 +152,7 @@ impl<'t, 'a> Shield<'t, 'a> {
             table,
             q: table.body.dfa_initial as u16,
             flags: FRESH,
+            status: STATUS_OUT as u8,
             product: 0,
             mask_id: crate::MASK_UNKNOWN as u32,
         }
@@ -127,6 +171,7 @@ impl<'t, 'a> Shield<'t, 'a> {
             Mode::Enforce => self.flags &= !MONITOR,
             Mode::MonitorOnly => self.flags |= MONITOR,
         }
+        self.status = status_of(self.flags, self.mask_id) as u8;
     }
 
     /// The current mode.
@@ -179,8 +224,11 @@ impl<'t, 'a> Shield<'t, 'a> {
         self.q = q as u16;
         self.product = select(in_range, product, self.product);
         // A lost shield reports mask 0 (unknown) whatever it reads.
-        self.mask_id = select(lost, 0, id);
-        self.flags = (self.flags & MONITOR) | lost as u16 | ((bad as u16) << 1);
+        let mask_id = select(lost, 0, id);
+        let flags = (self.flags & MONITOR) | lost as u8 | ((bad as u8) << 1);
+        self.mask_id = mask_id;
+        self.flags = flags;
+        self.status = status_of(flags, mask_id) as u8;
     }
 
     /// The actions allowed now (pre-emptive shield: let the policy choose
@@ -207,41 +255,22 @@ impl<'t, 'a> Shield<'t, 'a> {
         let is_action = (proposed < k) as u32;
         let p = min(proposed, k);
         let mask = u32_at(b.masks, self.mask_id as usize);
-        let allowed = (mask >> (p & 31)) & 1 & is_action;
-        let fallback = u8_at(b.fallback, (self.mask_id * (k + 1) + p) as usize) as u32;
-        let shielded = select(allowed, p, fallback);
         let monitor = ((self.flags & MONITOR) >> 2) as u32;
-        let action = select(monitor & is_action, p, shielded);
+        // Monitor mode lets every action through: it is the same as a mask
+        // allowing everything, so one select serves both modes.
+        let keep = (((mask >> (p & 31)) & 1) | monitor) & is_action;
+        let fallback = u8_at(b.fallback, (self.mask_id * (k + 1) + p) as usize) as u32;
+        let action = select(keep, p, fallback);
         Decision {
             action: action as u8,
             intervened: action != proposed,
-            status: self.status(monitor) as u8,
+            status: self.status,
         }
-    }
-
-    /// Status code: out of model, violated or safe, branch-free.
-    #[inline(always)]
-    fn status(&self, monitor: u32) -> u32 {
-        let lost = (self.flags & LOST) as u32;
-        let bad = ((self.flags & BAD) >> 1) as u32;
-        let unknown = (self.mask_id == 0) as u32;
-        let losing = (self.mask_id == 1) as u32;
-        // Enforce: unknown -> out, losing -> violated. Monitor: only the DFA
-        // matters, except that an unknown state still means out of model.
-        let fresh = ((self.flags & FRESH) >> 3) as u32;
-        let violated = select(monitor, bad, losing);
-        let out = lost | fresh | (unknown & (1 - monitor));
-        select(
-            out,
-            STATUS_OUT,
-            select(violated, STATUS_VIOLATED, STATUS_SAFE),
-        )
     }
 
     /// The verdict for the current state.
     pub fn verdict(&self) -> Verdict {
-        let monitor = ((self.flags & MONITOR) >> 2) as u32;
-        verdict_of(self.status(monitor) as u8)
+        verdict_of(self.status)
     }
 
     /// The current DFA state.
@@ -329,7 +358,7 @@ impl<'t, 'a> Shield<'t, 'a> {
         Decision {
             action: action as u8,
             intervened: action != proposed,
-            status: self.status(monitor) as u8,
+            status: self.status,
         }
     }
 }
