@@ -1,7 +1,19 @@
 //! Model front end: labelled MDPs from PRISM, Storm DRN and JSON files.
+//!
+//! All three formats produce the same [`Mdp`] (compressed sparse rows:
+//! states → choices → successors) with action names and state labels;
+//! PRISM models also keep each state's variable valuation. Every model has
+//! the labels `"init"` and `"deadlock"` (states that had no choice and got
+//! a self-loop from `--fix-deadlocks`), as in Storm. See
+//! `docs/model-formats.md` for the formats.
 
+pub mod drn;
+pub mod error;
+pub mod json;
 pub mod mdp;
+pub mod prism;
 
+pub use error::ModelError;
 pub use mdp::{Label, Mdp, Valuations};
 
 use std::path::Path;
@@ -17,17 +29,71 @@ pub struct LoadOptions {
     pub fix_deadlocks: bool,
 }
 
-/// Why a model could not be loaded.
-#[derive(Debug, thiserror::Error, miette::Diagnostic)]
-pub enum ModelError {
-    /// Placeholder until the front end lands.
-    #[error("the model front end is not implemented yet")]
-    Unimplemented,
+impl LoadOptions {
+    /// Parses a `--const` argument `N=2,K=4` into `(name, value)` pairs.
+    pub fn parse_consts(text: &str) -> Result<Vec<(String, String)>, String> {
+        let mut out = Vec::new();
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let Some((k, v)) = part.split_once('=') else {
+                return Err(format!("`{part}` is not of the form NAME=VALUE"));
+            };
+            let (k, v) = (k.trim(), v.trim());
+            if k.is_empty() || v.is_empty() {
+                return Err(format!("`{part}` is not of the form NAME=VALUE"));
+            }
+            out.push((k.to_string(), v.to_string()));
+        }
+        Ok(out)
+    }
+}
+
+/// The model file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// The PRISM language.
+    Prism,
+    /// Storm's explicit DRN format.
+    Drn,
+    /// The JSON format of `docs/model-formats.md`.
+    Json,
+}
+
+impl Format {
+    /// The format of a file, from its extension.
+    pub fn of_path(path: &Path) -> Option<Format> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "prism" | "nm" | "pm" => Some(Format::Prism),
+            "drn" => Some(Format::Drn),
+            "json" => Some(Format::Json),
+            _ => None,
+        }
+    }
 }
 
 /// Loads a model, choosing the reader from the file extension (`.prism`,
 /// `.nm`, `.pm`: PRISM; `.drn`: DRN; `.json`: JSON).
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Mdp, ModelError> {
-    let _ = (path, options);
-    Err(ModelError::Unimplemented)
+    let format = Format::of_path(path).ok_or_else(|| ModelError::UnknownFormat {
+        path: path.display().to_string(),
+    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    load_str(format, &path.display().to_string(), &text, options)
+}
+
+/// Loads a model from text in the given format; `name` names the source in
+/// diagnostics.
+pub fn load_str(
+    format: Format,
+    name: &str,
+    text: &str,
+    options: &LoadOptions,
+) -> Result<Mdp, ModelError> {
+    match format {
+        Format::Prism => prism::load_str(name, text, options),
+        Format::Drn => drn::load_str(name, text, options),
+        Format::Json => json::load_str(name, text, options),
+    }
 }

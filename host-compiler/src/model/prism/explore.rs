@@ -1,0 +1,595 @@
+//! Breadth-first exploration of a compiled PRISM [`Program`] into an
+//! explicit [`Mdp`].
+//!
+//! States are bit-packed into `words` 64-bit words and stored back to back
+//! in one vector; a `hashbrown::HashTable<u32>` maps a packed state to its
+//! index (the table holds only indices, the keys live in the vector), so a
+//! state costs `8 * words + ~5` bytes during exploration. Indices are
+//! assigned in discovery order, so processing indices in increasing order
+//! *is* the BFS and the CSR arrays can be appended to directly.
+
+use std::hash::Hasher;
+
+use hashbrown::HashTable;
+use rustc_hash::FxHasher;
+
+use super::ast::{ModelType, Span};
+use super::compile::{eval_error, AssignValue, InitSpec, Program};
+use super::expr::{EvalError, Packed, Unpacked};
+use crate::model::error::ModelError;
+use crate::model::mdp::{Label, Mdp, Valuations};
+use crate::model::LoadOptions;
+
+/// Tolerance for a command's probabilities to sum to one.
+pub const PROB_TOLERANCE: f64 = 1e-9;
+
+/// Largest number of valuations an `init ... endinit` block is checked on.
+const MAX_INIT_CANDIDATES: u128 = 1 << 26;
+
+/// The set of explored states.
+struct StateStore {
+    words: usize,
+    data: Vec<u64>,
+    table: HashTable<u32>,
+    len: u32,
+}
+
+#[inline]
+fn hash_state(s: &[u64]) -> u64 {
+    let mut h = FxHasher::default();
+    for &w in s {
+        h.write_u64(w);
+    }
+    h.finish()
+}
+
+impl StateStore {
+    fn new(words: usize) -> Self {
+        StateStore {
+            words,
+            data: Vec::new(),
+            table: HashTable::new(),
+            len: 0,
+        }
+    }
+
+    fn state(&self, i: u32) -> &[u64] {
+        let start = i as usize * self.words;
+        &self.data[start..start + self.words]
+    }
+
+    /// The index of `s`, adding it if new; `Err(())` when the limit is hit.
+    #[inline]
+    fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
+        let w = self.words;
+        let h = hash_state(s);
+        let data = &self.data;
+        if let Some(&i) = self
+            .table
+            .find(h, |&i| &data[i as usize * w..i as usize * w + w] == s)
+        {
+            return Ok(i);
+        }
+        if u64::from(self.len) >= limit {
+            return Err(());
+        }
+        let i = self.len;
+        self.data.extend_from_slice(s);
+        let data = &self.data;
+        self.table.insert_unique(h, i, |&j| {
+            hash_state(&data[j as usize * w..j as usize * w + w])
+        });
+        self.len += 1;
+        Ok(i)
+    }
+}
+
+/// One precomputed write of an update: `word = (word & !clear) | set`.
+#[derive(Clone, Copy)]
+struct Write {
+    word: u32,
+    clear: u64,
+    set: u64,
+}
+
+/// Reusable buffers of the explorer.
+#[derive(Default)]
+struct Scratch {
+    /// Probabilities of the updates of the commands of the current choice.
+    probs: Vec<f64>,
+    /// Write ranges per update, into `writes`.
+    update_writes: Vec<(u32, u32)>,
+    writes: Vec<Write>,
+    /// First update of each command of the choice (plus the end).
+    cmd_updates: Vec<usize>,
+    /// Odometer over updates / over enabled commands.
+    odo: Vec<usize>,
+    /// Successors of the current choice.
+    trans: Vec<(u32, f64)>,
+    /// Enabled commands per module for one synchronised action.
+    enabled: Vec<Vec<u32>>,
+    /// The commands of the current choice.
+    selected: Vec<u32>,
+    /// DTMC: all choices of the state, merged.
+    dtmc: Vec<(u32, f64)>,
+}
+
+/// The valuation of a packed state as `(x=1, b=true)`.
+pub fn state_string(prog: &Program, s: &[u64]) -> String {
+    let view = Packed(s);
+    let mut out = String::from("(");
+    for (i, v) in prog.vars.iter().enumerate() {
+        if i > 0 {
+            out.push_str(", ");
+        }
+        let x = super::expr::StateView::get(&view, &v.vref);
+        if v.is_bool {
+            out.push_str(&format!("{}={}", v.name, x != 0));
+        } else {
+            out.push_str(&format!("{}={x}", v.name));
+        }
+    }
+    out.push(')');
+    out
+}
+
+struct Explorer<'p> {
+    prog: &'p Program,
+    store: StateStore,
+    limit: u64,
+    mdp: Mdp,
+    sc: Scratch,
+    cur: Vec<u64>,
+    next: Vec<u64>,
+}
+
+/// Explores `prog` from its initial states.
+pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError> {
+    let limit = options
+        .max_states
+        .unwrap_or(u64::MAX)
+        .min(u64::from(u32::MAX - 1));
+    let mut ex = Explorer {
+        prog,
+        store: StateStore::new(prog.words),
+        limit,
+        mdp: Mdp {
+            state_choices: vec![0],
+            choice_trans: vec![0],
+            action_names: std::iter::once(String::new())
+                .chain(prog.actions.iter().cloned())
+                .collect(),
+            ..Mdp::default()
+        },
+        sc: Scratch {
+            enabled: vec![Vec::new(); prog.modules.len()],
+            ..Scratch::default()
+        },
+        cur: vec![0; prog.words],
+        next: vec![0; prog.words],
+    };
+    ex.initial_states()?;
+    let mut deadlocks = Vec::new();
+    let mut i = 0u32;
+    while i < ex.store.len {
+        ex.cur.copy_from_slice(ex.store.state(i));
+        let before = ex.mdp.choice_action.len();
+        ex.state_choices()?;
+        if ex.mdp.choice_action.len() == before {
+            if !options.fix_deadlocks {
+                return Err(ModelError::Deadlock {
+                    state: state_string(prog, &ex.cur),
+                    src: prog.src.clone(),
+                    span: prog.type_span.source_span(),
+                });
+            }
+            deadlocks.push(i);
+            ex.push_choice(0, &[(i, 1.0)])?;
+        }
+        ex.mdp.state_choices.push(ex.mdp.choice_action.len() as u32);
+        i += 1;
+    }
+    let n = ex.store.len;
+    let Explorer { store, mut mdp, .. } = ex;
+    mdp.num_states = n;
+    let words = (n as usize).div_ceil(64);
+    let mut init = Label {
+        name: "init".into(),
+        bits: vec![0; words],
+    };
+    for &s in &mdp.initial {
+        init.bits[s as usize / 64] |= 1 << (s % 64);
+    }
+    let mut dead = Label {
+        name: "deadlock".into(),
+        bits: vec![0; words],
+    };
+    for s in deadlocks {
+        dead.bits[s as usize / 64] |= 1 << (s % 64);
+    }
+    mdp.labels = vec![init, dead];
+    for (name, e) in &prog.labels {
+        let mut bits = vec![0u64; words];
+        for s in 0..n {
+            let st = store.state(s);
+            if e.eval(&Packed(st))
+                .map_err(|err| eval_error(&prog.src, err, state_string(prog, st)))?
+            {
+                bits[s as usize / 64] |= 1 << (s % 64);
+            }
+        }
+        mdp.labels.push(Label {
+            name: name.clone(),
+            bits,
+        });
+    }
+    let nv = prog.vars.len();
+    let mut values = Vec::with_capacity(n as usize * nv);
+    for s in 0..n {
+        let view = Packed(store.state(s));
+        for v in &prog.vars {
+            values.push(super::expr::StateView::get(&view, &v.vref) as i32);
+        }
+    }
+    mdp.valuations = Some(Valuations {
+        names: prog.vars.iter().map(|v| v.name.clone()).collect(),
+        values,
+    });
+    Ok(mdp)
+}
+
+impl Explorer<'_> {
+    fn too_many(&self) -> ModelError {
+        ModelError::TooManyStates {
+            limit: self.limit,
+            src: self.prog.src.clone(),
+            span: self.prog.type_span.source_span(),
+        }
+    }
+
+    fn eval_err(&self, e: EvalError) -> ModelError {
+        eval_error(&self.prog.src, e, state_string(self.prog, &self.cur))
+    }
+
+    fn initial_states(&mut self) -> Result<(), ModelError> {
+        let prog = self.prog;
+        match &prog.init {
+            InitSpec::Values => {
+                let mut s = vec![0u64; prog.words];
+                for v in &prog.vars {
+                    let x = (v.init.unwrap_or(v.low) - v.low) as u64;
+                    s[v.vref.word as usize] |= x << v.vref.shift;
+                }
+                let i = self
+                    .store
+                    .intern(&s, self.limit)
+                    .map_err(|()| self.too_many())?;
+                self.mdp.initial.push(i);
+            }
+            InitSpec::Predicate(pred) => {
+                let total: u128 = prog
+                    .vars
+                    .iter()
+                    .map(|v| (v.high - v.low + 1) as u128)
+                    .try_fold(1u128, |a, b| a.checked_mul(b))
+                    .unwrap_or(u128::MAX);
+                if total > MAX_INIT_CANDIDATES {
+                    return Err(ModelError::Invalid {
+                        message: format!(
+                            "the init block ranges over {total} valuations; at most {MAX_INIT_CANDIDATES} are supported"
+                        ),
+                        src: prog.src.clone(),
+                        span: prog.init_span.source_span(),
+                    });
+                }
+                let mut vals: Vec<i64> = prog.vars.iter().map(|v| v.low).collect();
+                let mut s = vec![0u64; prog.words];
+                loop {
+                    s.iter_mut().for_each(|w| *w = 0);
+                    for (v, &x) in prog.vars.iter().zip(&vals) {
+                        s[v.vref.word as usize] |= ((x - v.low) as u64) << v.vref.shift;
+                    }
+                    let holds = pred
+                        .eval(&Packed(&s))
+                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &s)))?;
+                    if holds {
+                        let i = self
+                            .store
+                            .intern(&s, self.limit)
+                            .map_err(|()| self.too_many())?;
+                        self.mdp.initial.push(i);
+                    }
+                    // Next valuation, last variable fastest.
+                    let mut advanced = false;
+                    for k in (0..vals.len()).rev() {
+                        if vals[k] < prog.vars[k].high {
+                            vals[k] += 1;
+                            advanced = true;
+                            break;
+                        }
+                        vals[k] = prog.vars[k].low;
+                    }
+                    if !advanced {
+                        break;
+                    }
+                }
+                if self.mdp.initial.is_empty() {
+                    return Err(ModelError::Invalid {
+                        message: "no valuation satisfies the init block".into(),
+                        src: prog.src.clone(),
+                        span: prog.init_span.source_span(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Generates all choices of the current state.
+    fn state_choices(&mut self) -> Result<(), ModelError> {
+        let prog = self.prog;
+        self.sc.dtmc.clear();
+        let mut dtmc_choices = 0usize;
+        for &c in &prog.unlabelled {
+            let cmd = &prog.commands[c as usize];
+            if cmd
+                .guard
+                .eval(&Packed(&self.cur))
+                .map_err(|e| self.eval_err(e))?
+            {
+                self.sc.selected.clear();
+                self.sc.selected.push(c);
+                self.choice(0, &mut dtmc_choices)?;
+            }
+        }
+        for (a, mods) in prog.sync.iter().enumerate() {
+            let mut all = true;
+            for (k, cmds) in mods.iter().enumerate() {
+                self.sc.enabled[k].clear();
+                for &c in cmds {
+                    let cmd = &prog.commands[c as usize];
+                    if cmd
+                        .guard
+                        .eval(&Packed(&self.cur))
+                        .map_err(|e| self.eval_err(e))?
+                    {
+                        self.sc.enabled[k].push(c);
+                    }
+                }
+                if self.sc.enabled[k].is_empty() {
+                    all = false;
+                    break;
+                }
+            }
+            if !all {
+                continue;
+            }
+            // Every combination of one enabled command per module.
+            let m = mods.len();
+            let mut odo = std::mem::take(&mut self.sc.odo);
+            odo.clear();
+            odo.resize(m, 0);
+            loop {
+                self.sc.selected.clear();
+                for (k, &j) in odo.iter().enumerate() {
+                    self.sc.selected.push(self.sc.enabled[k][j]);
+                }
+                self.choice(a as u32 + 1, &mut dtmc_choices)?;
+                let mut k = m;
+                let mut done = true;
+                while k > 0 {
+                    k -= 1;
+                    odo[k] += 1;
+                    if odo[k] < self.sc.enabled[k].len() {
+                        done = false;
+                        break;
+                    }
+                    odo[k] = 0;
+                }
+                if done {
+                    break;
+                }
+            }
+            self.sc.odo = odo;
+        }
+        if prog.model_type == ModelType::Dtmc && dtmc_choices > 0 {
+            // PRISM/Storm: a DTMC picks uniformly among enabled commands.
+            let mut all = std::mem::take(&mut self.sc.dtmc);
+            let w = 1.0 / dtmc_choices as f64;
+            all.iter_mut().for_each(|t| t.1 *= w);
+            merge_sorted(&mut all);
+            self.push_choice(0, &all)?;
+            self.sc.dtmc = all;
+        }
+        Ok(())
+    }
+
+    /// Builds the distribution of the choice made of `self.sc.selected`
+    /// (one command per participating module) and appends it.
+    fn choice(&mut self, action: u32, dtmc_choices: &mut usize) -> Result<(), ModelError> {
+        let prog = self.prog;
+        let sc = &mut self.sc;
+        sc.probs.clear();
+        sc.update_writes.clear();
+        sc.writes.clear();
+        sc.cmd_updates.clear();
+        let view = Packed(&self.cur);
+        for &c in &sc.selected {
+            let cmd = &prog.commands[c as usize];
+            sc.cmd_updates.push(sc.probs.len());
+            let mut sum = 0.0;
+            for u in &cmd.updates {
+                let p = u
+                    .prob
+                    .eval(&view)
+                    .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?;
+                if !(p >= 0.0 && p.is_finite()) {
+                    return Err(ModelError::BadProbability {
+                        message: format!("an update of this command has probability {p}"),
+                        state: state_string(prog, &self.cur),
+                        src: prog.src.clone(),
+                        span: cmd.span.source_span(),
+                    });
+                }
+                sum += p;
+                sc.probs.push(p);
+                let start = sc.writes.len() as u32;
+                if p > 0.0 {
+                    for a in &u.assigns {
+                        let var = &prog.vars[a.var as usize];
+                        let x = match &a.value {
+                            AssignValue::Int(e) => e.eval(&view),
+                            AssignValue::Bool(e) => e.eval(&view).map(i64::from),
+                        }
+                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?;
+                        if x < var.low || x > var.high {
+                            return Err(ModelError::OutOfBounds {
+                                var: var.name.clone(),
+                                value: x,
+                                low: var.low,
+                                high: var.high,
+                                state: state_string(prog, &self.cur),
+                                src: prog.src.clone(),
+                                span: a.span.source_span(),
+                            });
+                        }
+                        sc.writes.push(Write {
+                            word: var.vref.word,
+                            clear: var.vref.mask << var.vref.shift,
+                            set: ((x - var.low) as u64) << var.vref.shift,
+                        });
+                    }
+                }
+                sc.update_writes.push((start, sc.writes.len() as u32));
+            }
+            if (sum - 1.0).abs() > PROB_TOLERANCE {
+                return Err(ModelError::BadProbability {
+                    message: format!("the probabilities of this command sum to {sum}, not 1"),
+                    state: state_string(prog, &self.cur),
+                    src: prog.src.clone(),
+                    span: cmd.span.source_span(),
+                });
+            }
+        }
+        sc.cmd_updates.push(sc.probs.len());
+
+        // Every combination of one update per command.
+        let m = sc.selected.len();
+        sc.odo.clear();
+        sc.odo.extend_from_slice(&sc.cmd_updates[..m]);
+        let mut trans = std::mem::take(&mut sc.trans);
+        trans.clear();
+        loop {
+            let mut p = 1.0;
+            for &u in &sc.odo {
+                p *= sc.probs[u];
+            }
+            if p > 0.0 {
+                self.next.copy_from_slice(&self.cur);
+                for &u in &sc.odo {
+                    let (a, b) = sc.update_writes[u];
+                    for w in &sc.writes[a as usize..b as usize] {
+                        let x = &mut self.next[w.word as usize];
+                        *x = (*x & !w.clear) | w.set;
+                    }
+                }
+                let Ok(t) = self.store.intern(&self.next, self.limit) else {
+                    self.sc.trans = trans;
+                    return Err(self.too_many());
+                };
+                trans.push((t, p));
+            }
+            let mut k = m;
+            let mut done = true;
+            while k > 0 {
+                k -= 1;
+                sc.odo[k] += 1;
+                if sc.odo[k] < sc.cmd_updates[k + 1] {
+                    done = false;
+                    break;
+                }
+                sc.odo[k] = sc.cmd_updates[k];
+            }
+            if done {
+                break;
+            }
+        }
+        let result = if prog.model_type == ModelType::Dtmc {
+            *dtmc_choices += 1;
+            self.sc.dtmc.extend_from_slice(&trans);
+            Ok(())
+        } else {
+            merge_sorted(&mut trans);
+            self.push_choice(action, &trans)
+        };
+        self.sc.trans = trans;
+        result
+    }
+
+    /// Appends a choice with its (sorted, merged) successors.
+    fn push_choice(&mut self, action: u32, trans: &[(u32, f64)]) -> Result<(), ModelError> {
+        let mdp = &mut self.mdp;
+        if mdp.succ.len() + trans.len() > u32::MAX as usize {
+            return Err(ModelError::TooLarge {
+                what: "transitions",
+            });
+        }
+        if mdp.choice_action.len() >= u32::MAX as usize - 1 {
+            return Err(ModelError::TooLarge { what: "choices" });
+        }
+        for &(s, p) in trans {
+            mdp.succ.push(s);
+            mdp.prob.push(p);
+        }
+        mdp.choice_action.push(action);
+        mdp.choice_trans.push(mdp.succ.len() as u32);
+        Ok(())
+    }
+}
+
+/// Sorts successors by state and sums the probabilities of duplicates.
+fn merge_sorted(t: &mut Vec<(u32, f64)>) {
+    if t.len() <= 1 {
+        return;
+    }
+    t.sort_unstable_by_key(|x| x.0);
+    let mut w = 0;
+    for r in 1..t.len() {
+        if t[r].0 == t[w].0 {
+            t[w].1 += t[r].1;
+        } else {
+            w += 1;
+            t[w] = t[r];
+        }
+    }
+    t.truncate(w + 1);
+}
+
+/// Evaluates a compiled predicate on every state of `mdp` using its
+/// valuations; the result is a label bit set.
+pub(crate) fn predicate_bits(
+    prog: &Program,
+    pred: &super::expr::BExpr,
+    mdp: &Mdp,
+    span: Span,
+) -> Result<Vec<u64>, ModelError> {
+    let Some(vals) = &mdp.valuations else {
+        return Err(ModelError::Invalid {
+            message: "the model has no variable valuations".into(),
+            src: prog.src.clone(),
+            span: span.source_span(),
+        });
+    };
+    let nv = vals.names.len();
+    let mut bits = vec![0u64; (mdp.num_states as usize).div_ceil(64)];
+    for s in 0..mdp.num_states as usize {
+        let row = vals.values.get(s * nv..s * nv + nv).unwrap_or(&[]);
+        if pred
+            .eval(&Unpacked(row))
+            .map_err(|e| eval_error(&prog.src, e, format!("{s}")))?
+        {
+            bits[s / 64] |= 1 << (s % 64);
+        }
+    }
+    Ok(bits)
+}
