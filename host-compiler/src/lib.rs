@@ -12,5 +12,6 @@ pub mod emit;
 pub mod fingerprint;
 pub mod ltl;
 pub mod model;
+pub mod multi;
 pub mod signing;
 pub mod synth;

@@ -1,0 +1,314 @@
+//! The JSON joint-action game format (specified in `docs/multi-agent.md`).
+//!
+//! ```json
+//! {
+//!   "agents": [ { "name": "A", "actions": ["L", "R"] },
+//!               { "name": "B", "actions": ["L", "R"] } ],
+//!   "initial": [0],
+//!   "states": [
+//!     { "id": 0, "labels": [], "enabled": { "B": ["L", "R"] },
+//!       "transitions": [ { "joint": ["L", "L"], "to": [[1, 1.0]] },
+//!                        { "joint": ["R", "R"], "to": 1 } ],
+//!       "otherwise": [[2, 1.0]] },
+//!     { "id": 1, "transitions": [], "otherwise": 1 },
+//!     { "id": 2, "labels": ["crash"], "otherwise": 2 }
+//!   ]
+//! }
+//! ```
+//!
+//! * `enabled` (optional, per agent name) restricts an agent's actions in a
+//!   state; agents not listed may play all their actions.
+//! * Every joint action of the enabled sets needs a distribution: listed in
+//!   `transitions` (each at most once) or given by `otherwise`.
+//! * `to` is a state id (probability 1) or a list of `[id, probability]`.
+
+use std::collections::HashMap;
+
+use miette::{NamedSource, SourceSpan};
+use serde::Deserialize;
+
+use super::game::{Agent, Game, GameBuilder, MAX_AGENT_ACTIONS};
+use super::MultiError;
+
+/// Why a JSON game file was refused.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+#[error("{message}")]
+#[diagnostic(code(shieldc::multi::json))]
+pub struct JsonError {
+    /// What is wrong.
+    pub message: String,
+    /// The file.
+    #[source_code]
+    pub src: NamedSource<String>,
+    /// Where (the start of the file for semantic errors).
+    #[label("here")]
+    pub span: SourceSpan,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    agents: Vec<JAgent>,
+    initial: Vec<u64>,
+    states: Vec<JState>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JAgent {
+    name: String,
+    actions: Vec<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JState {
+    id: u64,
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    labels: Vec<String>,
+    #[serde(default)]
+    enabled: HashMap<String, Vec<String>>,
+    #[serde(default)]
+    transitions: Vec<JTrans>,
+    #[serde(default)]
+    otherwise: Option<Target>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JTrans {
+    joint: Vec<String>,
+    to: Target,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum Target {
+    One(u64),
+    Dist(Vec<(u64, f64)>),
+}
+
+/// Parses a JSON game; `name` is the file name for diagnostics.
+pub fn parse(name: &str, text: &str) -> Result<Game, MultiError> {
+    let err = |message: String, offset: usize| {
+        MultiError::Json(Box::new(JsonError {
+            message,
+            src: NamedSource::new(name, text.to_string()),
+            span: SourceSpan::from((offset.min(text.len()), 0)),
+        }))
+    };
+    let file: File = serde_json::from_str(text).map_err(|e| {
+        let offset = line_col_offset(text, e.line(), e.column());
+        err(format!("invalid game file: {e}"), offset)
+    })?;
+    build(file).map_err(|m| err(m, 0))
+}
+
+/// Byte offset of a 1-based line and column.
+fn line_col_offset(text: &str, line: usize, column: usize) -> usize {
+    let start: usize = text
+        .split_inclusive('\n')
+        .take(line.saturating_sub(1))
+        .map(str::len)
+        .sum();
+    start + column.saturating_sub(1)
+}
+
+fn build(file: File) -> Result<Game, String> {
+    if file.agents.is_empty() {
+        return Err("the game has no agents".into());
+    }
+    let mut agent_index = HashMap::new();
+    for (i, a) in file.agents.iter().enumerate() {
+        if a.actions.is_empty() || a.actions.len() > MAX_AGENT_ACTIONS {
+            return Err(format!(
+                "agent `{}` has {} actions (1 to {MAX_AGENT_ACTIONS})",
+                a.name,
+                a.actions.len()
+            ));
+        }
+        let mut seen = std::collections::HashSet::new();
+        if let Some(dup) = a.actions.iter().find(|x| !seen.insert(*x)) {
+            return Err(format!("agent `{}` lists action `{dup}` twice", a.name));
+        }
+        if agent_index.insert(a.name.clone(), i).is_some() {
+            return Err(format!("agent `{}` is declared twice", a.name));
+        }
+    }
+    let mut index = HashMap::new();
+    for (k, st) in file.states.iter().enumerate() {
+        if index.insert(st.id, k as u32).is_some() {
+            return Err(format!("state id {} is declared twice", st.id));
+        }
+    }
+    let ns = u32::try_from(file.states.len()).map_err(|_| "too many states".to_string())?;
+    if ns == 0 {
+        return Err("the game has no states".into());
+    }
+    let lookup = |id: u64, what: &str| {
+        index
+            .get(&id)
+            .copied()
+            .ok_or_else(|| format!("{what} refers to state id {id}, which is not declared"))
+    };
+    let agents: Vec<Agent> = file
+        .agents
+        .iter()
+        .map(|a| Agent {
+            name: a.name.clone(),
+            actions: a.actions.clone(),
+        })
+        .collect();
+    let n = agents.len();
+    let action_of = |i: usize, name: &str| {
+        agents[i]
+            .actions
+            .iter()
+            .position(|x| x == name)
+            .map(|a| a as u8)
+            .ok_or_else(|| format!("agent `{}` has no action `{name}`", agents[i].name))
+    };
+    let dist = |t: &Target, st: u64| -> Result<Vec<(u32, f64)>, String> {
+        let what = format!("a transition of state {st}");
+        let d = match t {
+            Target::One(id) => vec![(lookup(*id, &what)?, 1.0)],
+            Target::Dist(v) => v
+                .iter()
+                .map(|&(id, p)| Ok((lookup(id, &what)?, p)))
+                .collect::<Result<Vec<_>, String>>()?,
+        };
+        if d.iter().any(|&(_, p)| !(p > 0.0 && p <= 1.0)) {
+            return Err(format!("{what} has a probability outside (0, 1]"));
+        }
+        let sum: f64 = d.iter().map(|&(_, p)| p).sum();
+        if (sum - 1.0).abs() > 1e-9 {
+            return Err(format!("{what} has probabilities summing to {sum}"));
+        }
+        Ok(d)
+    };
+
+    let mut b = GameBuilder::new(agents.clone(), ns);
+    for st in &file.states {
+        let mut enabled: Vec<u32> = agents
+            .iter()
+            .map(|a| {
+                if a.actions.len() == 32 {
+                    u32::MAX
+                } else {
+                    (1u32 << a.actions.len()) - 1
+                }
+            })
+            .collect();
+        for (agent, acts) in &st.enabled {
+            let i = *agent_index
+                .get(agent)
+                .ok_or_else(|| format!("state {}: `{agent}` is not an agent", st.id))?;
+            let mut m = 0u32;
+            for a in acts {
+                m |= 1 << action_of(i, a)?;
+            }
+            if m == 0 {
+                return Err(format!(
+                    "state {}: agent `{agent}` must have an enabled action",
+                    st.id
+                ));
+            }
+            enabled[i] = m;
+        }
+        let mut listed: HashMap<Vec<u8>, Vec<(u32, f64)>> = HashMap::new();
+        for t in &st.transitions {
+            if t.joint.len() != n {
+                return Err(format!(
+                    "state {}: a joint action needs {n} components, got {}",
+                    st.id,
+                    t.joint.len()
+                ));
+            }
+            let joint = t
+                .joint
+                .iter()
+                .enumerate()
+                .map(|(i, a)| action_of(i, a))
+                .collect::<Result<Vec<u8>, String>>()?;
+            for (i, &a) in joint.iter().enumerate() {
+                if (enabled[i] >> a) & 1 == 0 {
+                    return Err(format!(
+                        "state {}: action `{}` of `{}` is not enabled there",
+                        st.id, t.joint[i], agents[i].name
+                    ));
+                }
+            }
+            if listed.insert(joint, dist(&t.to, st.id)?).is_some() {
+                return Err(format!(
+                    "state {}: joint action ({}) is listed twice",
+                    st.id,
+                    t.joint.join(", ")
+                ));
+            }
+        }
+        let otherwise = st.otherwise.as_ref().map(|t| dist(t, st.id)).transpose()?;
+        let id = st.id;
+        b.state(&enabled, |joint| match listed.get(joint) {
+            Some(d) => Ok(d.clone()),
+            None => otherwise.clone().ok_or_else(|| {
+                MultiError::Malformed(format!(
+                    "state {id}: joint action ({}) has no transition and there is no `otherwise`",
+                    joint
+                        .iter()
+                        .zip(&agents)
+                        .map(|(&a, ag)| ag.actions[a as usize].as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            }),
+        })
+        .map_err(|e| e.to_string())?;
+    }
+    let mut labels: Vec<String> = file
+        .states
+        .iter()
+        .flat_map(|s| s.labels.iter().cloned())
+        .collect();
+    labels.sort();
+    labels.dedup();
+    for l in &labels {
+        b.label(l, |s| file.states[s as usize].labels.contains(l));
+    }
+    let initial = file
+        .initial
+        .iter()
+        .map(|&id| lookup(id, "`initial`"))
+        .collect::<Result<Vec<_>, _>>()?;
+    b.initial(initial);
+    b.state_names(
+        file.states
+            .iter()
+            .map(|s| s.name.clone().unwrap_or_else(|| s.id.to_string()))
+            .collect(),
+    );
+    b.finish().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_joint_action_is_reported() {
+        let text = r#"{"agents":[{"name":"A","actions":["x","y"]}],"initial":[0],
+            "states":[{"id":0,"transitions":[{"joint":["x"],"to":0}]}]}"#;
+        let e = parse("t.json", text).unwrap_err().to_string();
+        assert!(e.contains("(y) has no transition"), "{e}");
+    }
+
+    #[test]
+    fn syntax_error_points_into_the_file() {
+        let text = "{\n  \"agents\": [,]\n}";
+        match parse("t.json", text) {
+            Err(MultiError::Json(j)) => assert_eq!(j.span.offset(), 15),
+            other => panic!("expected a JSON error, got {other:?}"),
+        }
+    }
+}

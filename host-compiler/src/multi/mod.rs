@@ -1,0 +1,134 @@
+//! Multi-agent shields: coalition winning regions and decentralised
+//! per-agent masks (the seed tutorial's "Shielding Multi-agent Systems").
+//!
+//! Joint actions `a = (a_1, …, a_n)`, a focal coalition `C` and the others
+//! `C̄`. One module per step:
+//!
+//! 1. [`game`]: the concurrent stochastic game (CSR, choices = joint
+//!    actions), read from JSON ([`json`]) or PRISM-games `csg` ([`csg`]).
+//! 2. [`spec`] + [`product`]: the safety DFA and the reachable product.
+//! 3. [`coalition`]: `W^C = νX. ¬bad ∩ CPre_C(X)` with the robust
+//!    `CPre_C(X) = {s | ∃a_C ∀a_C̄: supp ⊆ X}`, linear-time worklist.
+//! 4. [`rectangle`] + [`tables`]: centralised tables (winning coalition
+//!    tuples) and decentralised per-agent masks (maximal safe rectangles),
+//!    one `shield-core` table per agent.
+//! 5. [`certificate`]: the check `∀a_C ∈ ∏M_i(s), ∀a_C̄: supp ⊆ W^C` from
+//!    the tables alone.
+//! 6. [`platoon`]: local views and assume-guarantee ordering for the
+//!    seed's platoon.
+
+pub mod certificate;
+pub mod coalition;
+pub mod csg;
+pub mod game;
+pub mod json;
+pub mod platoon;
+pub mod product;
+pub mod rectangle;
+pub mod spec;
+pub mod tables;
+
+use crate::ltl::Dfa;
+
+pub use coalition::{Coalition, CoalitionRegion};
+pub use game::{Agent, Game, GameBuilder};
+pub use product::GameProduct;
+pub use tables::Decentralised;
+
+/// Why a multi-agent model, specification or table was refused.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum MultiError {
+    /// The game's arrays are inconsistent, or a reader produced one that is.
+    #[error("malformed game: {0}")]
+    #[diagnostic(code(shieldc::multi::malformed))]
+    Malformed(String),
+    /// The coalition is not a set of agents of the game.
+    #[error("invalid coalition: {0}")]
+    #[diagnostic(code(shieldc::multi::coalition))]
+    Coalition(String),
+    /// The specification cannot be bound to the game.
+    #[error("invalid specification: {0}")]
+    #[diagnostic(code(shieldc::multi::spec))]
+    Spec(String),
+    /// The formula uses a proposition that is no label of the game.
+    #[error("the proposition `{name}` is not a label of the game")]
+    #[diagnostic(
+        code(shieldc::multi::unknown_label),
+        help("the game's labels are: {labels}")
+    )]
+    UnknownLabel {
+        /// The proposition.
+        name: String,
+        /// The game's labels.
+        labels: String,
+    },
+    /// An option names an action the agent does not have.
+    #[error("agent `{agent}` has no action `{name}`")]
+    #[diagnostic(code(shieldc::multi::unknown_action))]
+    UnknownAction {
+        /// The agent.
+        agent: String,
+        /// The action name given.
+        name: String,
+    },
+    /// Too large for 32-bit indices.
+    #[error("too large: {0}")]
+    #[diagnostic(code(shieldc::multi::too_large))]
+    TooLarge(String),
+    /// The table format cannot hold this.
+    #[error("the table format cannot hold this: {0}")]
+    #[diagnostic(code(shieldc::multi::format_limit))]
+    FormatLimit(String),
+    /// A table does not fit the game (wrong sizes, agents, DFA).
+    #[error("table mismatch: {0}")]
+    #[diagnostic(code(shieldc::multi::table))]
+    Table(String),
+    /// The JSON game file is invalid.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Json(#[from] Box<json::JsonError>),
+    /// The PRISM-games file is invalid.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Csg(#[from] Box<csg::CsgError>),
+}
+
+/// Everything the multi-agent synthesis computed.
+#[derive(Debug, Clone)]
+pub struct MultiSynthesis {
+    /// The coalition.
+    pub coalition: Coalition,
+    /// The reachable product.
+    pub product: GameProduct,
+    /// `W^C` and its winning tuples.
+    pub region: CoalitionRegion,
+    /// The per-agent masks (safe rectangles).
+    pub decentralised: Decentralised,
+}
+
+impl MultiSynthesis {
+    /// Whether every initial product state is in `W^C`.
+    pub fn initial_winning(&self) -> bool {
+        self.product
+            .initial
+            .iter()
+            .all(|&p| self.region.winning[p as usize])
+    }
+}
+
+/// Runs the multi-agent synthesis: product, coalition region, rectangles.
+pub fn synthesize(
+    game: &Game,
+    dfa: &Dfa,
+    coalition: Coalition,
+) -> Result<MultiSynthesis, MultiError> {
+    let product = GameProduct::explore(game, dfa)?;
+    let region = CoalitionRegion::compute(game, &product, &coalition)?;
+    let decentralised = Decentralised::compute(game, &product, &coalition, &region);
+    Ok(MultiSynthesis {
+        coalition,
+        product,
+        region,
+        decentralised,
+    })
+}
