@@ -8,10 +8,7 @@
 //! assigned in discovery order, so processing indices in increasing order
 //! *is* the BFS and the CSR arrays can be appended to directly.
 
-use std::hash::Hasher;
-
 use hashbrown::HashTable;
-use rustc_hash::FxHasher;
 
 use super::ast::{ModelType, Span};
 use super::compile::{eval_error, AssignValue, InitSpec, Program};
@@ -27,20 +24,31 @@ pub const PROB_TOLERANCE: f64 = 1e-9;
 const MAX_INIT_CANDIDATES: u128 = 1 << 26;
 
 /// The set of explored states.
+///
+/// States of one word (the common case) are kept in the table itself next
+/// to their index, saving the second cache miss into `data`; longer states
+/// are compared against `data`.
 struct StateStore {
     words: usize,
     data: Vec<u64>,
     table: HashTable<u32>,
+    table1: HashTable<(u64, u32)>,
     len: u32,
 }
 
+/// Hash of a packed state: a folded 64x64->128-bit multiply per word (the
+/// mixing step of foldhash). Packed states differ mostly in a few low bits
+/// of each variable, so the hash must spread every input bit over both the
+/// low bits (bucket) and the high bits (tag) that hashbrown uses.
 #[inline]
 fn hash_state(s: &[u64]) -> u64 {
-    let mut h = FxHasher::default();
+    const K: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut h: u64 = 0x243F_6A88_85A3_08D3;
     for &w in s {
-        h.write_u64(w);
+        let m = u128::from(h ^ w) * u128::from(K);
+        h = (m as u64) ^ ((m >> 64) as u64);
     }
-    h.finish()
+    h
 }
 
 impl StateStore {
@@ -49,6 +57,7 @@ impl StateStore {
             words,
             data: Vec::new(),
             table: HashTable::new(),
+            table1: HashTable::new(),
             len: 0,
         }
     }
@@ -62,6 +71,22 @@ impl StateStore {
     #[inline]
     fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
         let w = self.words;
+        if w == 1 {
+            let key = s[0];
+            let h = hash_state(s);
+            if let Some(&(_, i)) = self.table1.find(h, |e| e.0 == key) {
+                return Ok(i);
+            }
+            if u64::from(self.len) >= limit {
+                return Err(());
+            }
+            let i = self.len;
+            self.data.push(key);
+            self.table1
+                .insert_unique(h, (key, i), |e| hash_state(std::slice::from_ref(&e.0)));
+            self.len += 1;
+            return Ok(i);
+        }
         let h = hash_state(s);
         let data = &self.data;
         if let Some(&i) = self
@@ -81,6 +106,129 @@ impl StateStore {
         });
         self.len += 1;
         Ok(i)
+    }
+}
+
+/// Successors already looked up from the current state: most models
+/// reach the same few states through several updates (e.g. moves into a
+/// wall), and a short linear scan is cheaper than a hash-table probe.
+#[derive(Default)]
+struct RecentSuccessors {
+    states: Vec<u64>,
+    index: Vec<u32>,
+}
+
+/// How many successors of one state [`RecentSuccessors`] remembers.
+const RECENT: usize = 16;
+
+impl RecentSuccessors {
+    fn clear(&mut self) {
+        self.states.clear();
+        self.index.clear();
+    }
+
+    #[inline]
+    fn find(&self, s: &[u64]) -> Option<u32> {
+        let w = s.len();
+        if w == 1 {
+            return self
+                .states
+                .iter()
+                .position(|&x| x == s[0])
+                .map(|k| self.index[k]);
+        }
+        self.states
+            .chunks_exact(w)
+            .position(|x| x == s)
+            .map(|k| self.index[k])
+    }
+
+    #[inline]
+    fn add(&mut self, s: &[u64], i: u32) {
+        if self.index.len() < RECENT {
+            self.states.extend_from_slice(s);
+            self.index.push(i);
+        }
+    }
+}
+
+/// Commands of one group (one module's unlabelled commands, or one
+/// module's commands of one action) indexed by the value of the variable
+/// that most of their guards test with `var = c` at the top level: a state
+/// only evaluates the guards of the commands in its bucket. Each bucket
+/// keeps the commands in their original order (commands without such a
+/// test are in every bucket), so choices come out as without the index.
+struct GuardIndex {
+    var: Option<super::expr::VarRef>,
+    buckets: Vec<Vec<u32>>,
+}
+
+/// Largest variable (in bits) a [`GuardIndex`] uses.
+const MAX_INDEX_BITS: u32 = 12;
+
+impl GuardIndex {
+    fn new(prog: &Program, cmds: &[u32]) -> Self {
+        use super::expr::BExpr;
+        let atoms = |c: u32| -> Vec<(super::expr::VarRef, u64)> {
+            match &prog.commands[c as usize].guard {
+                BExpr::VarEq(v, b) => vec![(*v, *b)],
+                BExpr::And(xs) => xs
+                    .iter()
+                    .filter_map(|x| match x {
+                        BExpr::VarEq(v, b) => Some((*v, *b)),
+                        _ => None,
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            }
+        };
+        let mut counts: Vec<(super::expr::VarRef, usize)> = Vec::new();
+        for &c in cmds {
+            for (v, _) in atoms(c) {
+                match counts.iter_mut().find(|(u, _)| u.index == v.index) {
+                    Some(e) => e.1 += 1,
+                    None => counts.push((v, 1)),
+                }
+            }
+        }
+        let best = counts
+            .into_iter()
+            .filter(|(v, n)| *n >= 2 && v.mask.count_ones() <= MAX_INDEX_BITS)
+            .max_by_key(|(_, n)| *n);
+        let Some((var, _)) = best else {
+            return GuardIndex {
+                var: None,
+                buckets: vec![cmds.to_vec()],
+            };
+        };
+        let mut buckets = vec![Vec::new(); var.mask as usize + 1];
+        for &c in cmds {
+            match atoms(c).into_iter().find(|(v, _)| v.index == var.index) {
+                Some((_, b)) => buckets[b as usize].push(c),
+                None => buckets.iter_mut().for_each(|bk| bk.push(c)),
+            }
+        }
+        GuardIndex {
+            var: Some(var),
+            buckets,
+        }
+    }
+
+    /// The bucket of the commands whose guards can hold in state `s`.
+    #[inline]
+    fn bucket(&self, s: &[u64]) -> usize {
+        match &self.var {
+            None => 0,
+            Some(v) => ((s[v.word as usize] >> v.shift) & v.mask) as usize,
+        }
+    }
+
+    /// The commands whose guards can hold in state `s`.
+    #[inline]
+    fn candidates(&self, s: &[u64]) -> &[u32] {
+        self.buckets
+            .get(self.bucket(s))
+            .map_or(&[], |x| x.as_slice())
     }
 }
 
@@ -141,6 +289,11 @@ struct Explorer<'p> {
     sc: Scratch,
     cur: Vec<u64>,
     next: Vec<u64>,
+    recent: RecentSuccessors,
+    /// Unlabelled commands per module.
+    unlabelled: Vec<GuardIndex>,
+    /// Per action, per participating module.
+    sync: Vec<Vec<GuardIndex>>,
 }
 
 /// Explores `prog` from its initial states.
@@ -167,12 +320,34 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
         },
         cur: vec![0; prog.words],
         next: vec![0; prog.words],
+        recent: RecentSuccessors::default(),
+        unlabelled: (0..prog.modules.len() as u32)
+            .map(|m| {
+                let cmds: Vec<u32> = prog
+                    .unlabelled
+                    .iter()
+                    .copied()
+                    .filter(|&c| prog.commands[c as usize].module == m)
+                    .collect();
+                GuardIndex::new(prog, &cmds)
+            })
+            .collect(),
+        sync: prog
+            .sync
+            .iter()
+            .map(|mods| {
+                mods.iter()
+                    .map(|cmds| GuardIndex::new(prog, cmds))
+                    .collect()
+            })
+            .collect(),
     };
     ex.initial_states()?;
     let mut deadlocks = Vec::new();
     let mut i = 0u32;
     while i < ex.store.len {
         ex.cur.copy_from_slice(ex.store.state(i));
+        ex.recent.clear();
         let before = ex.mdp.choice_action.len();
         ex.state_choices()?;
         if ex.mdp.choice_action.len() == before {
@@ -330,23 +505,62 @@ impl Explorer<'_> {
         let prog = self.prog;
         self.sc.dtmc.clear();
         let mut dtmc_choices = 0usize;
-        for &c in &prog.unlabelled {
-            let cmd = &prog.commands[c as usize];
-            if cmd
-                .guard
-                .eval(&Packed(&self.cur))
-                .map_err(|e| self.eval_err(e))?
-            {
-                self.sc.selected.clear();
-                self.sc.selected.push(c);
-                self.choice(0, &mut dtmc_choices)?;
+        let unlabelled = std::mem::take(&mut self.unlabelled);
+        let r = self.unlabelled_choices(&unlabelled, &mut dtmc_choices);
+        self.unlabelled = unlabelled;
+        r?;
+        let sync = std::mem::take(&mut self.sync);
+        let r = self.sync_choices(&sync, &mut dtmc_choices);
+        self.sync = sync;
+        r?;
+        if prog.model_type == ModelType::Dtmc && dtmc_choices > 0 {
+            // PRISM/Storm: a DTMC picks uniformly among enabled commands.
+            let mut all = std::mem::take(&mut self.sc.dtmc);
+            let w = 1.0 / dtmc_choices as f64;
+            all.iter_mut().for_each(|t| t.1 *= w);
+            merge_sorted(&mut all);
+            self.push_choice(0, &all)?;
+            self.sc.dtmc = all;
+        }
+        Ok(())
+    }
+
+    fn unlabelled_choices(
+        &mut self,
+        index: &[GuardIndex],
+        dtmc_choices: &mut usize,
+    ) -> Result<(), ModelError> {
+        let prog = self.prog;
+        let dtmc_choices: &mut usize = dtmc_choices;
+        for g in index {
+            let b = g.bucket(&self.cur);
+            for &c in g.buckets.get(b).map_or(&[][..], |x| x.as_slice()) {
+                let cmd = &prog.commands[c as usize];
+                if cmd
+                    .guard
+                    .eval(&Packed(&self.cur))
+                    .map_err(|e| self.eval_err(e))?
+                {
+                    self.sc.selected.clear();
+                    self.sc.selected.push(c);
+                    self.choice(0, dtmc_choices)?;
+                }
             }
         }
-        for (a, mods) in prog.sync.iter().enumerate() {
+        Ok(())
+    }
+
+    fn sync_choices(
+        &mut self,
+        index: &[Vec<GuardIndex>],
+        dtmc_choices: &mut usize,
+    ) -> Result<(), ModelError> {
+        let prog = self.prog;
+        for (a, mods) in index.iter().enumerate() {
             let mut all = true;
-            for (k, cmds) in mods.iter().enumerate() {
+            for (k, g) in mods.iter().enumerate() {
                 self.sc.enabled[k].clear();
-                for &c in cmds {
+                for &c in g.candidates(&self.cur) {
                     let cmd = &prog.commands[c as usize];
                     if cmd
                         .guard
@@ -374,7 +588,7 @@ impl Explorer<'_> {
                 for (k, &j) in odo.iter().enumerate() {
                     self.sc.selected.push(self.sc.enabled[k][j]);
                 }
-                self.choice(a as u32 + 1, &mut dtmc_choices)?;
+                self.choice(a as u32 + 1, dtmc_choices)?;
                 let mut k = m;
                 let mut done = true;
                 while k > 0 {
@@ -391,15 +605,6 @@ impl Explorer<'_> {
                 }
             }
             self.sc.odo = odo;
-        }
-        if prog.model_type == ModelType::Dtmc && dtmc_choices > 0 {
-            // PRISM/Storm: a DTMC picks uniformly among enabled commands.
-            let mut all = std::mem::take(&mut self.sc.dtmc);
-            let w = 1.0 / dtmc_choices as f64;
-            all.iter_mut().for_each(|t| t.1 *= w);
-            merge_sorted(&mut all);
-            self.push_choice(0, &all)?;
-            self.sc.dtmc = all;
         }
         Ok(())
     }
@@ -493,9 +698,16 @@ impl Explorer<'_> {
                         *x = (*x & !w.clear) | w.set;
                     }
                 }
-                let Ok(t) = self.store.intern(&self.next, self.limit) else {
-                    self.sc.trans = trans;
-                    return Err(self.too_many());
+                let t = match self.recent.find(&self.next) {
+                    Some(t) => t,
+                    None => {
+                        let Ok(t) = self.store.intern(&self.next, self.limit) else {
+                            self.sc.trans = trans;
+                            return Err(self.too_many());
+                        };
+                        self.recent.add(&self.next, t);
+                        t
+                    }
                 };
                 trans.push((t, p));
             }
