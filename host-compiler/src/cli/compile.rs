@@ -1,12 +1,465 @@
-//! `shieldc compile`.
+//! `shieldc compile`: model + formula → shield table.
+//!
+//! Settings come from flags or from a `shield.toml` file (see
+//! `docs/shieldc.md`); flags given together with a file override it. This
+//! module also holds the input handling the other synthesis subcommands
+//! share (`solve`, `check`, `explain`).
 
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use miette::{miette, IntoDiagnostic, Report, WrapErr};
+
+use host_compiler::emit::{self, EmitOptions};
+use host_compiler::ltl::{self, Dfa};
+use host_compiler::model::{self, LoadOptions, Mdp};
+use host_compiler::synth::{self, quotient, Options, Progress, QuantOptions, Synthesis, Threshold};
+
+/// Model and formula options shared by the synthesis subcommands.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct Inputs {
+    /// The model file (`.prism`/`.nm`/`.pm`, `.drn` or `.json`).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Values of undefined constants, `N=2,K=4` (repeatable).
+    #[arg(long = "const", value_name = "NAME=VALUE,...")]
+    pub consts: Vec<String>,
+    /// The safety LTL formula; propositions are model label names.
+    #[arg(long)]
+    pub formula: Option<String>,
+    /// Add self-loops to deadlock states instead of treating them as losing.
+    #[arg(long)]
+    pub fix_deadlocks: bool,
+}
+
+/// Probabilistic options shared by `compile` and `solve`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct QuantArgs {
+    /// Probabilistic shield: allow the actions whose safety probability is
+    /// at least `1 - EPS`.
+    #[arg(long, value_name = "EPS", conflicts_with = "relative")]
+    pub risk: Option<f64>,
+    /// Probabilistic shield: allow the actions whose safety probability is
+    /// at least `DELTA` times the best action's (always the best one).
+    #[arg(long, value_name = "DELTA")]
+    pub relative: Option<f64>,
+    /// Finite horizon `H` (`Pmax[G<=H !bad]`) instead of `G !bad`.
+    #[arg(long, value_name = "H")]
+    pub horizon: Option<u32>,
+    /// Precision (absolute) of interval iteration.
+    #[arg(long, value_name = "P")]
+    pub precision: Option<f64>,
+}
 
 /// Arguments of `shieldc compile`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// A `shield.toml` with the settings (flags override it).
+    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub inputs: Inputs,
+    #[command(flatten)]
+    pub quant: QuantArgs,
+    /// Store quantised per-action safety values so that thresholds can be
+    /// changed at run time (`Shield::allowed_at_least`/`allowed_relative`).
+    #[arg(long)]
+    pub runtime_threshold: bool,
+    /// Preference order of replacement actions, `a,b,c`.
+    #[arg(long, value_delimiter = ',')]
+    pub fallback: Vec<String>,
+    /// The fail-safe action (default: the first `--fallback` action, else action 0).
+    #[arg(long)]
+    pub fail_safe: Option<String>,
+    /// Where to write the table.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Refuse to write a table whose initial state is not safe.
+    #[arg(long)]
+    pub require_safe_init: bool,
+    /// Index the table by quotient blocks of model states and write the
+    /// state → block map (JSON) here; the system must then report blocks.
+    #[arg(long, value_name = "FILE")]
+    pub quotient_map: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The `shield.toml` format (every key optional; see `docs/shieldc.md`).
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct Config {
+    model: Option<PathBuf>,
+    #[serde(default)]
+    r#const: toml::Table,
+    formula: Option<String>,
+    risk: Option<f64>,
+    relative: Option<f64>,
+    horizon: Option<u32>,
+    precision: Option<f64>,
+    #[serde(default)]
+    runtime_threshold: bool,
+    #[serde(default)]
+    fallback: Vec<String>,
+    fail_safe: Option<String>,
+    output: Option<PathBuf>,
+    #[serde(default)]
+    require_safe_init: bool,
+    #[serde(default)]
+    fix_deadlocks: bool,
+    quotient_map: Option<PathBuf>,
+}
+
+fn load_config(path: &Path) -> miette::Result<Config> {
+    let text = std::fs::read_to_string(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read {}", path.display()))?;
+    let cfg: Config = toml::from_str(&text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        miette!(
+            labels = vec![miette::LabeledSpan::at(span, "here")],
+            "invalid shield.toml: {}",
+            e.message()
+        )
+        .with_source_code(miette::NamedSource::new(
+            path.display().to_string(),
+            text.clone(),
+        ))
+    })?;
+    // Paths in the file are relative to the file.
+    let base = path.parent().unwrap_or(Path::new("."));
+    let rel = |p: Option<PathBuf>| p.map(|p| if p.is_absolute() { p } else { base.join(p) });
+    Ok(Config {
+        model: rel(cfg.model),
+        output: rel(cfg.output),
+        quotient_map: rel(cfg.quotient_map),
+        ..cfg
+    })
+}
+
+/// Progress bars on stderr, shown only when stderr is a terminal.
+pub struct Bars {
+    enabled: bool,
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Bars {
+    /// Bars that draw iff stderr is a terminal.
+    pub fn new() -> Self {
+        Bars {
+            enabled: std::io::stderr().is_terminal(),
+            bar: None,
+        }
+    }
+}
+
+impl Default for Bars {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Progress for Bars {
+    fn start(&mut self, phase: &'static str, total: Option<u64>) {
+        if !self.enabled {
+            return;
+        }
+        let bar = match total {
+            Some(n) => indicatif::ProgressBar::new(n),
+            None => indicatif::ProgressBar::new_spinner(),
+        };
+        bar.set_message(phase);
+        let style = match total {
+            Some(_) => {
+                indicatif::ProgressStyle::with_template("{msg:24} {bar:40} {pos}/{len} {elapsed}")
+            }
+            None => indicatif::ProgressStyle::with_template("{spinner} {msg:24} {pos} {elapsed}"),
+        };
+        if let Ok(style) = style {
+            bar.set_style(style);
+        }
+        self.bar = Some(bar);
+    }
+    fn update(&mut self, done: u64) {
+        if let Some(b) = &self.bar {
+            b.set_position(done);
+        }
+    }
+    fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// The parsed inputs of a synthesis subcommand.
+pub struct Loaded {
+    /// The model.
+    pub mdp: Mdp,
+    /// The formula's DFA.
+    pub dfa: Dfa,
+    /// The formula text.
+    pub formula: String,
+    /// The model file's bytes (for the fingerprint).
+    pub model_bytes: Vec<u8>,
+    /// Time to load the model.
+    pub model_time: Duration,
+    /// Time to build the DFA.
+    pub dfa_time: Duration,
+}
+
+/// Splits `--const` values `N=2,K=4` into pairs.
+pub fn parse_consts(items: &[String]) -> miette::Result<Vec<(String, String)>> {
+    let mut out = Vec::new();
+    for item in items {
+        for part in item.split(',').filter(|p| !p.trim().is_empty()) {
+            let (n, v) = part
+                .split_once('=')
+                .ok_or_else(|| miette!("--const expects NAME=VALUE, got `{part}`"))?;
+            out.push((n.trim().to_string(), v.trim().to_string()));
+        }
+    }
+    Ok(out)
+}
+
+/// Loads the model and compiles the formula.
+pub fn load_inputs(
+    model_path: Option<&Path>,
+    consts: Vec<(String, String)>,
+    formula: Option<&str>,
+    fix_deadlocks: bool,
+) -> miette::Result<Loaded> {
+    let model_path = model_path.ok_or_else(|| miette!("no model given (--model FILE)"))?;
+    let formula = formula.ok_or_else(|| miette!("no formula given (--formula F)"))?;
+    let model_bytes = std::fs::read(model_path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read the model {}", model_path.display()))?;
+    let t = Instant::now();
+    let opts = LoadOptions {
+        consts,
+        fix_deadlocks,
+        ..Default::default()
+    };
+    let mdp = model::load(model_path, &opts).map_err(Report::new)?;
+    let model_time = t.elapsed();
+    let t = Instant::now();
+    let dfa = ltl::compile(formula).map_err(Report::new)?;
+    let dfa_time = t.elapsed();
+    Ok(Loaded {
+        mdp,
+        dfa,
+        formula: formula.to_string(),
+        model_bytes,
+        model_time,
+        dfa_time,
+    })
+}
+
+/// Turns the probabilistic flags into engine options.
+pub fn quant_options(q: &QuantArgs, force: bool) -> Option<QuantOptions> {
+    let threshold = match (q.risk, q.relative) {
+        (Some(e), _) => Threshold::Absolute(e),
+        (None, Some(d)) => Threshold::Relative(d),
+        (None, None) => Threshold::None,
+    };
+    if threshold == Threshold::None && !force && q.horizon.is_none() {
+        return None;
+    }
+    let mut o = QuantOptions {
+        threshold,
+        horizon: q.horizon,
+        ..Default::default()
+    };
+    if let Some(p) = q.precision {
+        o.precision = p;
+    }
+    Some(o)
+}
+
+fn ms(d: Duration) -> String {
+    format!("{:.1} ms", d.as_secs_f64() * 1e3)
+}
 
 /// Runs `shieldc compile`.
-pub fn run(_args: Args) -> miette::Result<ExitCode> {
-    Err(miette::miette!("`shieldc compile` is not implemented yet"))
+pub fn run(args: Args) -> miette::Result<ExitCode> {
+    let cfg = match &args.config {
+        Some(p) => load_config(p)?,
+        None => Config::default(),
+    };
+    let mut consts = Vec::new();
+    for (k, v) in &cfg.r#const {
+        let text = match v {
+            toml::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        consts.push((k.clone(), text));
+    }
+    consts.extend(parse_consts(&args.inputs.consts)?);
+    let model_path = args.inputs.model.clone().or(cfg.model.clone());
+    let formula = args.inputs.formula.clone().or(cfg.formula.clone());
+    let output = args
+        .output
+        .clone()
+        .or(cfg.output.clone())
+        .ok_or_else(|| miette!("no output file given (-o FILE)"))?;
+    let qargs = QuantArgs {
+        risk: args.quant.risk.or(cfg.risk),
+        relative: args.quant.relative.or(if args.quant.risk.is_some() {
+            None
+        } else {
+            cfg.relative
+        }),
+        horizon: args.quant.horizon.or(cfg.horizon),
+        precision: args.quant.precision.or(cfg.precision),
+    };
+    if qargs.risk.is_some() && qargs.relative.is_some() {
+        return Err(miette!("`risk` and `relative` exclude each other"));
+    }
+    let runtime_values = args.runtime_threshold || cfg.runtime_threshold;
+    let emit_opts = EmitOptions {
+        fail_safe: args.fail_safe.clone().or(cfg.fail_safe.clone()),
+        fallback: if args.fallback.is_empty() {
+            cfg.fallback.clone()
+        } else {
+            args.fallback.clone()
+        },
+        runtime_values,
+    };
+    let require_safe_init = args.require_safe_init || cfg.require_safe_init;
+    let quotient_map = args.quotient_map.clone().or(cfg.quotient_map.clone());
+
+    let loaded = load_inputs(
+        model_path.as_deref(),
+        consts.clone(),
+        formula.as_deref(),
+        args.inputs.fix_deadlocks || cfg.fix_deadlocks,
+    )?;
+    let options = Options {
+        quant: quant_options(&qargs, runtime_values),
+    };
+    let mut bars = Bars::new();
+    let syn =
+        synth::synthesize(&loaded.mdp, &loaded.dfa, &options, &mut bars).map_err(Report::new)?;
+    let t = Instant::now();
+    let body =
+        emit::build_body(&loaded.mdp, &loaded.dfa, &syn, &emit_opts, None).map_err(Report::new)?;
+    let rows = quotient::table_rows(&loaded.mdp, &syn, |s, q| {
+        body.product_mask[(s as usize) * loaded.dfa.num_states as usize + q as usize]
+    });
+    let body = match &quotient_map {
+        Some(_) => emit::build_body(&loaded.mdp, &loaded.dfa, &syn, &emit_opts, Some(&rows))
+            .map_err(Report::new)?,
+        None => body,
+    };
+    let options_text = format!(
+        "consts={consts:?};quant={:?};emit={emit_opts:?};quotient={}",
+        options.quant,
+        quotient_map.is_some()
+    );
+    let fp = emit::fingerprint(&loaded.model_bytes, &loaded.formula, &options_text);
+    let bytes = emit::write_table(&body, fp).map_err(Report::new)?;
+    let emit_time = t.elapsed();
+    let bis = quotient::bisimulation(&loaded.mdp, &syn.groups, &syn);
+    let summary = syn.summary(&loaded.mdp, &loaded.dfa);
+
+    let safe_init = summary.initial_winning;
+    let written = safe_init || !require_safe_init;
+    if written {
+        std::fs::write(&output, &bytes)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot write {}", output.display()))?;
+        if let Some(map) = &quotient_map {
+            let json = serde_json::json!({ "blocks": rows.blocks, "map": rows.block });
+            std::fs::write(map, json.to_string())
+                .into_diagnostic()
+                .wrap_err_with(|| format!("cannot write {}", map.display()))?;
+        }
+    }
+    if args.json {
+        let mut v = serde_json::to_value(&summary).into_diagnostic()?;
+        v["bytes"] = bytes.len().into();
+        v["written"] = written.into();
+        v["quotient_blocks"] = rows.blocks.into();
+        v["bisimulation_blocks"] = bis.blocks.into();
+        println!("{v}");
+    } else {
+        print_summary(
+            &loaded,
+            &syn,
+            &summary,
+            bytes.len(),
+            &rows,
+            bis.blocks,
+            emit_time,
+        );
+        if written {
+            println!("wrote {}", output.display());
+        }
+    }
+    if !safe_init {
+        eprintln!(
+            "warning: the initial state is not safe: no strategy avoids the violation from it{}",
+            if written {
+                "; the table was written anyway (its shield emits the fail-safe action from the start)"
+            } else {
+                "; no table written (--require-safe-init)"
+            }
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(
+    l: &Loaded,
+    syn: &Synthesis,
+    s: &synth::Summary,
+    bytes: usize,
+    rows: &quotient::Partition,
+    bis_blocks: u32,
+    emit_time: Duration,
+) {
+    println!("DFA states               {}", s.dfa_states);
+    println!(
+        "model states             {} ({} transitions)",
+        s.model_states, s.model_transitions
+    );
+    println!(
+        "reachable product states {} ({} transitions)",
+        s.product_states, s.product_transitions
+    );
+    println!("winning states           {}", s.winning_states);
+    println!("winning state-action pairs {}", s.winning_pairs);
+    println!("actions                  {}", s.actions);
+    println!("initial state safe       {}", s.initial_winning);
+    println!("table bytes              {bytes}");
+    println!(
+        "quotient                 {} table rows for {} model states; bisimulation: {} blocks for {} product states",
+        rows.blocks, s.model_states, bis_blocks, s.product_states
+    );
+    if let Some(q) = &syn.quant {
+        println!(
+            "values                   {} {} (max gap {:.2e})",
+            q.sweeps,
+            if q.horizon.is_some() {
+                "steps"
+            } else {
+                "sweeps"
+            },
+            q.max_gap
+        );
+    }
+    let t = &syn.timings;
+    println!(
+        "time                     model {}, formula {}, prepare {}, product {}, winning {}, values {}, table {}",
+        ms(l.model_time),
+        ms(l.dfa_time),
+        ms(t.prepare),
+        ms(t.product),
+        ms(t.winning),
+        ms(t.quant),
+        ms(emit_time)
+    );
 }

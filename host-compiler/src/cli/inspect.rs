@@ -1,12 +1,108 @@
-//! `shieldc inspect`.
+//! `shieldc inspect`: what a table holds.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use miette::{miette, IntoDiagnostic, WrapErr};
+use shield_core::{Table, MASK_LOSING, MASK_UNKNOWN};
 
 /// Arguments of `shieldc inspect`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The table file.
+    pub table: PathBuf,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// The model's initial abstract state(s), for `initial_winning` (a table
+    /// does not record them); comma separated.
+    #[arg(long, value_delimiter = ',')]
+    pub initial: Vec<u32>,
+}
 
 /// Runs `shieldc inspect`.
-pub fn run(_args: Args) -> miette::Result<ExitCode> {
-    Err(miette::miette!("`shieldc inspect` is not implemented yet"))
+pub fn run(args: Args) -> miette::Result<ExitCode> {
+    let bytes = std::fs::read(&args.table)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read {}", args.table.display()))?;
+    let table = Table::from_bytes(&bytes)
+        .map_err(|e| miette!("{} is not a valid shield table: {e}", args.table.display()))?;
+    let b = table.body();
+    let (s_n, q_n) = (table.num_states(), table.dfa_states());
+    let (mut product, mut winning, mut pairs) = (0u64, 0u64, 0u64);
+    for s in 0..s_n {
+        for q in 0..q_n {
+            let id = table.mask_id(s, q);
+            if id != MASK_UNKNOWN {
+                product += 1;
+            }
+            if id > MASK_LOSING {
+                winning += 1;
+                pairs += table.allowed_in(s, q).len() as u64;
+            }
+        }
+    }
+    let initial_winning = if args.initial.is_empty() {
+        serde_json::Value::Null
+    } else {
+        args.initial
+            .iter()
+            .all(|&s0| {
+                table
+                    .dfa_step(b.dfa_initial, s0)
+                    .is_some_and(|q| table.mask_id(s0, q) > MASK_LOSING)
+            })
+            .into()
+    };
+    let h = table.header();
+    let v = serde_json::json!({
+        "format_version": h.version,
+        "fingerprint": format!("{:016x}", h.fingerprint),
+        "compiler_version": format!("{}.{}.{}", h.compiler_version.0, h.compiler_version.1, h.compiler_version.2),
+        "model_states": s_n,
+        "dfa_states": q_n,
+        "letter_classes": b.num_classes,
+        "product_states": product,
+        "winning_states": winning,
+        "winning_pairs": pairs,
+        "actions": b.action_names.iter().collect::<Vec<_>>(),
+        "fail_safe": table.action_name(table.fail_safe()),
+        "masks": b.masks.len() / 4,
+        "bytes": bytes.len(),
+        "initial_winning": initial_winning,
+        "quantitative": b.quant.as_ref().map(|q| serde_json::json!({"horizon": q.horizon})),
+        "signed": table.signature().is_some(),
+    });
+    if args.json {
+        println!("{v}");
+    } else {
+        println!("format version   {}", h.version);
+        println!("fingerprint      {:016x}", h.fingerprint);
+        println!("model states     {s_n}");
+        println!("DFA states       {q_n}");
+        println!("product states   {product} (reachable at compile time)");
+        println!("winning states   {winning}");
+        println!("winning pairs    {pairs}");
+        println!("actions          {}", b.action_names.join(", "));
+        println!(
+            "fail-safe        {}",
+            table.action_name(table.fail_safe()).unwrap_or("?")
+        );
+        println!("masks            {}", b.masks.len() / 4);
+        println!("bytes            {}", bytes.len());
+        if let Some(q) = &b.quant {
+            println!(
+                "values           per action, horizon {}",
+                if q.horizon == 0 {
+                    "unbounded".to_string()
+                } else {
+                    q.horizon.to_string()
+                }
+            );
+        }
+        if !args.initial.is_empty() {
+            println!("initial winning  {initial_winning}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

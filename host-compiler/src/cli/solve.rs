@@ -1,12 +1,100 @@
-//! `shieldc solve`.
+//! `shieldc solve`: the synthesis numbers without writing a table, and
+//! optionally one JSON line per reachable product state.
 
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use miette::{IntoDiagnostic, Report, WrapErr};
+
+use host_compiler::synth::{self, Options};
+
+use super::compile::{load_inputs, parse_consts, quant_options, Bars, Inputs, QuantArgs};
 
 /// Arguments of `shieldc solve`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(flatten)]
+    pub inputs: Inputs,
+    #[command(flatten)]
+    pub quant: QuantArgs,
+    /// Compute per-state safety probabilities (`pmax` in the dump).
+    #[arg(long)]
+    pub quantitative: bool,
+    /// Print the numbers as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write one JSON line per reachable product state to this file:
+    /// `{"s", "q", "winning", "allowed", "pmax"}`.
+    #[arg(long, value_name = "FILE")]
+    pub dump: Option<PathBuf>,
+}
 
 /// Runs `shieldc solve`.
-pub fn run(_args: Args) -> miette::Result<ExitCode> {
-    Err(miette::miette!("`shieldc solve` is not implemented yet"))
+pub fn run(args: Args) -> miette::Result<ExitCode> {
+    let loaded = load_inputs(
+        args.inputs.model.as_deref(),
+        parse_consts(&args.inputs.consts)?,
+        args.inputs.formula.as_deref(),
+        args.inputs.fix_deadlocks,
+    )?;
+    let options = Options {
+        quant: quant_options(&args.quant, args.quantitative),
+    };
+    let (mdp, dfa) = (&loaded.mdp, &loaded.dfa);
+    let syn = synth::synthesize(mdp, dfa, &options, &mut Bars::new()).map_err(Report::new)?;
+    let summary = syn.summary(mdp, dfa);
+    if let Some(path) = &args.dump {
+        let file = std::fs::File::create(path)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot create {}", path.display()))?;
+        let mut w = BufWriter::new(file);
+        let p = &syn.product;
+        for i in 0..p.num_states() {
+            let s = p.model_state[i as usize];
+            let file_s = mdp.file_index.as_ref().map_or(s, |f| f[s as usize]);
+            let mask = syn.table_mask(i);
+            let allowed: Vec<&str> = (0..mdp.action_names.len())
+                .filter(|&a| mask & (1 << a) != 0)
+                .map(|a| mdp.action_names[a].as_str())
+                .collect();
+            let mut line = serde_json::json!({
+                "s": file_s,
+                "q": p.dfa_state[i as usize],
+                "winning": syn.winning.winning[i as usize],
+                "allowed": allowed,
+            });
+            if let Some(q) = &syn.quant {
+                line["pmax"] = q.state_lo[i as usize].into();
+                line["pmax_upper"] = q.state_hi[i as usize].into();
+                let mut per_action = serde_json::Map::new();
+                for a in 0..mdp.action_names.len() as u32 {
+                    if let Some((lo, _)) = q.action_value(&syn.groups, p, i, a) {
+                        per_action.insert(mdp.action_names[a as usize].clone(), lo.into());
+                    }
+                }
+                line["action_pmax"] = per_action.into();
+            }
+            writeln!(w, "{line}").into_diagnostic()?;
+        }
+        w.flush().into_diagnostic()?;
+    }
+    if args.json {
+        let mut v = serde_json::to_value(&summary).into_diagnostic()?;
+        v["action_names"] = serde_json::to_value(&mdp.action_names).into_diagnostic()?;
+        v["shared_action_names"] = syn.groups.has_shared_names().into();
+        println!("{v}");
+    } else {
+        println!("DFA states                 {}", summary.dfa_states);
+        println!("model states               {}", summary.model_states);
+        println!("reachable product states   {}", summary.product_states);
+        println!("winning states             {}", summary.winning_states);
+        println!("winning state-action pairs {}", summary.winning_pairs);
+        println!("initial state safe         {}", summary.initial_winning);
+    }
+    Ok(if summary.initial_winning {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -133,12 +133,14 @@ pub fn explain(
         // highest rank (always rank r - 1, by the FIFO order of removal).
         let s2 = product.model_state[cur as usize];
         let mut choice = None;
-        let mut best_rank = 0;
+        let (mut best_rank, mut best_prob) = (0, 0.0);
         for g2 in groups.of_state(s2) {
-            if let Some((_, _, r2)) = worst_successor(mdp, groups, product, winning, cur, g2) {
-                if choice.is_none() || r2 > best_rank {
+            if let Some((_, p2, r2)) = worst_successor(mdp, groups, product, winning, cur, g2) {
+                // Ties: the action least likely to take the worst step.
+                if choice.is_none() || r2 > best_rank || (r2 == best_rank && p2 < best_prob) {
                     choice = Some(g2);
                     best_rank = r2;
+                    best_prob = p2;
                 }
             }
         }

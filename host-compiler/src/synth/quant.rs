@@ -438,7 +438,8 @@ fn threshold_mask(t: Threshold, lo: &[f64], hi: &[f64], actions: impl Iterator<I
     let best_hi = hi.iter().copied().fold(0.0, f64::max);
     let best_lo = lo.iter().copied().fold(0.0, f64::max);
     let mut mask = 0;
-    for (i, a) in actions.enumerate() {
+    // `take` guards bad (unexpanded) states, which have no group values.
+    for (i, a) in actions.take(lo.len()).enumerate() {
         let ok = match t {
             Threshold::None => false,
             Threshold::Absolute(eps) => lo[i] >= 1.0 - eps,
