@@ -60,11 +60,20 @@ pub struct PlatoonConfig {
     pub cars: usize,
     /// Top speed in m/s (even).
     pub v_max: i32,
+    /// Initial speed of every car, m/s (even, at most `v_max`).
+    pub v0: i32,
+    /// Initial gap between consecutive cars, m (`0 < d0 < 200`).
+    pub d0: i32,
 }
 
 impl Default for PlatoonConfig {
     fn default() -> Self {
-        PlatoonConfig { cars: 4, v_max: 20 }
+        PlatoonConfig {
+            cars: 4,
+            v_max: 20,
+            v0: 10,
+            d0: 50,
+        }
     }
 }
 
@@ -170,14 +179,9 @@ pub fn local_game(
         let d = s % (D_MAX as u32 + 1);
         d == 0 || d == D_MAX as u32
     });
-    b.initial(
-        (0..n)
-            .filter(|&s| {
-                let d = s % (D_MAX as u32 + 1);
-                d != 0 && d != D_MAX as u32
-            })
-            .collect(),
-    );
+    // The platoon starts with equal speeds and gaps; the product explores
+    // every local state reachable from there under any behaviour.
+    b.initial(vec![config.local_index(config.v0, config.v0, config.d0)]);
     b.finish()
 }
 
@@ -303,8 +307,8 @@ impl SplitMix64 {
     }
 }
 
-/// Simulates the platoon for `steps` steps from all speeds `v0` and all
-/// gaps `d0`. With `tables` (one per follower, by car index) every follower
+/// Simulates the platoon for `steps` steps from all speeds `config.v0` and
+/// all gaps `config.d0`. With `tables` (one per follower, by car index) every follower
 /// picks uniformly among the actions its [`Shield`] allows, observing its
 /// local view; without, every follower picks uniformly among all actions.
 /// After a violation the platoon restarts from the initial configuration.
@@ -314,8 +318,8 @@ pub fn simulate(
     leader: Leader,
     steps: u64,
     seed: u64,
-    (v0, d0): (i32, i32),
 ) -> SimReport {
+    let (v0, d0) = (config.v0, config.d0);
     let n = config.cars;
     let followers = n - 1;
     let mut rng = SplitMix64(seed);

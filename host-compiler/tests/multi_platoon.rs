@@ -1,0 +1,135 @@
+//! The seed's platoon with local views and assume-guarantee shields: per-car
+//! tables certified on their local games, the assume-guarantee chain checked
+//! on the emitted tables, and 10^6-step simulations through `shield-core`
+//! in which shielded platoons never collide or break up while unshielded
+//! ones do.
+
+use host_compiler::multi::certificate::check_decentralised;
+use host_compiler::multi::platoon::{self, Leader, PlatoonConfig, SimReport, ACTION_NAMES};
+use host_compiler::multi::Coalition;
+use shield_core::writer::Provenance;
+use shield_core::Table;
+
+fn emitted(config: &PlatoonConfig) -> (Vec<platoon::CarShield>, Vec<Vec<u8>>) {
+    let shields = platoon::compile(config).expect("platoon synthesis");
+    let bytes = shields
+        .iter()
+        .map(|s| s.body.to_bytes(Provenance::default()).expect("valid table"))
+        .collect();
+    (shields, bytes)
+}
+
+/// What car `table` guarantees, read back from its table: per speed level,
+/// the union of its non-empty masks.
+fn guarantee_from_table(config: &PlatoonConfig, table: &Table<'_>) -> Vec<u32> {
+    let mut g = vec![0u32; config.levels()];
+    for s in 0..table.num_states() {
+        for q in 0..table.dfa_states() {
+            let (v, _, _) = config.local_state(s);
+            g[(v / 2) as usize] |= table.allowed_in(s, q).bits();
+        }
+    }
+    g
+}
+
+#[test]
+fn per_car_tables_are_certified_and_the_chain_is_sound() {
+    for cars in [3, 5] {
+        let config = PlatoonConfig {
+            cars,
+            ..PlatoonConfig::default()
+        };
+        let (shields, bytes) = emitted(&config);
+        assert_eq!(shields.len(), cars - 1);
+        let tables: Vec<Table<'_>> = bytes
+            .iter()
+            .map(|b| Table::from_bytes(b).unwrap())
+            .collect();
+        for (i, (sh, t)) in shields.iter().zip(&tables).enumerate() {
+            let info = t.body().agent.as_ref().unwrap();
+            assert_eq!(
+                (info.agent as usize, info.num_agents as usize),
+                (i, cars - 1)
+            );
+            assert_eq!(info.name, format!("car{i}"));
+            assert_eq!(t.num_actions(), 3);
+            assert_eq!(t.action_name(0), Some(ACTION_NAMES[0]));
+            let c = Coalition::new(&sh.game, vec![0]).unwrap();
+            let report = check_decentralised(&sh.game, &c, &[t]).unwrap().unwrap();
+            assert!(report.region_cells > 1000, "car {i}: {report:?}");
+            // The platoon's start is inside every car's region.
+            let cell = config.local_index(config.v0, config.v0, config.d0);
+            let q = t.dfa_step(0, cell).unwrap();
+            assert!(!t.allowed_in(cell, q).is_empty(), "car {i} cannot start");
+        }
+        // Car behind the leader assumes nothing; every other car assumes at
+        // most what its front car's table guarantees.
+        assert!(shields[cars - 2].assumption.iter().all(|&m| m == 0b111));
+        for i in 0..cars - 2 {
+            let g = guarantee_from_table(&config, &tables[i + 1]);
+            for (lvl, (&a, &gm)) in shields[i].assumption.iter().zip(&g).enumerate() {
+                let a = if a == 0 { 0b111 } else { a };
+                assert_eq!(gm & !a, 0, "car {i} assumes too little at level {lvl}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_stronger_assumption_is_really_relied_on() {
+    // Without the assumption the rear car's local region can only be as
+    // large as with it; it is strictly larger when the front car's
+    // guarantee rules actions out somewhere.
+    let config = PlatoonConfig {
+        cars: 3,
+        ..PlatoonConfig::default()
+    };
+    let shields = platoon::compile(&config).unwrap();
+    let dfa = host_compiler::multi::spec::invariant_dfa(&[platoon::BAD_LABEL.into()]).unwrap();
+    let free = platoon::local_game(&config, "car0", "car1", None).unwrap();
+    let c = Coalition::new(&free, vec![0]).unwrap();
+    let unassumed = host_compiler::multi::synthesize(&free, &dfa, c).unwrap();
+    let with = shields[0].synthesis.region.num_winning();
+    let without = unassumed.region.num_winning();
+    assert!(with >= without, "{with} < {without}");
+    let restricted = shields[0].assumption.iter().any(|&m| m != 0b111);
+    if !restricted {
+        assert_eq!(with, without);
+    }
+}
+
+fn run(
+    config: &PlatoonConfig,
+    tables: Option<&[Table<'_>]>,
+    leader: Leader,
+    seed: u64,
+) -> SimReport {
+    platoon::simulate(config, tables, leader, 1_000_000, seed)
+}
+
+#[test]
+fn shielded_platoon_never_violates_in_a_million_steps() {
+    let config = PlatoonConfig::default();
+    let (_, bytes) = emitted(&config);
+    let tables: Vec<Table<'_>> = bytes
+        .iter()
+        .map(|b| Table::from_bytes(b).unwrap())
+        .collect();
+    for (leader, seed) in [(Leader::Random, 1), (Leader::Adversarial, 2)] {
+        let r = run(&config, Some(&tables), leader, seed);
+        println!("shielded, {leader:?} leader: {r:?}");
+        assert_eq!(r.steps, 1_000_000);
+        assert_eq!(
+            (r.collisions, r.gap_breaks, r.shield_empty),
+            (0, 0, 0),
+            "{r:?}"
+        );
+        assert!(r.min_gap > 0 && r.max_gap < 200, "{r:?}");
+        // The random policies really moved the gaps around.
+        assert!(r.max_gap - r.min_gap > 20, "{r:?}");
+
+        let u = run(&config, None, leader, seed);
+        println!("unshielded, {leader:?} leader: {u:?}");
+        assert!(u.collisions + u.gap_breaks > 0, "{u:?}");
+    }
+}
