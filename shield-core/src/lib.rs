@@ -36,13 +36,13 @@ extern crate std;
 
 mod action;
 pub mod binding;
-pub mod slcan;
 mod bytes;
 pub mod crc32;
 mod error;
 pub mod header;
 mod shield;
-mod table;
+pub mod slcan;
+pub mod table;
 #[cfg(feature = "std")]
 pub mod writer;
 
@@ -50,7 +50,7 @@ pub use action::{ActionId, ActionSet, MAX_ACTIONS};
 pub use error::TableError;
 pub use header::{Header, HEADER_LEN};
 pub use shield::{Decision, Mode, Shield, Verdict};
-pub use table::{AgentInfo, Body, Quant, Table, MASK_LOSING, MASK_UNKNOWN};
+pub use table::{AgentInfo, Body, Quant, Table, MASK_LOSING, MASK_UNKNOWN, MAX_DFA_STATES};
 
 /// A small valid table used by documentation examples and tests.
 ///
