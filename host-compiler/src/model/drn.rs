@@ -1,6 +1,522 @@
-//! Storm DRN.
-use super::*;
-/// x
-pub fn load_str(_n: &str, _t: &str, _o: &LoadOptions) -> Result<Mdp, ModelError> {
-    Err(ModelError::TooLarge { what: "x" })
+//! Storm's explicit DRN format (`storm --exportbuild`, `stormpy.export_to_drn`).
+//!
+//! ```text
+//! @type: MDP
+//! @nr_states
+//! 2
+//! @nr_choices
+//! 3
+//! @model
+//! state 0 init
+//! 	action a
+//! 		0 : 0.5
+//! 		1 : 0.5
+//! 	action __NOLABEL__
+//! 		1 : 1
+//! state 1 goal
+//! 	action a
+//! 		1 : 1
+//! ```
+//!
+//! Read: `@type` (`MDP` or `DTMC`), `@value_type`, `@parameters` (must be
+//! empty), `@reward_models` (skipped, as are state/choice rewards in `[...]`
+//! and valuations/observations in `{...}`), `@nr_states`, `@nr_choices`,
+//! `@model`. States must come in order `0, 1, ...`, so the file's state
+//! index is the internal one. Action `__NOLABEL__` is Storm's name for
+//! unlabelled choices and becomes `""`; numeric action names (Storm's
+//! choice indices when it had no choice labels) are kept as names.
+//! Probabilities may be decimals or fractions `p/q`.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+
+use crate::model::error::{source, ModelError, Source};
+use crate::model::mdp::{Label, Mdp};
+use crate::model::LoadOptions;
+
+/// Storm's action name for choices without a label.
+pub const NO_LABEL: &str = "__NOLABEL__";
+
+/// Tolerance for a choice's probabilities to sum to one.
+const PROB_TOLERANCE: f64 = 1e-9;
+
+struct Reader<'a> {
+    text: &'a str,
+    src: Source,
+}
+
+impl Reader<'_> {
+    fn syntax(&self, message: impl Into<String>, start: usize, len: usize) -> ModelError {
+        ModelError::Syntax {
+            message: message.into(),
+            src: self.src.clone(),
+            span: (start.min(self.text.len()), len).into(),
+        }
+    }
+}
+
+/// A choice being read: its span for diagnostics.
+struct OpenChoice {
+    start: usize,
+    len: usize,
+    state: u32,
+}
+
+/// Reads a DRN model from text; `name` names the file in diagnostics.
+pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, ModelError> {
+    let r = Reader {
+        text,
+        src: source(name, text),
+    };
+    let mut lines = Vec::new();
+    let mut offset = 0usize;
+    for line in text.split_inclusive('\n') {
+        lines.push((offset, line.trim_end_matches(['\n', '\r'])));
+        offset += line.len();
+    }
+    let mut i = 0;
+    let mut nr_states: Option<u64> = None;
+    let mut nr_choices: Option<u64> = None;
+    let mut dtmc = false;
+    let mut model_start = None;
+    let next_value = |i: &mut usize, what: &str, at: usize| -> Result<(usize, &str), ModelError> {
+        *i += 1;
+        match lines.get(*i) {
+            Some(&(o, l)) => Ok((o, l)),
+            None => Err(r.syntax(format!("missing value after {what}"), at, 1)),
+        }
+    };
+    while i < lines.len() {
+        let (o, line) = lines[i];
+        let t = line.trim();
+        if t.is_empty() || t.starts_with("//") {
+            i += 1;
+            continue;
+        }
+        if let Some(ty) = t.strip_prefix("@type:") {
+            match ty.trim() {
+                "MDP" => dtmc = false,
+                "DTMC" => dtmc = true,
+                other => {
+                    return Err(r.syntax(
+                        format!("model type {other} is not supported (only MDP and DTMC)"),
+                        o,
+                        line.len(),
+                    ))
+                }
+            }
+        } else if let Some(vt) = t.strip_prefix("@value_type:") {
+            if vt.trim() != "double" {
+                return Err(r.syntax(
+                    format!("value type {} is not supported (only double)", vt.trim()),
+                    o,
+                    line.len(),
+                ));
+            }
+        } else if t == "@parameters" {
+            let (po, p) = next_value(&mut i, "@parameters", o)?;
+            if !p.trim().is_empty() {
+                return Err(r.syntax("parametric models are not supported", po, p.len()));
+            }
+        } else if t == "@reward_models" {
+            next_value(&mut i, "@reward_models", o)?;
+        } else if t == "@nr_states" || t == "@nr_choices" {
+            let (vo, v) = next_value(&mut i, t, o)?;
+            let n: u64 = v
+                .trim()
+                .parse()
+                .map_err(|_| r.syntax("expected a number", vo, v.len()))?;
+            if n >= u64::from(u32::MAX) {
+                return Err(ModelError::TooLarge {
+                    what: if t == "@nr_states" {
+                        "states"
+                    } else {
+                        "choices"
+                    },
+                });
+            }
+            if t == "@nr_states" {
+                nr_states = Some(n);
+            } else {
+                nr_choices = Some(n);
+            }
+        } else if t == "@model" {
+            model_start = Some(i + 1);
+            break;
+        } else if t.starts_with("@placeholders") {
+            return Err(r.syntax("parametric models are not supported", o, line.len()));
+        } else {
+            return Err(r.syntax(format!("unexpected line `{t}`"), o, line.len()));
+        }
+        i += 1;
+    }
+    let Some(model_start) = model_start else {
+        return Err(r.syntax("missing @model section", text.len(), 0));
+    };
+    let Some(n) = nr_states else {
+        return Err(r.syntax("missing @nr_states", 0, 0));
+    };
+    if let Some(limit) = options.max_states {
+        if n > limit {
+            return Err(ModelError::TooManyStates {
+                limit,
+                src: r.src.clone(),
+                span: (lines[model_start - 1].0, 6).into(),
+            });
+        }
+    }
+    let n = n as u32;
+    let words = (n as usize).div_ceil(64);
+    let mut mdp = Mdp {
+        num_states: n,
+        state_choices: Vec::with_capacity(n as usize + 1),
+        choice_trans: vec![0],
+        ..Mdp::default()
+    };
+    mdp.state_choices.push(0);
+    let mut action_index: HashMap<String, u32> = HashMap::new();
+    let mut label_index: HashMap<String, usize> = HashMap::new();
+    let mut labels: Vec<Label> = Vec::new();
+    let mut add_label = |name: &str, s: u32, labels: &mut Vec<Label>| {
+        let k = *label_index.entry(name.to_string()).or_insert_with(|| {
+            labels.push(Label {
+                name: name.to_string(),
+                bits: vec![0; words],
+            });
+            labels.len() - 1
+        });
+        labels[k].bits[s as usize / 64] |= 1 << (s % 64);
+    };
+    let mut state: Option<u32> = None;
+    let mut state_span = (0usize, 0usize);
+    let mut choice: Option<OpenChoice> = None;
+    let mut deadlocks = Vec::new();
+    fn close_choice(
+        r: &Reader,
+        mdp: &mut Mdp,
+        c: &mut Option<OpenChoice>,
+    ) -> Result<(), ModelError> {
+        if let Some(ch) = c.take() {
+            let range = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize..mdp.succ.len();
+            let sum: f64 = mdp.prob[range.clone()].iter().sum();
+            if range.is_empty() || (sum - 1.0).abs() > PROB_TOLERANCE {
+                return Err(ModelError::BadProbability {
+                    message: format!("the probabilities of this choice sum to {sum}, not 1"),
+                    state: ch.state.to_string(),
+                    src: r.src.clone(),
+                    span: (ch.start, ch.len).into(),
+                });
+            }
+            // Merge duplicate successors, as the PRISM reader does.
+            let mut t: Vec<(u32, f64)> =
+                range.clone().map(|k| (mdp.succ[k], mdp.prob[k])).collect();
+            t.sort_unstable_by_key(|x| x.0);
+            t.dedup_by(|b, a| {
+                if a.0 == b.0 {
+                    a.1 += b.1;
+                    true
+                } else {
+                    false
+                }
+            });
+            mdp.succ.truncate(range.start);
+            mdp.prob.truncate(range.start);
+            for (s, p) in t {
+                mdp.succ.push(s);
+                mdp.prob.push(p);
+            }
+            if mdp.succ.len() > u32::MAX as usize {
+                return Err(ModelError::TooLarge {
+                    what: "transitions",
+                });
+            }
+            mdp.choice_trans.push(mdp.succ.len() as u32);
+        }
+        Ok(())
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn close_state(
+        r: &Reader,
+        mdp: &mut Mdp,
+        s: Option<u32>,
+        span: (usize, usize),
+        fix_deadlocks: bool,
+        deadlocks: &mut Vec<u32>,
+        action_index: &mut HashMap<String, u32>,
+    ) -> Result<(), ModelError> {
+        if let Some(s) = s {
+            if mdp.choice_action.len() == *mdp.state_choices.last().unwrap_or(&0) as usize {
+                if !fix_deadlocks {
+                    return Err(ModelError::Deadlock {
+                        state: s.to_string(),
+                        src: r.src.clone(),
+                        span: span.into(),
+                    });
+                }
+                deadlocks.push(s);
+                let a = *action_index.entry(String::new()).or_insert_with(|| {
+                    mdp.action_names.push(String::new());
+                    mdp.action_names.len() as u32 - 1
+                });
+                mdp.choice_action.push(a);
+                mdp.succ.push(s);
+                mdp.prob.push(1.0);
+                mdp.choice_trans.push(mdp.succ.len() as u32);
+            }
+            mdp.state_choices.push(mdp.choice_action.len() as u32);
+        }
+        Ok(())
+    }
+    for &(o, line) in &lines[model_start..] {
+        let t = line.trim();
+        if t.is_empty() || t.starts_with("//") {
+            continue;
+        }
+        let lead = line.len() - line.trim_start().len();
+        let to = o + lead;
+        if let Some(rest) = t.strip_prefix("state ") {
+            close_choice(&r, &mut mdp, &mut choice)?;
+            close_state(
+                &r,
+                &mut mdp,
+                state,
+                state_span,
+                options.fix_deadlocks,
+                &mut deadlocks,
+                &mut action_index,
+            )?;
+            let mut parts = rest.split_whitespace();
+            let id_text = parts.next().unwrap_or("");
+            let expected = state.map_or(0, |s| s + 1);
+            let id: u32 = id_text
+                .parse()
+                .map_err(|_| r.syntax("expected a state number", to, t.len()))?;
+            if id != expected {
+                return Err(r.syntax(
+                    format!(
+                        "expected state {expected}, found state {id} (states must be in order)"
+                    ),
+                    to,
+                    t.len(),
+                ));
+            }
+            if id >= n {
+                return Err(r.syntax(
+                    format!("state {id} is beyond @nr_states = {n}"),
+                    to,
+                    t.len(),
+                ));
+            }
+            state = Some(id);
+            state_span = (to, t.len());
+            // Labels: the words after the index, skipping [rewards], {valuations} and !rates.
+            let mut rest = rest.trim_start()[id_text.len()..].trim();
+            while !rest.is_empty() {
+                if let Some(close) = match rest.as_bytes()[0] {
+                    b'[' => Some(']'),
+                    b'{' => Some('}'),
+                    _ => None,
+                } {
+                    let end = rest
+                        .find(close)
+                        .ok_or_else(|| r.syntax(format!("missing `{close}`"), to, t.len()))?;
+                    rest = rest[end + 1..].trim_start();
+                    continue;
+                }
+                if rest.starts_with('!') {
+                    let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
+                    rest = rest[end..].trim_start();
+                    continue;
+                }
+                let (name, after) = if let Some(q) = rest.strip_prefix('"') {
+                    let end = q
+                        .find('"')
+                        .ok_or_else(|| r.syntax("unterminated label", to, t.len()))?;
+                    (&q[..end], &q[end + 1..])
+                } else {
+                    let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
+                    (&rest[..end], &rest[end..])
+                };
+                add_label(name, id, &mut labels);
+                rest = after.trim_start();
+            }
+        } else if let Some(rest) = t.strip_prefix("action ") {
+            close_choice(&r, &mut mdp, &mut choice)?;
+            let Some(s) = state else {
+                return Err(r.syntax("action before the first state", to, t.len()));
+            };
+            let name = rest.split_whitespace().next().unwrap_or("");
+            let name = if name == NO_LABEL {
+                ""
+            } else {
+                name.trim_matches('"')
+            };
+            let a = match action_index.get(name) {
+                Some(&a) => a,
+                None => {
+                    mdp.action_names.push(name.to_string());
+                    let a = mdp.action_names.len() as u32 - 1;
+                    action_index.insert(name.to_string(), a);
+                    a
+                }
+            };
+            if mdp.choice_action.len() >= u32::MAX as usize - 1 {
+                return Err(ModelError::TooLarge { what: "choices" });
+            }
+            mdp.choice_action.push(a);
+            choice = Some(OpenChoice {
+                start: to,
+                len: t.len(),
+                state: s,
+            });
+        } else if let Some((target, value)) = t.split_once(':') {
+            let Some(ch) = &mut choice else {
+                return Err(r.syntax("transition outside an action", to, t.len()));
+            };
+            ch.len = o + line.len() - ch.start;
+            let target: u32 = target
+                .trim()
+                .parse()
+                .map_err(|_| r.syntax("expected a target state number", to, t.len()))?;
+            if target >= n {
+                return Err(r.syntax(
+                    format!("target state {target} is beyond @nr_states = {n}"),
+                    to,
+                    t.len(),
+                ));
+            }
+            let p = parse_prob(value.trim())
+                .ok_or_else(|| r.syntax("expected a probability (decimal or p/q)", to, t.len()))?;
+            if !(p >= 0.0 && p.is_finite()) {
+                return Err(ModelError::BadProbability {
+                    message: format!("probability {p}"),
+                    state: ch.state.to_string(),
+                    src: r.src.clone(),
+                    span: (to, t.len()).into(),
+                });
+            }
+            if p > 0.0 {
+                mdp.succ.push(target);
+                mdp.prob.push(p);
+            }
+        } else {
+            return Err(r.syntax(format!("unexpected line `{t}`"), to, t.len()));
+        }
+    }
+    close_choice(&r, &mut mdp, &mut choice)?;
+    close_state(
+        &r,
+        &mut mdp,
+        state,
+        state_span,
+        options.fix_deadlocks,
+        &mut deadlocks,
+        &mut action_index,
+    )?;
+    let read = state.map_or(0, |s| s + 1);
+    if read != n {
+        return Err(r.syntax(
+            format!("@nr_states is {n} but {read} states are given"),
+            text.len(),
+            0,
+        ));
+    }
+    if let Some(c) = nr_choices {
+        if c != mdp.choice_action.len() as u64 && deadlocks.is_empty() {
+            return Err(r.syntax(
+                format!(
+                    "@nr_choices is {c} but {} choices are given",
+                    mdp.choice_action.len()
+                ),
+                text.len(),
+                0,
+            ));
+        }
+    }
+    if dtmc && mdp.state_choices.windows(2).any(|w| w[1] - w[0] > 1) {
+        return Err(r.syntax("a DTMC state has more than one action", text.len(), 0));
+    }
+    for name in ["init", "deadlock"] {
+        if !label_index.contains_key(name) {
+            labels.push(Label {
+                name: name.into(),
+                bits: vec![0; words],
+            });
+            label_index.insert(name.into(), labels.len() - 1);
+        }
+    }
+    let dl = label_index["deadlock"];
+    for s in deadlocks {
+        labels[dl].bits[s as usize / 64] |= 1 << (s % 64);
+    }
+    // "init" and "deadlock" first, then the file's labels in order of appearance.
+    labels.sort_by_key(|l| match l.name.as_str() {
+        "init" => 0,
+        "deadlock" => 1,
+        _ => 2,
+    });
+    mdp.initial = (0..n).filter(|&s| labels[0].contains(s)).collect();
+    if mdp.initial.is_empty() && n > 0 {
+        return Err(r.syntax("no state has the label init", text.len(), 0));
+    }
+    mdp.labels = labels;
+    Ok(mdp)
+}
+
+/// Parses `0.25`, `1`, `1e-3` or `1/4`.
+fn parse_prob(s: &str) -> Option<f64> {
+    match s.split_once('/') {
+        Some((a, b)) => {
+            let (a, b): (f64, f64) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
+            (b != 0.0).then_some(a / b)
+        }
+        None => s.parse().ok(),
+    }
+}
+
+/// Writes `mdp` in DRN. Labels are written per state, so labels no state
+/// has are lost; `""` actions are written as `__NOLABEL__`. Probabilities
+/// use Rust's shortest round-trip formatting, so reading the file back
+/// gives the same `f64`s.
+pub fn write(mdp: &Mdp) -> String {
+    let mut out = String::new();
+    out.push_str("// Exported by shieldc\n@type: MDP\n@value_type: double\n@parameters\n\n@reward_models\n\n");
+    let _ = writeln!(
+        out,
+        "@nr_states\n{}\n@nr_choices\n{}\n@model",
+        mdp.num_states,
+        mdp.num_choices()
+    );
+    for s in 0..mdp.num_states {
+        let _ = write!(out, "state {s}");
+        for l in &mdp.labels {
+            if l.contains(s) {
+                if l.name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_')
+                    && !l.name.is_empty()
+                {
+                    let _ = write!(out, " {}", l.name);
+                } else {
+                    let _ = write!(out, " \"{}\"", l.name);
+                }
+            }
+        }
+        out.push('\n');
+        for c in mdp.choices(s) {
+            let name = mdp
+                .action_names
+                .get(mdp.choice_action[c] as usize)
+                .map_or("", String::as_str);
+            let _ = writeln!(
+                out,
+                "\taction {}",
+                if name.is_empty() { NO_LABEL } else { name }
+            );
+            for t in mdp.transitions(c) {
+                let _ = writeln!(out, "\t\t{} : {:?}", mdp.succ[t], mdp.prob[t]);
+            }
+        }
+    }
+    out
 }
