@@ -19,6 +19,7 @@
 //! any test failed.
 
 mod elf;
+mod gateway;
 mod script;
 mod tables;
 mod trace;
@@ -119,6 +120,7 @@ pub fn run() -> Result<(), String> {
             name: "footprint of the test firmware".into(),
             result: report_footprint(board),
         });
+        outcomes.extend(gateway_tests(board, &dir));
         let (p, f) = report(board, &outcomes);
         passed += p;
         failed += f;
@@ -174,17 +176,22 @@ fn ensure_qemu() -> Result<(), String> {
     }
 }
 
-/// Builds the test firmware for `board`.
+/// Builds the test firmware and the gateway for `board`. Two cargo runs:
+/// in one, feature unification would hand the gateway the test binaries'
+/// semihosting panic handler and the tests the gateway's defmt.
 fn build_tests(board: Board) -> Result<(), String> {
-    let mut cmd = toolchain::cargo_build(board.target)?;
-    cmd.args([
-        "--release",
-        "-p",
-        "qemu-tests",
-        "--features",
-        &format!("qemu-tests/{}", board.machine),
-    ]);
-    toolchain::run(&mut cmd)
+    for package in ["qemu-tests", "shield-gateway"] {
+        let mut cmd = toolchain::cargo_build(board.target)?;
+        cmd.args([
+            "--release",
+            "-p",
+            package,
+            "--features",
+            &format!("{package}/{}", board.machine),
+        ]);
+        toolchain::run(&mut cmd)?;
+    }
+    Ok(())
 }
 
 /// One table the tests load.
@@ -508,4 +515,154 @@ fn report_footprint(board: Board) -> Result<String, String> {
         "shield-check: flash {} B, static RAM {} B",
         fp.flash, fp.static_ram
     ))
+}
+
+/// Flash budget of the gateway (without the table).
+const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
+/// Static RAM budget of the gateway.
+const GATEWAY_RAM_MAX: u64 = 8 * 1024;
+/// Code budget of the step path (`observe` + `filter`).
+const STEP_CODE_MAX: u64 = 2 * 1024;
+
+/// The gateway tests: the end-to-end trace with the example table, and the
+/// fault cases (no table, corrupted table); then the gateway's footprint.
+fn gateway_tests(board: Board, dir: &Path) -> Vec<Outcome> {
+    let mut out = Vec::new();
+    let (table, binding) = shield_core::binding::example();
+    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
+    let trace = match gateway::example_trace(&binding) {
+        Ok(t) => t,
+        Err(e) => {
+            out.push(Outcome {
+                name: "gateway: trace".into(),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
+    let mut corrupt = table.clone();
+    let mid = corrupt.len() / 2;
+    corrupt[mid] ^= 0x04;
+    let cases: [(&str, Option<&[u8]>, &[&str]); 3] = [
+        (
+            "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)",
+            Some(&table),
+            &[
+                "table loaded",
+                "intervened",
+                "stale signal",
+                "outside the winning region",
+                "channel closed",
+            ],
+        ),
+        (
+            "fault: no table → fail-safe commands, forwarding continues",
+            None,
+            &[
+                "no valid shield table (BadMagic)",
+                "replaced by the fail-safe",
+                "channel closed",
+            ],
+        ),
+        (
+            "fault: corrupted table → fail-safe commands, forwarding continues",
+            Some(&corrupt),
+            &[
+                "no valid shield table (BodyCrc)",
+                "replaced by the fail-safe",
+                "channel closed",
+            ],
+        ),
+    ];
+    for (i, (name, bytes, want_log)) in cases.into_iter().enumerate() {
+        let stem = format!("gateway{i}");
+        let result = (|| -> Result<String, String> {
+            let table_path = dir.join(format!("{stem}.table.bin"));
+            if let Some(b) = bytes {
+                write(&table_path, b)?;
+            }
+            let valid = bytes.filter(|b| Table::from_bytes(b).is_ok());
+            let expected = gateway::expected_lines(valid, &table, &trace)?;
+            let run = gateway::run(
+                board,
+                &elf,
+                bytes.map(|_| table_path.as_path()),
+                &trace,
+                dir,
+                &stem,
+            )?;
+            let log_text = run.log.join("\n");
+            if run.status != 0 {
+                return Err(format!(
+                    "gateway exited with {}; log:\n{log_text}",
+                    run.status
+                ));
+            }
+            if run.lines != expected {
+                let first = run
+                    .lines
+                    .iter()
+                    .zip(&expected)
+                    .position(|(a, b)| a != b)
+                    .unwrap_or(run.lines.len().min(expected.len()));
+                return Err(format!(
+                    "emitted frames differ from the host gateway at frame {first} \
+                     (target {} frames, host {}): target {:?}, host {:?}; log:\n{log_text}",
+                    run.lines.len(),
+                    expected.len(),
+                    run.lines.get(first),
+                    expected.get(first)
+                ));
+            }
+            for w in want_log {
+                if !run.log.iter().any(|l| l.contains(w)) {
+                    return Err(format!("defmt log lacks `{w}`:\n{log_text}"));
+                }
+            }
+            if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
+                println!("  defmt log of `{name}`:");
+                for l in &run.log {
+                    println!("    {l}");
+                }
+            }
+            Ok(format!(
+                "{} frames bit-identical to the host gateway; {} defmt messages decoded",
+                expected.len(),
+                run.log.len()
+            ))
+        })();
+        out.push(Outcome {
+            name: format!("gateway: {name}"),
+            result,
+        });
+    }
+    out.push(Outcome {
+        name: "gateway footprint".into(),
+        result: gateway_footprint(&elf),
+    });
+    out
+}
+
+/// The gateway's flash/RAM and the step path's code size, against budgets.
+fn gateway_footprint(elf_path: &Path) -> Result<String, String> {
+    let bytes = elf::read(elf_path)?;
+    let fp = elf::footprint(&bytes)?;
+    let observe = elf::function(&bytes, "6Shield7observe")?;
+    let filter = elf::function(&bytes, "6Shield6filter")?;
+    let step = observe.len() + filter.len();
+    let summary = format!(
+        "flash {} B (budget {GATEWAY_FLASH_MAX}), static RAM {} B (budget {GATEWAY_RAM_MAX}), \
+         step path {} B (observe {} + filter {}, budget {STEP_CODE_MAX})",
+        fp.flash,
+        fp.static_ram,
+        step,
+        observe.len(),
+        filter.len()
+    );
+    println!("  gateway size: {summary}");
+    if fp.flash > GATEWAY_FLASH_MAX || fp.static_ram > GATEWAY_RAM_MAX || step > STEP_CODE_MAX {
+        Err(format!("over budget: {summary}"))
+    } else {
+        Ok(summary)
+    }
 }

@@ -14,6 +14,11 @@ use cortex_m::peripheral::SYST;
 
 static MILLIS: AtomicU32 = AtomicU32::new(0);
 
+/// Milliseconds since the clock started (for log time stamps).
+pub fn millis() -> u32 {
+    MILLIS.load(Ordering::Relaxed)
+}
+
 /// Advances the clock by one millisecond; call it from the `SysTick` handler.
 pub fn tick() {
     // Only the SysTick handler writes; a load/store pair is enough (and

@@ -28,6 +28,8 @@ pub mod stm32f4;
 #[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
 pub mod clock;
 
+pub mod can;
+
 /// The name of the board this crate was built for.
 pub const BOARD: &str = if cfg!(feature = "mps2-an386") {
     "mps2-an386 (Cortex-M4F)"

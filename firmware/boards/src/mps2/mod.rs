@@ -6,6 +6,8 @@
 //! CAN bus, in SLCAN framing), the FPGA I/O LEDs (the intervention
 //! indicator) and semihosting exit.
 
+#[cfg(feature = "defmt-uart")]
+mod defmt_uart;
 mod led;
 mod mmio;
 mod uart;
@@ -18,8 +20,32 @@ pub const CORE_HZ: u32 = 25_000_000;
 
 /// Base address of UART0 (the SLCAN channel).
 pub const UART0: usize = 0x4000_4000;
+/// Base address of UART1 (the defmt log, feature `defmt-uart`).
+pub const UART1: usize = 0x4000_5000;
 
 /// Ends the QEMU run with an exit status (semihosting `SYS_EXIT`).
 pub fn exit(code: i32) -> ! {
     semihosting::process::exit(code)
+}
+
+mod slcan_port;
+pub use slcan_port::{PortError, SlcanPort};
+
+/// The peripherals the gateway uses on an MPS2 board.
+pub struct Parts {
+    /// The simulated CAN bus: SLCAN over UART0.
+    pub can: SlcanPort,
+    /// The intervention indicator: user LED 0.
+    pub led: Led,
+    /// The millisecond clock (SysTick).
+    pub clock: crate::clock::Clock,
+}
+
+/// Brings up UART0 (SLCAN), LED 0 and SysTick. Call once.
+pub fn init(core: cortex_m::Peripherals) -> Parts {
+    Parts {
+        can: SlcanPort::new(Uart::new(UART0, CORE_HZ, 115_200)),
+        led: Led::new(0),
+        clock: crate::clock::Clock::start(core.SYST, CORE_HZ),
+    }
 }

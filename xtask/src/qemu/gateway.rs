@@ -1,0 +1,314 @@
+//! End-to-end tests of the gateway firmware in QEMU.
+//!
+//! The simulated CAN bus is UART0 in SLCAN framing, connected to a Unix
+//! socket (`-chardev socket,server=on,wait=on` + `-serial chardev:can`):
+//! the host connects, writes SLCAN lines and reads the frames the firmware
+//! sends on. The firmware's defmt log goes out on UART1, which QEMU writes
+//! to a file (second `-serial file:...`); the host decodes it with
+//! `defmt-decoder` and the ELF's string table.
+//!
+//! Every frame the firmware emits is compared bit for bit with what
+//! `shield_core::binding::Gateway` — the code `shieldc simulate` runs —
+//! emits on the host for the same frames, time stamps and table.
+
+use std::io::{Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use shield_core::binding::{BindingSpec, Frame, Gateway, Layout};
+use shield_core::slcan;
+use shield_core::Table;
+
+use super::tables::Rng;
+use super::{Board, TABLE_ADDR};
+
+/// One frame of a trace, sent after `pause_ms` of silence.
+#[derive(Debug, Clone, Copy)]
+pub struct Step {
+    /// Time since the previous frame, in milliseconds (host reference time;
+    /// the host really waits this long before sending when it is large).
+    pub pause_ms: u64,
+    /// The frame.
+    pub frame: Frame,
+}
+
+/// Pauses at least this long are really waited out, so that the firmware's
+/// clock sees them too (shorter gaps are sent back to back, and both sides
+/// see all signals fresh).
+const REAL_PAUSE_MS: u64 = 100;
+
+/// Builds frames of the example binding (Toyota SPEED and ACC_CONTROL).
+struct Frames<'a> {
+    spec: BindingSpec<'a>,
+}
+
+impl Frames<'_> {
+    /// A frame of message `m` with the signal at `layout` set to `raw`,
+    /// checksum (if any) applied; `corrupt` flips a data bit afterwards.
+    fn message(&self, m: usize, layout: Layout, raw: i64, corrupt: bool) -> Result<Frame, String> {
+        let msg = self.spec.messages[m];
+        let mut data = [0u8; 8];
+        layout.insert(&mut data, raw as u64);
+        if let Some(cs) = msg.checksum {
+            cs.apply(msg.key, &mut data, msg.len);
+        }
+        if corrupt {
+            data[0] ^= 0x10;
+        }
+        Frame::new(msg.key, false, &data[..msg.len as usize]).ok_or_else(|| "bad frame".into())
+    }
+
+    fn speed(&self, raw: i64, corrupt: bool) -> Result<Frame, String> {
+        let sig = self.spec.signals[0];
+        self.message(sig.message as usize, sig.layout, raw, corrupt)
+    }
+
+    fn command(&self, raw: i64) -> Result<Frame, String> {
+        let c = &self.spec.command;
+        self.message(c.message as usize, c.layout, raw, false)
+    }
+}
+
+/// The trace of the end-to-end test over the example binding: a command
+/// before any observation, a random phase of speeds, commands, unknown
+/// frames and a frame with a wrong checksum, then a pause that makes the
+/// speed signal stale, fresh speeds again, and finally a fast speed that
+/// leaves the winning region for good.
+pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
+    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+    let f = Frames { spec };
+    let mut rng = Rng::new(0x6a7e);
+    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let mut t = vec![step(1, f.command(1000)?)];
+    let speeds = [500, 1500, 3000, 4500]; // 5..45 km/h in 0.01 km/h
+    for _ in 0..60 {
+        let frame = match rng.below(10) {
+            0..=3 => f.speed(speeds[rng.below(4) as usize], false)?,
+            4 => f.speed(1500, true)?, // wrong checksum: rejected
+            5 => Frame::new(0x123, false, &rng.next_u64().to_le_bytes()).ok_or("frame")?,
+            _ => f.command(rng.below(4000) as i64 - 2000)?,
+        };
+        t.push(step(1, frame));
+    }
+    t.push(step(400, f.command(1000)?)); // stale: out of model
+    t.push(step(1, f.speed(1000, false)?));
+    t.push(step(1, f.command(1000)?)); // still out of model (latched)
+    t.push(step(1, f.speed(6000, false)?)); // 60 km/h: fast
+    t.push(step(1, f.command(-200)?));
+    t.push(step(1, f.speed(1000, false)?));
+    t.push(step(1, f.command(1000)?));
+    Ok(t)
+}
+
+/// The SLCAN lines the host's gateway emits for `trace` (None: no valid
+/// table, so the fail-safe of last resort: command frames replaced by the
+/// fail-safe command, which is what the table's gateway sends before its
+/// first observation).
+pub fn expected_lines(
+    table: Option<&[u8]>,
+    reference: &[u8],
+    trace: &[Step],
+) -> Result<Vec<String>, String> {
+    let line = |f: &Frame| {
+        let mut buf = [0u8; slcan::MAX_LINE];
+        let n = slcan::encode(f, &mut buf);
+        String::from_utf8_lossy(&buf[..n.saturating_sub(1)]).into_owned()
+    };
+    let mut out = Vec::new();
+    match table {
+        Some(bytes) => {
+            let table = Table::from_bytes(bytes).map_err(|e| e.to_string())?;
+            let mut gw = Gateway::new(&table).map_err(|e| e.to_string())?;
+            let mut now_us = 0u64;
+            for s in trace {
+                now_us += s.pause_ms * 1000;
+                if let Some(f) = gw.process(&s.frame, now_us).frame {
+                    out.push(line(&f));
+                }
+            }
+        }
+        None => {
+            let table = Table::from_bytes(reference).map_err(|e| e.to_string())?;
+            let command_key = BindingSpec::from_bytes(table.body().binding.unwrap_or(&[]))
+                .map_err(|e| e.to_string())?;
+            let cmd = command_key.messages[command_key.command.message as usize].key;
+            // The fail-safe command: what a gateway that has observed
+            // nothing emits for a command frame proposing something else
+            // than the fail-safe (here: any frame of the command message
+            // with a zero payload, i.e. `coast`).
+            let probe = Frame::new(cmd, false, &[0; 8]).ok_or("bad probe frame")?;
+            let mut gw = Gateway::new(&table).map_err(|e| e.to_string())?;
+            let fail_safe = gw.process(&probe, 0).frame.ok_or("no fail-safe frame")?;
+            for s in trace {
+                if s.frame.id() == cmd && !s.frame.is_extended() {
+                    out.push(line(&fail_safe));
+                } else {
+                    out.push(line(&s.frame));
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// What one gateway run produced.
+pub struct Run {
+    /// SLCAN lines the firmware sent (without `\r`).
+    pub lines: Vec<String>,
+    /// The decoded defmt log, one message per entry.
+    pub log: Vec<String>,
+    /// QEMU's exit status.
+    pub status: i32,
+}
+
+/// Runs the gateway `elf` on `board` with `table` in its slot (None: empty
+/// slot), feeding `trace` over the simulated bus and closing with `C`.
+pub fn run(
+    board: Board,
+    elf: &Path,
+    table: Option<&Path>,
+    trace: &[Step],
+    dir: &Path,
+    stem: &str,
+) -> Result<Run, String> {
+    let defmt_path = dir.join(format!("{stem}.defmt.bin"));
+    let _ = std::fs::remove_file(&defmt_path);
+    let socket = dir.join(format!("{stem}.can.sock"));
+    let _ = std::fs::remove_file(&socket);
+    let mut cmd = Command::new("qemu-system-arm");
+    cmd.args(["-machine", board.machine, "-cpu", board.cpu])
+        .args(["-display", "none", "-monitor", "none"])
+        .arg("-chardev")
+        .arg(format!(
+            "socket,id=can,path={},server=on,wait=on",
+            socket.display()
+        ))
+        .args(["-serial", "chardev:can"])
+        .arg("-serial")
+        .arg(format!("file:{}", defmt_path.display()))
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .arg("-kernel")
+        .arg(elf);
+    if let Some(t) = table {
+        cmd.arg("-device").arg(format!(
+            "loader,file={},addr={TABLE_ADDR:#x},force-raw=on",
+            t.display()
+        ));
+    }
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .map_err(|e| format!("could not start qemu-system-arm: {e}"))?;
+    let mut stdout = child.stdout.take().ok_or("no stdout")?;
+    // QEMU creates the socket, then waits for this connection before it
+    // starts the guest.
+    let connect_by = Instant::now() + Duration::from_secs(20);
+    let stream = loop {
+        match UnixStream::connect(&socket) {
+            Ok(s) => break s,
+            Err(_) if Instant::now() < connect_by => std::thread::sleep(Duration::from_millis(20)),
+            Err(e) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!("cannot connect to QEMU's CAN socket: {e}"));
+            }
+        }
+    };
+    let mut bus_in = stream.try_clone().map_err(|e| e.to_string())?;
+    let mut bus_out = stream;
+    let mut batches: Vec<(u64, Vec<u8>)> = vec![(0, Vec::new())];
+    for s in trace {
+        if s.pause_ms >= REAL_PAUSE_MS {
+            batches.push((s.pause_ms, Vec::new()));
+        }
+        let mut buf = [0u8; slcan::MAX_LINE];
+        let n = slcan::encode(&s.frame, &mut buf);
+        if let Some((_, b)) = batches.last_mut() {
+            b.extend_from_slice(&buf[..n]);
+        }
+    }
+    let writer = std::thread::spawn(move || -> std::io::Result<()> {
+        // Let the firmware boot and validate its table first.
+        std::thread::sleep(Duration::from_millis(200));
+        for (pause, bytes) in batches {
+            std::thread::sleep(Duration::from_millis(pause));
+            bus_in.write_all(&bytes)?;
+            bus_in.flush()?;
+        }
+        bus_in.write_all(b"C\r")?;
+        bus_in.flush()
+    });
+    let reader = std::thread::spawn(move || {
+        let mut s = Vec::new();
+        let _ = bus_out.read_to_end(&mut s);
+        s
+    });
+    let log_reader = std::thread::spawn(move || {
+        let mut s = Vec::new();
+        let _ = stdout.read_to_end(&mut s);
+        s
+    });
+    let started = Instant::now();
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(st)) => break st,
+            Ok(None) if started.elapsed() > Duration::from_secs(60) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err("the gateway did not finish within 60 s".into());
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            Err(e) => return Err(format!("waiting for QEMU: {e}")),
+        }
+    };
+    let _ = writer.join();
+    let out = reader.join().map_err(|_| "reader thread panicked")?;
+    let _ = log_reader.join();
+    let defmt_bytes =
+        std::fs::read(&defmt_path).map_err(|e| format!("{}: {e}", defmt_path.display()))?;
+    let _ = std::fs::remove_file(&socket);
+    let text = String::from_utf8_lossy(&out);
+    let lines = text
+        .split(['\r', '\n'])
+        .filter(|l| !l.is_empty())
+        .map(str::to_string)
+        .collect();
+    let log = decode_defmt(&super::elf::read(elf)?, &defmt_bytes)?;
+    Ok(Run {
+        lines,
+        log,
+        status: status.code().unwrap_or(-1),
+    })
+}
+
+/// Decodes a defmt byte stream with the string table of `elf`.
+pub fn decode_defmt(elf: &[u8], bytes: &[u8]) -> Result<Vec<String>, String> {
+    let table = defmt_decoder::Table::parse(elf)
+        .map_err(|e| format!("defmt table: {e}"))?
+        .ok_or("the ELF has no defmt data")?;
+    let mut decoder = table.new_stream_decoder();
+    decoder.received(bytes);
+    let mut out = Vec::new();
+    loop {
+        match decoder.decode() {
+            Ok(frame) => out.push(format!(
+                "{} {} {}",
+                frame
+                    .display_timestamp()
+                    .map(|t| t.to_string())
+                    .unwrap_or_default(),
+                frame.level().map(|l| l.as_str()).unwrap_or("print"),
+                frame.display_message()
+            )),
+            Err(defmt_decoder::DecodeError::UnexpectedEof) => break,
+            Err(defmt_decoder::DecodeError::Malformed) => {
+                return Err(format!("malformed defmt stream after {} frames", out.len()))
+            }
+        }
+    }
+    Ok(out)
+}
