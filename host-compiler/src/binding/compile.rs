@@ -782,14 +782,32 @@ impl<'b> Compiler<'b> {
                         (weights[r][j].unsigned_abs() as u128).saturating_mul(ranges[j]),
                     );
                 }
-                bias[r] = fixed(c[r]).ok_or_else(|| {
+                // Rounding each weight to the nearest fixed-point unit errs by
+                // at most 1/2 unit per unit of |raw|; adding that bound (plus
+                // one unit for the bias) makes the fixed-point result never
+                // smaller than the exact one, so a value exactly on a grid
+                // line floors to that line. The result exceeds the exact
+                // value by at most twice the slack (about 2^-16 for 16-bit
+                // inputs), far below any factor's resolution.
+                let slack: u128 = ranges.iter().map(|&r| r.div_ceil(2)).sum::<u128>() + 1;
+                let slack = i64::try_from(slack).map_err(|_| {
                     self.err(
                         span(&a.matrix),
-                        "an offset is too large for 64-bit fixed point",
+                        "the input signals are too wide for an affine map",
                         "here",
                         None,
                     )
                 })?;
+                bias[r] = fixed(c[r])
+                    .and_then(|b| b.checked_add(slack))
+                    .ok_or_else(|| {
+                        self.err(
+                            span(&a.matrix),
+                            "an offset is too large for 64-bit fixed point",
+                            "here",
+                            None,
+                        )
+                    })?;
                 bound = bound.saturating_add(bias[r].unsigned_abs() as u128);
                 if bound > i64::MAX as u128 {
                     return Err(self.err(span(&a.matrix), format!("row {r} of the map can overflow 64-bit fixed-point arithmetic for some raw input"), "here", Some("scale the map down or use shorter signals".into())));
