@@ -133,3 +133,50 @@ fn shielded_platoon_never_violates_in_a_million_steps() {
         assert!(u.collisions + u.gap_breaks > 0, "{u:?}");
     }
 }
+
+#[test]
+fn the_csg_model_of_a_pair_is_the_local_game() {
+    // examples/platoon/model/pair.prism, read by the PRISM-games reader, has
+    // the same reachable states and the same winning region as the local
+    // game the platoon compiler builds for the car behind the leader.
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/platoon/model/pair.prism"
+    );
+    let text = std::fs::read_to_string(path).unwrap();
+    let g = host_compiler::multi::csg::parse("pair.prism", &text).unwrap();
+    assert_eq!(g.agents[0].actions, vec!["f_dec", "f_keep", "f_acc"]);
+    let config = PlatoonConfig::default();
+    let dfa = host_compiler::multi::spec::invariant_dfa(&[platoon::BAD_LABEL.into()]).unwrap();
+    let syn =
+        host_compiler::multi::synthesize(&g, &dfa, Coalition::new(&g, vec![0]).unwrap()).unwrap();
+    let local = platoon::local_game(&config, "car0", "car1", None).unwrap();
+    let lsyn =
+        host_compiler::multi::synthesize(&local, &dfa, Coalition::new(&local, vec![0]).unwrap())
+            .unwrap();
+    assert_eq!(syn.product.num_states(), lsyn.product.num_states());
+    assert_eq!(syn.region.num_winning(), lsyn.region.num_winning());
+    let names = g.state_names.as_ref().unwrap();
+    for p in 0..syn.product.num_states() {
+        let s = syn.product.game_state[p as usize];
+        let vals: Vec<i32> = names[s as usize]
+            .trim_matches(|c| c == '(' || c == ')')
+            .split(", ")
+            .map(|kv| kv.split('=').nth(1).unwrap().parse().unwrap())
+            .collect();
+        let ls = config.local_index(vals[0], vals[1], vals[2]);
+        let q = syn.product.dfa_state[p as usize];
+        let lp = lsyn.product.id(ls, q).expect("same reachable states");
+        assert_eq!(
+            syn.region.winning[p as usize], lsyn.region.winning[lp as usize],
+            "state {}",
+            names[s as usize]
+        );
+        assert_eq!(
+            syn.decentralised.mask(p, 0, 1),
+            lsyn.decentralised.mask(lp, 0, 1),
+            "state {}",
+            names[s as usize]
+        );
+    }
+}
