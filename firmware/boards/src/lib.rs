@@ -10,8 +10,8 @@
 //! | `stm32f407`  | STM32F407 with bxCAN1      | Cortex-M4F  | `thumbv7em-none-eabihf`  |
 //!
 //! Every board provides the same things to the firmware: the flash slot of
-//! the shield table ([`regions::table`]), a monotonic millisecond clock and
-//! an `embedded-hal` 1.0 `DelayNs`, an `OutputPin` for the intervention
+//! the shield table ([`regions::table`]), a monotonic millisecond clock with
+//! an `embedded-hal` 1.0 `DelayNs` (MPS2: the FPGA counter; STM32: SysTick), an `OutputPin` for the intervention
 //! indicator, and a CAN port of `embedded-can` frames (on the QEMU boards:
 //! SLCAN over the CMSDK UART; on the STM32: bxCAN).
 #![no_std]
@@ -25,8 +25,15 @@ pub mod mps2;
 #[cfg(all(target_os = "none", feature = "stm32f407"))]
 pub mod stm32f4;
 
-#[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
+#[cfg(all(target_os = "none", feature = "stm32f407"))]
 pub mod clock;
+
+/// Milliseconds since the board's clock started (for log time stamps).
+#[cfg(all(target_os = "none", feature = "mps2"))]
+pub use mps2::millis;
+/// Milliseconds since the board's clock started (for log time stamps).
+#[cfg(all(target_os = "none", feature = "stm32f407", not(feature = "mps2")))]
+pub use clock::millis;
 
 pub mod can;
 

@@ -51,10 +51,13 @@ enum Mode<'t, 'a> {
     FailSafe(FailSafe),
 }
 
-defmt::timestamp!("{=u32:ms}", shield_boards::clock::millis());
+defmt::timestamp!("{=u32:ms}", shield_boards::millis());
 
+/// SysTick drives the millisecond clock of boards without a free-running
+/// counter (the STM32F407); unused on the MPS2 boards.
 #[exception]
 fn SysTick() {
+    #[cfg(feature = "stm32f407")]
     shield_boards::clock::tick();
 }
 

@@ -73,9 +73,9 @@ impl Frames<'_> {
 
 /// The trace of the end-to-end test over the example binding: a command
 /// before any observation, a random phase of speeds, commands, unknown
-/// frames and a frame with a wrong checksum, then a pause that makes the
-/// speed signal stale, fresh speeds again, and finally a fast speed that
-/// leaves the winning region for good.
+/// frames and frames with a wrong checksum, then a fast speed that leaves
+/// the winning region for good, and a pause that makes the speed signal
+/// stale.
 pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
     let f = Frames { spec };
@@ -92,13 +92,13 @@ pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
         };
         t.push(step(1, frame));
     }
+    t.push(step(1, f.speed(6000, false)?)); // 60 km/h: fast
+    t.push(step(1, f.command(-200)?)); // violated: fail-safe
+    t.push(step(1, f.speed(1000, false)?));
+    t.push(step(1, f.command(1000)?)); // still violated (bad prefix read)
     t.push(step(400, f.command(1000)?)); // stale: out of model
     t.push(step(1, f.speed(1000, false)?));
-    t.push(step(1, f.command(1000)?)); // still out of model (latched)
-    t.push(step(1, f.speed(6000, false)?)); // 60 km/h: fast
-    t.push(step(1, f.command(-200)?));
-    t.push(step(1, f.speed(1000, false)?));
-    t.push(step(1, f.command(1000)?));
+    t.push(step(1, f.command(1000)?)); // out of model (latched)
     Ok(t)
 }
 

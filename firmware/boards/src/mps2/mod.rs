@@ -8,10 +8,12 @@
 
 #[cfg(feature = "defmt-uart")]
 mod defmt_uart;
+mod fpga_clock;
 mod led;
 mod mmio;
 mod uart;
 
+pub use fpga_clock::{millis, FpgaClock};
 pub use led::Led;
 pub use uart::Uart;
 
@@ -37,15 +39,17 @@ pub struct Parts {
     pub can: SlcanPort,
     /// The intervention indicator: user LED 0.
     pub led: Led,
-    /// The millisecond clock (SysTick).
-    pub clock: crate::clock::Clock,
+    /// The millisecond clock (FPGA I/O counter).
+    pub clock: FpgaClock,
 }
 
-/// Brings up UART0 (SLCAN), LED 0 and SysTick. Call once.
-pub fn init(core: cortex_m::Peripherals) -> Parts {
+/// Brings up UART0 (SLCAN), LED 0 and the millisecond clock. Call once.
+/// (The core peripherals are taken to keep one owner for them; the MPS2
+/// boards need none of them.)
+pub fn init(_core: cortex_m::Peripherals) -> Parts {
     Parts {
         can: SlcanPort::new(Uart::new(UART0, CORE_HZ, 115_200)),
         led: Led::new(0),
-        clock: crate::clock::Clock::start(core.SYST, CORE_HZ),
+        clock: FpgaClock::start(),
     }
 }
