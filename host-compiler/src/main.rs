@@ -40,6 +40,8 @@ enum Command {
     Keygen(cli::keygen::Args),
     /// Sign a table with a secret key.
     Sign(cli::sign::Args),
+    /// Multi-agent shields: coalition regions and per-agent tables.
+    Multi(cli::multi::Args),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cli::render::run(a),
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Sign(a) => cli::sign::run(a),
+        Command::Multi(a) => cli::multi::run(a),
     };
     match result {
         Ok(code) => code,

@@ -10,6 +10,7 @@ pub mod flash;
 pub mod inspect;
 pub mod keygen;
 pub mod monitor;
+pub mod multi;
 pub mod render;
 pub mod sign;
 pub mod simulate;

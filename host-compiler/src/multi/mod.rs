@@ -83,6 +83,22 @@ pub enum MultiError {
     #[error("table mismatch: {0}")]
     #[diagnostic(code(shieldc::multi::table))]
     Table(String),
+    /// A file could not be read.
+    #[error("cannot read {path}: {source}")]
+    #[diagnostic(code(shieldc::multi::io))]
+    Io {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file extension names no game format.
+    #[error(
+        "cannot tell the game format of {0}: expected .json, or .prism / .csg for PRISM-games"
+    )]
+    #[diagnostic(code(shieldc::multi::format))]
+    UnknownFormat(String),
     /// The JSON game file is invalid.
     #[error(transparent)]
     #[diagnostic(transparent)]
@@ -91,6 +107,21 @@ pub enum MultiError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     Csg(#[from] Box<csg::CsgError>),
+}
+
+/// Loads a game, choosing the reader from the extension (`.json`: the
+/// JSON joint-action format; `.prism`, `.csg`: PRISM-games `csg`).
+pub fn load(path: &std::path::Path) -> Result<Game, MultiError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| MultiError::Io {
+        path: shown.clone(),
+        source,
+    })?;
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("json") => json::parse(&shown, &text),
+        Some("prism") | Some("csg") => csg::parse(&shown, &text),
+        _ => Err(MultiError::UnknownFormat(shown)),
+    }
 }
 
 /// Everything the multi-agent synthesis computed.
