@@ -76,7 +76,7 @@ fn per_car_tables_are_certified_and_the_chain_is_sound() {
 }
 
 #[test]
-fn a_stronger_assumption_is_really_relied_on() {
+fn relying_on_the_front_guarantee_never_shrinks_the_region() {
     // Without the assumption the rear car's local region can only be as
     // large as with it; it is strictly larger when the front car's
     // guarantee rules actions out somewhere.
