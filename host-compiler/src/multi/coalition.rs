@@ -188,8 +188,8 @@ impl CoalitionRegion {
         }
         let nt = total as usize;
         let mut owner = vec![0u32; nt];
-        for p in 0..n {
-            owner[tuple_start[p] as usize..tuple_start[p + 1] as usize].fill(p as u32);
+        for (p, w) in tuple_start.windows(2).enumerate() {
+            owner[w[0] as usize..w[1] as usize].fill(p as u32);
         }
         let mut live: Vec<u32> = (0..n)
             .map(|p| tuple_start[p + 1] - tuple_start[p])
@@ -205,13 +205,13 @@ impl CoalitionRegion {
         }
         let mut fill = rev_start.clone();
         let mut rev_tuple = vec![0u32; product.succ.len()];
-        for p in 0..n {
+        for (p, &first_tuple) in tuple_start.iter().enumerate().take(n) {
             if product.bad[p] {
                 continue;
             }
             let s = product.game_state[p];
             for c in game.choices(s) {
-                let tup = tuple_start[p] + coalition.tuple_index(game, s, game.joint(c));
+                let tup = first_tuple + coalition.tuple_index(game, s, game.joint(c));
                 for target in product.successors(game, p as u32, c) {
                     let slot = &mut fill[target as usize];
                     rev_tuple[*slot as usize] = tup;

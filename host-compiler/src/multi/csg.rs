@@ -300,11 +300,20 @@ struct VarDecl {
     span: (usize, usize),
 }
 
+/// An assignment `name' = expr` with the name's span.
+type Assign = (String, Expr, usize, usize);
+
+/// An item of a `player` block: name, whether it is an `[action]`, span.
+type PlayerItem = (String, bool, usize, usize);
+
+/// An explored state's enabled masks and the distribution of each joint action.
+type Row = (Vec<u32>, Vec<Vec<(u32, f64)>>);
+
 struct Command {
     labels: Vec<String>,
     guard: Expr,
     /// (probability, assignments `var ← expr`).
-    updates: Vec<(Expr, Vec<(String, Expr, usize, usize)>)>,
+    updates: Vec<(Expr, Vec<Assign>)>,
     span: (usize, usize),
 }
 
@@ -463,7 +472,7 @@ impl Parser {
 struct Model {
     consts: Vec<(String, Expr, (usize, usize))>,
     formulas: Vec<(String, Expr)>,
-    players: Vec<(String, Vec<(String, bool, usize, usize)>)>,
+    players: Vec<(String, Vec<PlayerItem>)>,
     modules: Vec<Module>,
     labels: Vec<(String, Expr)>,
 }
@@ -919,7 +928,7 @@ fn build(text: &str) -> Result<Game, Fail> {
     let mut index: HashMap<Vec<i64>, u32> = HashMap::new();
     let mut states: Vec<Vec<i64>> = vec![init.clone()];
     index.insert(init, 0);
-    let mut rows: Vec<(Vec<u32>, Vec<Vec<(u32, f64)>>)> = vec![];
+    let mut rows: Vec<Row> = vec![];
     let mut queue = VecDeque::from([0u32]);
     let err_at = |msg: String, span: (usize, usize)| (msg, span.0, span.1);
     while let Some(si) = queue.pop_front() {
