@@ -49,6 +49,7 @@ pub fn explore(low: &mut Lowered, max_states: usize) -> Result<Explored, TooMany
         states: Vec::new(),
         expand_memo: FxHashMap::default(),
         strip_memo: FxHashMap::default(),
+        canon_memo: FxHashMap::default(),
         max_states,
     };
     let root = ex.low.root;
@@ -79,11 +80,23 @@ struct Explorer<'l> {
     states: Vec<(FId, u64)>,
     expand_memo: FxHashMap<FId, FId>,
     strip_memo: FxHashMap<FId, FId>,
+    canon_memo: FxHashMap<FId, FId>,
     max_states: usize,
 }
 
+/// Largest DNF a state formula is canonicalised into.
+const MAX_DNF_CLAUSES: usize = 4096;
+
 impl Explorer<'_> {
     fn state_id(&mut self, (f, mem): (FId, u64)) -> Result<u32, TooManyStates> {
+        let f = match self.canon_memo.get(&f) {
+            Some(&c) => c,
+            None => {
+                let c = self.low.arena.canonical(f, MAX_DNF_CLAUSES);
+                self.canon_memo.insert(f, c);
+                c
+            }
+        };
         // Memory bits the formula never reads are irrelevant: dropping them
         // keeps equal states equal.
         let key = (f, mem & self.low.arena.info(f).past_mask);

@@ -590,6 +590,108 @@ impl FormulaArena {
     }
 }
 
+impl FormulaArena {
+    /// The canonical form of a progression state: its Boolean structure
+    /// over temporal atoms rewritten as a disjunction of conjunctions with
+    /// absorption (no clause contains another, none contains a literal and
+    /// its complement). For a positive Boolean function this irredundant
+    /// DNF (the set of prime implicants) is unique, so states that differ
+    /// only in how their obligations are nested become the same id; and as
+    /// the atoms are finitely many, so are the states. When the DNF would
+    /// exceed `max_clauses` clauses the formula is kept as it is (still
+    /// correct, only possibly less shared).
+    pub fn canonical(&mut self, f: FId, max_clauses: usize) -> FId {
+        if !matches!(self.node(f), Node::And(_) | Node::Or(_)) {
+            return f;
+        }
+        match self.dnf(f, max_clauses) {
+            Some(clauses) => {
+                let terms: Vec<FId> = clauses.into_iter().map(|c| self.and(c)).collect();
+                self.or(terms)
+            }
+            None => f,
+        }
+    }
+
+    fn dnf(&mut self, f: FId, max: usize) -> Option<Vec<Vec<FId>>> {
+        match self.node(f).clone() {
+            Node::True => Some(vec![vec![]]),
+            Node::False => Some(vec![]),
+            Node::Or(fs) => {
+                let mut all = Vec::new();
+                for g in fs.iter() {
+                    all.extend(self.dnf(*g, max)?);
+                    if all.len() > max {
+                        return None;
+                    }
+                }
+                Some(absorb(all))
+            }
+            Node::And(fs) => {
+                let mut acc: Vec<Vec<FId>> = vec![vec![]];
+                for g in fs.iter() {
+                    let d = self.dnf(*g, max)?;
+                    let mut next = Vec::with_capacity(acc.len() * d.len());
+                    for a in &acc {
+                        for b in &d {
+                            let mut c: Vec<FId> = a.iter().chain(b.iter()).copied().collect();
+                            c.sort_unstable();
+                            c.dedup();
+                            if !self.has_complementary(&c) {
+                                next.push(c);
+                            }
+                        }
+                    }
+                    if next.len() > max {
+                        return None;
+                    }
+                    acc = absorb(next);
+                }
+                Some(acc)
+            }
+            _ => Some(vec![vec![f]]),
+        }
+    }
+
+    fn has_complementary(&self, sorted: &[FId]) -> bool {
+        sorted.iter().any(|&x| {
+            self.complement(x)
+                .and_then(|c| self.lookup(&c))
+                .is_some_and(|cid| sorted.binary_search(&cid).is_ok())
+        })
+    }
+}
+
+/// Removes duplicate clauses and clauses that contain another clause.
+fn absorb(mut clauses: Vec<Vec<FId>>) -> Vec<Vec<FId>> {
+    clauses.sort_unstable_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
+    clauses.dedup();
+    let mut kept: Vec<Vec<FId>> = Vec::with_capacity(clauses.len());
+    for c in clauses {
+        let subsumed = kept.iter().any(|k| is_subset(k, &c));
+        if !subsumed {
+            kept.push(c);
+        }
+    }
+    kept.sort_unstable();
+    kept
+}
+
+/// Whether sorted `a` is a subset of sorted `b`.
+fn is_subset(a: &[FId], b: &[FId]) -> bool {
+    let mut j = 0;
+    for &x in a {
+        while j < b.len() && b[j] < x {
+            j += 1;
+        }
+        if j == b.len() || b[j] != x {
+            return false;
+        }
+        j += 1;
+    }
+    true
+}
+
 /// `Op[lo,hi] ... = X Op[lo-1,hi-1] ...` for `lo > 0`.
 fn f_shift(arena: &mut FormulaArena, f: FId) -> FId {
     let shifted = match arena.node(f).clone() {

@@ -230,11 +230,8 @@ fn lex_word(text: &str, mut start: usize, end: usize, out: &mut Vec<(Tok, Span)>
             return;
         }
         let bytes = word.as_bytes();
-        let only_fgx = bytes.iter().all(|c| matches!(c, b'F' | b'G' | b'X'));
-        let splits = matches!(bytes[0], b'F' | b'G' | b'X')
-            && !only_fgx
-            && bytes.len() > 1
-            && is_word_start(bytes[1]);
+        let splits =
+            matches!(bytes[0], b'F' | b'G' | b'X') && bytes.len() > 1 && is_word_start(bytes[1]);
         if !splits {
             out.push((Tok::Ap(word.to_string()), Span::new(start, end)));
             return;
@@ -304,7 +301,7 @@ mod tests {
         assert_eq!(kinds("Go"), vec![Globally, Ap("o".into()), Eof]);
         assert_eq!(kinds("G1"), vec![Ap("G1".into()), Eof]);
         assert_eq!(kinds("FG1"), vec![Finally, Ap("G1".into()), Eof]);
-        assert_eq!(kinds("XF"), vec![Ap("XF".into()), Eof]);
+        assert_eq!(kinds("XF"), vec![Next, Finally, Eof]);
         assert_eq!(kinds("Gtrue"), vec![Globally, True, Eof]);
         assert_eq!(kinds("Ua"), vec![Ap("Ua".into()), Eof]);
         assert_eq!(kinds("\"x\\\"y\""), vec![Ap("x\"y".into()), Eof]);

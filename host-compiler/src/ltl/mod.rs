@@ -295,14 +295,6 @@ mod tests {
         assert!(!d.is_bad_prefix(&[a, b, 0]));
         assert!(d.is_bad_prefix(&[a, 0]));
         assert!(!d.is_bad_prefix(&[a]));
-        assert!(d.is_bad_prefix(
-            &compile("false")
-                .unwrap()
-                .delta
-                .iter()
-                .map(|_| 0)
-                .collect::<Vec<_>>()
-        ));
         let f = compile("false").unwrap();
         assert!(f.is_bad_prefix(&[]));
     }

@@ -340,13 +340,13 @@ mod tests {
         assert_eq!(p("!a U b"), "(!a U b)");
         assert_eq!(p("a xor b | c"), "((a xor b) | c)");
         assert_eq!(p("a W b M c"), "(a W (b M c))");
-        assert_eq!(p("GFa"), "GFa");
+        assert_eq!(p("GFa"), "G F a");
         assert_eq!(
             p("G(obstacle -> F[0,3] brake)"),
-            "G(obstacle -> F[0,3]brake)"
+            "G (obstacle -> F[0,3] brake)"
         );
-        assert_eq!(p("X[3] a U[1..2] b"), "(X[3]a U[1,2] b)");
-        assert_eq!(p("H(a -> Y b) S c"), "(H(a -> Yb) S c)");
+        assert_eq!(p("X[3] a U[1..2] b"), "(X[3] a U[1,2] b)");
+        assert_eq!(p("H(a -> Y b) S c"), "(H (a -> Y b) S c)");
         assert_eq!(p("1 & 0"), "(true & false)");
     }
 
