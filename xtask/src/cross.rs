@@ -14,22 +14,21 @@ pub const TARGETS: [&str; 4] = [
     "thumbv8m.main-none-eabihf",
 ];
 
-/// Builds shield-core (plain and with `defmt`) for [`TARGETS`] and the
-/// gateway for the STM32F407.
+/// Builds shield-core for [`TARGETS`] and the gateway for the STM32F407.
+///
+/// shield-core is built as a dependency package of the firmware workspace
+/// (so that `core`, compiled from source on the Debian route, is shared with
+/// the QEMU tests); its `defmt` feature is exercised by the gateway builds,
+/// which enable it.
 pub fn run() -> Result<(), String> {
     for target in TARGETS {
         println!(
             "cross: shield-core for {target} ({:?} route)",
             toolchain::route_for(target)
         );
-        for features in [None, Some("shield-core/defmt")] {
-            let mut cmd = toolchain::cargo_build(target)?;
-            cmd.args(["--release", "-p", "shield-core"]);
-            if let Some(f) = features {
-                cmd.args(["--features", f]);
-            }
-            toolchain::run(&mut cmd)?;
-        }
+        let mut cmd = toolchain::cargo_build(target)?;
+        cmd.args(["--release", "-p", "shield-core"]);
+        toolchain::run(&mut cmd)?;
     }
     build_real_board()?;
     println!("cross: shield-core builds for {}", TARGETS.join(", "));
@@ -49,5 +48,12 @@ pub fn build_real_board() -> Result<(), String> {
         "--features",
         "stm32f407",
     ]);
-    toolchain::run(&mut cmd)
+    toolchain::run(&mut cmd)?;
+    let elf = toolchain::firmware_binary(target, "shield-gateway");
+    let fp = crate::qemu::elf::footprint(&crate::qemu::elf::read(&elf)?)?;
+    println!(
+        "cross: stm32f407 gateway: flash {} B, static RAM {} B",
+        fp.flash, fp.static_ram
+    );
+    Ok(())
 }

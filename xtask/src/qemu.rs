@@ -18,7 +18,7 @@
 //! It prints `N passed, N failed` per board and in total, and fails when
 //! any test failed.
 
-mod elf;
+pub(crate) mod elf;
 mod gateway;
 mod script;
 mod tables;

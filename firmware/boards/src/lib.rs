@@ -29,11 +29,11 @@ pub mod stm32f4;
 pub mod clock;
 
 /// Milliseconds since the board's clock started (for log time stamps).
-#[cfg(all(target_os = "none", feature = "mps2"))]
-pub use mps2::millis;
-/// Milliseconds since the board's clock started (for log time stamps).
 #[cfg(all(target_os = "none", feature = "stm32f407", not(feature = "mps2")))]
 pub use clock::millis;
+/// Milliseconds since the board's clock started (for log time stamps).
+#[cfg(all(target_os = "none", feature = "mps2"))]
+pub use mps2::millis;
 
 pub mod can;
 

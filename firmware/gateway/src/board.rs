@@ -20,3 +20,34 @@ pub fn end_session() -> ! {
 pub fn halt() -> ! {
     shield_boards::mps2::exit(1)
 }
+
+#[cfg(feature = "stm32f407")]
+use defmt_rtt as _;
+
+/// Brings up the board (loops in `halt` if its peripherals were taken).
+#[cfg(feature = "stm32f407")]
+pub fn init(core: cortex_m::Peripherals) -> shield_boards::stm32f4::Parts {
+    match shield_boards::stm32f4::init(core) {
+        Some(parts) => parts,
+        None => halt(),
+    }
+}
+
+/// bxCAN has no "close": the session never ends on a real bus.
+#[cfg(feature = "stm32f407")]
+pub fn is_close(_: &shield_boards::stm32f4::PortError) -> bool {
+    false
+}
+
+/// Never reached on the real board (see [`is_close`]).
+#[cfg(feature = "stm32f407")]
+pub fn end_session() -> ! {
+    halt()
+}
+
+/// Stops after an unrecoverable error: reset, so the gateway comes back
+/// forwarding (a watchdog would do the same for a hang).
+#[cfg(feature = "stm32f407")]
+pub fn halt() -> ! {
+    cortex_m::peripheral::SCB::sys_reset()
+}

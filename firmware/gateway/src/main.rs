@@ -86,7 +86,10 @@ fn main() -> ! {
                 Mode::Shielded(gw)
             }
             Err(e) => {
-                error!("table has no usable binding ({}): fail-safe commands only", e);
+                error!(
+                    "table has no usable binding ({}): fail-safe commands only",
+                    e
+                );
                 Mode::FailSafe(FailSafe::new())
             }
         },
@@ -98,9 +101,9 @@ fn main() -> ! {
     if matches!(mode, Mode::FailSafe(_)) {
         // Three short blinks: visible on a bench without a debugger.
         for _ in 0..3 {
-            let _ = parts.led.set_high();
+            indicate(&mut parts.led, true);
             parts.clock.delay_ms(20);
-            let _ = parts.led.set_low();
+            indicate(&mut parts.led, false);
             parts.clock.delay_ms(20);
         }
     }
@@ -144,13 +147,14 @@ fn main() -> ! {
                             lit_until = Some(ms.wrapping_add(INDICATOR_MS));
                             info!(
                                 "intervened: proposed {=u8} -> {=u8} ({})",
-                                c.proposed,
-                                c.action,
-                                c.verdict
+                                c.proposed, c.action, c.verdict
                             );
                         }
                         if !c.fresh && was_fresh {
-                            warn!("stale signal: shield out of model, fail-safe {=u8}", c.action);
+                            warn!(
+                                "stale signal: shield out of model, fail-safe {=u8}",
+                                c.action
+                            );
                         }
                         if c.fresh && c.verdict == Verdict::Violated {
                             warn!("outside the winning region: fail-safe {=u8}", c.action);
@@ -164,7 +168,10 @@ fn main() -> ! {
                     let out = fs.process(&frame);
                     if fs.replaced != before {
                         lit_until = Some(ms.wrapping_add(INDICATOR_MS));
-                        warn!("no table: command frame {=u32} replaced by the fail-safe", fs.replaced);
+                        warn!(
+                            "no table: command frame {=u32} replaced by the fail-safe",
+                            fs.replaced
+                        );
                     }
                     out
                 }
@@ -189,26 +196,31 @@ fn main() -> ! {
         }
 
         // 4. The intervention indicator.
-        match lit_until {
-            Some(t) if (t.wrapping_sub(ms) as i32) > 0 => {
-                let _ = parts.led.set_high();
-            }
-            _ => {
-                lit_until = None;
-                let _ = parts.led.set_low();
-            }
+        let lit = lit_until.is_some_and(|t| (t.wrapping_sub(ms) as i32) > 0);
+        if !lit {
+            lit_until = None;
         }
+        indicate(&mut parts.led, lit);
 
         if closing && rx.is_empty() && tx.is_empty() {
             match &mode {
                 Mode::Shielded(gw) => info!("channel closed: {}", gw.stats()),
                 Mode::FailSafe(fs) => {
-                    info!("channel closed: {=u32} commands replaced (no table)", fs.replaced)
+                    info!(
+                        "channel closed: {=u32} commands replaced (no table)",
+                        fs.replaced
+                    )
                 }
             }
             board::end_session();
         }
     }
+}
+
+/// Drives the intervention indicator through the `embedded-hal` 1.0 trait
+/// (pin errors are ignored: the indicator must never stop the gateway).
+fn indicate(led: &mut impl OutputPin, on: bool) {
+    let _ = if on { led.set_high() } else { led.set_low() };
 }
 
 #[panic_handler]
