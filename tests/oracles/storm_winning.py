@@ -54,7 +54,7 @@ def drn_action_names(path):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--prism")
-    ap.add_argument("--drn")
+    ap.add_argument("--drn", nargs="+", help="one or more DRN files (one JSON line each)")
     ap.add_argument("--const", default="")
     ap.add_argument("--bad", required=True)
     args = ap.parse_args()
@@ -76,12 +76,20 @@ def main():
                 labels = sorted(model.choice_labeling.get_labels_of_choice(start + a.id))
                 row.append(labels[0] if labels else "")
             names.append(row)
+        print(json.dumps(analyse(model, names, args.bad, True)))
     else:
-        model = stormpy.build_model_from_drn(args.drn)
-        names = drn_action_names(args.drn)
+        for path in args.drn:
+            model = stormpy.build_model_from_drn(path)
+            print(json.dumps(analyse(model, drn_action_names(path), args.bad, False)))
 
+
+def analyse(model, names, bad_label, prism):
+    """The oracle's verdicts for one built model."""
     n = model.nr_states
-    bad = model.labeling.get_states(args.bad)
+    if bad_label in model.labeling.get_labels():
+        bad = model.labeling.get_states(bad_label)
+    else:  # a DRN file mentions only labels some state has
+        bad = type(model.labeling.get_states("init"))(n, False)
     supports = []  # per state: {name: set(successors)} (union over same-named choices)
     shared = False
     for s in model.states:
@@ -115,7 +123,10 @@ def main():
             qual_model = stormpy.build_model_from_drn(tmp)
         finally:
             os.unlink(tmp)
-        qual_bad = qual_model.labeling.get_states("bad")
+        if "bad" in qual_model.labeling.get_labels():
+            qual_bad = qual_model.labeling.get_states("bad")
+        else:
+            qual_bad = type(bad)(n, False)
     else:
         qual_model = model
         qual_bad = bad
@@ -126,9 +137,12 @@ def main():
 
     pmax = [None] * n
     if not shared:
-        prop = stormpy.parse_properties(f'Pmax=? [G !"{args.bad}"]')[0]
-        res = stormpy.model_checking(model, prop)
-        pmax = list(res.get_value_vector())
+        if bad_label in model.labeling.get_labels():
+            prop = stormpy.parse_properties(f'Pmax=? [G !"{bad_label}"]')[0]
+            res = stormpy.model_checking(model, prop)
+            pmax = list(res.get_value_vector())
+        else:
+            pmax = [1.0] * n
 
     out = []
     for s in range(n):
@@ -136,12 +150,14 @@ def main():
         if winning[s]:
             allowed = sorted(nm for nm, succ in supports[s].items() if all(winning[t] for t in succ))
         val = None
-        if args.prism:
+        if prism:
             val = json.loads(str(model.state_valuations.to_json(s)))
         out.append({"winning": winning[s], "allowed": allowed, "pmax": pmax[s],
                     "valuation": val, "bad": bad.get(s)})
-    json.dump({"states": out, "shared_names": shared, "nr_states": n,
-               "nr_transitions": model.nr_transitions}, sys.stdout)
+    return {"states": out, "shared_names": shared, "nr_states": n,
+            "nr_transitions": model.nr_transitions}
+
+
 
 
 if __name__ == "__main__":
