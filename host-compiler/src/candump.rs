@@ -11,6 +11,7 @@
 //! starting with `#` or `;` are skipped. CAN FD frames (`##`) are refused.
 
 use std::fmt::Write as _;
+use std::sync::Arc;
 
 use miette::{NamedSource, SourceSpan};
 use shield_core::binding::Frame;
@@ -37,7 +38,7 @@ pub struct CandumpError {
     pub message: String,
     /// The log.
     #[source_code]
-    pub src: Option<NamedSource<String>>,
+    pub src: Option<Arc<NamedSource<String>>>,
     /// Where.
     #[label("here")]
     pub span: Option<SourceSpan>,
@@ -154,7 +155,7 @@ pub fn parse(name: &str, text: &str) -> Result<Vec<LogEntry>, CandumpError> {
                 return Err(CandumpError {
                     line: i + 1,
                     message,
-                    src: Some(NamedSource::new(name, text.to_owned())),
+                    src: Some(Arc::new(NamedSource::new(name, text.to_owned()))),
                     span: Some((start + col, line.len().saturating_sub(col).max(1)).into()),
                 })
             }
@@ -179,7 +180,7 @@ pub fn format_entry(e: &LogEntry) -> String {
     }
     if f.is_remote() {
         s.push('R');
-        if f.len() > 0 {
+        if !f.is_empty() {
             let _ = write!(s, "{}", f.len());
         }
     } else {

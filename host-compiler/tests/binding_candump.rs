@@ -30,7 +30,7 @@ fn extended_remote_empty_and_comments() {
     assert!(log[0].frame.is_extended());
     assert_eq!(log[0].frame.id(), 0x1234_5678);
     assert_eq!(log[0].frame.data(), &[0xDE, 0xAD, 0xBE, 0xEF]);
-    assert!(log[1].frame.is_remote() && log[1].frame.len() == 0);
+    assert!(log[1].frame.is_remote() && log[1].frame.is_empty());
     assert!(log[2].frame.is_remote() && log[2].frame.len() == 8);
     assert!(log[3].frame.is_empty());
     let again = candump::parse("t.log", &candump::format(&log)).unwrap();

@@ -130,7 +130,6 @@ fn attach_binding_reencodes_a_table_and_the_gateway_runs_it() {
             .replace(", \"accel\"", "")
             .replace("thresholds = [-0.5, 0.5]", "thresholds = [0.0]")
             .replace(", accel = 1.0", "")
-            .replace("a = -1.5", "a = -1.5")
             .replace("b = 0.0", "b = 0.5"),
         &other,
         &dir,

@@ -9,6 +9,7 @@
 use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use miette::NamedSource;
 use nalgebra::{DMatrix, DVector};
@@ -66,7 +67,7 @@ pub struct LoadedBinding {
     /// The parsed file.
     pub file: BindingFile,
     /// The file's text, for diagnostics.
-    pub src: NamedSource<String>,
+    pub src: Arc<NamedSource<String>>,
     /// The DBC named by the file.
     pub dbc: Option<Dbc>,
 }
@@ -83,7 +84,7 @@ pub fn load(path: &Path) -> Result<LoadedBinding, BindingFileError> {
 
 /// Parses binding text; a `dbc = "..."` path is resolved against `base_dir`.
 pub fn parse(name: &str, text: String, base_dir: &Path) -> Result<LoadedBinding, BindingFileError> {
-    let src = NamedSource::new(name, text);
+    let src = Arc::new(NamedSource::new(name, text));
     let file: BindingFile = toml::from_str(src.inner()).map_err(|e| BindingFileError::Invalid {
         message: format!("invalid binding file: {}", e.message()),
         span: e.span().map(Into::into),
@@ -1021,7 +1022,7 @@ impl<'b> Compiler<'b> {
             return Ok(Vec::new());
         };
         let n = val.names.len();
-        let models = if n == 0 { 0 } else { val.values.len() / n };
+        let models = val.values.len().checked_div(n).unwrap_or(0);
         if n == 0 || val.values.len() != n * models {
             return Err(BindingFileError::Table(
                 "the model's valuations are empty or ragged".into(),

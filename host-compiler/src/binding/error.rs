@@ -1,6 +1,7 @@
 //! Diagnostics of binding files.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use miette::{NamedSource, SourceSpan};
 
@@ -27,7 +28,7 @@ pub enum BindingFileError {
         message: String,
         /// The binding file.
         #[source_code]
-        src: NamedSource<String>,
+        src: Arc<NamedSource<String>>,
         /// Where.
         #[label("{label}")]
         span: Option<SourceSpan>,
