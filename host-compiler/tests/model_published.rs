@@ -155,6 +155,14 @@ fn large_published_counts() {
     }
 }
 
+/// `(file, constants, [states, choices, transitions], label sizes)`.
+type StormCase = (
+    &'static str,
+    &'static str,
+    [u64; 3],
+    &'static [(&'static str, u64)],
+);
+
 /// Choice and transition counts (from Storm, stormpy 2.0) and label sizes.
 #[test]
 fn choices_transitions_and_labels_match_storm() {
@@ -162,7 +170,7 @@ fn choices_transitions_and_labels_match_storm() {
         println!("SKIP: ../shared/data/prism is not present");
         return;
     };
-    let cases: &[(&str, &str, [u64; 3], &[(&str, u64)])] = &[
+    let cases: &[StormCase] = &[
         (
             "consensus/consensus.2.prism",
             "K=2",

@@ -8,14 +8,14 @@
 //! 3
 //! @model
 //! state 0 init
-//! 	action a
-//! 		0 : 0.5
-//! 		1 : 0.5
-//! 	action __NOLABEL__
-//! 		1 : 1
+//!     action a
+//!         0 : 0.5
+//!         1 : 0.5
+//!     action __NOLABEL__
+//!         1 : 1
 //! state 1 goal
-//! 	action a
-//! 		1 : 1
+//!     action a
+//!         1 : 1
 //! ```
 //!
 //! Read: `@type` (`MDP` or `DTMC`), `@value_type`, `@parameters` (must be
