@@ -27,6 +27,7 @@ use super::file::{
     BindingFile, FieldDecl, FieldSignal, OnRecovery, SignalRef, UnknownFrames, VariableDecl,
 };
 use crate::model::Valuations;
+use shield_core::writer::OwnedBody;
 
 /// What a binding is compiled against: the table's actions and abstract
 /// states.
@@ -45,6 +46,10 @@ pub struct BindingTarget {
     /// states are blocks of a partition (`synth::quotient::Partition::block`);
     /// `None`: abstract state = model state.
     pub abstract_of: Option<Vec<u32>>,
+    /// Which actions the shield can ever emit (allowed somewhere, or the
+    /// fail-safe); `send` may omit the others (such as PRISM's unlabelled
+    /// action when no state has it). `None`: every action needs a value.
+    pub emittable: Option<Vec<bool>>,
 }
 
 impl BindingTarget {
@@ -57,8 +62,43 @@ impl BindingTarget {
             num_states: table.num_states(),
             valuations: None,
             abstract_of: None,
+            emittable: Some(emittable(
+                table
+                    .body()
+                    .masks
+                    .chunks_exact(4)
+                    .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+                table.fail_safe() as u32,
+                table.num_actions() as usize,
+            )),
         }
     }
+
+    /// The target for a body being built by `shieldc compile`, before its
+    /// binding is attached (`valuations`/`abstract_of` as for the fields).
+    pub fn from_body(
+        body: &OwnedBody,
+        valuations: Option<Valuations>,
+        abstract_of: Option<Vec<u32>>,
+    ) -> Self {
+        BindingTarget {
+            action_names: body.action_names.clone(),
+            num_states: body.num_states,
+            valuations,
+            abstract_of,
+            emittable: Some(emittable(
+                body.masks.iter().copied(),
+                body.fail_safe,
+                body.action_names.len(),
+            )),
+        }
+    }
+}
+
+/// Actions in some mask, plus the fail-safe.
+fn emittable(masks: impl Iterator<Item = u32>, fail_safe: u32, k: usize) -> Vec<bool> {
+    let all = masks.fold(0u32, |a, m| a | m) | (1u32 << (fail_safe & 31));
+    (0..k).map(|a| a < 32 && (all >> a) & 1 == 1).collect()
 }
 
 /// A parsed binding file with its DBC, ready to compile.
@@ -1189,6 +1229,15 @@ impl<'b> Compiler<'b> {
         }
         let mut send = Vec::new();
         for (id, name) in target.action_names.iter().enumerate() {
+            let can_emit = target
+                .emittable
+                .as_ref()
+                .is_none_or(|e| e.get(id).copied().unwrap_or(true));
+            if !can_emit && !send_map.contains_key(name) {
+                // Never emitted: the entry is never read.
+                send.push(0);
+                continue;
+            }
             let Some(v) = send_map.get(name) else {
                 return Err(self.err(span(&c.send), format!("`send` has no value for action `{name}`"), "here", Some("every action the shield may emit needs the command value that represents it".into())));
             };
