@@ -148,3 +148,51 @@ fn a_single_agent_cannot_win_alone() {
     assert!(!syn.initial_winning());
     assert_eq!(syn.region.num_winning(), 0);
 }
+
+#[test]
+fn an_ltl_formula_with_memory_through_the_front_end() {
+    // Never crash, and never pass on the left twice in a row: after
+    // `passed-left` the next approach must be resolved to the right, so the
+    // rectangle depends on the DFA state, not only on the game state.
+    let g = game();
+    let dfa =
+        host_compiler::ltl::compile("G !crash & G (left -> X X !left)").expect("safety formula");
+    let both = Coalition::by_names(&g, &["A".into(), "B".into()]).unwrap();
+    let syn = synthesize(&g, &dfa, both.clone()).unwrap();
+    assert!(syn.initial_winning());
+    let approach: Vec<u32> = (0..syn.product.num_states())
+        .filter(|&p| syn.product.game_state[p as usize] == 0 && syn.region.winning[p as usize])
+        .collect();
+    let masks: Vec<(u32, u32)> = approach
+        .iter()
+        .map(|&p| {
+            (
+                syn.decentralised.mask(p, 0, 2),
+                syn.decentralised.mask(p, 1, 2),
+            )
+        })
+        .collect();
+    // Some approach state (after passing left) forces (R, R).
+    assert!(masks.contains(&(0b10, 0b10)), "{masks:?}");
+    let bodies = agent_bodies(
+        &g,
+        &dfa,
+        &syn.product,
+        &both,
+        &syn.decentralised,
+        &TableOptions::default(),
+    )
+    .unwrap();
+    let bytes = tables(&bodies);
+    let loaded: Vec<Table<'_>> = bytes
+        .iter()
+        .map(|b| Table::from_bytes(b).unwrap())
+        .collect();
+    let refs: Vec<&Table<'_>> = loaded.iter().collect();
+    check_decentralised(&g, &both, &refs).unwrap().unwrap();
+    // The plain invariant through the front end gives the --avoid region.
+    let inv = host_compiler::ltl::compile("G !crash").unwrap();
+    let a = synthesize(&g, &inv, both.clone()).unwrap();
+    let b = synthesize(&g, &invariant_dfa(&["crash".into()]).unwrap(), both).unwrap();
+    assert_eq!(a.region.num_winning(), b.region.num_winning());
+}

@@ -109,15 +109,26 @@ fn run(
 
 #[test]
 fn shielded_platoon_never_violates_in_a_million_steps() {
-    let config = PlatoonConfig::default();
-    let (_, bytes) = emitted(&config);
-    let tables: Vec<Table<'_>> = bytes
-        .iter()
-        .map(|b| Table::from_bytes(b).unwrap())
-        .collect();
-    for (leader, seed) in [(Leader::Random, 1), (Leader::Adversarial, 2)] {
+    // 4 cars against a random and an adversarial leader; 3 and 5 cars
+    // against the adversarial one. 10^6 steps each.
+    let runs = [
+        (4, Leader::Random, 1),
+        (4, Leader::Adversarial, 2),
+        (3, Leader::Adversarial, 3),
+        (5, Leader::Adversarial, 4),
+    ];
+    for (cars, leader, seed) in runs {
+        let config = PlatoonConfig {
+            cars,
+            ..PlatoonConfig::default()
+        };
+        let (_, bytes) = emitted(&config);
+        let tables: Vec<Table<'_>> = bytes
+            .iter()
+            .map(|b| Table::from_bytes(b).unwrap())
+            .collect();
         let r = run(&config, Some(&tables), leader, seed);
-        println!("shielded, {leader:?} leader: {r:?}");
+        println!("{cars} cars, shielded, {leader:?} leader: {r:?}");
         assert_eq!(r.steps, 1_000_000);
         assert_eq!(
             (r.collisions, r.gap_breaks, r.shield_empty),
@@ -129,7 +140,7 @@ fn shielded_platoon_never_violates_in_a_million_steps() {
         assert!(r.max_gap - r.min_gap > 20, "{r:?}");
 
         let u = run(&config, None, leader, seed);
-        println!("unshielded, {leader:?} leader: {u:?}");
+        println!("{cars} cars, unshielded, {leader:?} leader: {u:?}");
         assert!(u.collisions + u.gap_breaks > 0, "{u:?}");
     }
 }
