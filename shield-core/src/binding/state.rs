@@ -69,6 +69,10 @@ fn affine_outputs(
 /// The digits of the valuation (one per variable, `value - lo`), written
 /// into `digits`; returns the mixed-radix index, the first variable the
 /// most significant digit.
+///
+/// Not inlined, so that its instruction count can be measured on its own
+/// (the firmware's step-count check).
+#[inline(never)]
 pub fn abstract_index(
     spec: &BindingSpec<'_>,
     values: &[i64; MAX_SIGNALS],

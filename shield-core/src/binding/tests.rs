@@ -452,3 +452,14 @@ fn affine_map_floors_and_clamps() {
     s.affine[0].weights[0][0] = i64::MAX / 2;
     assert_eq!(s.validate(&table), Err(BindingError::AffineOverflow));
 }
+
+#[test]
+fn gateway_state_is_small() {
+    let size = core::mem::size_of::<Gateway<'static, 'static>>();
+    std::println!(
+        "size_of::<Gateway>() = {size} bytes on this host ({}-bit)",
+        usize::BITS
+    );
+    // Descriptors dominate; pointers are the only width-dependent part.
+    assert!(size <= 2048, "{size}");
+}
