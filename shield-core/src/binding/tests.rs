@@ -463,3 +463,44 @@ fn gateway_state_is_small() {
     // Descriptors dominate; pointers are the only width-dependent part.
     assert!(size <= 2048, "{size}");
 }
+
+#[test]
+fn own_counter_numbers_every_command_frame() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut spec = BindingSpec::from_bytes(&binding).unwrap();
+    // A 4-bit counter in byte 6, bits 3..0 (Motorola start 51).
+    spec.messages[1].counter = Some(CounterSpec {
+        layout: be(51, 4, false),
+        mode: CounterMode::Own,
+    });
+    let mut gw = Gateway::with_binding(&table, spec).unwrap();
+    gw.process(&speed_frame(1000), 0);
+    for i in 0..20u64 {
+        let out = gw.process(&cmd_frame(2000), 1_000 + i);
+        let c = command(&out);
+        let f = out.frame.unwrap();
+        assert!(!c.intervened);
+        // The controller's frames carry counter 0: only frame 0 matches.
+        assert_eq!(c.rewritten, i % 16 != 0);
+        assert_eq!(be(51, 4, false).decode(f.padded()), (i % 16) as i64);
+        assert_eq!(be(7, 16, true).decode(f.padded()), 2000);
+        assert!(TOYOTA.verify(835, f.padded(), 8));
+    }
+}
+
+#[test]
+fn short_command_frames_are_rebuilt_at_full_length() {
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = Gateway::new(&table).unwrap();
+    gw.process(&speed_frame(1000), 0);
+    let out = gw.process(&Frame::new(835, false, &[0x07, 0xD0]).unwrap(), 1_000);
+    let c = command(&out);
+    assert_eq!((c.proposed, c.action, c.intervened), (3, 0, true));
+    let f = out.frame.unwrap();
+    assert_eq!(f.data(), &[0xFA, 0x24, 0, 0, 0, 0, 0, 0x6C]);
+    // Remote frames with the command's id are forwarded untouched.
+    let r = Frame::remote(835, false, 8).unwrap();
+    assert_eq!(gw.process(&r, 2_000).frame, Some(r));
+}
