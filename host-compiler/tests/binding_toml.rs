@@ -415,3 +415,63 @@ fn a_missing_dbc_file_is_reported() {
     let err = binding::load(Path::new("/nonexistent/b.toml")).unwrap_err();
     assert!(matches!(err, BindingFileError::Io { .. }));
 }
+
+#[test]
+fn negative_factors_reverse_raw_bins() {
+    let text = r#"
+[[message]]
+id = 0x100
+length = 2
+checksum = { signal = { start = 8, length = 8, byte_order = "intel" }, algorithm = "xor", init = 0x5A }
+
+[[variable]]
+name = "v"
+range = [0, 2]
+signal = { message = 0x100, start = 0, length = 8, byte_order = "intel", signed = true, factor = -0.5 }
+thresholds = [-10.0, 10.0]
+
+[command]
+signal = { message = 0x200, start = 0, length = 8, byte_order = "intel", signed = true, factor = -0.5 }
+actions = ["accel", "coast", "brake"]
+thresholds = [-1.0, 1.0]
+send = { brake = 2.0, coast = 0.0, accel = -2.0 }
+"#;
+    let bytes = compile(text, &target3(), Path::new(".")).unwrap();
+    let spec = BindingSpec::from_bytes(&bytes).unwrap();
+    assert!(matches!(
+        spec.variables[0].source,
+        Source::Bins {
+            descending: true,
+            ..
+        }
+    ));
+    let cs = spec.messages[0].checksum.unwrap();
+    assert_eq!((cs.kind, cs.init), (ChecksumKind::Xor, 0x5A));
+    let mut values = [0i64; shield_core::binding::MAX_SIGNALS];
+    let mut digits = [0u32; shield_core::binding::MAX_VARIABLES];
+    // physical = -0.5 * raw: raw 40 → -20 (bin 0), 20 → -10 (bin 1), 0 → 0, -19 → 9.5, -20 → 10 (bin 2).
+    for (raw, bin) in [
+        (40, 0),
+        (21, 0),
+        (20, 1),
+        (0, 1),
+        (-19, 1),
+        (-20, 2),
+        (-128, 2),
+    ] {
+        values[0] = raw;
+        assert_eq!(
+            shield_core::binding::abstract_index(&spec, &values, &mut digits),
+            bin,
+            "raw {raw}"
+        );
+    }
+    // The representatives: brake 2.0 → raw -4, accel -2.0 → raw 4.
+    let send: Vec<i64> = spec
+        .command
+        .send
+        .chunks(8)
+        .map(|c| i64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(send, vec![-4, 0, 4]);
+}
