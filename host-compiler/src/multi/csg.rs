@@ -327,7 +327,13 @@ struct Parser {
     toks: Vec<Token>,
     pos: usize,
     end: usize,
+    /// Current expression nesting, bounded so that hostile input cannot
+    /// overflow the stack.
+    depth: usize,
 }
+
+/// Deepest expression nesting accepted.
+const MAX_DEPTH: usize = 200;
 
 impl Parser {
     fn peek(&self) -> Option<&Tok> {
@@ -383,9 +389,14 @@ impl Parser {
         let c = self.binary(0)?;
         if self.is_sym("?") {
             self.pos += 1;
+            self.depth += 1;
+            if self.depth > MAX_DEPTH {
+                return self.fail("expression nested too deeply");
+            }
             let a = self.expr()?;
             self.sym(":")?;
             let b = self.expr()?;
+            self.depth -= 1;
             return Ok(Expr::Ite(Box::new(c), Box::new(a), Box::new(b)));
         }
         Ok(c)
@@ -404,11 +415,23 @@ impl Parser {
             return self.unary();
         }
         let mut lhs = self.binary(level + 1)?;
+        // Every operator of a chain deepens the (left-nested) tree by one;
+        // count it against the nesting bound so that evaluation, which
+        // recurses over the tree, stays shallow too.
+        let mut added = 0;
         loop {
             let op = match self.peek() {
                 Some(Tok::Sym(s)) if LEVELS[level].contains(s) => *s,
-                _ => return Ok(lhs),
+                _ => {
+                    self.depth -= added;
+                    return Ok(lhs);
+                }
             };
+            self.depth += 1;
+            added += 1;
+            if self.depth > MAX_DEPTH {
+                return self.fail("expression nested too deeply");
+            }
             self.pos += 1;
             // `=>` is right associative; the others left.
             let rhs = if op == "=>" {
@@ -421,6 +444,16 @@ impl Parser {
     }
 
     fn unary(&mut self) -> Result<Expr, Fail> {
+        self.depth += 1;
+        let r = self.unary_inner();
+        self.depth -= 1;
+        r
+    }
+
+    fn unary_inner(&mut self) -> Result<Expr, Fail> {
+        if self.depth > MAX_DEPTH {
+            return self.fail("expression nested too deeply");
+        }
         if self.is_sym("!") || self.is_sym("-") {
             let op = if self.is_sym("!") { "!" } else { "-" };
             self.pos += 1;
@@ -688,7 +721,9 @@ struct Names {
 }
 
 fn resolve(e: &Expr, names: &Names, depth: usize) -> Result<Expr, Fail> {
-    if depth > 64 {
+    // Formulas are inlined; bounding their nesting (and each expression's
+    // nesting by MAX_DEPTH) bounds the evaluator's recursion.
+    if depth > 16 {
         return Err(("formulas nest too deeply (cyclic definition?)".into(), 0, 0));
     }
     let r = |x: &Expr| resolve(x, names, depth);
@@ -734,6 +769,7 @@ fn build(text: &str) -> Result<Game, Fail> {
         toks,
         pos: 0,
         end: text.len(),
+        depth: 0,
     };
     let mut m = parse_model(&mut p)?;
 
@@ -1131,6 +1167,19 @@ label "crash" = s=3;
         d.sort_by_key(|x| x.0);
         assert_eq!(d, vec![(0, 0.5), (crash, 0.5)]);
         g.validate().unwrap();
+    }
+
+    #[test]
+    fn deep_nesting_is_an_error_not_a_stack_overflow() {
+        let text = format!(
+            "csg\nconst int X = {}1{};",
+            "(".repeat(100_000),
+            ")".repeat(100_000)
+        );
+        match parse("deep.prism", &text) {
+            Err(MultiError::Csg(e)) => assert!(e.message.contains("too deeply"), "{}", e.message),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

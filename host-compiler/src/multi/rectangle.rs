@@ -268,4 +268,28 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn large_action_sets_use_the_greedy_search_and_stay_maximal() {
+        // (2^8 - 1)^2 prefix combinations exceed the exact budget.
+        let mut rng = crate::multi::platoon::SplitMix64(7);
+        for _ in 0..20 {
+            let radix = vec![8, 8, 3];
+            let member: Vec<bool> = (0..8 * 8 * 3).map(|_| rng.below(10) < 8).collect();
+            let w = TupleSet { radix, member };
+            let r = best_rectangle(&w).unwrap();
+            assert!(!r.exact);
+            assert!(r.masks.iter().all(|&m| m != 0));
+            assert!(w.contains_rectangle(&r.masks));
+            for k in 0..3 {
+                for a in 0..w.radix[k] {
+                    if (r.masks[k] >> a) & 1 == 0 {
+                        let mut m = r.masks.clone();
+                        m[k] |= 1 << a;
+                        assert!(!w.contains_rectangle(&m), "greedy result is not maximal");
+                    }
+                }
+            }
+        }
+    }
 }
