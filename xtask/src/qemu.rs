@@ -519,10 +519,20 @@ fn report_footprint(board: Board) -> Result<String, String> {
 
 /// Flash budget of the gateway (without the table).
 const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
-/// Static RAM budget of the gateway.
+/// RAM budget of the gateway: static RAM plus the stack high-water mark of
+/// the service loop.
 const GATEWAY_RAM_MAX: u64 = 8 * 1024;
+/// Regression ceiling for the boot-time RAM peak (static RAM plus the
+/// stack high-water while the table and binding are decoded), measured at
+/// 9.6 KiB: above the 8 KiB target because decoding the binding section
+/// (shield-core, postcard into heapless vectors) takes a 4 KiB frame.
+const GATEWAY_PEAK_RAM_CEILING: u64 = 11 * 1024;
 /// Code budget of the step path (`observe` + `filter`).
 const STEP_CODE_MAX: u64 = 2 * 1024;
+
+/// A gateway test: its name, the table slot's contents (None: empty) and
+/// messages the defmt log must contain.
+type GatewayCase<'a> = (&'a str, Option<&'a [u8]>, &'a [&'a str]);
 
 /// The gateway tests: the end-to-end trace with the example table, and the
 /// fault cases (no table, corrupted table); then the gateway's footprint.
@@ -543,7 +553,7 @@ fn gateway_tests(board: Board, dir: &Path) -> Vec<Outcome> {
     let mut corrupt = table.clone();
     let mid = corrupt.len() / 2;
     corrupt[mid] ^= 0x04;
-    let cases: [(&str, Option<&[u8]>, &[&str]); 3] = [
+    let cases: [GatewayCase<'_>; 3] = [
         (
             "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)",
             Some(&table),
@@ -625,10 +635,38 @@ fn gateway_tests(board: Board, dir: &Path) -> Vec<Outcome> {
                     println!("    {l}");
                 }
             }
+            let stack_of = |what: &str| {
+                run.log
+                    .iter()
+                    .find_map(|l| l.split(what).nth(1))
+                    .and_then(|r| r.split(' ').next())
+                    .and_then(|n| n.parse::<u64>().ok())
+                    .ok_or_else(|| format!("no `{what}` in the log:\n{log_text}"))
+            };
+            let boot = stack_of("stack high-water at boot ")?;
+            let service = stack_of("stack high-water in service ")?;
+            let fp = elf::footprint(&elf::read(&elf)?)?;
+            let ram = fp.static_ram + service;
+            let peak = fp.static_ram + boot.max(service);
+            if ram > GATEWAY_RAM_MAX || peak > GATEWAY_PEAK_RAM_CEILING {
+                return Err(format!(
+                    "RAM in service {ram} B (budget {GATEWAY_RAM_MAX}), at boot {peak} B \
+                     (ceiling {GATEWAY_PEAK_RAM_CEILING})"
+                ));
+            }
+            if peak > GATEWAY_RAM_MAX {
+                println!(
+                    "  note: `{name}`: boot peak {peak} B of RAM is above the {GATEWAY_RAM_MAX} B \
+                     target (decoding the binding section; see docs/firmware.md)"
+                );
+            }
+            let stack = service;
             Ok(format!(
-                "{} frames bit-identical to the host gateway; {} defmt messages decoded",
+                "{} frames bit-identical to the host gateway; {} defmt messages decoded; \
+                 RAM in service {ram} B (static {} + stack {stack}), at boot {peak} B",
                 expected.len(),
-                run.log.len()
+                run.log.len(),
+                fp.static_ram
             ))
         })();
         out.push(Outcome {

@@ -37,6 +37,9 @@ pub use mps2::millis;
 
 pub mod can;
 
+#[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
+pub mod stack;
+
 /// The name of the board this crate was built for.
 pub const BOARD: &str = if cfg!(feature = "mps2-an386") {
     "mps2-an386 (Cortex-M4F)"

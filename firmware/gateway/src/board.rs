@@ -1,7 +1,7 @@
 //! The board the gateway runs on (selected by feature).
 
 #[cfg(feature = "mps2")]
-pub use shield_boards::mps2::init;
+pub use shield_boards::mps2::{init, Parts};
 
 /// Whether a port error means the host closed the channel (QEMU: SLCAN `C`).
 #[cfg(feature = "mps2")]
@@ -24,7 +24,10 @@ pub fn halt() -> ! {
 #[cfg(feature = "stm32f407")]
 use defmt_rtt as _;
 
-/// Brings up the board (loops in `halt` if its peripherals were taken).
+#[cfg(feature = "stm32f407")]
+pub use shield_boards::stm32f4::Parts;
+
+/// Brings up the board (resets via `halt` if its peripherals were taken).
 #[cfg(feature = "stm32f407")]
 pub fn init(core: cortex_m::Peripherals) -> shield_boards::stm32f4::Parts {
     match shield_boards::stm32f4::init(core) {

@@ -33,7 +33,7 @@ use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::OutputPin;
 use heapless::Deque;
 use shield_boards::can::CanFrame;
-use shield_core::binding::{Event, Gateway};
+use shield_core::binding::{BindingError, BindingSpec, Event, Gateway};
 use shield_core::{Table, Verdict};
 
 use failsafe::FailSafe;
@@ -63,6 +63,7 @@ fn SysTick() {
 
 #[entry]
 fn main() -> ! {
+    shield_boards::stack::paint();
     let Some(core) = cortex_m::Peripherals::take() else {
         board::halt()
     };
@@ -72,10 +73,47 @@ fn main() -> ! {
         env!("CARGO_PKG_VERSION"),
         shield_boards::BOARD
     );
+    info!(
+        "RAM: Table {=usize} B, Gateway {=usize} B, queues 2 x {=usize} B",
+        core::mem::size_of::<Table>(),
+        core::mem::size_of::<Gateway>(),
+        core::mem::size_of::<Deque<CanFrame, QUEUE>>()
+    );
+    // Boot and service are separate, non-inlined functions so that the
+    // temporaries of decoding the table and binding do not stay in the
+    // frame that lives for the whole run (stack high-water: see the log).
+    let loaded = load_table();
+    let mut mode = start(&loaded);
+    // Boot (decoding the binding) and service have different peaks: log
+    // the boot peak, then measure the service loop on its own.
+    info!(
+        "stack high-water at boot {=u32} B",
+        shield_boards::stack::high_water()
+    );
+    shield_boards::stack::paint();
+    if matches!(mode, Mode::FailSafe(_)) {
+        // Three short blinks: visible on a bench without a debugger.
+        for _ in 0..3 {
+            indicate(&mut parts.led, true);
+            parts.clock.delay_ms(20);
+            indicate(&mut parts.led, false);
+            parts.clock.delay_ms(20);
+        }
+    }
+    serve(&mut parts, &mut mode)
+}
 
-    let loaded = Table::from_prefix(shield_boards::regions::table());
-    let mut mode = match &loaded {
-        Ok(table) => match Gateway::new(table) {
+/// Validates the table in the `TABLE` region.
+#[inline(never)]
+fn load_table() -> Result<Table<'static>, shield_core::TableError> {
+    Table::from_prefix(shield_boards::regions::table())
+}
+
+/// The gateway for a loaded table, or the fail-safe of last resort.
+#[inline(never)]
+fn start<'t>(loaded: &'t Result<Table<'static>, shield_core::TableError>) -> Mode<'t, 'static> {
+    match loaded {
+        Ok(table) => match decode_binding(table).and_then(|spec| make_gateway(table, spec)) {
             Ok(gw) => {
                 info!(
                     "table loaded: {=u32} states, {=u32} actions, fingerprint {=u64:#x}",
@@ -97,22 +135,44 @@ fn main() -> ! {
             error!("no valid shield table ({}): fail-safe commands only", e);
             Mode::FailSafe(FailSafe::new())
         }
-    };
-    if matches!(mode, Mode::FailSafe(_)) {
-        // Three short blinks: visible on a bench without a debugger.
-        for _ in 0..3 {
-            indicate(&mut parts.led, true);
-            parts.clock.delay_ms(20);
-            indicate(&mut parts.led, false);
-            parts.clock.delay_ms(20);
-        }
     }
+}
 
+/// The table's binding section, decoded (separate frame: see `main`).
+#[inline(never)]
+fn decode_binding<'a>(table: &Table<'a>) -> Result<BindingSpec<'a>, BindingError> {
+    BindingSpec::from_bytes(table.body().binding.ok_or(BindingError::Missing)?)
+}
+
+/// The gateway for `spec` (validated against `table`).
+#[inline(never)]
+fn make_gateway<'t, 'a>(
+    table: &'t Table<'a>,
+    spec: BindingSpec<'a>,
+) -> Result<Gateway<'t, 'a>, BindingError> {
+    Gateway::with_binding(table, spec)
+}
+
+/// What the service loop remembers between frames for its logs and the
+/// indicator.
+struct Status {
+    /// Until when (ms) the indicator stays lit.
+    lit_until: Option<u32>,
+    /// Whether the last command saw fresh signals (logs the transition).
+    was_fresh: bool,
+}
+
+/// Receives, decides and transmits forever (QEMU: until the host closes
+/// the channel).
+#[inline(never)]
+fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
     let mut rx: Deque<CanFrame, QUEUE> = Deque::new();
     let mut tx: Deque<CanFrame, QUEUE> = Deque::new();
     let mut closing = false;
-    let mut lit_until: Option<u32> = None;
-    let mut was_fresh = true;
+    let mut status = Status {
+        lit_until: None,
+        was_fresh: true,
+    };
     let mut uptime_us: u64 = 0;
     let mut last_ms = parts.clock.now_ms();
     loop {
@@ -139,44 +199,7 @@ fn main() -> ! {
         last_ms = ms;
         while !tx.is_full() {
             let Some(frame) = rx.pop_front() else { break };
-            let out = match &mut mode {
-                Mode::Shielded(gw) => {
-                    let out = gw.process(frame.inner(), uptime_us);
-                    if let Event::Command(c) = out.event {
-                        if c.intervened {
-                            lit_until = Some(ms.wrapping_add(INDICATOR_MS));
-                            info!(
-                                "intervened: proposed {=u8} -> {=u8} ({})",
-                                c.proposed, c.action, c.verdict
-                            );
-                        }
-                        if !c.fresh && was_fresh {
-                            warn!(
-                                "stale signal: shield out of model, fail-safe {=u8}",
-                                c.action
-                            );
-                        }
-                        if c.fresh && c.verdict == Verdict::Violated {
-                            warn!("outside the winning region: fail-safe {=u8}", c.action);
-                        }
-                        was_fresh = c.fresh;
-                    }
-                    out.frame.map(CanFrame)
-                }
-                Mode::FailSafe(fs) => {
-                    let before = fs.replaced;
-                    let out = fs.process(&frame);
-                    if fs.replaced != before {
-                        lit_until = Some(ms.wrapping_add(INDICATOR_MS));
-                        warn!(
-                            "no table: command frame {=u32} replaced by the fail-safe",
-                            fs.replaced
-                        );
-                    }
-                    out
-                }
-            };
-            if let Some(f) = out {
+            if let Some(f) = decide(mode, &frame, uptime_us, ms, &mut status) {
                 let _ = tx.push_back(f);
             }
         }
@@ -196,14 +219,20 @@ fn main() -> ! {
         }
 
         // 4. The intervention indicator.
-        let lit = lit_until.is_some_and(|t| (t.wrapping_sub(ms) as i32) > 0);
+        let lit = status
+            .lit_until
+            .is_some_and(|t| (t.wrapping_sub(ms) as i32) > 0);
         if !lit {
-            lit_until = None;
+            status.lit_until = None;
         }
         indicate(&mut parts.led, lit);
 
         if closing && rx.is_empty() && tx.is_empty() {
-            match &mode {
+            info!(
+                "stack high-water in service {=u32} B",
+                shield_boards::stack::high_water()
+            );
+            match mode {
                 Mode::Shielded(gw) => info!("channel closed: {}", gw.stats()),
                 Mode::FailSafe(fs) => {
                     info!(
@@ -213,6 +242,54 @@ fn main() -> ! {
                 }
             }
             board::end_session();
+        }
+    }
+}
+
+/// One received frame: the frame to send on (if any), with its logs.
+#[inline(never)]
+fn decide(
+    mode: &mut Mode<'_, '_>,
+    frame: &CanFrame,
+    uptime_us: u64,
+    ms: u32,
+    status: &mut Status,
+) -> Option<CanFrame> {
+    match mode {
+        Mode::Shielded(gw) => {
+            let out = gw.process(frame.inner(), uptime_us);
+            if let Event::Command(c) = out.event {
+                if c.intervened {
+                    status.lit_until = Some(ms.wrapping_add(INDICATOR_MS));
+                    info!(
+                        "intervened: proposed {=u8} -> {=u8} ({})",
+                        c.proposed, c.action, c.verdict
+                    );
+                }
+                if !c.fresh && status.was_fresh {
+                    warn!(
+                        "stale signal: shield out of model, fail-safe {=u8}",
+                        c.action
+                    );
+                }
+                if c.fresh && c.verdict == Verdict::Violated {
+                    warn!("outside the winning region: fail-safe {=u8}", c.action);
+                }
+                status.was_fresh = c.fresh;
+            }
+            out.frame.map(CanFrame)
+        }
+        Mode::FailSafe(fs) => {
+            let before = fs.replaced;
+            let out = fs.process(frame);
+            if fs.replaced != before {
+                status.lit_until = Some(ms.wrapping_add(INDICATOR_MS));
+                warn!(
+                    "no table: command frame {=u32} replaced by the fail-safe",
+                    fs.replaced
+                );
+            }
+            out
         }
     }
 }
