@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 mod ci;
 mod cross;
+mod fuzz;
 mod qemu;
 mod setup;
 mod toolchain;
@@ -18,7 +19,8 @@ tasks:
   ci      everything: setup, fmt, clippy, host tests, cross-checks, QEMU tests
   setup   install missing system packages and Python oracles
   cross   build shield-core for thumbv6m/7m/7em/8m
-  qemu    on-target tests under QEMU (Cortex-M4F and M3)";
+  qemu    on-target tests under QEMU (Cortex-M4F and M3)
+  fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...]";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -28,6 +30,7 @@ fn main() -> ExitCode {
         "setup" => ci::setup(),
         "cross" => cross::run(),
         "qemu" => qemu::run(),
+        "fuzz" => fuzz::run_cli(&args[1..]),
         _ => {
             eprintln!("{USAGE}");
             return ExitCode::from(2);

@@ -38,6 +38,26 @@ impl Cmd {
         self
     }
 
+    /// Adds a path argument.
+    pub fn arg_path(mut self, path: &Path) -> Self {
+        self.inner.arg(path);
+        self
+    }
+
+    /// Runs with stdout and stderr appended to `log` (and echoed command);
+    /// reports whether it exited with 0.
+    pub fn run_logged(mut self, log: &Path) -> bool {
+        println!("$ {}  > {}", describe(&self.inner), log.display());
+        let Ok(file) = std::fs::File::create(log) else {
+            return false;
+        };
+        let Ok(err) = file.try_clone() else {
+            return false;
+        };
+        self.inner.stdout(file).stderr(err);
+        self.inner.status().map(|s| s.success()).unwrap_or(false)
+    }
+
     /// Sets an environment variable.
     pub fn env(mut self, key: &str, value: impl AsRef<std::ffi::OsStr>) -> Self {
         self.inner.env(key, value);
