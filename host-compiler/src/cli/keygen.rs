@@ -23,10 +23,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let public = args.out.with_extension("pub");
     for path in [&secret, &public] {
         if path.exists() && !args.force {
-            miette::bail!(
-                "{} exists; pass --force to overwrite it",
-                path.display()
-            );
+            miette::bail!("{} exists; pass --force to overwrite it", path.display());
         }
     }
     let pair = signing::generate();
