@@ -76,17 +76,36 @@ pub fn display_action(name: &str) -> String {
     }
 }
 
-fn action_index(mdp: &Mdp, name: &str) -> Result<u32, EmitError> {
-    mdp.action_names
-        .iter()
-        .position(|n| n == name)
+/// The model action indices that label at least one choice, in model order:
+/// the table's actions (table action `i` is model action `used[i]`). Names
+/// no choice uses (PRISM's `""` when every command is labelled) are left
+/// out, so that they can neither be allowed nor become the fail-safe.
+pub fn table_actions(mdp: &Mdp) -> Vec<u32> {
+    let mut used = vec![false; mdp.action_names.len()];
+    for &a in &mdp.choice_action {
+        used[a as usize] = true;
+    }
+    (0..used.len() as u32)
+        .filter(|&a| used[a as usize])
+        .collect()
+}
+
+/// Rewrites a mask over model action indices into table action indices.
+pub fn remap_mask(mask: u32, used: &[u32]) -> u32 {
+    used.iter()
+        .enumerate()
+        .fold(0, |m, (i, &a)| m | (((mask >> a) & 1) << i))
+}
+
+fn action_index(mdp: &Mdp, used: &[u32], name: &str) -> Result<u32, EmitError> {
+    used.iter()
+        .position(|&a| mdp.action_names[a as usize] == name)
         .map(|i| i as u32)
         .ok_or_else(|| EmitError::UnknownAction {
             name: name.to_string(),
-            actions: mdp
-                .action_names
+            actions: used
                 .iter()
-                .map(|n| display_action(n))
+                .map(|&a| display_action(&mdp.action_names[a as usize]))
                 .collect::<Vec<_>>()
                 .join(", "),
         })
@@ -141,7 +160,8 @@ pub fn build_body(
     options: &EmitOptions,
     rows: Option<&Partition>,
 ) -> Result<OwnedBody, EmitError> {
-    let k = mdp.action_names.len();
+    let used = table_actions(mdp);
+    let k = used.len();
     if k == 0 {
         return Err(EmitError::NoActions);
     }
@@ -163,10 +183,10 @@ pub fn build_body(
     let prefer = options
         .fallback
         .iter()
-        .map(|n| action_index(mdp, n))
+        .map(|n| action_index(mdp, &used, n))
         .collect::<Result<Vec<_>, _>>()?;
     let fail_safe = match &options.fail_safe {
-        Some(n) => action_index(mdp, n)?,
+        Some(n) => action_index(mdp, &used, n)?,
         None => prefer.first().copied().unwrap_or(0),
     };
     let q_n = dfa.num_states as usize;
@@ -183,7 +203,7 @@ pub fn build_body(
         let s = product.model_state[p as usize];
         let q = product.dfa_state[p as usize] as usize;
         let row = rows.map_or(s, |r| r.block[s as usize]) as usize;
-        let mask = synth.table_mask(p);
+        let mask = remap_mask(synth.table_mask(p), &used);
         let id = if mask == 0 {
             shield_core::MASK_LOSING
         } else {
@@ -213,9 +233,8 @@ pub fn build_body(
                 let s = product.model_state[p as usize];
                 let q = product.dfa_state[p as usize] as usize;
                 let row = rows.map_or(s, |r| r.block[s as usize]) as usize;
-                for a in 0..k as u32 {
-                    values[(row * q_n + q) * k + a as usize] =
-                        qr.quantised(&synth.groups, product, p, a);
+                for (i, &a) in used.iter().enumerate() {
+                    values[(row * q_n + q) * k + i] = qr.quantised(&synth.groups, product, p, a);
                 }
             }
             Some((qr.horizon.unwrap_or(0), values))
@@ -234,7 +253,10 @@ pub fn build_body(
         product_mask,
         masks,
         fallback_order: fallback_orders(k, &prefer),
-        action_names: mdp.action_names.clone(),
+        action_names: used
+            .iter()
+            .map(|&a| mdp.action_names[a as usize].clone())
+            .collect(),
         quant,
         agent: None,
         binding: None,

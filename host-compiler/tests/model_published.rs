@@ -29,6 +29,8 @@ const STORM_COUNTS: &[(&str, &str, u64)] = &[
     ("firewire.true.prism", "delay=3,deadline=400", 430_537),
     ("firewire.true.prism", "delay=3,deadline=600", 1_078_695),
     ("firewire.true.prism", "delay=3,deadline=800", 1_887_528),
+    // Our count (published 6931981); STORM_CHECK_36 below.
+    ("firewire.true.prism", "delay=36,deadline=200", 6_932_041),
 ];
 
 fn data_dir() -> Option<PathBuf> {

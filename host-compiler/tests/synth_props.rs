@@ -6,7 +6,7 @@
 
 mod synth_support;
 
-use host_compiler::emit::{build_body, write_table, EmitOptions};
+use host_compiler::emit::{build_body, remap_mask, table_actions, write_table, EmitOptions};
 use host_compiler::ltl::dfa::{Dfa, LetterClasses};
 use host_compiler::model::{Label, Mdp};
 use host_compiler::synth::check::check;
@@ -41,7 +41,15 @@ fn build_mdp(raw: &RawMdp) -> Mdp {
         action_names: NAMES.iter().map(|s| s.to_string()).collect(),
         ..Default::default()
     };
-    for choices in states {
+    // A table needs an action: a model without any choice gets one self-loop.
+    let fallback = vec![(0usize, vec![(0usize, 1u32)])];
+    let all_empty = states.iter().all(|c| c.is_empty());
+    for (s, choices) in states.iter().enumerate() {
+        let choices = if all_empty && s == 0 {
+            &fallback
+        } else {
+            choices
+        };
         for (a, succ) in choices {
             m.choice_action.push(*a as u32);
             let total: u32 = succ.iter().map(|x| x.1).sum();
@@ -141,7 +149,7 @@ proptest! {
         });
         let Some((i, a)) = target else { return Ok(()) };
         let cell = (p.model_state[i as usize] * d.num_states + p.dfa_state[i as usize]) as usize;
-        body.masks.push(syn.winning.allowed[i as usize] | 1 << a);
+        body.masks.push(remap_mask(syn.winning.allowed[i as usize] | 1 << a, &table_actions(&m)));
         body.product_mask[cell] = body.masks.len() as u16 - 1;
         let bytes = write_table(&body, 0).unwrap();
         let table = Table::from_bytes(&bytes).unwrap();
@@ -154,7 +162,15 @@ proptest! {
         let m = build_mdp(&raw);
         let d = build_dfa(good, &t);
         let opts = Options { quant: Some(QuantOptions { precision: 1e-7, ..Default::default() }) };
-        let syn = synthesize(&m, &d, &opts, &mut NoProgress).unwrap();
+        let syn = match synthesize(&m, &d, &opts, &mut NoProgress) {
+            Ok(syn) => syn,
+            Err(e) => {
+                // Only the adversarial resolution of shared names can stall.
+                let shared = host_compiler::synth::ActionGroups::new(&m).has_shared_names();
+                prop_assert!(shared && e.to_string().contains("stalled"), "{}", e);
+                return Ok(());
+            }
+        };
         let q = syn.quant.as_ref().unwrap();
         let p = &syn.product;
         let n = p.num_states() as usize;

@@ -109,9 +109,15 @@ pub fn check(
     }
     // Model action index -> table action id, by name.
     let mut to_table = Vec::with_capacity(mdp.action_names.len());
-    for name in &mdp.action_names {
+    let mut used = vec![false; mdp.action_names.len()];
+    for &a in &mdp.choice_action {
+        used[a as usize] = true;
+    }
+    for (i, name) in mdp.action_names.iter().enumerate() {
         match table.action_by_name(name) {
             Some(a) => to_table.push(a as u32),
+            // A name no choice uses need not be in the table.
+            None if !used[i] => to_table.push(u32::MAX),
             None => {
                 return Err(CheckError::Mismatch(format!(
                     "the model's action `{name}` is not in the table"
@@ -202,6 +208,15 @@ pub fn check(
             continue;
         }
         report.allowed_cells += 1;
+        if dfa.bad[t.2 as usize] {
+            // Not expanded: the formula is already violated here.
+            report.push(
+                t.0,
+                t.1,
+                "allows actions although the formula is already violated".into(),
+            );
+            continue;
+        }
         let choices: Vec<usize> = mdp.choices(t.0).collect();
         for a in 0..32u32 {
             if m & (1 << a) == 0 {

@@ -163,7 +163,7 @@ pub struct Summary {
     pub winning_states: u64,
     /// Winning (product state, allowed action) pairs.
     pub winning_pairs: u64,
-    /// Number of actions (names) of the table.
+    /// Number of actions of the table (names some choice uses).
     pub actions: u32,
     /// Whether every initial product state is winning (allowed by the table).
     pub initial_winning: bool,
@@ -200,7 +200,7 @@ impl Synthesis {
             product_transitions: self.product.num_transitions() as u64,
             winning_states,
             winning_pairs,
-            actions: mdp.action_names.len() as u32,
+            actions: crate::emit::table_actions(mdp).len() as u32,
             initial_winning: self.initial_winning(),
         }
     }

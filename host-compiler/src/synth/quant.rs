@@ -18,6 +18,12 @@
 //!   because `1 - hi` is the least fixed point of the reachability of bad.
 //!   States that cannot reach `W` (computed exactly by a graph pass) have
 //!   value 0. Iteration stops when `hi - lo ≤ precision` on every state.
+//!   The argument for `lo` holds for MDPs (one choice per name). With
+//!   same-named choices the resolution is adversarial, i.e. a stochastic
+//!   game, and an end component that the *resolution* can stay in gives
+//!   `lo` a spurious fixed point below the value (`hi` stays correct). The
+//!   iteration detects that it has stalled and reports an error rather
+//!   than a wrong bound; the qualitative shield is unaffected.
 //! * **Finite horizon** `G≤H ¬bad`: `H` exact backward steps.
 //! * Floating-point rounding: every computed lower bound is lowered and every
 //!   upper bound raised by [`ROUNDING_MARGIN`]; values known exactly by the
@@ -319,6 +325,7 @@ pub fn compute(
             progress.start("interval iteration", None);
             loop {
                 let mut gap = 0.0f64;
+                let mut changed = false;
                 for &p in &maybe {
                     group_values(mdp, groups, product, p, &lo, &mut buf);
                     group_values(mdp, groups, product, p, &hi, &mut buf2);
@@ -326,14 +333,28 @@ pub fn compute(
                     let h = buf2.iter().copied().fold(0.0, f64::max);
                     // Monotone by construction; the max/min guard against
                     // rounding moving a bound the wrong way.
-                    lo[p] = lo[p].max(l);
-                    hi[p] = hi[p].min(h);
+                    let (l, h) = (lo[p].max(l), hi[p].min(h));
+                    changed |= l != lo[p] || h != hi[p];
+                    lo[p] = l;
+                    hi[p] = h;
                     gap = gap.max(hi[p] - lo[p]);
                 }
                 sweeps += 1;
                 progress.update(sweeps);
                 if gap <= options.precision {
                     break;
+                }
+                if !changed {
+                    // A float fixed point with a gap: only possible when
+                    // same-named choices form an end component that the
+                    // adversarial resolution could stay in (the lower bound
+                    // then has a spurious fixed point); see the module docs.
+                    return Err(SynthError::InvalidOption(format!(
+                        "interval iteration stalled at gap {gap} (> precision {}): the model has \
+                         states with several choices of the same name whose resolution can loop; \
+                         probabilistic shields need one choice per action name in such states",
+                        options.precision
+                    )));
                 }
                 if sweeps >= options.max_sweeps {
                     return Err(SynthError::InvalidOption(format!(
