@@ -778,9 +778,10 @@ fn merge_sorted(t: &mut Vec<(u32, f64)>) {
 }
 
 /// Evaluates a compiled predicate on every state of `mdp` using its
-/// valuations; the result is a label bit set.
+/// valuations (which must be in the program's variable order); the result
+/// is a label bit set. Errors point into `src`.
 pub(crate) fn predicate_bits(
-    prog: &Program,
+    src: &crate::model::error::Source,
     pred: &super::expr::BExpr,
     mdp: &Mdp,
     span: Span,
@@ -788,7 +789,7 @@ pub(crate) fn predicate_bits(
     let Some(vals) = &mdp.valuations else {
         return Err(ModelError::Invalid {
             message: "the model has no variable valuations".into(),
-            src: prog.src.clone(),
+            src: src.clone(),
             span: span.source_span(),
         });
     };
@@ -798,7 +799,7 @@ pub(crate) fn predicate_bits(
         let row = vals.values.get(s * nv..s * nv + nv).unwrap_or(&[]);
         if pred
             .eval(&Unpacked(row))
-            .map_err(|e| eval_error(&prog.src, e, format!("{s}")))?
+            .map_err(|e| eval_error(src, e, format!("state {s}")))?
         {
             bits[s / 64] |= 1 << (s % 64);
         }

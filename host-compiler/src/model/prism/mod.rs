@@ -73,11 +73,19 @@ impl Program {
         })?;
         let mut c = compile::Compiler::for_predicates(self, src.clone());
         let pred = c.bool_expr(&e, "a state predicate")?;
-        let with_src = Program {
-            src,
-            ..self.clone()
-        };
-        let bits = explore::predicate_bits(&with_src, &pred, mdp, e.span)?;
+        let same_vars = mdp.valuations.as_ref().is_some_and(|v| {
+            v.names.len() == self.vars.len()
+                && v.names.iter().zip(&self.vars).all(|(a, b)| *a == b.name)
+        });
+        if !same_vars {
+            return Err(ModelError::Invalid {
+                message: "the model was not explored from this program (its variables differ)"
+                    .into(),
+                src,
+                span: e.span.source_span(),
+            });
+        }
+        let bits = explore::predicate_bits(&src, &pred, mdp, e.span)?;
         Ok(Label {
             name: name.to_string(),
             bits,
