@@ -746,7 +746,6 @@ impl<'b> Compiler<'b> {
 
         // Affine maps.
         let mut affine = Vec::new();
-        let mut affine_rows: Vec<(String, usize)> = Vec::new();
         for (mi, a) in f.affine.iter().enumerate() {
             if f.affine[..mi]
                 .iter()
@@ -853,7 +852,6 @@ impl<'b> Compiler<'b> {
                 if bound > i64::MAX as u128 {
                     return Err(self.err(span(&a.matrix), format!("row {r} of the map can overflow 64-bit fixed-point arithmetic for some raw input"), "here", Some("scale the map down or use shorter signals".into())));
                 }
-                affine_rows.push((a.name.get_ref().clone(), r));
             }
             affine.push(AffineSpec {
                 num_inputs: n as u8,
