@@ -5,8 +5,10 @@
 
 use std::process::ExitCode;
 
+mod bench;
 mod ci;
 mod cross;
+mod demo;
 mod fuzz;
 mod qemu;
 mod setup;
@@ -20,7 +22,10 @@ tasks:
   setup   install missing system packages and Python oracles
   cross   build shield-core for thumbv6m/7m/7em/8m
   qemu    on-target tests under QEMU (Cortex-M4F and M3)
-  fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...]";
+  fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...]
+  bench   run the criterion benchmarks and write docs/benchmarks.md: bench [BENCH...]
+  bench-page  rewrite docs/benchmarks.md from the last results, without running
+  demo    compile the bundled example shield and run it over its CAN trace";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -31,6 +36,9 @@ fn main() -> ExitCode {
         "cross" => cross::run(),
         "qemu" => qemu::run(),
         "fuzz" => fuzz::run_cli(&args[1..]),
+        "bench" => bench::run_cli(&args[1..]),
+        "bench-page" => bench::write_page(),
+        "demo" => demo::run_demo(),
         _ => {
             eprintln!("{USAGE}");
             return ExitCode::from(2);
