@@ -35,7 +35,7 @@ pub fn mdp(states: &[Vec<Choice<'_>>], initial: u32, labels: &[(&str, &[u32])]) 
         }
         m.state_choices.push(m.choice_action.len() as u32);
     }
-    let words = (states.len() + 63) / 64;
+    let words = states.len().div_ceil(64);
     for (name, members) in labels {
         let mut bits = vec![0u64; words];
         for &s in *members {
