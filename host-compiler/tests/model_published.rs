@@ -8,9 +8,10 @@
 //!
 //! firewire.true: the published counts were computed by mcsta on the JANI
 //! translation and differ from what Storm builds from the PRISM file
-//! (checked with stormpy 2.0: 83153 for delay=3, deadline=200 against the
-//! published 82979). We follow Storm's PRISM semantics, so for these sets
-//! the test asserts Storm's count, listed in `STORM_COUNTS`.
+//! (checked with stormpy 2.0 for every firewire.true set up to 7 million
+//! states, e.g. 83153 for delay=3, deadline=200 against the published
+//! 82979). We follow Storm's PRISM semantics, so for these sets the test
+//! asserts Storm's count, listed in `STORM_COUNTS`.
 
 use std::path::{Path, PathBuf};
 
@@ -29,7 +30,8 @@ const STORM_COUNTS: &[(&str, &str, u64)] = &[
     ("firewire.true.prism", "delay=3,deadline=400", 430_537),
     ("firewire.true.prism", "delay=3,deadline=600", 1_078_695),
     ("firewire.true.prism", "delay=3,deadline=800", 1_887_528),
-    // Our count (published 6931981); STORM_CHECK_36 below.
+    // Published 6931981; stormpy 2.0 builds 6932041 states, 15669930
+    // choices and 15783496 transitions, as we do (ignored test).
     ("firewire.true.prism", "delay=36,deadline=200", 6_932_041),
 ];
 
