@@ -184,7 +184,7 @@ proptest! {
         let bytes: Vec<Vec<u8>> = bodies.iter().map(|b| b.to_bytes(Provenance::default()).unwrap()).collect();
         let tables: Vec<Table<'_>> = bytes.iter().map(|b| Table::from_bytes(b).unwrap()).collect();
         let refs: Vec<&Table<'_>> = tables.iter().collect();
-        let verdict = check_decentralised(&g, &coalition, &refs).unwrap();
+        let verdict = check_decentralised(&g, &dfa, &coalition, &refs).unwrap();
         prop_assert_eq!(verdict.is_ok(), syn.initial_winning(), "{:?}", verdict);
     }
 }

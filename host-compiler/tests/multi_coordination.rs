@@ -85,7 +85,9 @@ fn per_agent_tables_pass_the_certificate_and_the_projection_fails() {
         assert_eq!((info.agent, info.num_agents), (k as u32, 2));
     }
     let refs: Vec<&Table<'_>> = loaded.iter().collect();
-    let report = check_decentralised(&g, &both, &refs).unwrap().unwrap();
+    let report = check_decentralised(&g, &dfa, &both, &refs)
+        .unwrap()
+        .unwrap();
     assert_eq!(report.region_cells, 3);
 
     // The unsound factorisation: give both agents {L, R} in the approach state.
@@ -102,7 +104,9 @@ fn per_agent_tables_pass_the_certificate_and_the_projection_fails() {
         .map(|b| Table::from_bytes(b).unwrap())
         .collect();
     let refs: Vec<&Table<'_>> = loaded.iter().collect();
-    let err = check_decentralised(&g, &both, &refs).unwrap().unwrap_err();
+    let err = check_decentralised(&g, &dfa, &both, &refs)
+        .unwrap()
+        .unwrap_err();
     assert!(
         err.0.contains("A=L, B=R") || err.0.contains("A=R, B=L"),
         "{err}"
@@ -129,7 +133,7 @@ fn centralised_table_holds_the_winning_tuples() {
     let bytes = body.to_bytes(Provenance::default()).unwrap();
     let table = Table::from_bytes(&bytes).unwrap();
     assert_eq!(table.allowed_in(0, 0).bits(), 0b1001);
-    check_centralised(&g, &both, &table).unwrap().unwrap();
+    check_centralised(&g, &dfa, &both, &table).unwrap().unwrap();
     // shield-core runs it: a proposed (L,R) is replaced by a winning tuple.
     let mut sh = Shield::new(&table);
     sh.observe(0);
@@ -189,7 +193,35 @@ fn an_ltl_formula_with_memory_through_the_front_end() {
         .map(|b| Table::from_bytes(b).unwrap())
         .collect();
     let refs: Vec<&Table<'_>> = loaded.iter().collect();
-    check_decentralised(&g, &both, &refs).unwrap().unwrap();
+    check_decentralised(&g, &dfa, &both, &refs)
+        .unwrap()
+        .unwrap();
+    // Tables compiled for the weaker `G !crash` do not certify the stronger
+    // formula: the monitors disagree.
+    let weak_dfa = invariant_dfa(&["crash".into()]).unwrap();
+    let weak = synthesize(&g, &weak_dfa, both.clone()).unwrap();
+    let bodies = agent_bodies(
+        &g,
+        &weak_dfa,
+        &weak.product,
+        &both,
+        &weak.decentralised,
+        &TableOptions::default(),
+    )
+    .unwrap();
+    let bytes = tables(&bodies);
+    let loaded: Vec<Table<'_>> = bytes
+        .iter()
+        .map(|b| Table::from_bytes(b).unwrap())
+        .collect();
+    let refs: Vec<&Table<'_>> = loaded.iter().collect();
+    check_decentralised(&g, &weak_dfa, &both, &refs)
+        .unwrap()
+        .unwrap();
+    let err = check_decentralised(&g, &dfa, &both, &refs)
+        .unwrap()
+        .unwrap_err();
+    assert!(err.0.contains("monitor"), "{err}");
     // The plain invariant through the front end gives the --avoid region.
     let inv = host_compiler::ltl::compile("G !crash").unwrap();
     let a = synthesize(&g, &inv, both.clone()).unwrap();

@@ -45,6 +45,7 @@ fn per_car_tables_are_certified_and_the_chain_is_sound() {
             .iter()
             .map(|b| Table::from_bytes(b).unwrap())
             .collect();
+        let dfa = host_compiler::multi::spec::invariant_dfa(&[platoon::BAD_LABEL.into()]).unwrap();
         for (i, (sh, t)) in shields.iter().zip(&tables).enumerate() {
             let info = t.body().agent.as_ref().unwrap();
             assert_eq!(
@@ -55,7 +56,9 @@ fn per_car_tables_are_certified_and_the_chain_is_sound() {
             assert_eq!(t.num_actions(), 3);
             assert_eq!(t.action_name(0), Some(ACTION_NAMES[0]));
             let c = Coalition::new(&sh.game, vec![0]).unwrap();
-            let report = check_decentralised(&sh.game, &c, &[t]).unwrap().unwrap();
+            let report = check_decentralised(&sh.game, &dfa, &c, &[t])
+                .unwrap()
+                .unwrap();
             assert!(report.region_cells > 1000, "car {i}: {report:?}");
             // The platoon's start is inside every car's region.
             let cell = config.local_index(config.v0, config.v0, config.d0);

@@ -232,7 +232,8 @@ fn check(a: CheckArgs) -> miette::Result<ExitCode> {
     let verdict = if let Some(path) = &a.centralised {
         let bytes = read(path)?;
         let table = Table::from_bytes(&bytes).map_err(|e| miette!("{}: {e}", path.display()))?;
-        check_centralised(&l.game, &l.coalition, &table)?
+        warn_fingerprint(&table, l.fingerprint, "coalition");
+        check_centralised(&l.game, &l.dfa, &l.coalition, &table)?
     } else {
         let dir = a
             .tables
@@ -248,8 +249,11 @@ fn check(a: CheckArgs) -> miette::Result<ExitCode> {
             .iter()
             .map(|b| Table::from_bytes(b).map_err(|e| miette!("{e}")))
             .collect::<Result<_, _>>()?;
+        for (t, &i) in tables.iter().zip(&l.coalition.agents) {
+            warn_fingerprint(t, l.fingerprint, &l.game.agents[i].name);
+        }
         let refs: Vec<&Table<'_>> = tables.iter().collect();
-        check_decentralised(&l.game, &l.coalition, &refs)?
+        check_decentralised(&l.game, &l.dfa, &l.coalition, &refs)?
     };
     match verdict {
         Ok(r) => {
@@ -263,6 +267,19 @@ fn check(a: CheckArgs) -> miette::Result<ExitCode> {
             eprintln!("{e}");
             Ok(ExitCode::from(1))
         }
+    }
+}
+
+/// The certificate is checked against the given game whatever the table
+/// says, but a fingerprint that differs from this model, specification and
+/// coalition means the table was compiled from something else: say so.
+fn warn_fingerprint(table: &Table<'_>, expected: u64, who: &str) {
+    if table.header().fingerprint != expected {
+        eprintln!(
+            "warning: {who}'s table was not compiled from this model, specification and coalition \
+             (fingerprint {:016x}, expected {expected:016x})",
+            table.header().fingerprint
+        );
     }
 }
 

@@ -14,6 +14,8 @@
 
 use shield_core::Table;
 
+use crate::ltl::Dfa;
+
 use super::coalition::Coalition;
 use super::game::{bits, joint_actions, Game};
 use super::MultiError;
@@ -60,6 +62,42 @@ fn structural(game: &Game, tables: &[&Table<'_>]) -> Result<(u32, u32), MultiErr
         }
     }
     Ok((s_n, q_n))
+}
+
+/// Checks that the table's monitor recognises the specification's bad
+/// prefixes on every word of game-state labels: a breadth-first walk of
+/// the pairs (table DFA state, specification DFA state) reachable by
+/// reading the labels of game states, which must agree on badness. Without
+/// this a table with a wrong (say, never-bad) monitor would pass the
+/// region check vacuously.
+pub fn check_monitor(game: &Game, table: &Table<'_>, spec: &Dfa) -> Result<(), CertificateError> {
+    let classes = super::spec::state_classes(game, spec)
+        .map_err(|e| CertificateError(format!("the specification does not fit the game: {e}")))?;
+    let c_n = spec.num_classes as usize;
+    let q_t = table.dfa_states() as usize;
+    let mut seen = vec![false; q_t * spec.num_states as usize];
+    let start = (table.body().dfa_initial, spec.initial);
+    let mut queue = std::collections::VecDeque::from([start]);
+    seen[start.0 as usize * spec.num_states as usize + start.1 as usize] = true;
+    while let Some((qt, qs)) = queue.pop_front() {
+        for s in 0..game.num_states {
+            let nt = table.dfa_step(qt, s).unwrap_or(0);
+            let ns = spec.delta[qs as usize * c_n + classes[s as usize] as usize];
+            if table.is_bad(nt) != spec.bad[ns as usize] {
+                return Err(CertificateError(format!(
+                    "the table's monitor and the specification disagree on whether entering \
+                     state {} is a violation (table q{nt}, specification q{ns})",
+                    game.state_name(s)
+                )));
+            }
+            let cell = nt as usize * spec.num_states as usize + ns as usize;
+            if !seen[cell] {
+                seen[cell] = true;
+                queue.push_back((nt, ns));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Walks the region: `allowed(s, q)` gives the coalition tuples the tables
@@ -167,9 +205,11 @@ pub fn find_choice(game: &Game, s: u32, joint: &[u8]) -> Option<usize> {
     (idx < range.len()).then_some(range.start + idx)
 }
 
-/// Checks decentralised tables, `tables[k]` being coalition member `k`'s.
+/// Checks decentralised tables, `tables[k]` being coalition member `k`'s,
+/// against the game and the specification's DFA.
 pub fn check_decentralised(
     game: &Game,
+    spec: &Dfa,
     coalition: &Coalition,
     tables: &[&Table<'_>],
 ) -> Result<Result<CertificateReport, CertificateError>, MultiError> {
@@ -213,12 +253,17 @@ pub fn check_decentralised(
         }
         Ok(Some(joint_actions(&masks)))
     };
+    if let Err(e) = check_monitor(game, tables[0], spec) {
+        return Ok(Err(e));
+    }
     Ok(check_region(game, coalition, tables[0], &allowed))
 }
 
-/// Checks a centralised table whose actions are coalition tuple codes.
+/// Checks a centralised table whose actions are coalition tuple codes,
+/// against the game and the specification's DFA.
 pub fn check_centralised(
     game: &Game,
+    spec: &Dfa,
     coalition: &Coalition,
     table: &Table<'_>,
 ) -> Result<Result<CertificateReport, CertificateError>, MultiError> {
@@ -234,5 +279,8 @@ pub fn check_centralised(
         let m = table.allowed_in(s, q).bits();
         Ok((m != 0).then(|| bits(m).map(|c| coalition.decode(game, c as u32)).collect()))
     };
+    if let Err(e) = check_monitor(game, table, spec) {
+        return Ok(Err(e));
+    }
     Ok(check_region(game, coalition, table, &allowed))
 }
