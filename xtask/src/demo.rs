@@ -40,6 +40,10 @@ pub fn run_demo() -> Result<(), String> {
     shieldc(&[
         "simulate",
         &p(&table),
+        "--binding",
+        &p(&ex.join("binding.toml")),
+        "--model",
+        &p(&ex.join("acc.prism")),
         "--trace",
         &p(&ex.join("trace.candump")),
         "--out",
