@@ -3,7 +3,13 @@
 //! Every variant that concerns the formula text carries the text itself
 //! (`src`) and a span, so that a `miette` report can underline the culprit.
 
+use std::sync::Arc;
+
 use miette::{Diagnostic, NamedSource, SourceSpan};
+
+/// The formula text, shared (keeps the error small: it is returned by
+/// value through every level of the recursive parser).
+pub type Src = Arc<NamedSource<String>>;
 
 /// Why a formula could not be turned into a DFA.
 #[derive(Debug, thiserror::Error, Diagnostic)]
@@ -17,7 +23,7 @@ pub enum LtlError {
     Empty {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// Where a formula was expected.
         #[label("expected a formula here")]
         span: SourceSpan,
@@ -29,7 +35,7 @@ pub enum LtlError {
     UnknownToken {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The offending text.
         #[label("not understood")]
         span: SourceSpan,
@@ -45,7 +51,7 @@ pub enum LtlError {
     Unexpected {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The offending token.
         #[label("unexpected {found}")]
         span: SourceSpan,
@@ -61,7 +67,7 @@ pub enum LtlError {
     UnclosedParen {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The opening parenthesis.
         #[label("opened here")]
         open: SourceSpan,
@@ -76,7 +82,7 @@ pub enum LtlError {
     UnmatchedParen {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The closing parenthesis.
         #[label("no matching `(`")]
         span: SourceSpan,
@@ -88,7 +94,7 @@ pub enum LtlError {
     UnterminatedString {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The opening quote onwards.
         #[label("starts here")]
         span: SourceSpan,
@@ -103,7 +109,7 @@ pub enum LtlError {
     BadInterval {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The interval.
         #[label("here")]
         span: SourceSpan,
@@ -122,7 +128,7 @@ pub enum LtlError {
     TooDeep {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The operator that crossed the limit.
         #[label("nesting limit reached here")]
         span: SourceSpan,
@@ -136,7 +142,7 @@ pub enum LtlError {
     TooManyAps {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The first proposition beyond the limit.
         #[label("proposition number {}", limit + 1)]
         span: SourceSpan,
@@ -150,7 +156,7 @@ pub enum LtlError {
     TooManyPast {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The first past operator beyond the limit.
         #[label("here")]
         span: SourceSpan,
@@ -167,7 +173,7 @@ pub enum LtlError {
     FutureInPast {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The future operator.
         #[label("future operator")]
         span: SourceSpan,
@@ -186,7 +192,7 @@ pub enum LtlError {
     NotSafety {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The operator responsible.
         #[label("{what}")]
         span: SourceSpan,
@@ -207,7 +213,7 @@ pub enum LtlError {
     StateLimit {
         /// The formula text.
         #[source_code]
-        src: NamedSource<String>,
+        src: Src,
         /// The whole formula.
         #[label("this formula")]
         span: SourceSpan,
@@ -217,6 +223,6 @@ pub enum LtlError {
 }
 
 /// The formula text as a named miette source.
-pub(crate) fn source(formula: &str) -> NamedSource<String> {
-    NamedSource::new("formula", formula.to_string())
+pub(crate) fn source(formula: &str) -> Src {
+    Arc::new(NamedSource::new("formula", formula.to_string()))
 }
