@@ -194,3 +194,86 @@ fn the_csg_model_of_a_pair_is_the_local_game() {
         );
     }
 }
+
+#[test]
+fn the_composition_is_safe_exhaustively_for_a_small_platoon() {
+    // Beyond simulation: every global state of a 3-car platoon (top speed
+    // 4 m/s, start 2 m/s and 50 m) reachable when both followers play any
+    // action of their tables' masks, the leader any action and the noise
+    // any outcome, keeps both gaps in (0, 200) and both masks non-empty.
+    let config = PlatoonConfig {
+        cars: 3,
+        v_max: 4,
+        v0: 2,
+        d0: 50,
+    };
+    let (_, bytes) = emitted(&config);
+    let tables: Vec<Table<'_>> = bytes
+        .iter()
+        .map(|b| Table::from_bytes(b).unwrap())
+        .collect();
+    let l = config.levels();
+    // kin[level][action] = (new level, possible distances covered).
+    let kin: Vec<Vec<(usize, Vec<i32>)>> = (0..l)
+        .map(|lv| {
+            (0..3)
+                .map(|a| {
+                    let (v2, moves) = config.kinematics(2 * lv as i32, a);
+                    (
+                        (v2 / 2) as usize,
+                        moves.into_iter().map(|(x, _)| x).collect(),
+                    )
+                })
+                .collect()
+        })
+        .collect();
+    let gaps = 199usize;
+    let index = |lv: [usize; 3], d: [i32; 2]| {
+        ((lv[0] * l + lv[1]) * l + lv[2]) * gaps * gaps
+            + (d[0] - 1) as usize * gaps
+            + (d[1] - 1) as usize
+    };
+    let mut seen = vec![false; l * l * l * gaps * gaps];
+    let start_lv = (config.v0 / 2) as usize;
+    let start = ([start_lv; 3], [config.d0; 2]);
+    seen[index(start.0, start.1)] = true;
+    let mut stack = vec![start];
+    let mut visited = 0u64;
+    while let Some((lv, d)) = stack.pop() {
+        visited += 1;
+        let mask = |i: usize| {
+            let s = config.local_index(2 * lv[i] as i32, 2 * lv[i + 1] as i32, d[i]);
+            tables[i]
+                .allowed_in(s, tables[i].dfa_step(0, s).unwrap())
+                .bits()
+        };
+        let (m0, m1) = (mask(0), mask(1));
+        assert!(m0 != 0 && m1 != 0, "empty mask in {lv:?} {d:?}");
+        for a0 in (0..3).filter(|a| (m0 >> a) & 1 == 1) {
+            for a1 in (0..3).filter(|a| (m1 >> a) & 1 == 1) {
+                for a2 in 0..3 {
+                    let (k0, k1, k2) = (&kin[lv[0]][a0], &kin[lv[1]][a1], &kin[lv[2]][a2]);
+                    let lv2 = [k0.0, k1.0, k2.0];
+                    for &x0 in &k0.1 {
+                        for &x1 in &k1.1 {
+                            for &x2 in &k2.1 {
+                                let d2 = [d[0] + x1 - x0, d[1] + x2 - x1];
+                                assert!(
+                                    d2.iter().all(|&g| 0 < g && g < 200),
+                                    "{lv:?} {d:?} --({a0},{a1},{a2})--> {d2:?}"
+                                );
+                                let i = index(lv2, d2);
+                                if !seen[i] {
+                                    seen[i] = true;
+                                    stack.push((lv2, d2));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("{visited} reachable global states checked");
+    assert!(visited > 10_000, "{visited}");
+}
