@@ -175,7 +175,13 @@ pub fn run(
 ) -> Result<Run, String> {
     let defmt_path = dir.join(format!("{stem}.defmt.bin"));
     let _ = std::fs::remove_file(&defmt_path);
-    let socket = dir.join(format!("{stem}.can.sock"));
+    // In the temporary directory: a Unix socket path must stay under 108
+    // bytes, which a deep checkout's target directory may not.
+    let socket = std::env::temp_dir().join(format!(
+        "shield-{}-{}-{stem}.can.sock",
+        std::process::id(),
+        board.machine
+    ));
     let _ = std::fs::remove_file(&socket);
     let mut cmd = Command::new("qemu-system-arm");
     cmd.args(["-machine", board.machine, "-cpu", board.cpu])
