@@ -538,7 +538,16 @@ type GatewayCase<'a> = (&'a str, Option<&'a [u8]>, &'a [&'a str]);
 /// fault cases (no table, corrupted table); then the gateway's footprint.
 fn gateway_tests(board: Board, dir: &Path) -> Vec<Outcome> {
     let mut out = Vec::new();
-    let (table, binding) = shield_core::binding::example();
+    let (table, binding) = match gateway::test_table() {
+        Ok(t) => t,
+        Err(e) => {
+            out.push(Outcome {
+                name: "gateway: test table".into(),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
     let elf = toolchain::firmware_binary(board.target, "shield-gateway");
     let trace = match gateway::example_trace(&binding) {
         Ok(t) => t,

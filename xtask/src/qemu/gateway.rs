@@ -39,6 +39,40 @@ pub struct Step {
 /// see all signals fresh).
 const REAL_PAUSE_MS: u64 = 100;
 
+/// The signal timeout of the test table. Long against the gaps between
+/// frames sent back to back (a few ms, more on a loaded machine), so that
+/// the firmware's clock and the host's reference agree on freshness.
+pub const TEST_TIMEOUT_US: u32 = 1_500_000;
+/// The pause that makes the signal stale: twice the timeout.
+const STALE_PAUSE_MS: u64 = 3_000;
+
+/// The example table of `shield_core::binding::example` with every signal
+/// timeout set to [`TEST_TIMEOUT_US`]: (table, binding section).
+pub fn test_table() -> Result<(Vec<u8>, Vec<u8>), String> {
+    let (table, binding) = shield_core::binding::example();
+    let mut spec = BindingSpec::from_bytes(&binding).map_err(|e| e.to_string())?;
+    for s in spec.signals.iter_mut() {
+        s.timeout_us = TEST_TIMEOUT_US;
+    }
+    let binding = postcard::to_stdvec(&spec).map_err(|e| e.to_string())?;
+    let bytes = {
+        let parsed = Table::from_bytes(&table).map_err(|e| e.to_string())?;
+        let mut body = parsed.body().clone();
+        body.binding = Some(&binding);
+        let header = parsed.header();
+        shield_core::writer::encode(
+            &body,
+            shield_core::writer::Provenance {
+                fingerprint: header.fingerprint,
+                compiler_version: header.compiler_version,
+            },
+        )
+        .map_err(|e| e.to_string())?
+    };
+    Table::from_bytes(&bytes).map_err(|e| format!("re-encoded test table: {e}"))?;
+    Ok((bytes, binding))
+}
+
 /// Builds frames of the example binding (Toyota SPEED and ACC_CONTROL).
 struct Frames<'a> {
     spec: BindingSpec<'a>,
@@ -96,7 +130,7 @@ pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     t.push(step(1, f.command(-200)?)); // violated: fail-safe
     t.push(step(1, f.speed(1000, false)?));
     t.push(step(1, f.command(1000)?)); // still violated (bad prefix read)
-    t.push(step(400, f.command(1000)?)); // stale: out of model
+    t.push(step(STALE_PAUSE_MS, f.command(1000)?)); // stale: out of model
     t.push(step(1, f.speed(1000, false)?));
     t.push(step(1, f.command(1000)?)); // out of model (latched)
     Ok(t)
