@@ -68,44 +68,47 @@ impl StateStore {
     }
 
     /// The index of `s`, adding it if new; `Err(())` when the limit is hit.
+    /// One probe of the table either way (`entry`).
     #[inline]
     fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
         let w = self.words;
+        let h = hash_state(s);
+        let next = self.len;
         if w == 1 {
             let key = s[0];
-            let h = hash_state(s);
-            if let Some(&(_, i)) = self.table1.find(h, |e| e.0 == key) {
-                return Ok(i);
+            match self.table1.entry(
+                h,
+                |e| e.0 == key,
+                |e| hash_state(std::slice::from_ref(&e.0)),
+            ) {
+                hashbrown::hash_table::Entry::Occupied(o) => return Ok(o.get().1),
+                hashbrown::hash_table::Entry::Vacant(v) => {
+                    if u64::from(next) >= limit {
+                        return Err(());
+                    }
+                    v.insert((key, next));
+                }
             }
-            if u64::from(self.len) >= limit {
-                return Err(());
-            }
-            let i = self.len;
             self.data.push(key);
-            self.table1
-                .insert_unique(h, (key, i), |e| hash_state(std::slice::from_ref(&e.0)));
-            self.len += 1;
-            return Ok(i);
+        } else {
+            let data = &self.data;
+            match self.table.entry(
+                h,
+                |&i| &data[i as usize * w..i as usize * w + w] == s,
+                |&j| hash_state(&data[j as usize * w..j as usize * w + w]),
+            ) {
+                hashbrown::hash_table::Entry::Occupied(o) => return Ok(*o.get()),
+                hashbrown::hash_table::Entry::Vacant(v) => {
+                    if u64::from(next) >= limit {
+                        return Err(());
+                    }
+                    v.insert(next);
+                }
+            }
+            self.data.extend_from_slice(s);
         }
-        let h = hash_state(s);
-        let data = &self.data;
-        if let Some(&i) = self
-            .table
-            .find(h, |&i| &data[i as usize * w..i as usize * w + w] == s)
-        {
-            return Ok(i);
-        }
-        if u64::from(self.len) >= limit {
-            return Err(());
-        }
-        let i = self.len;
-        self.data.extend_from_slice(s);
-        let data = &self.data;
-        self.table.insert_unique(h, i, |&j| {
-            hash_state(&data[j as usize * w..j as usize * w + w])
-        });
         self.len += 1;
-        Ok(i)
+        Ok(next)
     }
 }
 
