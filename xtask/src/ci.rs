@@ -13,11 +13,14 @@ use std::time::Instant;
 
 use crate::util::{cargo, command_exists, run, Cmd};
 
+/// A stage of the run.
+type Stage = fn() -> Result<(), String>;
+
 /// Runs every stage.
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
-    let stages: [(&str, fn() -> Result<(), String>); 6] = [
+    let stages: [(&str, Stage); 6] = [
         ("setup", setup),
         ("fmt", fmt),
         ("clippy", clippy),

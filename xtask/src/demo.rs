@@ -14,6 +14,7 @@ pub fn run_demo() -> Result<(), String> {
     let table = out.join("acc.bin");
     let emitted = out.join("acc-emitted.candump");
     let ex = root.join("examples/acc");
+    let formula = std::fs::read_to_string(ex.join("formula.ltl")).map_err(|e| e.to_string())?;
     let shieldc = |args: &[&str]| {
         run(cargo()
             .args(["run", "--quiet", "--release", "--bin", "shieldc", "--"])
@@ -30,10 +31,7 @@ pub fn run_demo() -> Result<(), String> {
         "--model",
         &p(&ex.join("acc.prism")),
         "--formula",
-        &std::fs::read_to_string(ex.join("formula.ltl"))
-            .map_err(|e| e.to_string())?
-            .trim()
-            .to_string(),
+        formula.trim(),
         "--maximal",
     ])?;
     println!("demo: replaying examples/acc/trace.candump through the shield");
