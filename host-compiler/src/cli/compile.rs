@@ -82,6 +82,11 @@ pub struct Args {
     /// state → block map (JSON) here; the system must then report blocks.
     #[arg(long, value_name = "FILE")]
     pub quotient_map: Option<PathBuf>,
+    /// Also compute the bisimulation quotient of the product and report its
+    /// size (signature refinement: one pass over the product per round, and
+    /// the number of rounds can reach the product's diameter).
+    #[arg(long)]
+    pub bisimulation: bool,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -361,7 +366,9 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let fp = emit::fingerprint(&loaded.model_bytes, &loaded.formula, &options_text);
     let bytes = emit::write_table(&body, fp).map_err(Report::new)?;
     let emit_time = t.elapsed();
-    let bis = quotient::bisimulation(&loaded.mdp, &syn.groups, &syn);
+    let bis = args
+        .bisimulation
+        .then(|| quotient::bisimulation(&loaded.mdp, &syn.groups, &syn));
     let summary = syn.summary(&loaded.mdp, &loaded.dfa);
 
     let safe_init = summary.initial_winning;
@@ -382,7 +389,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         v["bytes"] = bytes.len().into();
         v["written"] = written.into();
         v["quotient_blocks"] = rows.blocks.into();
-        v["bisimulation_blocks"] = bis.blocks.into();
+        v["bisimulation_blocks"] = bis.as_ref().map(|b| b.blocks).into();
         println!("{v}");
     } else {
         print_summary(
@@ -391,7 +398,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             &summary,
             bytes.len(),
             &rows,
-            bis.blocks,
+            bis.as_ref().map(|b| b.blocks),
             emit_time,
         );
         if written {
@@ -418,7 +425,7 @@ fn print_summary(
     s: &synth::Summary,
     bytes: usize,
     rows: &quotient::Partition,
-    bis_blocks: u32,
+    bis_blocks: Option<u32>,
     emit_time: Duration,
 ) {
     println!("DFA states               {}", s.dfa_states);
@@ -436,9 +443,15 @@ fn print_summary(
     println!("initial state safe       {}", s.initial_winning);
     println!("table bytes              {bytes}");
     println!(
-        "quotient                 {} table rows for {} model states; bisimulation: {} blocks for {} product states",
-        rows.blocks, s.model_states, bis_blocks, s.product_states
+        "quotient                 {} table rows for {} model states",
+        rows.blocks, s.model_states
     );
+    if let Some(b) = bis_blocks {
+        println!(
+            "bisimulation             {b} blocks for {} product states",
+            s.product_states
+        );
+    }
     if let Some(q) = &syn.quant {
         println!(
             "values                   {} {} (max gap {:.2e})",
