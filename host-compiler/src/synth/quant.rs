@@ -40,7 +40,6 @@
 //! Both decisions use the lower bound of the action and the upper bound of
 //! the comparison value, so an imprecise solution can only block more.
 
-
 // Loops run over product-state ids that index several parallel arrays.
 #![allow(clippy::needless_range_loop)]
 use crate::model::Mdp;

@@ -24,7 +24,6 @@
 //! steps within which the environment can force a violation (the attractor
 //! layer), which [`super::explain`] uses for shortest counterexamples.
 
-
 // Loops run over product-state ids that index several parallel arrays.
 #![allow(clippy::needless_range_loop)]
 use crate::model::Mdp;
