@@ -7,7 +7,9 @@
 //! 3. `clippy`: `-D warnings` on all targets;
 //! 4. `test`: host tests (nextest when installed, else `cargo test`) and doctests;
 //! 5. `cross`: shield-core for the four Cortex-M targets;
-//! 6. `qemu`: on-target tests on the emulated Cortex-M4F and M3.
+//! 6. `qemu`: on-target tests on the emulated Cortex-M4F and M3;
+//! 7. `fuzz`: every libFuzzer target for a short time (`SHIELD_FUZZ_SECONDS`,
+//!    default 10 s each) from the seed corpora.
 
 use std::time::Instant;
 
@@ -20,13 +22,14 @@ type Stage = fn() -> Result<(), String>;
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
-    let stages: [(&str, Stage); 6] = [
+    let stages: [(&str, Stage); 7] = [
         ("setup", setup),
         ("fmt", fmt),
         ("clippy", clippy),
         ("test", test),
         ("cross", crate::cross::run),
         ("qemu", crate::qemu::run),
+        ("fuzz", fuzz_short),
     ];
     for (name, stage) in stages {
         println!("\n==> xtask ci: {name}");
@@ -78,6 +81,14 @@ fn ensure_python_oracles() {
             );
         }
     }
+}
+
+fn fuzz_short() -> Result<(), String> {
+    let seconds = std::env::var("SHIELD_FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10);
+    crate::fuzz::run_targets(seconds, &[])
 }
 
 fn fmt() -> Result<(), String> {
