@@ -33,7 +33,8 @@ fn response_after_n(n: usize) -> String {
     format!("G(a -> {}b)", "X ".repeat(n))
 }
 
-/// `G(p1 -> q1) & ... & G(pn -> qn)`: 2n propositions, 2 states.
+/// `G(p1 -> q1) & ... & G(pn -> qn)`: 2n propositions, 2 states (the
+/// transitions are split into 2^n cubes: the cost grows as 2^n).
 fn invariants(n: usize) -> String {
     (0..n)
         .map(|i| format!("G(p{i} -> q{i})"))
@@ -61,7 +62,7 @@ fn benches(c: &mut Criterion) {
         &[4, 8, 12, 14, 16, 17],
         response_after_n,
     );
-    bench_family(c, "n invariants", &[4, 8, 16, 32], invariants);
+    bench_family(c, "n invariants", &[4, 8, 12, 16], invariants);
     bench_family(c, "n next-invariants", &[2, 4, 6], next_invariants);
     bench_family(
         c,

@@ -15,9 +15,18 @@ pub fn intersect(a: Cube, b: Cube) -> Option<Cube> {
     }
 }
 
+/// Longest cube list [`merge_cubes`] compacts.
+const MAX_MERGE: usize = 256;
+
 /// Merges cubes that differ in exactly one cared-for bit (`x&y | x&!y = x`),
 /// until no pair merges; the union of letters is unchanged.
 pub fn merge_cubes(cubes: &mut Vec<Cube>) {
+    // Merging is only a compaction and each round is quadratic: leave
+    // long lists as they are.
+    if cubes.len() > MAX_MERGE {
+        cubes.sort_unstable();
+        return;
+    }
     loop {
         let mut merged = false;
         'outer: for i in 0..cubes.len() {

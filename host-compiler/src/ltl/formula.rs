@@ -250,6 +250,7 @@ impl FormulaArena {
         if !conj {
             self.merge_weak_until(&mut items);
         }
+        self.drop_implied_intervals(&mut items, conj);
         match items.len() {
             0 => neutral,
             1 => items[0],
@@ -262,6 +263,68 @@ impl FormulaArena {
                 })
             }
         }
+    }
+
+    /// Bounded operators over the same operand imply each other when their
+    /// intervals nest: `F[a,b] p` implies `F[c,d] p` and `G[c,d] p` implies
+    /// `G[a,b] p` for `[a,b] ⊆ [c,d]`. A conjunction keeps only the
+    /// stronger, a disjunction only the weaker. Without this, pending
+    /// bounded obligations (`G(r -> F[0,n] g)`) would be tracked one per
+    /// request, `2^n` states instead of `n`.
+    fn drop_implied_intervals(&self, items: &mut Vec<FId>, conj: bool) {
+        // (is_finally, lo, hi, arg) of every bounded F/G; X[n] p is F[n,n] p.
+        let bounded = |n: &Node| match *n {
+            Node::FinallyIn(lo, hi, a) => Some((true, lo, hi, a)),
+            Node::GloballyIn(lo, hi, a) => Some((false, lo, hi, a)),
+            _ => None,
+        };
+        let infos: Vec<Option<(bool, u32, u32, FId)>> =
+            items.iter().map(|&f| bounded(self.node(f))).collect();
+        if infos.iter().filter(|i| i.is_some()).count() < 2 {
+            return;
+        }
+        let mut keep = vec![true; items.len()];
+        for i in 0..items.len() {
+            let Some((fi, lo, hi, a)) = infos[i] else {
+                continue;
+            };
+            for j in 0..items.len() {
+                if i == j || !keep[j] {
+                    continue;
+                }
+                let Some((fj, lo2, hi2, b)) = infos[j] else {
+                    continue;
+                };
+                if fi != fj || a != b {
+                    continue;
+                }
+                // Does item j imply item i (so i is redundant in a conjunction)?
+                let j_implies_i = if fi {
+                    lo <= lo2 && hi2 <= hi
+                } else {
+                    lo2 <= lo && hi <= hi2
+                };
+                let redundant = if conj {
+                    j_implies_i
+                } else {
+                    // In a disjunction, i is redundant if it implies j.
+                    if fi {
+                        lo2 <= lo && hi <= hi2
+                    } else {
+                        lo <= lo2 && hi2 <= hi
+                    }
+                };
+                if redundant {
+                    keep[i] = false;
+                    break;
+                }
+            }
+        }
+        let mut k = 0;
+        items.retain(|_| {
+            k += 1;
+            keep[k - 1]
+        });
     }
 
     /// In a disjunction, `(a U b) | G a` is `a W b` and `(a M b) | G b` is
@@ -735,6 +798,20 @@ mod tests {
         let x2 = a.next(2, p);
         assert_eq!(a.next(1, x2), a.next(3, p));
         assert_eq!(a.globally_in(2, 2, p), x2);
+    }
+
+    #[test]
+    fn nested_intervals_keep_the_stronger_obligation() {
+        let mut a = FormulaArena::new();
+        let p = a.lit(0, true);
+        let (f3, f5) = (a.finally_in(0, 3, p), a.finally_in(0, 5, p));
+        assert_eq!(a.and([f3, f5]), f3);
+        assert_eq!(a.or([f3, f5]), f5);
+        let (g3, g5) = (a.globally_in(0, 3, p), a.globally_in(1, 5, p));
+        assert_ne!(a.and([g3, g5]), g5);
+        let g15 = a.globally_in(0, 5, p);
+        assert_eq!(a.and([g3, g15]), g15);
+        assert_eq!(a.or([g3, g15]), g3);
     }
 
     #[test]
