@@ -95,7 +95,11 @@ pub fn compile(formula: &str) -> Result<Dfa, LtlError> {
 pub fn compile_with(formula: &str, opts: &CompileOptions) -> Result<(Dfa, CompileStats), LtlError> {
     let started = Instant::now();
     let (explored, good, aps, safety) = explore_checked(formula, opts)?;
-    let dfa = build_minimal(&explored, &good, aps);
+    let dfa = build_minimal(&explored, &good, aps).ok_or_else(|| LtlError::StateLimit {
+        src: source(formula),
+        span: Span::new(0, formula.len()).into(),
+        limit: opts.max_states,
+    })?;
     let stats = CompileStats {
         aps: dfa.aps.len(),
         explored_states: explored.states.len(),
@@ -140,7 +144,11 @@ fn explore_checked(formula: &str, opts: &CompileOptions) -> Result<Checked, LtlE
 /// Merges the bad states into one absorbing sink, computes the letter
 /// classes, minimises, and numbers the states in BFS order from the initial
 /// state.
-fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Dfa {
+/// Most `states x letter classes` entries of the transition table; beyond
+/// it `None` (reported as the state limit) rather than exhausting memory.
+const MAX_TABLE_ENTRIES: usize = 1 << 26;
+
+fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Option<Dfa> {
     let n = ex.states.len();
     // Compact numbering: good states first, then one sink for all bad ones.
     let mut compact = vec![u32::MAX; n];
@@ -183,6 +191,9 @@ fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Dfa {
         .collect();
     let letter_classes = classes::refine(&partitions);
     let k = letter_classes.len();
+    if m.saturating_mul(k) > MAX_TABLE_ENTRIES {
+        return None;
+    }
 
     let mut delta = vec![sink; m * k];
     for (i, &q) in goods.iter().enumerate() {
@@ -257,7 +268,7 @@ fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Dfa {
             final_delta[i * nk + old_to_new[c]] = min_delta[i * k + c];
         }
     }
-    Dfa {
+    Some(Dfa {
         aps,
         num_states: num_states as u32,
         initial: 0,
@@ -265,7 +276,7 @@ fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Dfa {
         num_classes: nk as u32,
         delta: final_delta,
         classes: LetterClasses { cubes: merged },
-    }
+    })
 }
 
 #[cfg(test)]
