@@ -2,7 +2,7 @@
 //! adaptive-cruise-control shield of `examples/acc` (model, formula and CAN
 //! binding on a real Toyota DBC), checks it independently, and runs it over
 //! the bundled CAN trace with `shieldc simulate`, the same gateway code as
-//! the firmware.
+//! the firmware (the binding is compiled into the table by `shield.toml`).
 
 use crate::util::{cargo, repo_root, run};
 
@@ -38,10 +38,6 @@ pub fn run_demo() -> Result<(), String> {
     shieldc(&[
         "simulate",
         &p(&table),
-        "--binding",
-        &p(&ex.join("binding.toml")),
-        "--model",
-        &p(&ex.join("acc.prism")),
         "--trace",
         &p(&ex.join("trace.candump")),
         "--out",

@@ -90,6 +90,13 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// A CAN binding file (`docs/binding-format.md`) compiled into the
+    /// table's binding section, for the firmware gateway.
+    #[arg(long, value_name = "FILE")]
+    pub binding: Option<PathBuf>,
+    /// Sign the table with this secret key (from `shieldc keygen`).
+    #[arg(long, value_name = "KEY")]
+    pub sign: Option<PathBuf>,
 }
 
 /// The `shield.toml` format (every key optional; see `docs/shieldc.md`).
@@ -115,6 +122,8 @@ struct Config {
     #[serde(default)]
     fix_deadlocks: bool,
     quotient_map: Option<PathBuf>,
+    binding: Option<PathBuf>,
+    sign: Option<PathBuf>,
 }
 
 fn load_config(path: &Path) -> miette::Result<Config> {
@@ -140,6 +149,8 @@ fn load_config(path: &Path) -> miette::Result<Config> {
         model: rel(cfg.model),
         output: rel(cfg.output),
         quotient_map: rel(cfg.quotient_map),
+        binding: rel(cfg.binding),
+        sign: rel(cfg.sign),
         ..cfg
     })
 }
@@ -353,18 +364,37 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let rows = quotient::table_rows(&loaded.mdp, &syn, |s, q| {
         body.product_mask[(s as usize) * loaded.dfa.num_states as usize + q as usize]
     });
-    let body = match &quotient_map {
+    let mut body = match &quotient_map {
         Some(_) => emit::build_body(&loaded.mdp, &loaded.dfa, &syn, &emit_opts, Some(&rows))
             .map_err(Report::new)?,
         None => body,
     };
+    let binding_path = args.binding.clone().or(cfg.binding.clone());
+    if let Some(path) = &binding_path {
+        let target = host_compiler::binding::BindingTarget::from_body(
+            &body,
+            loaded.mdp.valuations.clone(),
+            quotient_map.as_ref().map(|_| rows.block.clone()),
+        );
+        let section =
+            host_compiler::binding::compile_binding(path, &target).map_err(Report::new)?;
+        host_compiler::binding::attach_to_body(&mut body, section);
+    }
+    let binding_text = match &binding_path {
+        Some(p) => std::fs::read_to_string(p).unwrap_or_default(),
+        None => String::new(),
+    };
     let options_text = format!(
-        "consts={consts:?};quant={:?};emit={emit_opts:?};quotient={}",
+        "consts={consts:?};quant={:?};emit={emit_opts:?};quotient={};binding={binding_text}",
         options.quant,
         quotient_map.is_some()
     );
     let fp = emit::fingerprint(&loaded.model_bytes, &loaded.formula, &options_text);
-    let bytes = emit::write_table(&body, fp).map_err(Report::new)?;
+    let mut bytes = emit::write_table(&body, fp).map_err(Report::new)?;
+    if let Some(key) = args.sign.clone().or(cfg.sign.clone()) {
+        let pair = host_compiler::signing::read_secret(&key)?;
+        bytes = host_compiler::signing::sign_table(&bytes, &pair)?;
+    }
     let emit_time = t.elapsed();
     let bis = args
         .bisimulation
