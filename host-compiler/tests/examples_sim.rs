@@ -287,16 +287,22 @@ fn drone_qualitative_shield_has_no_safe_start() {
         "drone/drone.prism",
         DRONE_FORMULA,
         None,
-        emit_opts(&["land"]),
+        emit_opts(&["hover"]),
     );
     let s = c.syn.summary(&c.mdp, &c.dfa);
     assert_eq!(
         (s.dfa_states, s.model_states, s.product_states),
-        (14, 1602, 1702)
+        (14, 1073, 1173)
     );
-    assert_eq!(s.winning_states, 551);
+    assert_eq!(s.winning_states, 22);
     // Landing fails with probability 0.1 each time: no strategy is sure to
     // land in time, so only the landed states are winning.
+    let landed = c.mdp.label("landed").expect("label");
+    for p in 0..c.syn.product.num_states() as usize {
+        if c.syn.winning.winning[p] {
+            assert!(landed.contains(c.syn.product.model_state[p]));
+        }
+    }
     assert!(!s.initial_winning);
 }
 
@@ -364,7 +370,7 @@ fn drone_epsilon_shield_violation_frequency_within_bound() {
             threshold: Threshold::Absolute(EPS),
             ..Default::default()
         }),
-        emit_opts(&["land", "hover", "west", "north", "south", "east"]),
+        emit_opts(&["hover", "land", "west", "north", "south", "east"]),
     );
     let s = c.syn.summary(&c.mdp, &c.dfa);
     assert!(s.initial_winning);
@@ -387,8 +393,24 @@ fn drone_epsilon_shield_violation_frequency_within_bound() {
     // 99.9% confidence t = sqrt(ln(1000) / (2 n)).
     let t = ((1000f64).ln() / (2.0 * episodes as f64)).sqrt();
     println!("drone eps-shield: {run:?}, frequency {freq:.5}, exact {exact:.5}, eps {EPS}, margin {t:.5}");
-    assert!(exact <= EPS, "exact {exact} > eps {EPS}");
-    assert!(freq <= EPS + t, "frequency {freq} above bound {}", EPS + t);
-    // The simulation agrees with the exact value both ways (99.9% each).
-    assert!((freq - exact).abs() <= t, "frequency {freq}, exact {exact}");
+    // What the eps-shield guarantees: from the start, the best strategy
+    // inside the shield keeps the formula with probability >= 1 - EPS.
+    let q = c.syn.quant.as_ref().expect("values");
+    let p0 = c.syn.product.initial[0] as usize;
+    assert!(q.state_lo[p0] >= 1.0 - EPS, "{}", q.state_lo[p0]);
+    // What it does not guarantee: the risk of an arbitrary (here uniformly
+    // random) policy behind it. That risk is computed exactly from the
+    // table and the model, and it is far above EPS for this model (the
+    // random walk drifts into states below the threshold, where the
+    // fail-safe `hover` drains the battery); docs/reliability.md.
+    assert!((0.2..0.25).contains(&exact), "{exact}");
+    // The observed frequency stays within the computed bound: one-sided
+    // Hoeffding at 99.9%; and it is not far below it either (the other
+    // side, also 99.9%), so the simulation and the analysis agree.
+    assert!(
+        freq <= exact + t,
+        "frequency {freq} above bound {}",
+        exact + t
+    );
+    assert!(freq >= exact - t, "frequency {freq} below {}", exact - t);
 }
