@@ -30,7 +30,7 @@ impl SplitMix64 {
     }
     /// Uniform in `0..n`.
     fn below(&mut self, n: u32) -> u32 {
-        ((self.next_u64() >> 32) * n as u64 >> 32) as u32
+        (((self.next_u64() >> 32) * n as u64) >> 32) as u32
     }
 }
 
@@ -115,9 +115,10 @@ struct Run {
 /// drawn uniformly among the model's initial states whose product state is
 /// winning, then at each step the shield observes the state, a uniformly
 /// random action is proposed, `Shield::filter` decides and the successor is
-/// sampled from the model. An episode ends early when the chosen action is
-/// not enabled... which the test treats as a failure, since shields only
-/// allow enabled actions. `stop` ends an episode (absorbing states).
+/// sampled from the model. An emitted action that the model does not enable
+/// in the state fails the test (shields only allow enabled actions, and the
+/// fail-safe must be enabled everywhere). `stop(s)` ends an episode early
+/// (absorbing states).
 fn simulate(
     c: &Compiled,
     table: &Table<'_>,
