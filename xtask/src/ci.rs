@@ -49,7 +49,8 @@ pub fn run_all() -> Result<(), String> {
 
 /// Installs missing system packages and Python oracles.
 pub fn setup() -> Result<(), String> {
-    crate::setup::ensure_system_packages()?;
+    crate::toolchain::ensure_debian_tools()?;
+    println!("setup: Arm toolchain route, lld and qemu-system-arm present");
     ensure_python_oracles();
     Ok(())
 }

@@ -11,7 +11,6 @@ mod cross;
 mod demo;
 mod fuzz;
 mod qemu;
-mod setup;
 mod toolchain;
 mod util;
 

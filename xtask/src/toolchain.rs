@@ -109,13 +109,7 @@ pub fn ensure_debian_tools() -> Result<(), String> {
     apt(&args)
 }
 
-/// The repository root (the parent of `xtask/`).
-pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."))
-}
+pub use crate::util::repo_root;
 
 /// The firmware workspace.
 pub fn firmware_dir() -> PathBuf {

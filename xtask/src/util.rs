@@ -84,14 +84,6 @@ impl Cmd {
         }
         self.inner.status().map(|s| s.success()).unwrap_or(false)
     }
-
-    /// Runs and captures stdout (None if it could not start or failed).
-    pub fn output(mut self) -> Option<String> {
-        let out = self.inner.stderr(Stdio::null()).output().ok()?;
-        out.status
-            .success()
-            .then(|| String::from_utf8_lossy(&out.stdout).into_owned())
-    }
 }
 
 fn describe(c: &Command) -> String {
