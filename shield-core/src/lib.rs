@@ -42,6 +42,7 @@ mod error;
 pub mod header;
 mod shield;
 pub mod slcan;
+pub mod slot;
 pub mod table;
 #[cfg(feature = "std")]
 pub mod writer;
