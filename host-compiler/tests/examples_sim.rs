@@ -324,11 +324,11 @@ fn shielded_violation_probability(
     let mut start = Shield::new(table);
     start.observe(s0);
     // key: (model state, product index) -> (probability, shield there)
-    let mut dist: BTreeMap<(u32, u32), (f64, Shield<'_, '_>)> = BTreeMap::new();
+    let mut dist: BTreeMap<(u32, Option<u32>), (f64, Shield<'_, '_>)> = BTreeMap::new();
     dist.insert((s0, start.product_index()), (1.0, start));
     let mut bad = 0.0;
     for _ in 0..len {
-        let mut next: BTreeMap<(u32, u32), (f64, Shield<'_, '_>)> = BTreeMap::new();
+        let mut next: BTreeMap<(u32, Option<u32>), (f64, Shield<'_, '_>)> = BTreeMap::new();
         for (&(s, _), &(p, sh)) in &dist {
             if sh.bad_prefix_seen() {
                 bad += p; // the bad sink is absorbing

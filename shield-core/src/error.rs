@@ -43,6 +43,9 @@ pub enum TableError {
     /// A bad (violating) DFA state is marked as allowing actions, or the bad
     /// bits of the transition table disagree with the bad-state list.
     BadState,
+    /// A precomputed step record disagrees with the DFA, the letter classes
+    /// and the product masks it is derived from.
+    BadStep,
     /// A signature was required but the table carries none.
     Unsigned,
     /// The signature does not verify with the given public key.
@@ -66,7 +69,8 @@ impl fmt::Display for TableError {
             TableError::BadDimensions => f.write_str("table dimensions are inconsistent"),
             TableError::IndexOutOfRange => f.write_str("an index in the table is out of range"),
             TableError::BadMask => f.write_str("invalid action-mask dictionary"),
-            TableError::BadFallback => f.write_str("invalid fallback table"),
+            TableError::BadFallback => f.write_str("invalid fallback table (decision rows)"),
+            TableError::BadStep => f.write_str("a step record disagrees with the DFA and masks"),
             TableError::BadState => f.write_str("a bad DFA state allows actions"),
             TableError::Unsigned => f.write_str("table is not signed"),
             TableError::BadSignature => f.write_str("table signature does not verify"),

@@ -3,7 +3,7 @@
 //! | offset | size | field |
 //! |-------:|-----:|-------|
 //! | 0  | 4 | magic `b"SHLD"` |
-//! | 4  | 2 | format version (`u16`, currently 1) |
+//! | 4  | 2 | format version (`u16`, currently 2) |
 //! | 6  | 2 | flags (`u16`, see [`flags`]) |
 //! | 8  | 4 | body length in bytes (`u32`) |
 //! | 12 | 4 | CRC-32 of the body (`u32`) |
@@ -21,13 +21,13 @@ use crate::TableError;
 /// The magic number at offset 0.
 pub const MAGIC: [u8; 4] = *b"SHLD";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 /// The size of the header in bytes.
 pub const HEADER_LEN: usize = 32;
 /// The size of the Ed25519 signature trailer present when [`flags::SIGNED`] is set.
 pub const SIGNATURE_LEN: usize = 64;
 
-/// Header flag bits. Bits not listed here must be zero in version 1.
+/// Header flag bits. Bits not listed here must be zero.
 pub mod flags {
     /// The body carries the quantitative section (per-action safety values).
     pub const QUANT: u16 = 1 << 0;
@@ -37,7 +37,7 @@ pub mod flags {
     pub const BINDING: u16 = 1 << 2;
     /// A 64-byte Ed25519 signature over header and body follows the body.
     pub const SIGNED: u16 = 1 << 3;
-    /// Every flag bit version 1 defines.
+    /// Every flag bit this version defines.
     pub const KNOWN: u16 = QUANT | AGENT | BINDING | SIGNED;
 }
 
@@ -45,7 +45,7 @@ pub mod flags {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Header {
-    /// Format version (1).
+    /// Format version ([`FORMAT_VERSION`]).
     pub version: u16,
     /// Flag bits, see [`flags`].
     pub flags: u16,

@@ -10,9 +10,13 @@
 //! * The decision path — [`Shield::observe`] followed by [`Shield::filter`] —
 //!   executes the same instruction sequence for every input of a given table:
 //!   no data-dependent branches, early exits or data-dependent loop counts.
-//! * The mutable state of a running shield ([`Shield`]) is 16 bytes on a
-//!   32-bit target: a reference to the immutable, validated [`Table`] plus 12
-//!   bytes of state.
+//! * A running shield ([`Shield`]) is 40 bytes on a 32-bit target: a
+//!   reference to the immutable, validated [`Table`], cached copies of the
+//!   two array descriptors and two dimensions the step reads, and 9 bytes of
+//!   state (the current step record, the last state, the mode).
+//! * One step is two table reads (`observe`: one 4-byte step record;
+//!   `filter`: one byte of a decision row); on a Cortex-M4 the pair runs in
+//!   a fixed number of instructions (`docs/benchmarks/runtime.md`).
 //!
 //! ```
 //! use shield_core::{Shield, Table, Verdict};
@@ -50,7 +54,9 @@ pub use action::{ActionId, ActionSet, MAX_ACTIONS};
 pub use error::TableError;
 pub use header::{Header, HEADER_LEN};
 pub use shield::{Decision, Mode, Shield, Verdict};
-pub use table::{AgentInfo, Body, Quant, Table, MASK_LOSING, MASK_UNKNOWN, MAX_DFA_STATES};
+pub use table::{
+    AgentInfo, Body, Quant, Table, MASK_LOSING, MASK_UNKNOWN, MAX_DFA_STATES, MAX_MASKS,
+};
 
 /// A small valid table used by documentation examples and tests.
 ///

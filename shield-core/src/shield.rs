@@ -1,7 +1,8 @@
 //! The running shield: the constant-time step.
 
-use crate::bytes::{min, select, u16_at, u32_at, u8_at};
-use crate::{ActionId, ActionSet, Table};
+use crate::bytes::{min, select, u16_at, u8_at};
+use crate::table::{ROW_LEN, ROW_VERDICT, UNREACHABLE_ROW};
+use crate::{ActionId, ActionSet, Table, MAX_ACTIONS};
 
 /// What the shield concluded about the current product state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,66 +53,21 @@ impl Decision {
     }
 }
 
-const STATUS_SAFE: u32 = 0;
-const STATUS_VIOLATED: u32 = 1;
-const STATUS_OUT: u32 = 2;
+/// Verdict codes stored in byte [`ROW_VERDICT`] of a decision row.
+pub(crate) const STATUS_SAFE: u8 = 0;
+pub(crate) const STATUS_VIOLATED: u8 = 1;
+pub(crate) const STATUS_OUT: u8 = 2;
 
 fn verdict_of(status: u8) -> Verdict {
-    match status as u32 {
+    match status {
         STATUS_SAFE => Verdict::Safe,
         STATUS_VIOLATED => Verdict::Violated,
         _ => Verdict::OutOfModel,
     }
 }
 
-/// The verdict code of a shield with `flags` in a product state of mask
-/// `mask_id`: one read of [`STATUS`], whose index has at most six bits so
-/// that the compiler proves it in range (no check, no branch).
-#[inline(always)]
-fn status_of(flags: u8, mask_id: u32) -> u32 {
-    let class = min(mask_id, 2) as usize; // 0 unknown, 1 losing, 2 winning
-    STATUS[(flags & 0xf) as usize | class << 4] as u32
-}
-
-/// [`status_of`] tabulated over the four flag bits and the mask class.
-static STATUS: [u8; 64] = status_table();
-
-/// Builds [`STATUS`]: out of model, violated or safe.
-const fn status_table() -> [u8; 64] {
-    let mut t = [STATUS_OUT as u8; 64];
-    let mut i = 0;
-    while i < 64 {
-        let flags = (i & 0xf) as u8;
-        let class = i >> 4;
-        let monitor = flags & MONITOR != 0;
-        let lost = flags & LOST != 0;
-        let bad = flags & BAD != 0;
-        let fresh = flags & FRESH != 0;
-        // Enforce: unknown -> out, losing -> violated. Monitor: only the
-        // DFA matters, except that an unknown state still means out of model.
-        let out = lost || fresh || (class == 0 && !monitor);
-        let violated = if monitor { bad } else { class == 1 };
-        t[i] = if out {
-            STATUS_OUT
-        } else if violated {
-            STATUS_VIOLATED
-        } else {
-            STATUS_SAFE
-        } as u8;
-        i += 1;
-    }
-    t
-}
-
-/// Flag bits of [`Shield::flags`].
-const LOST: u8 = 1 << 0;
-const BAD: u8 = 1 << 1;
-const MONITOR: u8 = 1 << 2;
-/// Set until the first observation.
-const FRESH: u8 = 1 << 3;
-
-/// A running shield: a reference to a validated [`Table`] and 12 bytes of
-/// state (16 bytes in all on a 32-bit target).
+/// A running shield: a reference to a validated [`Table`], copies of the
+/// two array descriptors the step path reads, and 8 bytes of state.
 ///
 /// The run-time protocol is: [`observe`](Shield::observe) the abstract state
 /// just entered, then ask [`allowed`](Shield::allowed) (pre-emptive shield) or
@@ -131,18 +87,23 @@ const FRESH: u8 = 1 << 3;
 #[derive(Debug, Clone, Copy)]
 pub struct Shield<'t, 'a> {
     table: &'t Table<'a>,
-    /// Current DFA state (has read the label of the last observed state).
-    q: u16,
-    /// LOST | BAD | MONITOR | FRESH.
-    flags: u8,
-    /// The verdict code of the current state in the current mode. It only
-    /// changes when `observe`, `set_mode` or `reset` run, so they compute it
-    /// and `filter` copies it: the status logic is off the proposal path.
-    status: u8,
-    /// Index `s * Q + q` of the current product state.
-    product: u32,
-    /// Mask id of the current product state (0 = unknown).
-    mask_id: u32,
+    /// The table's step records, `(S + 1) × (Q + 1)` (copied out of the
+    /// table so that `observe` loads the descriptor from `self` directly).
+    step: &'a [[u8; 4]],
+    /// The decision rows of the current mode, `R` of them.
+    rows: &'a [[u8; ROW_LEN]],
+    /// `S`: the clamp bound of abstract states; row `S` of `step` is the
+    /// lost row, so an unknown state needs no branch.
+    last_state: u32,
+    /// `Q + 1`: the row length of `step`.
+    columns: u32,
+    /// The current step record: DFA state in bits 0..16, decision row in
+    /// bits 16..32 (see [`crate::table::Body::step`]).
+    record: u32,
+    /// The last observed abstract state, clamped to `S`.
+    state: u32,
+    /// Whether `rows` is the monitor-only half.
+    monitor: bool,
 }
 
 impl<'t, 'a> Shield<'t, 'a> {
@@ -150,11 +111,13 @@ impl<'t, 'a> Shield<'t, 'a> {
     pub fn new(table: &'t Table<'a>) -> Self {
         Shield {
             table,
-            q: table.body.dfa_initial as u16,
-            flags: FRESH,
-            status: STATUS_OUT as u8,
-            product: 0,
-            mask_id: crate::MASK_UNKNOWN as u32,
+            step: table.step,
+            rows: table.rows_enforce(),
+            last_state: table.s,
+            columns: table.q + 1,
+            record: table.initial_record(),
+            state: 0,
+            monitor: false,
         }
     }
 
@@ -167,16 +130,17 @@ impl<'t, 'a> Shield<'t, 'a> {
 
     /// Switches between enforcing and monitoring; the state is kept.
     pub fn set_mode(&mut self, mode: Mode) {
-        match mode {
-            Mode::Enforce => self.flags &= !MONITOR,
-            Mode::MonitorOnly => self.flags |= MONITOR,
-        }
-        self.status = status_of(self.flags, self.mask_id) as u8;
+        self.monitor = mode == Mode::MonitorOnly;
+        self.rows = if self.monitor {
+            self.table.rows_monitor()
+        } else {
+            self.table.rows_enforce()
+        };
     }
 
     /// The current mode.
     pub fn mode(&self) -> Mode {
-        if self.flags & MONITOR != 0 {
+        if self.monitor {
             Mode::MonitorOnly
         } else {
             Mode::Enforce
@@ -184,7 +148,7 @@ impl<'t, 'a> Shield<'t, 'a> {
     }
 
     /// Back to the initial DFA state with nothing observed (clears the sticky
-    /// out-of-model flag); the mode is kept.
+    /// out-of-model state); the mode is kept.
     pub fn reset(&mut self) {
         let mode = self.mode();
         *self = Shield::with_mode(self.table, mode);
@@ -198,45 +162,48 @@ impl<'t, 'a> Shield<'t, 'a> {
     /// Advances the monitor: the system has entered abstract state `s`; the
     /// DFA reads the label of `s`.
     ///
-    /// Constant time: the same instructions run for every `s` and every
-    /// current state. An `s` the table does not have makes the shield
-    /// [`Verdict::OutOfModel`] until [`reset`](Shield::reset), since the DFA
-    /// cannot know which letter it missed.
+    /// One table read: the step record at `min(s, S) · (Q + 1) + q` holds the
+    /// next DFA state and the decision row of the product state entered
+    /// (`docs/table-format.md`). Constant time: the same instructions run
+    /// for every `s` and every current state. An `s` the table does not have
+    /// reads row `S`, whose records all lead to the lost column `Q`, which
+    /// only leads to itself: the shield is [`Verdict::OutOfModel`] until
+    /// [`reset`](Shield::reset), since the DFA cannot know which letter it
+    /// missed.
     #[inline(never)]
     pub fn observe(&mut self, s: u32) {
-        let t = self.table;
-        let b = &t.body;
-        let in_range = (s < t.s) as u32;
-        // Clamp so every read below is in range; the result is discarded
-        // through `in_range` when `s` was not.
-        let sc = min(s, t.s - 1);
-        let cls = u16_at(b.state_class, sc as usize) as u32;
-        let d = u16_at(b.delta, (self.q as u32 * t.c + cls) as usize) as u32;
-        let q_new = d & 0x7fff;
-        let bad = d >> 15;
-        let product = sc * t.q + q_new;
-        let id = u16_at(b.product_mask, product as usize) as u32;
+        // The loader proved `step.len() == (S + 1) · (Q + 1)` and every
+        // record's DFA field `<= Q`, so with `s <= S` the index is in range
+        // and cannot overflow; `get` still checks, which costs one compare
+        // and keeps the code free of panics. The `None` arm is unreachable.
+        let s = s.min(self.last_state);
+        let q = self.record & 0xffff;
+        let i = s.wrapping_mul(self.columns).wrapping_add(q);
+        self.record = match self.step.get(i as usize) {
+            Some(r) => u32::from_le_bytes(*r),
+            None => self.record,
+        };
+        self.state = s;
+    }
 
-        let lost = (self.flags & LOST) as u32 | (1 - in_range);
-        let q = select(in_range, q_new, self.q as u32);
-        let old_bad = ((self.flags & BAD) >> 1) as u32;
-        let bad = select(in_range, bad, old_bad);
-        self.q = q as u16;
-        self.product = select(in_range, product, self.product);
-        // A lost shield reports mask 0 (unknown) whatever it reads.
-        let mask_id = select(lost, 0, id);
-        let flags = (self.flags & MONITOR) | lost as u8 | ((bad as u8) << 1);
-        self.mask_id = mask_id;
-        self.flags = flags;
-        self.status = status_of(flags, mask_id) as u8;
+    /// The decision row of the current state.
+    #[inline(always)]
+    fn row(&self) -> &'a [u8; ROW_LEN] {
+        // Row indices were proven `< R` by the loader; the `None` arm is
+        // unreachable and exists so that there is no panic path.
+        match self.rows.get((self.record >> 16) as usize) {
+            Some(row) => row,
+            None => &UNREACHABLE_ROW,
+        }
     }
 
     /// The actions allowed now (pre-emptive shield: let the policy choose
-    /// among these). Empty when the verdict is not [`Verdict::Safe`] in
-    /// enforcing mode.
+    /// among these). Empty when the shield does not know the state or the
+    /// state is outside the winning region (in both modes: the mode only
+    /// changes what [`filter`](Shield::filter) lets through).
     #[inline]
     pub fn allowed(&self) -> ActionSet {
-        ActionSet::from_bits(u32_at(self.table.body.masks, self.mask_id as usize))
+        ActionSet::from_bits(self.table.row_mask((self.record >> 16) as usize))
     }
 
     /// Post-posed shield: keeps `proposed` when it is allowed, otherwise
@@ -246,64 +213,83 @@ impl<'t, 'a> Shield<'t, 'a> {
     /// replaced following the fail-safe action's order.
     ///
     /// In [`Mode::MonitorOnly`] every proposal that is an action passes.
-    /// Constant time, like [`observe`](Shield::observe).
+    ///
+    /// One table read: entry `min(proposed, 32)` of the current decision
+    /// row, precomputed by the compiler for both modes. Constant time, like
+    /// [`observe`](Shield::observe).
     #[inline(never)]
     pub fn filter(&self, proposed: u32) -> Decision {
-        let t = self.table;
-        let b = &t.body;
-        let k = t.k;
-        let is_action = (proposed < k) as u32;
-        let p = min(proposed, k);
-        let mask = u32_at(b.masks, self.mask_id as usize);
-        let monitor = ((self.flags & MONITOR) >> 2) as u32;
-        // Monitor mode lets every action through: it is the same as a mask
-        // allowing everything, so one select serves both modes.
-        let keep = (((mask >> (p & 31)) & 1) | monitor) & is_action;
-        let fallback = u8_at(b.fallback, (self.mask_id * (k + 1) + p) as usize) as u32;
-        let action = select(keep, p, fallback);
+        let row = self.row();
+        // `p <= 32 < ROW_LEN`: the compiler proves this read in range.
+        let p = proposed.min(MAX_ACTIONS as u32) as usize;
+        let action = row[p];
         Decision {
-            action: action as u8,
-            intervened: action != proposed,
-            status: self.status,
+            action,
+            intervened: action as u32 != proposed,
+            status: row[ROW_VERDICT],
         }
     }
 
     /// The verdict for the current state.
     pub fn verdict(&self) -> Verdict {
-        verdict_of(self.status)
+        verdict_of(self.row()[ROW_VERDICT])
     }
 
-    /// The current DFA state.
+    /// The current DFA state; `Q` (one past the last state) once the shield
+    /// is lost after an unknown abstract state.
     pub fn dfa_state(&self) -> u32 {
-        self.q as u32
+        self.record & 0xffff
     }
 
-    /// Whether the DFA has read a bad prefix.
+    /// Whether the DFA is in a bad state (has read a bad prefix). Bad states
+    /// of a safety DFA are a sink, so this stays true until
+    /// [`reset`](Shield::reset) — except after an unknown abstract state,
+    /// when the DFA state itself is unknown and this is `false`
+    /// ([`verdict`](Shield::verdict) is then [`Verdict::OutOfModel`]).
     pub fn bad_prefix_seen(&self) -> bool {
-        self.flags & BAD != 0
+        let q = self.dfa_state();
+        q < self.table.q && self.table.is_bad(q)
     }
 
-    /// The index `s * Q + q` of the current product state (meaningful once a
-    /// state has been observed).
-    pub fn product_index(&self) -> u32 {
-        self.product
+    /// The index `s · Q + q` of the current product state, or `None` before
+    /// the first observation and once the shield is lost.
+    pub fn product_index(&self) -> Option<u32> {
+        let q = self.dfa_state();
+        let fresh_or_lost = (self.record >> 16) as usize == self.table.lost_row();
+        (self.state < self.table.s && q < self.table.q && !fresh_or_lost)
+            .then(|| self.state * self.table.q + q)
+    }
+
+    /// The stored safety values of the current product state, if the table
+    /// has the quantitative section and the state is known.
+    fn quant_values(&self) -> Option<(&'a [u8], usize)> {
+        let t = self.table;
+        let quant = t.body.quant.as_ref()?;
+        let mask_id = t.row_mask_id((self.record >> 16) as usize)?;
+        if mask_id == crate::MASK_UNKNOWN as usize {
+            return None;
+        }
+        let product = self.product_index()?;
+        Some((quant.values, product as usize * t.k as usize))
     }
 
     /// The allowed actions under a run-time risk threshold: every action
     /// whose stored safety value is at least `threshold / 65535`. Requires
     /// the quantitative section (otherwise [`allowed`](Shield::allowed) is
-    /// returned). Loops over all `K` actions: constant time per table.
+    /// returned); empty when the state is unknown. Loops over all `K`
+    /// actions: constant time per table.
     pub fn allowed_at_least(&self, threshold: u16) -> ActionSet {
         let t = self.table;
-        let Some(quant) = &t.body.quant else {
+        if t.body.quant.is_none() {
             return self.allowed();
+        }
+        let Some((values, base)) = self.quant_values() else {
+            return ActionSet::EMPTY;
         };
-        let known = (self.mask_id != 0) as u32;
-        let base = self.product as usize * t.k as usize;
         let mut bits = 0u32;
         for a in 0..t.k {
-            let v = u16_at(quant.values, base + a as usize);
-            bits |= ((v >= threshold) as u32 & known) << a;
+            let v = u16_at(values, base + a as usize);
+            bits |= ((v >= threshold) as u32) << a;
         }
         ActionSet::from_bits(bits)
     }
@@ -312,26 +298,28 @@ impl<'t, 'a> Shield<'t, 'a> {
     /// al.): every action whose value is at least `delta` times the best
     /// action's value, `delta = delta_q16 / 65535`. The best value is rounded
     /// up by one unit so that quantisation never admits an action the exact
-    /// values would reject. Requires the quantitative section.
+    /// values would reject. Requires the quantitative section; empty when
+    /// the state is unknown.
     pub fn allowed_relative(&self, delta_q16: u16) -> ActionSet {
         let t = self.table;
-        let Some(quant) = &t.body.quant else {
+        if t.body.quant.is_none() {
             return self.allowed();
+        }
+        let Some((values, base)) = self.quant_values() else {
+            return ActionSet::EMPTY;
         };
-        let base = self.product as usize * t.k as usize;
         let mut best = 0u32;
         for a in 0..t.k {
-            let v = u16_at(quant.values, base + a as usize) as u32;
+            let v = u16_at(values, base + a as usize) as u32;
             best = select((v > best) as u32, v, best);
         }
         // ceil(delta * (best + 1)), the smallest stored value that proves
         // v >= delta * best_exact.
         let need = ((delta_q16 as u64 * (best as u64 + 1)).div_ceil(65535)) as u32;
-        let known = (self.mask_id != 0) as u32;
         let mut bits = 0u32;
         for a in 0..t.k {
-            let v = u16_at(quant.values, base + a as usize) as u32;
-            bits |= ((v >= need) as u32 & known) << a;
+            let v = u16_at(values, base + a as usize) as u32;
+            bits |= ((v >= need) as u32) << a;
         }
         ActionSet::from_bits(bits)
     }
@@ -353,12 +341,11 @@ impl<'t, 'a> Shield<'t, 'a> {
             let ok = (allowed.bits() >> (a & 31)) & 1;
             chosen = select(ok, a, chosen);
         }
-        let monitor = ((self.flags & MONITOR) >> 2) as u32;
-        let action = select(monitor & is_action, p, chosen);
+        let action = select(self.monitor as u32 & is_action, p, chosen);
         Decision {
             action: action as u8,
             intervened: action != proposed,
-            status: self.status,
+            status: self.row()[ROW_VERDICT],
         }
     }
 }

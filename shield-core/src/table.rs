@@ -24,7 +24,27 @@ pub const MASK_LOSING: u16 = 1;
 /// bad targets).
 pub const MAX_DFA_STATES: u32 = 1 << 15;
 
-/// The postcard-encoded body of a table, version 1.
+/// The largest mask dictionary: decision rows are numbered `0..M + 3` in
+/// the 16-bit row field of a step record.
+pub const MAX_MASKS: usize = (1 << 16) - 3;
+
+/// Bytes of one decision row (see [`Body::rows`]).
+pub const ROW_LEN: usize = 36;
+
+/// The byte of a decision row that holds the verdict code.
+pub const ROW_VERDICT: usize = 33;
+
+/// A row the step path falls back to only if an index the loader proved in
+/// range were not (it cannot happen); it exists so the code has no panic
+/// path. Fail-safe action 0 would be wrong, which is why it must stay
+/// unreachable.
+pub(crate) static UNREACHABLE_ROW: [u8; ROW_LEN] = {
+    let mut row = [0u8; ROW_LEN];
+    row[ROW_VERDICT] = crate::shield::STATUS_OUT;
+    row
+};
+
+/// The postcard-encoded body of a table, version 2.
 ///
 /// Dimensions: `S = num_states` abstract states, `C = num_classes` letter
 /// classes, `Q = dfa_states`, `K = num_actions`, `M` = number of masks in the
@@ -56,15 +76,26 @@ pub struct Body<'a> {
     /// ([`MASK_LOSING`]) are empty; every other entry is a non-empty set of
     /// actions below `K`.
     pub masks: &'a [u8],
-    /// `M × (K + 1) × u8`: `fallback[m * (K + 1) + p]` is the action emitted for
-    /// an unsafe proposal `p` in a state of mask `m`: the first action of
-    /// `fallback_order[p]` that mask `m` allows (the fail-safe for `m < 2`).
-    /// Column `K` is used for proposals that are not actions (`p >= K`) and
-    /// follows the fail-safe action's preference order.
-    pub fallback: &'a [u8],
     /// `K × K × u8`: row `p` is the preference order of replacements for
     /// action `p`, a permutation of `0..K` starting with `p`.
     pub fallback_order: &'a [u8],
+    /// `(S + 1) × (Q + 1) × u32`: the precomputed step, derived from the
+    /// arrays above. Record `i = s · (Q + 1) + q` describes observing
+    /// abstract state `s` in DFA state `q`: bits 0..16 hold the next DFA
+    /// state `q' = delta[q][state_class[s]]`, bits 16..32 the decision row
+    /// of product state `(s, q')`: mask id `m` when `q'` is not bad, `M + m`
+    /// when it is (`m` is then 0 or 1). Column `q = Q` and row `s = S` are
+    /// the *lost* state: every record there is `Q | (M + 2) << 16`, so an
+    /// unknown abstract state (clamped to `S`) is sticky without a branch.
+    pub step: &'a [u8],
+    /// `2 × (M + 3) × ROW_LEN`: decision rows, first the `M + 3` rows of
+    /// the enforcing shield, then those of the monitor-only shield. Byte
+    /// `p ≤ 32` of a row is the action emitted for proposal `p` (entries
+    /// `K..=32` serve proposals that are not actions, clamped to 32); byte
+    /// [`ROW_VERDICT`] the verdict code; the rest is zero. Rows `0..M` are
+    /// the masks of non-bad product states, `M` and `M + 1` bad product
+    /// states of mask 0 and 1, `M + 2` the lost (or not yet started) shield.
+    pub rows: &'a [u8],
     /// The action names, `K` of them.
     pub action_names: heapless::Vec<&'a str, MAX_ACTIONS>,
     /// Optional quantitative section (flag [`flags::QUANT`]).
@@ -74,6 +105,72 @@ pub struct Body<'a> {
     /// Optional CAN binding section (flag [`flags::BINDING`]): a nested
     /// postcard blob interpreted by the binding layer.
     pub binding: Option<&'a [u8]>,
+}
+
+/// The step record the loader expects at `(s, q)` of [`Body::step`], for
+/// `s <= S` and `q <= Q` (row `S` and column `Q` are the lost state). Needs a
+/// body whose other arrays were validated.
+pub(crate) fn step_record(b: &Body<'_>, s: usize, q: usize) -> u32 {
+    let (n_s, n_q) = (b.num_states as usize, b.dfa_states as usize);
+    let m = (b.masks.len() / 4) as u32;
+    if s >= n_s || q >= n_q {
+        return n_q as u32 | (m + 2) << 16;
+    }
+    let class = u16_at(b.state_class, s) as usize;
+    let next = (u16_at(b.delta, q * b.num_classes as usize + class) & 0x7fff) as usize;
+    let id = u16_at(b.product_mask, s * n_q + next) as u32;
+    let row = if u8_at(b.dfa_bad, next) == 1 {
+        m + id
+    } else {
+        id
+    };
+    next as u32 | row << 16
+}
+
+/// Decision row `r` of the enforcing (`monitor == false`) or monitor-only
+/// shield, as [`Body::rows`] describes it; `None` when a winning mask allows
+/// no action of a preference order (an invalid mask). Needs a body whose
+/// other arrays were validated.
+pub(crate) fn decision_row(b: &Body<'_>, r: usize, monitor: bool) -> Option<[u8; ROW_LEN]> {
+    use crate::shield::{STATUS_OUT, STATUS_SAFE, STATUS_VIOLATED};
+    let m = b.masks.len() / 4;
+    let k = b.num_actions as usize;
+    let fail_safe = b.fail_safe as u8;
+    // (mask id, bad) of the row; `None` for the lost row.
+    let class = match r {
+        r if r < m => Some((r, false)),
+        r if r < m + 2 => Some((r - m, true)),
+        _ => None,
+    };
+    let mut row = [0u8; ROW_LEN];
+    let first_allowed = |order_of: usize, mask: u32| -> Option<u8> {
+        let order = b.fallback_order.get(order_of * k..(order_of + 1) * k)?;
+        order.iter().copied().find(|&a| (mask >> a) & 1 == 1)
+    };
+    for (p, entry) in row.iter_mut().enumerate().take(MAX_ACTIONS + 1) {
+        let replacement = match class {
+            Some((id, _)) if id >= 2 => {
+                let mask = u32_at(b.masks, id);
+                let order_of = if p < k { p } else { b.fail_safe as usize };
+                first_allowed(order_of, mask)?
+            }
+            _ => fail_safe,
+        };
+        *entry = if monitor && p < k {
+            p as u8
+        } else {
+            replacement
+        };
+    }
+    row[ROW_VERDICT] = match (class, monitor) {
+        (None, _) => STATUS_OUT,
+        (Some((_, true)), true) => STATUS_VIOLATED,
+        (Some(_), true) => STATUS_SAFE,
+        (Some((0, _)), false) => STATUS_OUT,
+        (Some((1, _)), false) => STATUS_VIOLATED,
+        (Some(_), false) => STATUS_SAFE,
+    };
+    Some(row)
 }
 
 /// Per-action safety values for run-time adjustable probabilistic shields.
@@ -113,6 +210,12 @@ pub struct Table<'a> {
     pub(crate) c: u32,
     pub(crate) q: u32,
     pub(crate) k: u32,
+    /// `M`, the size of the mask dictionary.
+    pub(crate) m: u32,
+    /// `step` as 4-byte records.
+    pub(crate) step: &'a [[u8; 4]],
+    /// `rows` as rows, both modes.
+    pub(crate) rows: &'a [[u8; ROW_LEN]],
     pub(crate) signature: Option<&'a [u8]>,
     /// Header and body: what a signature covers.
     pub(crate) signed: &'a [u8],
@@ -174,6 +277,9 @@ impl<'a> Table<'a> {
             c: body.num_classes,
             q: body.dfa_states,
             k: body.num_actions,
+            m: (body.masks.len() / 4) as u32,
+            step: body.step.as_chunks::<4>().0,
+            rows: body.rows.as_chunks::<ROW_LEN>().0,
             header,
             body,
             signature,
@@ -203,6 +309,7 @@ impl<'a> Table<'a> {
             || c == 0
             || q == 0
             || self.q > MAX_DFA_STATES
+            || s >= u32::MAX as usize
             || c > 1 << 16
             || k == 0
             || k > MAX_ACTIONS
@@ -225,14 +332,13 @@ impl<'a> Table<'a> {
         expect(b.delta, qc, 2)?;
         expect(b.dfa_bad, q, 1)?;
         expect(b.product_mask, sq, 2)?;
-        if b.masks.len() % 4 != 0 {
+        if !b.masks.len().is_multiple_of(4) {
             return Err(TableError::BadDimensions);
         }
         let m = b.masks.len() / 4;
-        if !(2..=1 << 16).contains(&m) {
+        if !(2..=MAX_MASKS).contains(&m) {
             return Err(TableError::BadDimensions);
         }
-        expect(b.fallback, m * (k + 1), 1)?;
         expect(b.fallback_order, k * k, 1)?;
 
         // Letter classes and DFA transitions.
@@ -292,24 +398,28 @@ impl<'a> Table<'a> {
                 return Err(TableError::BadFallback);
             }
         }
-        // Fallback entries are exactly the first allowed action of each order.
-        for id in 0..m {
-            let mask = u32_at(b.masks, id);
-            for p in 0..=k {
-                let got = u8_at(b.fallback, id * (k + 1) + p) as u32;
-                let want = if id < 2 {
-                    b.fail_safe
-                } else {
-                    let order_of = if p == k { b.fail_safe as usize } else { p };
-                    let row = &b.fallback_order[order_of * k..(order_of + 1) * k];
-                    match row.iter().find(|&&a| (mask >> a) & 1 == 1) {
-                        Some(&a) => a as u32,
-                        None => return Err(TableError::BadMask),
-                    }
-                };
-                if got != want {
-                    return Err(TableError::BadFallback);
+        // The derived arrays are exactly what the arrays above imply; the
+        // step path trusts them instead of re-deriving anything.
+        // The step path indexes records with `u32` arithmetic.
+        let records = (s + 1)
+            .checked_mul(q + 1)
+            .filter(|&n| n <= u32::MAX as usize)
+            .ok_or(TableError::BadDimensions)?;
+        expect(b.step, records, 4)?;
+        expect(b.rows, 2 * (m + 3), ROW_LEN)?;
+        for si in 0..=s {
+            for qi in 0..=q {
+                let got = u32_at(b.step, si * (q + 1) + qi);
+                if got != step_record(b, si, qi) {
+                    return Err(TableError::BadStep);
                 }
+            }
+        }
+        for (i, row) in b.rows.chunks_exact(ROW_LEN).enumerate() {
+            let monitor = i >= m + 3;
+            let want = decision_row(b, i % (m + 3), monitor).ok_or(TableError::BadMask)?;
+            if row != want {
+                return Err(TableError::BadFallback);
             }
         }
 
@@ -333,6 +443,43 @@ impl<'a> Table<'a> {
     /// The decoded body (dimensions, arrays and sections).
     pub fn body(&self) -> &Body<'a> {
         &self.body
+    }
+
+    /// The decision rows of the enforcing shield.
+    pub(crate) fn rows_enforce(&self) -> &'a [[u8; ROW_LEN]] {
+        self.rows.get(..self.m as usize + 3).unwrap_or(&[])
+    }
+
+    /// The decision rows of the monitor-only shield.
+    pub(crate) fn rows_monitor(&self) -> &'a [[u8; ROW_LEN]] {
+        self.rows.get(self.m as usize + 3..).unwrap_or(&[])
+    }
+
+    /// The decision row of a shield that is lost or has not observed anything.
+    pub(crate) fn lost_row(&self) -> usize {
+        self.m as usize + 2
+    }
+
+    /// The step record of a shield that has not observed anything: the
+    /// initial DFA state and the lost row.
+    pub(crate) fn initial_record(&self) -> u32 {
+        self.body.dfa_initial | (self.m + 2) << 16
+    }
+
+    /// The mask id behind decision row `r`; `None` for the lost row.
+    pub(crate) fn row_mask_id(&self, r: usize) -> Option<usize> {
+        let m = self.m as usize;
+        match r {
+            r if r < m => Some(r),
+            r if r < m + 2 => Some(r - m),
+            _ => None,
+        }
+    }
+
+    /// The allowed actions of decision row `r` (empty unless a winning mask).
+    pub(crate) fn row_mask(&self, r: usize) -> u32 {
+        self.row_mask_id(r)
+            .map_or(0, |id| u32_at(self.body.masks, id))
     }
 
     /// Number of abstract states `S`.

@@ -1,9 +1,9 @@
 //! Writing tables (feature `std`): the host compiler's side of the format.
 //!
 //! [`OwnedBody`] holds the arrays as owned vectors in their final encoding;
-//! [`OwnedBody::to_bytes`] adds the header and CRCs. The helpers
-//! [`default_fallback_order`] and [`fallback_table`] compute the derived
-//! arrays exactly as the loader checks them.
+//! [`OwnedBody::to_bytes`] derives the step records and decision rows (by
+//! the definitions the loader checks them against) and adds the header and
+//! CRCs. [`default_fallback_order`] is the default preference order.
 
 use std::string::String;
 use std::vec;
@@ -71,34 +71,6 @@ pub fn default_fallback_order(k: usize, p: usize) -> Vec<u8> {
     v
 }
 
-/// The fallback array the loader expects: for each mask `m` and proposal
-/// column `p` in `0..=k`, the first action of `order[p]` (`order[fail_safe]`
-/// for column `k`) that `m` allows; the fail-safe for masks 0 and 1.
-pub fn fallback_table(masks: &[u32], order: &[Vec<u8>], fail_safe: u32) -> Vec<u8> {
-    let k = order.len();
-    let mut out = Vec::with_capacity(masks.len() * (k + 1));
-    for (id, &mask) in masks.iter().enumerate() {
-        for p in 0..=k {
-            if id < 2 {
-                out.push(fail_safe as u8);
-                continue;
-            }
-            let row = if p == k {
-                &order[fail_safe as usize]
-            } else {
-                &order[p]
-            };
-            let a = row
-                .iter()
-                .copied()
-                .find(|&a| (mask >> a) & 1 == 1)
-                .unwrap_or(fail_safe as u8);
-            out.push(a);
-        }
-    }
-    out
-}
-
 fn le16(v: &[u16]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
@@ -127,7 +99,6 @@ impl OwnedBody {
             .collect();
         let dfa_bad: Vec<u8> = self.dfa_bad.iter().map(|&b| b as u8).collect();
         let masks: Vec<u8> = self.masks.iter().flat_map(|m| m.to_le_bytes()).collect();
-        let fallback = fallback_table(&self.masks, &self.fallback_order, self.fail_safe);
         let order: Vec<u8> = self.fallback_order.iter().flatten().copied().collect();
         let state_class = le16(&self.state_class);
         let delta = le16(&delta);
@@ -151,8 +122,9 @@ impl OwnedBody {
             dfa_bad: &dfa_bad,
             product_mask: &product_mask,
             masks: &masks,
-            fallback: &fallback,
             fallback_order: &order,
+            step: &[],
+            rows: &[],
             action_names: names,
             quant: self.quant.as_ref().map(|(h, _)| Quant {
                 horizon: *h,
@@ -165,10 +137,44 @@ impl OwnedBody {
             }),
             binding: self.binding.as_deref(),
         };
+        // The derived arrays are computed from the body itself, by the same
+        // definitions the loader checks them against.
+        let step = derive_step(&body);
+        let rows = derive_rows(&body)?;
+        let body = Body {
+            step: &step,
+            rows: &rows,
+            ..body
+        };
         let bytes = encode(&body, provenance)?;
         crate::Table::from_bytes(&bytes)?;
         Ok(bytes)
     }
+}
+
+/// The step records of `body` ([`Body::step`]).
+fn derive_step(body: &Body<'_>) -> Vec<u8> {
+    let (s, q) = (body.num_states as usize, body.dfa_states as usize);
+    let mut out = Vec::with_capacity((s + 1) * (q + 1) * 4);
+    for si in 0..=s {
+        for qi in 0..=q {
+            out.extend_from_slice(&crate::table::step_record(body, si, qi).to_le_bytes());
+        }
+    }
+    out
+}
+
+/// The decision rows of `body` ([`Body::rows`]), enforcing then monitor-only.
+fn derive_rows(body: &Body<'_>) -> Result<Vec<u8>, TableError> {
+    let r = body.masks.len() / 4 + 3;
+    let mut out = Vec::with_capacity(2 * r * crate::table::ROW_LEN);
+    for monitor in [false, true] {
+        for i in 0..r {
+            let row = crate::table::decision_row(body, i, monitor).ok_or(TableError::BadMask)?;
+            out.extend_from_slice(&row);
+        }
+    }
+    Ok(out)
 }
 
 /// Encodes a borrowed body with its header (flags derived from the sections present).

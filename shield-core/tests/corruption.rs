@@ -80,14 +80,18 @@ proptest! {
 #[test]
 fn wrong_version_is_reported() {
     let bytes = shield_core::example_table();
-    let mut header = Header::parse(&bytes).unwrap();
-    header.version = 2;
-    let mut bad = bytes.clone();
-    bad[..HEADER_LEN].copy_from_slice(&header.to_bytes());
-    assert_eq!(
-        Table::from_bytes(&bad).unwrap_err(),
-        TableError::UnsupportedVersion(2)
-    );
+    // Version 1 (the layout before the precomputed step) and a future
+    // version are both refused.
+    for version in [1, shield_core::header::FORMAT_VERSION + 1] {
+        let mut header = Header::parse(&bytes).unwrap();
+        header.version = version;
+        let mut bad = bytes.clone();
+        bad[..HEADER_LEN].copy_from_slice(&header.to_bytes());
+        assert_eq!(
+            Table::from_bytes(&bad).unwrap_err(),
+            TableError::UnsupportedVersion(version)
+        );
+    }
 }
 
 #[test]

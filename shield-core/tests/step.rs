@@ -113,7 +113,8 @@ proptest! {
         shield.observe(s);
         let Some(quant) = &table.body().quant else { return Ok(()); };
         let k = table.num_actions() as usize;
-        let base = shield.product_index() as usize * k;
+        let Some(product) = shield.product_index() else { return Ok(()); };
+        let base = product as usize * k;
         let value = |a: usize| u16::from_le_bytes([quant.values[2 * (base + a)], quant.values[2 * (base + a) + 1]]);
         let known = shield.verdict() != Verdict::OutOfModel
             || table.mask_id(s.min(table.num_states() - 1), shield.dfa_state()) != MASK_UNKNOWN;
@@ -170,11 +171,12 @@ fn seed_example_decisions() {
 
 #[test]
 fn runtime_state_is_small() {
-    // 12 bytes of state plus one reference: 16 bytes on a 32-bit target
-    // (24 with padding on a 64-bit host).
+    // A table reference and two cached array descriptors (five words), two
+    // cached dimensions, the record, the state and the mode flag: 40 bytes
+    // on a 32-bit target (64 with padding on a 64-bit host).
     let word = core::mem::size_of::<usize>();
     assert_eq!(
         core::mem::size_of::<Shield<'static, 'static>>(),
-        (12 + word).next_multiple_of(word)
+        (5 * word + 17).next_multiple_of(word)
     );
 }
