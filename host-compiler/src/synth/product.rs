@@ -116,7 +116,7 @@ impl Product {
             }
             p.trans_start.push(p.succ.len() as u32);
             next += 1;
-            if next.is_multiple_of(65536) {
+            if next % 65536 == 0 {
                 progress.update(next as u64);
             }
         }

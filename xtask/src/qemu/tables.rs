@@ -167,7 +167,9 @@ pub fn corruptions(table: &[u8], slot_len: usize) -> Result<Vec<(String, Vec<u8>
     ));
     out.push((
         "wrong format version".into(),
-        with_header(table, |h| h.version = 2)?,
+        with_header(table, |h| {
+            h.version = shield_core::header::FORMAT_VERSION + 1
+        })?,
     ));
     out.push(("no table (empty slot)".into(), Vec::new()));
     out.push(("erased flash".into(), vec![0xff; 256]));
