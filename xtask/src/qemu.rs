@@ -57,12 +57,15 @@ pub const BOARDS: [Board; 2] = [
     },
 ];
 
-/// `TABLE` in `firmware/boards/memory/mps2.x`.
+/// `TABLE_A` (slot A) in `firmware/boards/memory/mps2.x`; the shield-core
+/// tests place a bare table there.
 pub const TABLE_ADDR: u32 = 0x0003_0000;
-/// Length of the `TABLE` region.
+/// Length of each table slot.
 pub const TABLE_LEN: usize = 64 * 1024;
+/// `TABLE_B` (slot B) in `firmware/boards/memory/mps2.x`.
+pub const SLOT_B_ADDR: u32 = 0x0004_0000;
 /// `SCRIPT` in `firmware/boards/memory/mps2.x`.
-const SCRIPT_ADDR: u32 = 0x0004_0000;
+const SCRIPT_ADDR: u32 = 0x0005_0000;
 /// Length of the `SCRIPT` region.
 const SCRIPT_LEN: usize = 256 * 1024;
 /// The target for `observe` + `filter` on Cortex-M4 (issue 2). Not met
@@ -89,6 +92,11 @@ pub fn run() -> Result<(), String> {
     let work = toolchain::firmware_target_dir().join("qemu-work");
     std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
     let cases = cases()?;
+    // The gateway is built with the test public key: its tables must be
+    // signed (gateway tests).
+    let keys = gateway::TestKeys::new();
+    let key_file = work.join("test-key.pub");
+    keys.write_public(&key_file)?;
     let (mut passed, mut failed) = (0usize, 0usize);
     // SHIELD_QEMU_BOARDS=mps2-an386 restricts the run (for quick iteration).
     let only = std::env::var("SHIELD_QEMU_BOARDS").ok();
@@ -100,7 +108,7 @@ pub fn run() -> Result<(), String> {
             continue;
         }
         println!("\n==> qemu: {} ({})", board.machine, board.target);
-        build_tests(board)?;
+        build_tests(board, &key_file)?;
         let dir = work.join(board.machine);
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let mut outcomes = Vec::new();
@@ -120,7 +128,7 @@ pub fn run() -> Result<(), String> {
             name: "footprint of the test firmware".into(),
             result: report_footprint(board),
         });
-        outcomes.extend(gateway_tests(board, &dir));
+        outcomes.extend(gateway_tests(board, &dir, &keys));
         let (p, f) = report(board, &outcomes);
         passed += p;
         failed += f;
@@ -179,9 +187,13 @@ fn ensure_qemu() -> Result<(), String> {
 /// Builds the test firmware and the gateway for `board`. Two cargo runs:
 /// in one, feature unification would hand the gateway the test binaries'
 /// semihosting panic handler and the tests the gateway's defmt.
-fn build_tests(board: Board) -> Result<(), String> {
+/// The gateway gets the test public key (`SHIELD_PUBLIC_KEY`).
+fn build_tests(board: Board, key_file: &Path) -> Result<(), String> {
     for package in ["qemu-tests", "shield-gateway"] {
         let mut cmd = toolchain::cargo_build(board.target)?;
+        if package == "shield-gateway" {
+            cmd.env("SHIELD_PUBLIC_KEY", key_file);
+        }
         cmd.args([
             "--release",
             "-p",
@@ -517,28 +529,267 @@ fn report_footprint(board: Board) -> Result<String, String> {
     ))
 }
 
-/// Flash budget of the gateway (without the table).
+/// Flash budget of the gateway (without the table), the issue's target,
+/// applied to the gateway without its Ed25519 verifier.
 const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
-/// RAM budget of the gateway: static RAM plus the stack high-water mark of
-/// the service loop.
+/// Regression ceiling of the whole gateway with signature verification.
+/// Ed25519 (ed25519-compact, 64-bit limbs on a 32-bit core) takes about
+/// 13 KiB; the whole image is above the 32 KiB target (docs/firmware.md).
+const GATEWAY_SIGNED_FLASH_CEILING: u64 = 40 * 1024;
+/// Symbols of the signature verifier (mangled-name fragments).
+const VERIFIER_SYMBOLS: &[&str] = &["ed25519_compact", "4boot6verify"];
+/// RAM budget of the gateway: static RAM plus the stack high-water mark,
+/// at boot (table, signature and binding checked) and in service.
 const GATEWAY_RAM_MAX: u64 = 8 * 1024;
-/// Regression ceiling for the boot-time RAM peak (static RAM plus the
-/// stack high-water while the table and binding are decoded), measured at
-/// 9.6 KiB: above the 8 KiB target because decoding the binding section
-/// (shield-core, postcard into heapless vectors) takes a 4 KiB frame.
-const GATEWAY_PEAK_RAM_CEILING: u64 = 11 * 1024;
 /// Code budget of the step path (`observe` + `filter`).
 const STEP_CODE_MAX: u64 = 2 * 1024;
 
-/// A gateway test: its name, the table slot's contents (None: empty) and
-/// messages the defmt log must contain.
-type GatewayCase<'a> = (&'a str, Option<&'a [u8]>, &'a [&'a str]);
+/// One gateway test.
+struct GatewayCase {
+    name: String,
+    /// Slot images of slot A and B (None: erased).
+    slots: [Option<Vec<u8>>; 2],
+    trace: Vec<gateway::Step>,
+    /// The boot status the firmware must report: (verdict, fault, active
+    /// slot, sequence).
+    boot: (u8, u8, u8, u16),
+    /// Fault codes some status frame must carry.
+    faults: Vec<u8>,
+    /// Messages the defmt log must contain.
+    log: Vec<String>,
+    /// Trace indices of command frames that must get the table's fail-safe
+    /// action (asserted on the host's decisions, which the target's frames
+    /// must equal bit for bit).
+    fail_safe_at: Vec<usize>,
+}
 
-/// The gateway tests: the end-to-end trace with the example table, and the
-/// fault cases (no table, corrupted table); then the gateway's footprint.
-fn gateway_tests(board: Board, dir: &Path) -> Vec<Outcome> {
+/// Fault codes of the status frame (`firmware/gateway/src/status.rs`).
+mod fault {
+    pub const NONE: u8 = 0;
+    pub const NO_TABLE: u8 = 1;
+    pub const CORRUPT: u8 = 2;
+    pub const BAD_SIGNATURE: u8 = 3;
+    pub const STALE: u8 = 5;
+    pub const UNKNOWN_STATE: u8 = 6;
+    pub const OUTSIDE: u8 = 7;
+}
+
+/// Verdict byte of the status frame without a shield.
+const NO_SHIELD: u8 = 3;
+/// Verdict byte "out of model" (the boot status of a shield that has
+/// observed nothing yet).
+const OUT_OF_MODEL: u8 = 2;
+
+/// The gateway tests: the end-to-end trace, A/B slot selection, every
+/// fault case and the rejection of changed or foreign-signed tables.
+fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
+    use fault::*;
+    let (unsigned, binding) = gateway::test_table()?;
+    let table = gateway::sign(&unsigned, &keys.trusted)?;
+    let foreign = gateway::sign(&unsigned, &keys.other)?;
+    let unknown = gateway::sign(&gateway::unknown_state_table()?, &keys.trusted)?;
+    let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
+    let short = gateway::short_trace(&binding)?;
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let mut cases = vec![
+        GatewayCase {
+            name: "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)"
+                .into(),
+            slots: [image(1, &table), None],
+            trace: gateway::example_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, STALE, OUTSIDE],
+            log: s(&[
+                "signature verified",
+                "running slot A",
+                "table loaded",
+                "intervened",
+                "stale signal",
+                "outside the winning region",
+                "channel closed",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "A/B: slot B newer (sequence 2) → runs slot B".into(),
+            slots: [image(1, &table), image(2, &table)],
+            trace: short.clone(),
+            boot: (OUT_OF_MODEL, NONE, 2, 2),
+            faults: vec![NONE],
+            log: s(&["running slot B (sequence 2)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "A/B: torn update (slot B sequence 2 truncated) → previous shield in slot A keeps running".into(),
+            slots: [image(1, &table), {
+                let full = shield_core::slot::image(2, &table);
+                Some(full[..full.len() / 2].to_vec())
+            }],
+            trace: short.clone(),
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE],
+            log: s(&["slot B rejected", "running slot A (sequence 1)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "A/B: newer slot A signed with another key → runs slot B".into(),
+            slots: [image(7, &foreign), image(6, &table)],
+            trace: short.clone(),
+            boot: (OUT_OF_MODEL, NONE, 2, 6),
+            faults: vec![NONE],
+            log: s(&["slot A rejected", "running slot B (sequence 6)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: no table → fail-safe commands, forwarding continues".into(),
+            slots: [None, None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, NO_TABLE, 0, 0),
+            faults: vec![NO_TABLE],
+            log: s(&[
+                "slot A: empty",
+                "no valid shield table (NoTable)",
+                "replaced by the fail-safe",
+                "channel closed",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: corrupted table → fail-safe commands, forwarding continues".into(),
+            slots: [
+                {
+                    let mut t = table.clone();
+                    let mid = t.len() / 2;
+                    t[mid] ^= 0x04;
+                    image(1, &t)
+                },
+                None,
+            ],
+            trace: short.clone(),
+            boot: (NO_SHIELD, CORRUPT, 0, 0),
+            faults: vec![CORRUPT],
+            log: s(&[
+                "slot A rejected: Table(BodyCrc)",
+                "no valid shield table (CorruptTable)",
+                "replaced by the fail-safe",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: unsigned table → rejected, fail-safe commands".into(),
+            slots: [image(1, &unsigned), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            faults: vec![BAD_SIGNATURE],
+            log: s(&["slot A rejected: Table(Unsigned)", "no valid shield table (BadSignature)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: table signed with another key → rejected, fail-safe commands".into(),
+            slots: [image(1, &foreign), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            faults: vec![BAD_SIGNATURE],
+            log: s(&[
+                "slot A rejected: Table(BadSignature)",
+                "no valid shield table (BadSignature)",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: stale signal → the table's fail-safe action".into(),
+            slots: [image(1, &table), None],
+            trace: gateway::stale_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, STALE],
+            log: s(&["stale signal: shield out of model"]),
+            fail_safe_at: vec![2, 4],
+        },
+        GatewayCase {
+            name: "fault: unknown state (valuation not in the model) → the table's fail-safe action"
+                .into(),
+            slots: [image(1, &unknown), None],
+            trace: gateway::unknown_state_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, UNKNOWN_STATE],
+            log: s(&["unknown state (index 1)"]),
+            fail_safe_at: vec![3, 4],
+        },
+        GatewayCase {
+            name: "fault: outside the winning region after a violation → the table's fail-safe action"
+                .into(),
+            slots: [image(1, &table), None],
+            trace: gateway::violation_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, OUTSIDE],
+            log: s(&["outside the winning region"]),
+            fail_safe_at: vec![3, 5],
+        },
+    ];
+    // Any single byte changed, at positions across the table's header,
+    // body and signature (and the slot header): the target rejects it.
+    let len = table.len();
+    let header = shield_core::HEADER_LEN;
+    let positions = [
+        0,
+        5,
+        9,
+        13,
+        17,
+        29,
+        header,
+        header + (len - header - 64) / 3,
+        header + 2 * (len - header - 64) / 3,
+        len - 65,
+        len - 64,
+        len - 33,
+        len - 1,
+    ];
+    for &p in &positions {
+        let mut t = table.clone();
+        t[p] ^= 0x20;
+        let part = if p < header {
+            "header"
+        } else if p < len - 64 {
+            "body"
+        } else {
+            "signature"
+        };
+        let expect = if p >= len - 64 {
+            BAD_SIGNATURE
+        } else {
+            CORRUPT
+        };
+        cases.push(GatewayCase {
+            name: format!("rejected: table byte {p} ({part}) changed"),
+            slots: [image(1, &t), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, expect, 0, 0),
+            faults: vec![expect],
+            log: s(&["slot A rejected"]),
+            fail_safe_at: vec![],
+        });
+    }
+    for p in [4usize, 8, 12] {
+        let mut img = shield_core::slot::image(1, &table);
+        img[p] ^= 0x01;
+        cases.push(GatewayCase {
+            name: format!("rejected: slot header byte {p} changed"),
+            slots: [Some(img), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, CORRUPT, 0, 0),
+            faults: vec![CORRUPT],
+            log: s(&["slot A rejected: BadHeader"]),
+            fail_safe_at: vec![],
+        });
+    }
+    Ok(cases)
+}
+
+/// The gateway tests ([`gateway_cases`]), then the gateway's footprint.
+fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) -> Vec<Outcome> {
     let mut out = Vec::new();
-    let (table, binding) = match gateway::test_table() {
+    let (reference, _) = match gateway::test_table() {
         Ok(t) => t,
         Err(e) => {
             out.push(Outcome {
@@ -548,166 +799,223 @@ fn gateway_tests(board: Board, dir: &Path) -> Vec<Outcome> {
             return out;
         }
     };
-    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
-    let trace = match gateway::example_trace(&binding) {
-        Ok(t) => t,
+    let cases = match gateway_cases(keys) {
+        Ok(c) => c,
         Err(e) => {
             out.push(Outcome {
-                name: "gateway: trace".into(),
+                name: "gateway: test cases".into(),
                 result: Err(e),
             });
             return out;
         }
     };
-    let mut corrupt = table.clone();
-    let mid = corrupt.len() / 2;
-    corrupt[mid] ^= 0x04;
-    let cases: [GatewayCase<'_>; 3] = [
-        (
-            "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)",
-            Some(&table),
-            &[
-                "table loaded",
-                "intervened",
-                "stale signal",
-                "outside the winning region",
-                "channel closed",
-            ],
-        ),
-        (
-            "fault: no table → fail-safe commands, forwarding continues",
-            None,
-            &[
-                "no valid shield table (BadMagic)",
-                "replaced by the fail-safe",
-                "channel closed",
-            ],
-        ),
-        (
-            "fault: corrupted table → fail-safe commands, forwarding continues",
-            Some(&corrupt),
-            &[
-                "no valid shield table (BodyCrc)",
-                "replaced by the fail-safe",
-                "channel closed",
-            ],
-        ),
-    ];
-    for (i, (name, bytes, want_log)) in cases.into_iter().enumerate() {
+    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
+    let mut peak_ram = 0u64;
+    for (i, case) in cases.iter().enumerate() {
         let stem = format!("gateway{i}");
-        let result = (|| -> Result<String, String> {
-            let table_path = dir.join(format!("{stem}.table.bin"));
-            if let Some(b) = bytes {
-                write(&table_path, b)?;
-            }
-            let valid = bytes.filter(|b| Table::from_bytes(b).is_ok());
-            let expected = gateway::expected_lines(valid, &table, &trace)?;
-            let run = gateway::run(
-                board,
-                &elf,
-                bytes.map(|_| table_path.as_path()),
-                &trace,
-                dir,
-                &stem,
-            )?;
-            let log_text = run.log.join("\n");
-            if run.status != 0 {
-                return Err(format!(
-                    "gateway exited with {}; log:\n{log_text}",
-                    run.status
-                ));
-            }
-            if run.lines != expected {
-                let first = run
-                    .lines
-                    .iter()
-                    .zip(&expected)
-                    .position(|(a, b)| a != b)
-                    .unwrap_or(run.lines.len().min(expected.len()));
-                return Err(format!(
-                    "emitted frames differ from the host gateway at frame {first} \
-                     (target {} frames, host {}): target {:?}, host {:?}; log:\n{log_text}",
-                    run.lines.len(),
-                    expected.len(),
-                    run.lines.get(first),
-                    expected.get(first)
-                ));
-            }
-            for w in want_log {
-                if !run.log.iter().any(|l| l.contains(w)) {
-                    return Err(format!("defmt log lacks `{w}`:\n{log_text}"));
-                }
-            }
-            if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
-                println!("  defmt log of `{name}`:");
-                for l in &run.log {
-                    println!("    {l}");
-                }
-            }
-            let stack_of = |what: &str| {
-                run.log
-                    .iter()
-                    .find_map(|l| l.split(what).nth(1))
-                    .and_then(|r| r.split(' ').next())
-                    .and_then(|n| n.parse::<u64>().ok())
-                    .ok_or_else(|| format!("no `{what}` in the log:\n{log_text}"))
-            };
-            let boot = stack_of("stack high-water at boot ")?;
-            let service = stack_of("stack high-water in service ")?;
-            let fp = elf::footprint(&elf::read(&elf)?)?;
-            let ram = fp.static_ram + service;
-            let peak = fp.static_ram + boot.max(service);
-            if ram > GATEWAY_RAM_MAX || peak > GATEWAY_PEAK_RAM_CEILING {
-                return Err(format!(
-                    "RAM in service {ram} B (budget {GATEWAY_RAM_MAX}), at boot {peak} B \
-                     (ceiling {GATEWAY_PEAK_RAM_CEILING})"
-                ));
-            }
-            if peak > GATEWAY_RAM_MAX {
-                println!(
-                    "  note: `{name}`: boot peak {peak} B of RAM is above the {GATEWAY_RAM_MAX} B \
-                     target (decoding the binding section; see docs/firmware.md)"
-                );
-            }
-            let stack = service;
-            Ok(format!(
-                "{} frames bit-identical to the host gateway; {} defmt messages decoded; \
-                 RAM in service {ram} B (static {} + stack {stack}), at boot {peak} B",
-                expected.len(),
-                run.log.len(),
-                fp.static_ram
-            ))
-        })();
+        let result = run_gateway_case(board, dir, &elf, &stem, case, &reference, keys);
+        if let Ok((_, ram)) = &result {
+            peak_ram = peak_ram.max(*ram);
+        }
         out.push(Outcome {
-            name: format!("gateway: {name}"),
-            result,
+            name: format!("gateway: {}", case.name),
+            result: result.map(|(detail, _)| detail),
         });
     }
     out.push(Outcome {
         name: "gateway footprint".into(),
-        result: gateway_footprint(&elf),
+        result: gateway_footprint(&elf, peak_ram),
     });
     out
 }
 
-/// The gateway's flash/RAM and the step path's code size, against budgets.
-fn gateway_footprint(elf_path: &Path) -> Result<String, String> {
+/// Runs one gateway case; on success the detail line and the RAM peak
+/// (static RAM plus the larger stack high-water of boot and service).
+fn run_gateway_case(
+    board: Board,
+    dir: &Path,
+    elf: &Path,
+    stem: &str,
+    case: &GatewayCase,
+    reference: &[u8],
+    keys: &gateway::TestKeys,
+) -> Result<(String, u64), String> {
+    let mut paths = [None, None];
+    for (k, slot) in case.slots.iter().enumerate() {
+        if let Some(img) = slot {
+            let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
+            write(&p, img)?;
+            paths[k] = Some(p);
+        }
+    }
+    let (chosen, active, sequence, boot_fault) = gateway::host_boot(&case.slots, &keys.trusted.pk);
+    // The case's own expectation must agree with the host's mirror of the
+    // boot (so neither can drift silently).
+    if (case.boot.1, case.boot.2, case.boot.3) != (boot_fault, active, sequence as u16) {
+        return Err(format!(
+            "the host boots (fault {boot_fault}, slot {active}, sequence {sequence}), \
+             the case expects {:?}",
+            case.boot
+        ));
+    }
+    let expected = gateway::expected_lines(chosen.as_deref(), reference, &case.trace)?;
+    if let Some(t) = &chosen {
+        let decisions = gateway::host_commands(t, &case.trace)?;
+        let fail_safe = Table::from_bytes(t).map_err(|e| e.to_string())?.fail_safe();
+        for &at in &case.fail_safe_at {
+            match decisions.iter().find(|d| d.0 == at) {
+                Some(&(_, action, safe)) if action == fail_safe && !safe => {}
+                other => {
+                    return Err(format!(
+                        "trace frame {at} must get the fail-safe action {fail_safe} \
+                         with a verdict other than safe; the host decided {other:?}"
+                    ))
+                }
+            }
+        }
+    }
+    let run = gateway::run(
+        board,
+        elf,
+        [paths[0].as_deref(), paths[1].as_deref()],
+        &case.trace,
+        dir,
+        stem,
+    )?;
+    let log_text = run.log.join("\n");
+    if run.status != 0 {
+        return Err(format!(
+            "gateway exited with {}; log:\n{log_text}",
+            run.status
+        ));
+    }
+    let (status, bus): (Vec<&String>, Vec<&String>) = run
+        .lines
+        .iter()
+        .partition(|l| gateway::parse_status(l).is_some());
+    let status: Vec<gateway::Status> = status
+        .iter()
+        .filter_map(|l| gateway::parse_status(l))
+        .collect();
+    if bus.len() != expected.len() || bus.iter().zip(&expected).any(|(a, b)| *a != b) {
+        let first = bus
+            .iter()
+            .zip(&expected)
+            .position(|(a, b)| *a != b)
+            .unwrap_or(bus.len().min(expected.len()));
+        return Err(format!(
+            "emitted frames differ from the host gateway at frame {first} \
+             (target {} frames, host {}): target {:?}, host {:?}; log:\n{log_text}",
+            bus.len(),
+            expected.len(),
+            bus.get(first),
+            expected.get(first)
+        ));
+    }
+    // The first frame on the bus is the boot status.
+    let first = run
+        .lines
+        .first()
+        .and_then(|l| gateway::parse_status(l))
+        .ok_or_else(|| {
+            format!(
+                "the first frame is not a status frame: {:?}",
+                run.lines.first()
+            )
+        })?;
+    let (verdict, fault, active, sequence) = case.boot;
+    if (first.verdict, first.fault, first.active, first.sequence)
+        != (verdict, fault, active, sequence)
+        || !first.signed
+    {
+        return Err(format!(
+            "boot status {first:?}, expected verdict {verdict}, fault {fault}, slot {active}, \
+             sequence {sequence}, signatures checked"
+        ));
+    }
+    for f in &case.faults {
+        if !status.iter().any(|s| s.fault == *f) {
+            return Err(format!(
+                "no status frame reports fault {f}; status frames: {status:?}"
+            ));
+        }
+    }
+    let last = status.last().copied().unwrap_or(first);
+    for w in &case.log {
+        if !run.log.iter().any(|l| l.contains(w.as_str())) {
+            return Err(format!("defmt log lacks `{w}`:\n{log_text}"));
+        }
+    }
+    if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
+        println!("  defmt log of `{}`:", case.name);
+        for l in &run.log {
+            println!("    {l}");
+        }
+    }
+    let stack_of = |what: &str| {
+        run.log
+            .iter()
+            .find_map(|l| l.split(what).nth(1))
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse::<u64>().ok())
+            .ok_or_else(|| format!("no `{what}` in the log:\n{log_text}"))
+    };
+    let boot = stack_of("stack high-water at boot ")?;
+    let service = stack_of("stack high-water in service ")?;
+    let fp = elf::footprint(&elf::read(elf)?)?;
+    let ram = fp.static_ram + service;
+    let peak = fp.static_ram + boot.max(service);
+    if peak > GATEWAY_RAM_MAX {
+        return Err(format!(
+            "RAM {peak} B (static {} + stack at boot {boot}, in service {service}) \
+             exceeds the budget of {GATEWAY_RAM_MAX} B",
+            fp.static_ram
+        ));
+    }
+    Ok((
+        format!(
+            "{} frames bit-identical to the host gateway, {} status frames (last: verdict {}, \
+             fault {}, {} interventions); {} defmt messages; RAM in service {ram} B, at boot {peak} B",
+            expected.len(),
+            status.len(),
+            last.verdict,
+            last.fault,
+            last.interventions,
+            run.log.len(),
+        ),
+        peak,
+    ))
+}
+
+/// The gateway's flash/RAM and the step path's code size, against budgets
+/// (`peak_ram`: the largest RAM use measured by the gateway tests).
+fn gateway_footprint(elf_path: &Path, peak_ram: u64) -> Result<String, String> {
     let bytes = elf::read(elf_path)?;
     let fp = elf::footprint(&bytes)?;
     let observe = elf::function(&bytes, "6Shield7observe")?;
     let filter = elf::function(&bytes, "6Shield6filter")?;
     let step = observe.len() + filter.len();
+    let verifier = elf::symbols_size(&bytes, VERIFIER_SYMBOLS)?;
+    let unsigned = fp.flash - verifier.min(fp.flash);
     let summary = format!(
-        "flash {} B (budget {GATEWAY_FLASH_MAX}), static RAM {} B (budget {GATEWAY_RAM_MAX}), \
-         step path {} B (observe {} + filter {}, budget {STEP_CODE_MAX})",
+        "flash {} B with Ed25519 verification ({verifier} B; ceiling \
+         {GATEWAY_SIGNED_FLASH_CEILING}), {unsigned} B without it (budget {GATEWAY_FLASH_MAX}), \
+         RAM {} B peak (static {} + stack; budget {GATEWAY_RAM_MAX}), step path {} B \
+         (observe {} + filter {}, budget {STEP_CODE_MAX})",
         fp.flash,
+        peak_ram,
         fp.static_ram,
         step,
         observe.len(),
         filter.len()
     );
     println!("  gateway size: {summary}");
-    if fp.flash > GATEWAY_FLASH_MAX || fp.static_ram > GATEWAY_RAM_MAX || step > STEP_CODE_MAX {
+    if unsigned > GATEWAY_FLASH_MAX
+        || fp.flash > GATEWAY_SIGNED_FLASH_CEILING
+        || peak_ram > GATEWAY_RAM_MAX
+        || peak_ram == 0
+        || step > STEP_CODE_MAX
+    {
         Err(format!("over budget: {summary}"))
     } else {
         Ok(summary)

@@ -6,18 +6,24 @@
 MEMORY
 {
   /* The firmware image (vector table, code, read-only data). */
-  FLASH  : ORIGIN = 0x00000000, LENGTH = 192K
-  /* The shield table slot. Never written by the firmware; the table is
-   * flashed (on QEMU: loaded) separately, so a new shield needs no rebuild.
-   * QEMU: -device loader,file=shield.bin,addr=0x00030000 */
-  TABLE  : ORIGIN = 0x00030000, LENGTH = 64K
+  FLASH   : ORIGIN = 0x00000000, LENGTH = 192K
+  /* The two shield table slots (A/B updates, `shield_core::slot`): each a
+   * 16-byte slot header and the table. Never written by the firmware; a
+   * table is flashed (on QEMU: loaded) separately, so a new shield needs no
+   * rebuild. The on-target tests of shield-core place a bare table (no slot
+   * header) at the start of slot A.
+   * QEMU: -device loader,file=slot.bin,addr=0x00030000 (A) or 0x00040000 (B) */
+  TABLE_A : ORIGIN = 0x00030000, LENGTH = 64K
+  TABLE_B : ORIGIN = 0x00040000, LENGTH = 64K
   /* Scripts of the on-target tests (qemu-tests only; the gateway ignores it).
-   * QEMU: -device loader,file=script.bin,addr=0x00040000 */
-  SCRIPT : ORIGIN = 0x00040000, LENGTH = 256K
-  RAM    : ORIGIN = 0x20000000, LENGTH = 64K
+   * QEMU: -device loader,file=script.bin,addr=0x00050000 */
+  SCRIPT  : ORIGIN = 0x00050000, LENGTH = 256K
+  RAM     : ORIGIN = 0x20000000, LENGTH = 64K
 }
 
-__shield_table_start = ORIGIN(TABLE);
-__shield_table_end = ORIGIN(TABLE) + LENGTH(TABLE);
+__shield_slot_a_start = ORIGIN(TABLE_A);
+__shield_slot_a_end = ORIGIN(TABLE_A) + LENGTH(TABLE_A);
+__shield_slot_b_start = ORIGIN(TABLE_B);
+__shield_slot_b_end = ORIGIN(TABLE_B) + LENGTH(TABLE_B);
 __test_script_start = ORIGIN(SCRIPT);
 __test_script_end = ORIGIN(SCRIPT) + LENGTH(SCRIPT);

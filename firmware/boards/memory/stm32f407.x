@@ -1,13 +1,19 @@
 /* STM32F407VG: 1 MiB flash in sectors of 16/64/128 KiB, 128 KiB SRAM1+2. */
 MEMORY
 {
-  /* Sectors 0-10: the firmware image. */
-  FLASH : ORIGIN = 0x08000000, LENGTH = 896K
-  /* Sector 11 (128 KiB): the shield table slot, erased and written alone by
-   * `shieldc flash`, so that flashing a table never touches the firmware. */
-  TABLE : ORIGIN = 0x080E0000, LENGTH = 128K
-  RAM   : ORIGIN = 0x20000000, LENGTH = 128K
+  /* Sectors 0-9 (4 x 16 + 64 + 5 x 128 KiB): the firmware image. */
+  FLASH   : ORIGIN = 0x08000000, LENGTH = 768K
+  /* The two shield table slots (A/B updates, `shield_core::slot`), one
+   * 128 KiB sector each: slot A = sector 10, slot B = sector 11. Each is
+   * erased and written alone by `shieldc flash` (the slot that is not
+   * running, table first and slot header last), so that flashing a table
+   * never touches the firmware or the running shield. */
+  TABLE_A : ORIGIN = 0x080C0000, LENGTH = 128K
+  TABLE_B : ORIGIN = 0x080E0000, LENGTH = 128K
+  RAM     : ORIGIN = 0x20000000, LENGTH = 128K
 }
 
-__shield_table_start = ORIGIN(TABLE);
-__shield_table_end = ORIGIN(TABLE) + LENGTH(TABLE);
+__shield_slot_a_start = ORIGIN(TABLE_A);
+__shield_slot_a_end = ORIGIN(TABLE_A) + LENGTH(TABLE_A);
+__shield_slot_b_start = ORIGIN(TABLE_B);
+__shield_slot_b_end = ORIGIN(TABLE_B) + LENGTH(TABLE_B);

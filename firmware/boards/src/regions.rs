@@ -28,11 +28,25 @@ macro_rules! linker_region {
     }};
 }
 
-/// The shield table slot (`TABLE` in `memory.x`): the table, if one was
-/// flashed, followed by erased flash (0xFF on a real part, 0x00 on QEMU).
-/// Load it with `shield_core::Table::from_prefix`.
+/// Table slot A (`TABLE_A` in `memory.x`): a slot header and a table
+/// (`shield_core::slot`), or erased flash (0xFF on a real part, 0x00 on
+/// QEMU). Load it with `shield_core::slot::load`.
+pub fn slot_a() -> &'static [u8] {
+    linker_region!(__shield_slot_a_start, __shield_slot_a_end)
+}
+
+/// Table slot B (`TABLE_B` in `memory.x`), the other half of the A/B pair;
+/// see [`slot_a`].
+pub fn slot_b() -> &'static [u8] {
+    linker_region!(__shield_slot_b_start, __shield_slot_b_end)
+}
+
+/// The region of slot A seen as a bare table, without a slot header: where
+/// the on-target tests of shield-core (`qemu-tests`) place the table they
+/// check. Load it with `shield_core::Table::from_prefix`. The gateway uses
+/// [`slot_a`] and [`slot_b`].
 pub fn table() -> &'static [u8] {
-    linker_region!(__shield_table_start, __shield_table_end)
+    slot_a()
 }
 
 /// The on-target test script slot (`SCRIPT` in the MPS2 `memory.x`).

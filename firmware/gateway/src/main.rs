@@ -5,8 +5,9 @@
 //! keeps the latest observed signals, and on each command frame lets the
 //! shield observe the abstract state and filter the proposed command; the
 //! frame is forwarded unchanged or rewritten to the action the shield
-//! allows. Everything vehicle-specific comes from the table in the `TABLE`
-//! flash region, so a new shield needs no firmware rebuild.
+//! allows. Everything vehicle-specific comes from the table in one of the
+//! two flash slots (`TABLE_A`, `TABLE_B`: [`boot`] runs the valid one with
+//! the highest sequence), so a new shield needs no firmware rebuild.
 //!
 //! * Frames are `embedded-can` frames; the board provides the CAN port
 //!   (SLCAN over the UART on QEMU, bxCAN on the STM32F407).
@@ -16,15 +17,19 @@
 //!   `DelayNs` paces the boot-fault blink.
 //! * Received and outgoing frames wait in `heapless` queues; no heap.
 //! * Logs are `defmt` (semihosting on QEMU, RTT on the board).
-//! * Faults never stop forwarding: without a valid table or binding,
-//!   command frames are replaced by the fail-safe command
-//!   ([`failsafe`]) and all other frames pass; a stale signal makes the
-//!   shield `OutOfModel`, which sends the table's fail-safe action.
+//! * Faults never stop forwarding: without a valid (and, when built with
+//!   `SHIELD_PUBLIC_KEY`, correctly signed) table or binding, command
+//!   frames are replaced by the fail-safe command ([`failsafe`]) and all
+//!   other frames pass; a stale signal, an unknown state or a state outside
+//!   the winning region sends the table's fail-safe action. Every fault is
+//!   logged and reported in the status frame ([`status`]).
 #![no_std]
 #![no_main]
 
 mod board;
+mod boot;
 mod failsafe;
+mod status;
 
 use cortex_m_rt::{entry, exception};
 use defmt::{error, info, warn};
@@ -33,10 +38,12 @@ use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::OutputPin;
 use heapless::Deque;
 use shield_boards::can::CanFrame;
-use shield_core::binding::{BindingError, BindingSpec, Event, Gateway};
+use shield_core::binding::{BindingError, Event, Gateway, NO_STATE};
 use shield_core::{Table, Verdict};
 
+use boot::Boot;
 use failsafe::FailSafe;
+use status::{Fault, Reporter};
 
 /// Frames buffered in each direction.
 const QUEUE: usize = 16;
@@ -47,8 +54,8 @@ pub const INDICATOR_MS: u32 = 50;
 enum Mode<'t, 'a> {
     /// A valid table with a valid binding.
     Shielded(Gateway<'t, 'a>),
-    /// No usable table: the fail-safe of last resort.
-    FailSafe(FailSafe),
+    /// No usable table: the fail-safe of last resort, and why.
+    FailSafe(FailSafe, Fault),
 }
 
 defmt::timestamp!("{=u32:ms}", shield_boards::millis());
@@ -80,18 +87,28 @@ fn main() -> ! {
         core::mem::size_of::<Deque<CanFrame, QUEUE>>()
     );
     // Boot and service are separate, non-inlined functions so that the
-    // temporaries of decoding the table and binding do not stay in the
-    // frame that lives for the whole run (stack high-water: see the log).
-    let loaded = load_table();
-    let mut mode = start(&loaded);
-    // Boot (decoding the binding) and service have different peaks: log
-    // the boot peak, then measure the service loop on its own.
+    // temporaries of checking the slots (the Ed25519 verifier's frame) and
+    // of decoding the binding are never on the stack together, nor with
+    // the service loop (stack high-water: see the log).
+    let boot = boot::boot();
+    run(&mut parts, &boot)
+}
+
+/// Starts the gateway for what the boot found and serves forever. Its own
+/// frame holds the gateway, so that this frame is not on the stack while
+/// `boot` verifies signatures.
+#[inline(never)]
+fn run(parts: &mut board::Parts, boot: &Boot) -> ! {
+    let mut mode = start(boot);
+    let mut reporter = Reporter::new(boot.info);
+    // Boot (verifying, decoding the binding) and service have different
+    // peaks: log the boot peak, then measure the service loop on its own.
     info!(
         "stack high-water at boot {=u32} B",
         shield_boards::stack::high_water()
     );
     shield_boards::stack::paint();
-    if matches!(mode, Mode::FailSafe(_)) {
+    if matches!(mode, Mode::FailSafe(..)) {
         // Three short blinks: visible on a bench without a debugger.
         for _ in 0..3 {
             indicate(&mut parts.led, true);
@@ -100,57 +117,45 @@ fn main() -> ! {
             parts.clock.delay_ms(20);
         }
     }
-    serve(&mut parts, &mut mode)
+    serve(parts, &mut mode, &mut reporter)
 }
 
-/// Validates the table in the `TABLE` region.
+/// The gateway for the table the boot chose, or the fail-safe of last
+/// resort. The binding section is decoded straight into the gateway
+/// (`Gateway::new`), so no second copy of it is on the stack.
 #[inline(never)]
-fn load_table() -> Result<Table<'static>, shield_core::TableError> {
-    Table::from_prefix(shield_boards::regions::table())
-}
-
-/// The gateway for a loaded table, or the fail-safe of last resort.
-#[inline(never)]
-fn start<'t>(loaded: &'t Result<Table<'static>, shield_core::TableError>) -> Mode<'t, 'static> {
-    match loaded {
-        Ok(table) => match decode_binding(table).and_then(|spec| make_gateway(table, spec)) {
-            Ok(gw) => {
-                info!(
-                    "table loaded: {=u32} states, {=u32} actions, fingerprint {=u64:#x}",
-                    table.num_states(),
-                    table.num_actions(),
-                    table.header().fingerprint
-                );
-                Mode::Shielded(gw)
-            }
-            Err(e) => {
-                error!(
-                    "table has no usable binding ({}): fail-safe commands only",
-                    e
-                );
-                Mode::FailSafe(FailSafe::new())
-            }
-        },
+fn start(boot: &Boot) -> Mode<'_, 'static> {
+    let Some((_, _, table)) = &boot.table else {
+        error!(
+            "no valid shield table ({}): fail-safe commands only",
+            boot.fault
+        );
+        return Mode::FailSafe(FailSafe::new(), boot.fault);
+    };
+    match make_gateway(table) {
+        Ok(gw) => {
+            info!(
+                "table loaded: {=u32} states, {=u32} actions, fingerprint {=u64:#x}",
+                table.num_states(),
+                table.num_actions(),
+                table.header().fingerprint
+            );
+            Mode::Shielded(gw)
+        }
         Err(e) => {
-            error!("no valid shield table ({}): fail-safe commands only", e);
-            Mode::FailSafe(FailSafe::new())
+            error!(
+                "table has no usable binding ({}): fail-safe commands only",
+                e
+            );
+            Mode::FailSafe(FailSafe::new(), Fault::BadBinding)
         }
     }
 }
 
-/// The table's binding section, decoded (separate frame: see `main`).
+/// The gateway for `table`'s binding section (separate frame: see `main`).
 #[inline(never)]
-fn decode_binding<'a>(table: &Table<'a>) -> Result<BindingSpec<'a>, BindingError> {
-    BindingSpec::from_bytes(table.body().binding.ok_or(BindingError::Missing)?)
-}
-
-/// The gateway for `spec` (validated against `table`).
-#[inline(never)]
-fn make_gateway<'t, 'a>(
-    table: &'t Table<'a>,
-    spec: BindingSpec<'a>,
-) -> Result<Gateway<'t, 'a>, BindingError> {
-    Gateway::with_binding(table, spec)
+fn make_gateway<'t>(table: &'t Table<'static>) -> Result<Gateway<'t, 'static>, BindingError> {
+    Gateway::new(table)
 }
 
 /// What the service loop remembers between frames for its logs and the
@@ -158,20 +163,36 @@ fn make_gateway<'t, 'a>(
 struct Status {
     /// Until when (ms) the indicator stays lit.
     lit_until: Option<u32>,
-    /// Whether the last command saw fresh signals (logs the transition).
-    was_fresh: bool,
+    /// The verdict byte and fault of the last command frame, for the status
+    /// frame.
+    verdict: u8,
+    /// See `verdict`.
+    fault: Fault,
+    /// Commands replaced so far (interventions, or fail-safe replacements
+    /// without a table).
+    replaced: u32,
+    /// A status frame that did not fit into the outgoing queue yet.
+    pending: Option<CanFrame>,
 }
 
 /// Receives, decides and transmits forever (QEMU: until the host closes
 /// the channel).
 #[inline(never)]
-fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
+fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Reporter) -> ! {
     let mut rx: Deque<CanFrame, QUEUE> = Deque::new();
     let mut tx: Deque<CanFrame, QUEUE> = Deque::new();
     let mut closing = false;
+    let (verdict, fault) = match mode {
+        Mode::Shielded(gw) => (status::verdict_code(gw.shield().verdict()), Fault::None),
+        Mode::FailSafe(_, fault) => (status::NO_SHIELD, *fault),
+    };
     let mut status = Status {
         lit_until: None,
-        was_fresh: true,
+        verdict,
+        fault,
+        replaced: 0,
+        // The first status goes out before any other frame.
+        pending: reporter.due(verdict, fault, 0, parts.clock.now_ms()),
     };
     let mut uptime_us: u64 = 0;
     let mut last_ms = parts.clock.now_ms();
@@ -187,7 +208,7 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
                     if board::is_close(&e) {
                         closing = true;
                     } else {
-                        warn!("receive error: {}", defmt::Debug2Format(&e));
+                        warn!("receive error: {=str}", error_name(&e));
                     }
                 }
             }
@@ -197,10 +218,28 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
         let ms = parts.clock.now_ms();
         uptime_us += ms.wrapping_sub(last_ms) as u64 * 1000;
         last_ms = ms;
-        while !tx.is_full() {
-            let Some(frame) = rx.pop_front() else { break };
-            if let Some(f) = decide(mode, &frame, uptime_us, ms, &mut status) {
-                let _ = tx.push_back(f);
+        // A status frame waiting for room goes first; a new one is due
+        // after a frame that changed the verdict or fault, or periodically.
+        loop {
+            if let Some(s) = status.pending {
+                if tx.push_back(s).is_err() {
+                    break;
+                }
+                status.pending = None;
+            }
+            if tx.is_full() {
+                break;
+            }
+            if let Some(frame) = rx.pop_front() {
+                if let Some(f) = decide(mode, &frame, uptime_us, ms, &mut status) {
+                    let _ = tx.push_back(f);
+                }
+            }
+            status.pending = status
+                .pending
+                .or_else(|| reporter.due(status.verdict, status.fault, status.replaced, ms));
+            if rx.is_empty() && status.pending.is_none() {
+                break;
             }
         }
 
@@ -212,7 +251,7 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
                 }
                 Err(nb::Error::WouldBlock) => break,
                 Err(nb::Error::Other(e)) => {
-                    warn!("transmit error, frame dropped: {}", defmt::Debug2Format(&e));
+                    warn!("transmit error, frame dropped: {=str}", error_name(&e));
                     tx.pop_front();
                 }
             }
@@ -227,14 +266,14 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
         }
         indicate(&mut parts.led, lit);
 
-        if closing && rx.is_empty() && tx.is_empty() {
+        if closing && rx.is_empty() && tx.is_empty() && status.pending.is_none() {
             info!(
                 "stack high-water in service {=u32} B",
                 shield_boards::stack::high_water()
             );
             match mode {
                 Mode::Shielded(gw) => info!("channel closed: {}", gw.stats()),
-                Mode::FailSafe(fs) => {
+                Mode::FailSafe(fs, _) => {
                     info!(
                         "channel closed: {=u32} commands replaced (no table)",
                         fs.replaced
@@ -259,31 +298,47 @@ fn decide(
         Mode::Shielded(gw) => {
             let out = gw.process(frame.inner(), uptime_us);
             if let Event::Command(c) = out.event {
+                let k = gw.shield().table().num_actions();
+                let fault = command_fault(&c, k, status.fault);
                 if c.intervened {
                     status.lit_until = Some(ms.wrapping_add(INDICATOR_MS));
+                    status.replaced = status.replaced.wrapping_add(1);
                     info!(
                         "intervened: proposed {=u8} -> {=u8} ({})",
                         c.proposed, c.action, c.verdict
                     );
                 }
-                if !c.fresh && status.was_fresh {
-                    warn!(
-                        "stale signal: shield out of model, fail-safe {=u8}",
-                        c.action
-                    );
+                if fault != status.fault {
+                    match fault {
+                        Fault::StaleSignal => warn!(
+                            "stale signal: shield out of model, fail-safe {=u8}",
+                            c.action
+                        ),
+                        Fault::UnknownState => warn!(
+                            "unknown state (index {=u32}): shield out of model, fail-safe {=u8}",
+                            c.index, c.action
+                        ),
+                        Fault::OutsideWinningRegion => {
+                            warn!("outside the winning region: fail-safe {=u8}", c.action)
+                        }
+                        Fault::UnreadableCommand => {
+                            warn!("unreadable command frame: fail-safe {=u8}", c.action)
+                        }
+                        Fault::None => info!("back inside the winning region"),
+                        _ => {}
+                    }
                 }
-                if c.fresh && c.verdict == Verdict::Violated {
-                    warn!("outside the winning region: fail-safe {=u8}", c.action);
-                }
-                status.was_fresh = c.fresh;
+                status.verdict = status::verdict_code(c.verdict);
+                status.fault = fault;
             }
             out.frame.map(CanFrame)
         }
-        Mode::FailSafe(fs) => {
+        Mode::FailSafe(fs, _) => {
             let before = fs.replaced;
             let out = fs.process(frame);
             if fs.replaced != before {
                 status.lit_until = Some(ms.wrapping_add(INDICATOR_MS));
+                status.replaced = fs.replaced;
                 warn!(
                     "no table: command frame {=u32} replaced by the fail-safe",
                     fs.replaced
@@ -291,6 +346,47 @@ fn decide(
             }
             out
         }
+    }
+}
+
+/// The fault a command decision reports. `previous` is kept while the
+/// shield stays out of model after a stale signal, an unknown state or a
+/// violation (the verdict is latched; the fault says why).
+fn command_fault(c: &shield_core::binding::CommandEvent, k: u32, previous: Fault) -> Fault {
+    if !c.fresh {
+        Fault::StaleSignal
+    } else if c.state == NO_STATE {
+        Fault::UnknownState
+    } else if c.proposed as u32 >= k {
+        Fault::UnreadableCommand
+    } else {
+        match c.verdict {
+            Verdict::Safe => Fault::None,
+            Verdict::Violated => Fault::OutsideWinningRegion,
+            // Out of model with a valid state: a product state unreachable
+            // at compile time. After a stale signal, an unknown state or a
+            // violation (the DFA moved into states the model never reaches
+            // with this observation), the cause stays the reported fault.
+            _ => match previous {
+                Fault::StaleSignal | Fault::UnknownState | Fault::OutsideWinningRegion => previous,
+                _ => Fault::UnknownState,
+            },
+        }
+    }
+}
+
+/// A port error's kind, for the log (without `core::fmt`, which would
+/// cost kilobytes of flash).
+fn error_name(e: &impl embedded_can::Error) -> &'static str {
+    use embedded_can::ErrorKind as K;
+    match e.kind() {
+        K::Overrun => "overrun",
+        K::Bit => "bit error",
+        K::Stuff => "stuff error",
+        K::Crc => "CRC error",
+        K::Form => "form error",
+        K::Acknowledge => "no acknowledge",
+        _ => "other",
     }
 }
 

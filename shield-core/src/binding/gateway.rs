@@ -138,16 +138,26 @@ pub struct Gateway<'t, 'a> {
 }
 
 impl<'t, 'a> Gateway<'t, 'a> {
-    /// A gateway for the binding section stored in `table`.
+    /// A gateway for the binding section stored in `table`, decoded
+    /// straight into the gateway ([`BindingSpec::decode_in_place`]) and
+    /// validated against `table`.
     pub fn new(table: &'t Table<'a>) -> Result<Self, BindingError> {
         let bytes = table.body().binding.ok_or(BindingError::Missing)?;
-        Self::with_binding(table, BindingSpec::from_bytes(bytes)?)
+        let mut gw = Self::unchecked(table, BindingSpec::empty());
+        gw.spec.decode_in_place(bytes)?;
+        gw.spec.validate(table)?;
+        Ok(gw)
     }
 
     /// A gateway for `spec` (validated here against `table`).
     pub fn with_binding(table: &'t Table<'a>, spec: BindingSpec<'a>) -> Result<Self, BindingError> {
         spec.validate(table)?;
-        Ok(Gateway {
+        Ok(Self::unchecked(table, spec))
+    }
+
+    /// The gateway's initial state around `spec`, not yet validated.
+    fn unchecked(table: &'t Table<'a>, spec: BindingSpec<'a>) -> Self {
+        Gateway {
             spec,
             shield: Shield::new(table),
             values: [0; MAX_SIGNALS],
@@ -157,7 +167,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
             stale_episode: false,
             counter: 0,
             stats: Stats::default(),
-        })
+        }
     }
 
     /// The binding.

@@ -30,6 +30,7 @@
 //! [`MAX_VALUATIONS`] valuations, 32 actions.
 
 mod checksum;
+mod decode;
 mod error;
 #[cfg(feature = "std")]
 mod example;

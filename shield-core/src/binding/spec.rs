@@ -7,7 +7,9 @@
 //! path never reads out of range. Fixed-size descriptors are decoded into
 //! `heapless` vectors (RAM, bounded by the capacities below); the arrays
 //! whose size depends on the model (thresholds, representative values, the
-//! state map) stay borrowed from the table bytes (flash).
+//! state map) stay borrowed from the table bytes (flash). The decoder
+//! (`decode.rs`) writes straight into an existing spec, so decoding needs
+//! no second copy of it on the stack.
 
 use serde::{Deserialize, Serialize};
 
@@ -217,15 +219,13 @@ pub(crate) fn i64_at(bytes: &[u8], i: usize) -> i64 {
 impl<'a> BindingSpec<'a> {
     /// Decodes the section (the whole of `bytes`). Does not validate: call
     /// [`validate`](BindingSpec::validate).
+    ///
+    /// The bytes are the postcard encoding the host writes with serde; the
+    /// target-friendly decoder [`decode_in_place`](BindingSpec::decode_in_place)
+    /// reads them (tests prove it agrees with serde's).
     pub fn from_bytes(bytes: &'a [u8]) -> Result<BindingSpec<'a>, BindingError> {
-        let (spec, rest): (BindingSpec<'a>, &[u8]) =
-            postcard::take_from_bytes(bytes).map_err(|_| BindingError::Malformed)?;
-        if !rest.is_empty() {
-            return Err(BindingError::Malformed);
-        }
-        if spec.version != BINDING_VERSION {
-            return Err(BindingError::UnsupportedVersion(spec.version));
-        }
+        let mut spec = BindingSpec::empty();
+        spec.decode_in_place(bytes)?;
         Ok(spec)
     }
 

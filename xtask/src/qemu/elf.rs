@@ -54,6 +54,26 @@ pub fn function(elf: &[u8], needle: &str) -> Result<Range, String> {
     }
 }
 
+/// The total size of the function and data symbols whose (mangled) name
+/// contains any of `needles`: what one library contributes to the image.
+pub fn symbols_size(elf: &[u8], needles: &[&str]) -> Result<u64, String> {
+    let file = object::File::parse(elf).map_err(|e| format!("not an ELF file: {e}"))?;
+    Ok(file
+        .symbols()
+        .filter(|s| {
+            matches!(
+                s.kind(),
+                object::SymbolKind::Text | object::SymbolKind::Data
+            )
+        })
+        .filter(|s| {
+            s.name()
+                .is_ok_and(|n| needles.iter().any(|k| n.contains(k)))
+        })
+        .map(|s| s.size())
+        .sum())
+}
+
 /// Flash and RAM taken by a firmware image.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Footprint {

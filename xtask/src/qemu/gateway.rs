@@ -7,9 +7,16 @@
 //! to a file (second `-serial file:...`); the host decodes it with
 //! `defmt-decoder` and the ELF's string table.
 //!
-//! Every frame the firmware emits is compared bit for bit with what
+//! Every frame the firmware emits (except its own status frames, checked
+//! separately) is compared bit for bit with what
 //! `shield_core::binding::Gateway` — the code `shieldc simulate` runs —
 //! emits on the host for the same frames, time stamps and table.
+//!
+//! The gateway under test is built with a test public key
+//! ([`TestKeys`]); its tables are signed, placed in slot images
+//! (`shield_core::slot`) and loaded into slot A and/or B. The host mirrors
+//! the firmware's boot ([`host_boot`]: load both slots, verify, choose) to
+//! know which table, if any, the firmware must run.
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -17,12 +24,157 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use shield_core::binding::{BindingSpec, Frame, Gateway, Layout};
-use shield_core::slcan;
-use shield_core::Table;
+use ed25519_compact::{KeyPair, Seed};
+use shield_core::binding::{BindingSpec, Event, Frame, Gateway, Layout, NO_STATE};
+use shield_core::slot::{self, SlotError, SlotId};
+use shield_core::{slcan, Table, TableError};
 
 use super::tables::Rng;
-use super::{Board, TABLE_ADDR};
+use super::{Board, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
+
+/// Identifier of the gateway's status frame (`firmware/gateway/src/status.rs`).
+pub const STATUS_ID: u32 = 0x6F5;
+
+/// The key pairs of the tests: the one the gateway is built with, and
+/// another one whose signatures it must reject. Fixed seeds: test keys,
+/// reproducible, never used for anything else.
+pub struct TestKeys {
+    /// The gateway's key.
+    pub trusted: KeyPair,
+    /// A key the gateway does not know.
+    pub other: KeyPair,
+}
+
+impl TestKeys {
+    /// The two test key pairs.
+    pub fn new() -> Self {
+        TestKeys {
+            trusted: KeyPair::from_seed(Seed::new([0x5e; 32])),
+            other: KeyPair::from_seed(Seed::new([0xa7; 32])),
+        }
+    }
+
+    /// Writes the trusted public key as a `shieldc keygen` public key file
+    /// (what `SHIELD_PUBLIC_KEY` names when the gateway is built).
+    pub fn write_public(&self, path: &Path) -> Result<(), String> {
+        let hex: String = self.trusted.pk.iter().map(|b| format!("{b:02x}")).collect();
+        std::fs::write(path, format!("shield-ed25519-public {hex}\n"))
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+}
+
+/// `table` signed with `pair` (what `shieldc compile --sign` writes).
+pub fn sign(table: &[u8], pair: &KeyPair) -> Result<Vec<u8>, String> {
+    let payload = shield_core::writer::signing_payload(table).map_err(|e| e.to_string())?;
+    let signature = pair.sk.sign(&payload, None);
+    let mut out = payload;
+    out.extend_from_slice(signature.as_ref());
+    Table::from_bytes_signed(&out, &pair.pk).map_err(|e| format!("signed test table: {e}"))?;
+    Ok(out)
+}
+
+/// What the QEMU board presents in a slot region holding `image`: the
+/// image, then zeroed memory (QEMU's RAM-backed "flash").
+pub fn region(image: &[u8]) -> Vec<u8> {
+    let mut r = image.to_vec();
+    r.resize(TABLE_LEN.max(image.len()), 0);
+    r
+}
+
+/// The firmware's boot, on the host: both slots loaded and verified with
+/// `public_key`, the valid one with the highest sequence chosen. Returns
+/// the chosen table's bytes (None: no usable table), the active slot
+/// (0 none, 1 A, 2 B) and its sequence, and the fault code the firmware
+/// reports at boot (0 none, 1 no table, 2 corrupt, 3 bad signature).
+pub fn host_boot(
+    slots: &[Option<Vec<u8>>; 2],
+    public_key: &[u8; 32],
+) -> (Option<Vec<u8>>, u8, u32, u8) {
+    let regions: Vec<Vec<u8>> = slots
+        .iter()
+        .map(|s| region(s.as_deref().unwrap_or(&[])))
+        .collect();
+    fn load<'a>(r: &'a [u8], key: &[u8; 32]) -> Result<(slot::SlotHeader, Table<'a>), SlotError> {
+        let (h, t) = slot::load(r)?;
+        t.verify_signature(key).map_err(SlotError::Table)?;
+        Ok((h, t))
+    }
+    let (a, b) = (load(&regions[0], public_key), load(&regions[1], public_key));
+    let kind = |r: &Result<_, SlotError>| match r {
+        Ok(_) => 0,
+        Err(SlotError::Empty) => 1,
+        Err(SlotError::Table(TableError::Unsigned | TableError::BadSignature)) => 3,
+        Err(_) => 2,
+    };
+    let (ka, kb) = (kind(&a), kind(&b));
+    // Keep only the chosen slot and header (the tables borrow `regions`).
+    let chosen = slot::choose(a, b).map(|(id, h, _)| (id, h));
+    match chosen {
+        Some((id, h)) => {
+            let start = match id {
+                SlotId::A => &regions[0],
+                SlotId::B => &regions[1],
+            };
+            let end = slot::SLOT_HEADER_LEN + h.table_len as usize;
+            let table = start[slot::SLOT_HEADER_LEN..end].to_vec();
+            let active = if id == SlotId::A { 1 } else { 2 };
+            (Some(table), active, h.sequence, 0)
+        }
+        None => {
+            let fault = if ka == 3 || kb == 3 {
+                3
+            } else if ka == 2 || kb == 2 {
+                2
+            } else {
+                1
+            };
+            (None, 0, 0, fault)
+        }
+    }
+}
+
+/// A decoded status frame (layout in `firmware/gateway/src/status.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Status {
+    /// 0 safe, 1 violated, 2 out of model, 3 no shield.
+    pub verdict: u8,
+    /// The fault code.
+    pub fault: u8,
+    /// Slot A state (0 valid, 1 empty, 2 corrupt, 3 signature rejected).
+    pub slot_a: u8,
+    /// Slot B state.
+    pub slot_b: u8,
+    /// Active slot: 0 none, 1 A, 2 B.
+    pub active: u8,
+    /// Signatures are checked.
+    pub signed: bool,
+    /// Low 16 bits of the active slot's sequence.
+    pub sequence: u16,
+    /// Interventions so far.
+    pub interventions: u16,
+}
+
+/// The status frame in an SLCAN line, if it is one.
+pub fn parse_status(line: &str) -> Option<Status> {
+    let rest = line.strip_prefix(&format!("t{STATUS_ID:03X}8"))?;
+    if rest.len() != 16 {
+        return None;
+    }
+    let b: Vec<u8> = (0..8)
+        .map(|i| u8::from_str_radix(&rest[2 * i..2 * i + 2], 16))
+        .collect::<Result<_, _>>()
+        .ok()?;
+    Some(Status {
+        verdict: b[0],
+        fault: b[1],
+        slot_a: b[2] & 0xF,
+        slot_b: b[2] >> 4,
+        active: b[3] & 3,
+        signed: b[3] & 0x80 != 0,
+        sequence: u16::from_le_bytes([b[4], b[5]]),
+        interventions: u16::from_le_bytes([b[6], b[7]]),
+    })
+}
 
 /// One frame of a trace, sent after `pause_ms` of silence.
 #[derive(Debug, Clone, Copy)]
@@ -49,11 +201,28 @@ const STALE_PAUSE_MS: u64 = 3_000;
 /// The example table of `shield_core::binding::example` with every signal
 /// timeout set to [`TEST_TIMEOUT_US`]: (table, binding section).
 pub fn test_table() -> Result<(Vec<u8>, Vec<u8>), String> {
+    test_table_with(&[])
+}
+
+/// The test table whose speed valuation 1 (20..50 km/h) is no state of the
+/// model: its binding has the state map `[0, NO_STATE, 2]`, so a medium
+/// speed makes the shield out of model (the unknown-state fault).
+pub fn unknown_state_table() -> Result<Vec<u8>, String> {
+    let map: Vec<u8> = [0u32, NO_STATE, 2]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    Ok(test_table_with(&map)?.0)
+}
+
+/// [`test_table`] with the binding's state map set to `state_map`.
+fn test_table_with(state_map: &[u8]) -> Result<(Vec<u8>, Vec<u8>), String> {
     let (table, binding) = shield_core::binding::example();
     let mut spec = BindingSpec::from_bytes(&binding).map_err(|e| e.to_string())?;
     for s in spec.signals.iter_mut() {
         s.timeout_us = TEST_TIMEOUT_US;
     }
+    spec.state_map = state_map;
     let binding = postcard::to_stdvec(&spec).map_err(|e| e.to_string())?;
     let bytes = {
         let parsed = Table::from_bytes(&table).map_err(|e| e.to_string())?;
@@ -136,6 +305,86 @@ pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     Ok(t)
 }
 
+/// A short trace without long pauses, for the table fault cases: commands
+/// before and after observations at every speed, an unknown frame.
+pub fn short_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
+    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+    let f = Frames { spec };
+    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let mut t = vec![step(1, f.command(1000)?)];
+    for (speed, cmd) in [(500, 1000), (1500, -200), (3000, 1000), (500, 0)] {
+        t.push(step(1, f.speed(speed, false)?));
+        t.push(step(1, f.command(cmd)?));
+        t.push(step(
+            1,
+            Frame::new(0x123, false, &[1, 2, 3]).ok_or("frame")?,
+        ));
+    }
+    Ok(t)
+}
+
+/// Slow speed and fresh commands, then a pause that makes the speed signal
+/// stale, then commands (the stale-signal fault).
+pub fn stale_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
+    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+    let f = Frames { spec };
+    let step = |pause_ms, frame| Step { pause_ms, frame };
+    Ok(vec![
+        step(1, f.speed(500, false)?),
+        step(1, f.command(1000)?),              // accel allowed when slow
+        step(STALE_PAUSE_MS, f.command(1000)?), // stale: fail-safe
+        step(1, f.speed(500, false)?),
+        step(1, f.command(1000)?), // still out of model (latched)
+    ])
+}
+
+/// A medium speed (no state of [`unknown_state_table`]) then commands (the
+/// unknown-state fault), after a slow phase.
+pub fn unknown_state_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
+    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+    let f = Frames { spec };
+    let step = |pause_ms, frame| Step { pause_ms, frame };
+    Ok(vec![
+        step(1, f.speed(500, false)?),
+        step(1, f.command(1000)?),
+        step(1, f.speed(3000, false)?), // valuation 1: not a model state
+        step(1, f.command(1000)?),
+        step(1, f.command(0)?),
+    ])
+}
+
+/// Slow, then fast (outside the winning region: `G !fast` violated), then
+/// slow again (the violation is remembered: still fail-safe).
+pub fn violation_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
+    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+    let f = Frames { spec };
+    let step = |pause_ms, frame| Step { pause_ms, frame };
+    Ok(vec![
+        step(1, f.speed(500, false)?),
+        step(1, f.command(1000)?),
+        step(1, f.speed(6000, false)?), // 60 km/h
+        step(1, f.command(1000)?),
+        step(1, f.speed(500, false)?),
+        step(1, f.command(1000)?),
+    ])
+}
+
+/// The host gateway's decisions on the command frames of `trace`: for each,
+/// (index in the trace, emitted action, verdict is safe).
+pub fn host_commands(table: &[u8], trace: &[Step]) -> Result<Vec<(usize, u8, bool)>, String> {
+    let table = Table::from_bytes(table).map_err(|e| e.to_string())?;
+    let mut gw = Gateway::new(&table).map_err(|e| e.to_string())?;
+    let mut now_us = 0u64;
+    let mut out = Vec::new();
+    for (i, s) in trace.iter().enumerate() {
+        now_us += s.pause_ms * 1000;
+        if let Event::Command(c) = gw.process(&s.frame, now_us).event {
+            out.push((i, c.action, c.verdict == shield_core::Verdict::Safe));
+        }
+    }
+    Ok(out)
+}
+
 /// The SLCAN lines the host's gateway emits for `trace` (None: no valid
 /// table, so the fail-safe of last resort: command frames replaced by the
 /// fail-safe command, which is what the table's gateway sends before its
@@ -197,12 +446,13 @@ pub struct Run {
     pub status: i32,
 }
 
-/// Runs the gateway `elf` on `board` with `table` in its slot (None: empty
-/// slot), feeding `trace` over the simulated bus and closing with `C`.
+/// Runs the gateway `elf` on `board` with the slot images `slots` (A, B;
+/// None: empty slot) loaded, feeding `trace` over the simulated bus and
+/// closing with `C`.
 pub fn run(
     board: Board,
     elf: &Path,
-    table: Option<&Path>,
+    slots: [Option<&Path>; 2],
     trace: &[Step],
     dir: &Path,
     stem: &str,
@@ -231,11 +481,13 @@ pub fn run(
         .args(["-semihosting-config", "enable=on,target=native"])
         .arg("-kernel")
         .arg(elf);
-    if let Some(t) = table {
-        cmd.arg("-device").arg(format!(
-            "loader,file={},addr={TABLE_ADDR:#x},force-raw=on",
-            t.display()
-        ));
+    for (file, addr) in slots.iter().zip([TABLE_ADDR, SLOT_B_ADDR]) {
+        if let Some(f) = file {
+            cmd.arg("-device").arg(format!(
+                "loader,file={},addr={addr:#x},force-raw=on",
+                f.display()
+            ));
+        }
     }
     let mut child = cmd
         .stdin(Stdio::null())

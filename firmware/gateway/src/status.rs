@@ -1,0 +1,156 @@
+//! The status CAN frame: what the gateway is doing, for a supervisor on the
+//! bus (a dashboard, a data logger, the vehicle's diagnostic ECU).
+//!
+//! Standard identifier [`STATUS_ID`], 8 data bytes, little-endian:
+//!
+//! | byte | field |
+//! |-----:|-------|
+//! | 0 | verdict: 0 safe, 1 violated (outside the winning region), 2 out of model, 3 no shield (no usable table) |
+//! | 1 | fault code ([`Fault`]), 0 = none |
+//! | 2 | bits 0-3: slot A, bits 4-7: slot B ([`SlotState`]) |
+//! | 3 | bits 0-1: active slot (0 none, 1 A, 2 B); bit 7: table signatures are checked |
+//! | 4-5 | sequence number of the active slot, low 16 bits (0 without a table) |
+//! | 6-7 | interventions so far (commands replaced), wrapping |
+//!
+//! It is sent once at boot before any other frame, after every command
+//! frame whose verdict or fault differs from the last status sent, and
+//! every [`STATUS_PERIOD_MS`] otherwise. `docs/firmware.md` has the same
+//! table; the QEMU tests decode it.
+
+use shield_boards::can::CanFrame;
+use shield_core::binding::Frame;
+use shield_core::Verdict;
+
+/// Identifier of the status frame (standard id). Pick one that is free on
+/// your bus; it must not be the id of a message of the binding.
+pub const STATUS_ID: u32 = 0x6F5;
+/// The status frame goes out at least this often (milliseconds).
+pub const STATUS_PERIOD_MS: u32 = 1000;
+
+/// Why the gateway is not simply forwarding the controller's commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, defmt::Format)]
+#[repr(u8)]
+pub enum Fault {
+    /// Shielded, inside the winning region.
+    None = 0,
+    /// Neither slot holds a table (both erased).
+    NoTable = 1,
+    /// No slot holds a valid table, and at least one was corrupt (damaged
+    /// slot header, torn or corrupted table).
+    CorruptTable = 2,
+    /// No slot holds a valid table, and at least one table was unsigned or
+    /// its signature did not verify with the built-in public key.
+    BadSignature = 3,
+    /// The chosen table has no usable binding section.
+    BadBinding = 4,
+    /// An observed signal is stale or was never received: the shield is out
+    /// of model and the table's fail-safe action goes out.
+    StaleSignal = 5,
+    /// The signals map to a valuation that is no state of the model (or a
+    /// product state unreachable at compile time): out of model.
+    UnknownState = 6,
+    /// The state is outside the winning region (the model was violated, or a
+    /// bad prefix was read): the table's fail-safe action goes out.
+    OutsideWinningRegion = 7,
+    /// The command frame itself could not be read (short, wrong checksum):
+    /// the fail-safe action goes out.
+    UnreadableCommand = 8,
+}
+
+/// What the boot found in a slot (a nibble of byte 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, defmt::Format)]
+#[repr(u8)]
+pub enum SlotState {
+    /// A valid (and, if required, correctly signed) table.
+    Valid = 0,
+    /// Erased.
+    Empty = 1,
+    /// A damaged slot header or a torn or corrupted table.
+    Corrupt = 2,
+    /// Unsigned, or the signature does not verify.
+    SignatureRejected = 3,
+}
+
+/// Byte 0 for a verdict of the shield.
+pub fn verdict_code(v: Verdict) -> u8 {
+    match v {
+        Verdict::Safe => 0,
+        Verdict::Violated => 1,
+        _ => 2,
+    }
+}
+
+/// Byte 0 when there is no shield.
+pub const NO_SHIELD: u8 = 3;
+
+/// The parts of the status that change only at boot.
+#[derive(Debug, Clone, Copy)]
+pub struct BootInfo {
+    /// Slot A and slot B.
+    pub slots: [SlotState; 2],
+    /// 0 none, 1 A, 2 B.
+    pub active: u8,
+    /// Whether signatures are checked (built with a public key).
+    pub signatures_checked: bool,
+    /// Sequence number of the active slot (0: none).
+    pub sequence: u32,
+}
+
+/// Decides when a status frame goes out and builds it.
+pub struct Reporter {
+    boot: BootInfo,
+    /// The (verdict, fault) of the last status sent; `None` before the first.
+    last: Option<(u8, Fault)>,
+    /// When (ms) the last status went out.
+    sent_at: u32,
+}
+
+impl Reporter {
+    /// A reporter for what the boot found.
+    pub fn new(boot: BootInfo) -> Self {
+        Reporter {
+            boot,
+            last: None,
+            sent_at: 0,
+        }
+    }
+
+    /// The status frame for `verdict`, `fault` and `interventions` if one is
+    /// due at `ms`: the first one, a change, or the period elapsed.
+    pub fn due(
+        &mut self,
+        verdict: u8,
+        fault: Fault,
+        interventions: u32,
+        ms: u32,
+    ) -> Option<CanFrame> {
+        let changed = self.last != Some((verdict, fault));
+        let periodic = ms.wrapping_sub(self.sent_at) >= STATUS_PERIOD_MS;
+        if !changed && !periodic {
+            return None;
+        }
+        self.last = Some((verdict, fault));
+        self.sent_at = ms;
+        self.frame(verdict, fault, interventions)
+    }
+
+    /// The status frame (see the module documentation for the layout);
+    /// `None` cannot happen (a standard id and 8 bytes always make a frame)
+    /// but is passed on rather than panicking.
+    pub fn frame(&self, verdict: u8, fault: Fault, interventions: u32) -> Option<CanFrame> {
+        let b = &self.boot;
+        let seq = (b.sequence as u16).to_le_bytes();
+        let iv = (interventions as u16).to_le_bytes();
+        let data = [
+            verdict,
+            fault as u8,
+            (b.slots[0] as u8) | (b.slots[1] as u8) << 4,
+            (b.active & 3) | (b.signatures_checked as u8) << 7,
+            seq[0],
+            seq[1],
+            iv[0],
+            iv[1],
+        ];
+        Frame::new(STATUS_ID, false, &data).map(CanFrame)
+    }
+}
