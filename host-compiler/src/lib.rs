@@ -10,6 +10,7 @@ pub mod binding;
 pub mod candump;
 pub mod emit;
 pub mod fingerprint;
+pub mod flash;
 pub mod ltl;
 pub mod model;
 pub mod multi;
