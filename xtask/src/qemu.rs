@@ -7,13 +7,20 @@
 //!    shapes and corrupted images), and for each valid one a script whose
 //!    expected results the host computes with its own shield-core;
 //! 3. runs `shield-check` once per table, the table placed in the board's
-//!    `TABLE` flash region and the script in `SCRIPT` by `-device loader`,
+//!    slot A flash region and the script in `SCRIPT` by `-device loader`,
 //!    and checks that the target loaded (or rejected) the table as the host
 //!    did and reproduced every result;
 //! 4. runs `step-count` under an instruction trace and checks that every
 //!    call of `Shield::observe` and of `Shield::filter` executes the same
 //!    number of instructions (constant time), printing the counts;
-//! 5. prints the firmware's flash and RAM footprint.
+//! 5. prints the firmware's flash and RAM footprint;
+//! 6. runs the gateway (built with a test public key) on the simulated CAN
+//!    bus: the end-to-end trace, A/B slot selection (a torn newer slot, a
+//!    newer valid slot, a newer slot signed with another key), every fault
+//!    case (no table, corrupt, unsigned, foreign key, stale signal, unknown
+//!    state, outside the winning region) and tables with single bytes
+//!    changed, comparing every emitted frame with the host gateway, and
+//!    checking the status frames, the defmt log and the RAM/flash budgets.
 //!
 //! It prints `N passed, N failed` per board and in total, and fails when
 //! any test failed.
@@ -209,7 +216,7 @@ fn build_tests(board: Board, key_file: &Path) -> Result<(), String> {
 /// One table the tests load.
 struct Case {
     name: String,
-    /// The bytes placed at the start of the `TABLE` region.
+    /// The bytes placed at the start of the slot A region.
     table: Vec<u8>,
     /// The script for `shield-check` (valid tables only).
     script: Option<(Vec<u8>, u32)>,
@@ -307,7 +314,9 @@ fn cases() -> Result<Vec<Case>, String> {
     }
     for (i, (name, table, count_steps)) in valid.iter().enumerate() {
         if table.len() > TABLE_LEN {
-            return Err(format!("test table `{name}` does not fit the TABLE region"));
+            return Err(format!(
+                "test table `{name}` does not fit the slot A region"
+            ));
         }
         let parsed = Table::from_bytes(table).map_err(|e| format!("{name}: {e}"))?;
         let script = script::build(&parsed, 0xabc + i as u64, max_steps.min(12_000));
@@ -565,13 +574,24 @@ struct GatewayCase {
 
 /// Fault codes of the status frame (`firmware/gateway/src/status.rs`).
 mod fault {
+    /// Shielded, no fault.
     pub const NONE: u8 = 0;
+    /// Both slots erased.
     pub const NO_TABLE: u8 = 1;
+    /// No valid slot, one corrupt.
     pub const CORRUPT: u8 = 2;
+    /// No valid slot, one unsigned or badly signed.
     pub const BAD_SIGNATURE: u8 = 3;
+    /// The chosen table has no usable binding.
+    pub const BAD_BINDING: u8 = 4;
+    /// A signal is stale or missing.
     pub const STALE: u8 = 5;
+    /// The valuation is no model state (or an unreachable product state).
     pub const UNKNOWN_STATE: u8 = 6;
+    /// Outside the winning region.
     pub const OUTSIDE: u8 = 7;
+    /// The command frame could not be read.
+    pub const UNREADABLE: u8 = 8;
 }
 
 /// Verdict byte of the status frame without a shield.
@@ -588,6 +608,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
     let table = gateway::sign(&unsigned, &keys.trusted)?;
     let foreign = gateway::sign(&unsigned, &keys.other)?;
     let unknown = gateway::sign(&gateway::unknown_state_table()?, &keys.trusted)?;
+    let no_binding = gateway::sign(&shield_core::example_table(), &keys.trusted)?;
     let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
     let short = gateway::short_trace(&binding)?;
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
@@ -694,6 +715,24 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
                 "slot A rejected: Table(BadSignature)",
                 "no valid shield table (BadSignature)",
             ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: signed table without a binding section → fail-safe commands".into(),
+            slots: [image(1, &no_binding), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, BAD_BINDING, 1, 1),
+            faults: vec![BAD_BINDING],
+            log: s(&["table has no usable binding (Missing)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            name: "fault: unreadable command frame (wrong checksum) → not an action".into(),
+            slots: [image(1, &table), None],
+            trace: gateway::unreadable_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, UNREADABLE],
+            log: s(&["unreadable command frame"]),
             fail_safe_at: vec![],
         },
         GatewayCase {
@@ -848,7 +887,19 @@ fn run_gateway_case(
             paths[k] = Some(p);
         }
     }
-    let (chosen, active, sequence, boot_fault) = gateway::host_boot(&case.slots, &keys.trusted.pk);
+    let (mut chosen, active, sequence, mut boot_fault) =
+        gateway::host_boot(&case.slots, &keys.trusted.pk);
+    // A chosen table without a usable binding: the firmware runs the
+    // built-in fail-safe.
+    let unusable = chosen.as_deref().is_some_and(|t| {
+        Table::from_bytes(t).map_or(true, |table| {
+            shield_core::binding::Gateway::new(&table).is_err()
+        })
+    });
+    if unusable {
+        chosen = None;
+        boot_fault = fault::BAD_BINDING;
+    }
     // The case's own expectation must agree with the host's mirror of the
     // boot (so neither can drift silently).
     if (case.boot.1, case.boot.2, case.boot.3) != (boot_fault, active, sequence as u16) {

@@ -9,8 +9,8 @@
 //! | `mps2-an385` | ARM MPS2 + AN385 (QEMU)    | Cortex-M3   | `thumbv7m-none-eabi`     |
 //! | `stm32f407`  | STM32F407 with bxCAN1      | Cortex-M4F  | `thumbv7em-none-eabihf`  |
 //!
-//! Every board provides the same things to the firmware: the flash slot of
-//! the shield table ([`regions::table`]), a monotonic millisecond clock with
+//! Every board provides the same things to the firmware: the two flash
+//! slots of the shield table ([`regions::slot_a`], [`regions::slot_b`]), a monotonic millisecond clock with
 //! an `embedded-hal` 1.0 `DelayNs` (MPS2: the FPGA counter; STM32: SysTick), an `OutputPin` for the intervention
 //! indicator, and a CAN port of `embedded-can` frames (on the QEMU boards:
 //! SLCAN over the CMSDK UART; on the STM32: bxCAN).

@@ -3,7 +3,8 @@
 //! `cargo xtask qemu` generates tables and *scripts* on the host with
 //! `shield_core::writer` and runs the same shield-core code there to record
 //! the expected result of every step. QEMU's `-device loader` places the
-//! table in the board's `TABLE` flash region and the script in `SCRIPT`; the
+//! bare table at the start of the board's slot A region (`TABLE_A`) and the
+//! script in `SCRIPT`; the
 //! `shield-check` binary replays the script on the target and compares each
 //! result. Output goes to the host through semihosting, as plain text lines
 //! that the xtask parses.

@@ -282,7 +282,7 @@ impl<'a> BindingSpec<'a> {
         for s in &self.signals {
             signal_ok(s.message, &s.layout)?;
         }
-        if self.thresholds.len() % 8 != 0 || self.thresholds.len() / 8 > MAX_THRESHOLDS {
+        if !self.thresholds.len().is_multiple_of(8) || self.thresholds.len() / 8 > MAX_THRESHOLDS {
             return Err(E::BadDimensions);
         }
         let nthr = self.thresholds.len() / 8;

@@ -272,6 +272,12 @@ impl Frames<'_> {
         let c = &self.spec.command;
         self.message(c.message as usize, c.layout, raw, false)
     }
+
+    /// A command frame whose checksum does not match.
+    fn bad_command(&self, raw: i64) -> Result<Frame, String> {
+        let c = &self.spec.command;
+        self.message(c.message as usize, c.layout, raw, true)
+    }
 }
 
 /// The trace of the end-to-end test over the example binding: a command
@@ -350,6 +356,20 @@ pub fn unknown_state_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
         step(1, f.speed(3000, false)?), // valuation 1: not a model state
         step(1, f.command(1000)?),
         step(1, f.command(0)?),
+    ])
+}
+
+/// A command frame with a wrong checksum between good ones (the
+/// unreadable-command fault: the proposal is not an action).
+pub fn unreadable_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
+    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+    let f = Frames { spec };
+    let step = |pause_ms, frame| Step { pause_ms, frame };
+    Ok(vec![
+        step(1, f.speed(500, false)?),
+        step(1, f.command(1000)?),
+        step(1, f.bad_command(1000)?),
+        step(1, f.command(1000)?),
     ])
 }
 

@@ -1,4 +1,4 @@
-//! Replays a host-generated script against the table in the `TABLE` region
+//! Replays a host-generated script against the table in the slot A region
 //! and checks every result against the host's.
 //!
 //! Output (semihosting, one line each): `board: ...`, `load: Ok(...)` or
