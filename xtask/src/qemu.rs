@@ -75,14 +75,10 @@ pub const SLOT_B_ADDR: u32 = 0x0004_0000;
 const SCRIPT_ADDR: u32 = 0x0005_0000;
 /// Length of the `SCRIPT` region.
 const SCRIPT_LEN: usize = 256 * 1024;
-/// The target for `observe` + `filter` on Cortex-M4 (issue 2). Not met
-/// yet: docs/benchmarks/runtime.md attributes every instruction; the run
-/// prints how far off it is.
+/// The most instructions `observe` + `filter` may take on Cortex-M4 (issue
+/// 2); table format 2 takes 40 (docs/benchmarks/runtime.md attributes every
+/// instruction). Exceeding it fails the test.
 const STEP_TARGET_M4: u64 = 40;
-/// The regression ceiling for `observe` + `filter` on Cortex-M4: the count
-/// measured when the step path was last optimised (123), plus a little slack
-/// for compiler versions. Exceeding it fails the test.
-const STEP_CEILING_M4: u64 = 128;
 /// Longest a single QEMU run may take.
 const QEMU_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -513,17 +509,10 @@ fn run_step_count(board: Board, dir: &Path, case: &Case) -> Result<String, Strin
         "  step path on {}: observe = {} + filter = {} = {} instructions, same for all {} (state, proposal) calls",
         board.cpu, d_obs[0], d_fil[0], total, fil.len()
     );
-    if board.cpu == "cortex-m4" {
-        if total > STEP_CEILING_M4 {
-            return Err(format!(
-                "{summary}: {total} instructions exceed the regression ceiling of {STEP_CEILING_M4}"
-            ));
-        }
-        if total > STEP_TARGET_M4 {
-            println!(
-                "  note: {total} instructions is above the target of {STEP_TARGET_M4} (see docs/benchmarks/runtime.md)"
-            );
-        }
+    if board.cpu == "cortex-m4" && total > STEP_TARGET_M4 {
+        return Err(format!(
+            "{summary}: {total} instructions exceed the target of {STEP_TARGET_M4}"
+        ));
     }
     Ok(format!("{total} instructions per step; {summary}"))
 }
