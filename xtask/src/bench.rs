@@ -8,26 +8,84 @@
 //! and MASA-Safe-RL, and instruction counts, each with its own command.
 //! Machines here are shared and noisy: compare ratios within one run and
 //! quote medians.
+//!
+//! `cargo xtask bench compare` (also part of a plain `cargo xtask bench`)
+//! runs `xtask/scripts/compare.py`: shieldc against Storm (stormpy) and
+//! MASA-Safe-RL on the same models, each as a ratio measured in one run,
+//! written to `docs/benchmarks/compare.md`. It is skipped visibly when
+//! Python, stormpy or MASA-Safe-RL is missing.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::util::{cargo, repo_root, run};
+use crate::util::{cargo, command_exists, repo_root, run, Cmd};
 
 /// The criterion benchmarks of host-compiler.
 const BENCHES: [&str; 3] = ["dfa", "explore", "synth"];
 
-/// Runs the benchmarks (all, or those named) and regenerates the page.
+/// The pseudo-benchmark that runs the comparison script.
+const COMPARE: &str = "compare";
+
+/// The comparison script, relative to the repository root.
+const COMPARE_SCRIPT: &str = "xtask/scripts/compare.py";
+
+/// The section it writes, relative to the repository root.
+const COMPARE_PAGE: &str = "docs/benchmarks/compare.md";
+
+/// Runs per tool and model in the comparison (medians are reported).
+const COMPARE_RUNS: &str = "5";
+
+/// Runs the benchmarks (all, or those named; `compare` is the comparison
+/// against Storm and MASA-Safe-RL) and regenerates the page.
 pub fn run_cli(args: &[String]) -> Result<(), String> {
     let chosen: Vec<&str> = if args.is_empty() {
-        BENCHES.to_vec()
+        BENCHES.iter().copied().chain([COMPARE]).collect()
     } else {
         args.iter().map(String::as_str).collect()
     };
     for bench in &chosen {
-        run(cargo().args(["bench", "-p", "host-compiler", "--bench", bench]))?;
+        if *bench == COMPARE {
+            compare()?;
+        } else {
+            run(cargo().args(["bench", "-p", "host-compiler", "--bench", bench]))?;
+        }
     }
     write_page()
+}
+
+/// The cargo target directory (`CARGO_TARGET_DIR` or `target/`).
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join("target"))
+}
+
+/// Builds a release `shieldc` and runs the comparison script with it.
+fn compare() -> Result<(), String> {
+    if !command_exists("python3") {
+        println!("SKIP: bench compare: python3 not found; {COMPARE_PAGE} left unchanged");
+        return Ok(());
+    }
+    run(cargo().args([
+        "build",
+        "--release",
+        "-p",
+        "host-compiler",
+        "--bin",
+        "shieldc",
+    ]))?;
+    let shieldc = target_dir().join("release").join("shieldc");
+    run(Cmd::new("python3")
+        .args([
+            COMPARE_SCRIPT,
+            "--runs",
+            COMPARE_RUNS,
+            "--out",
+            COMPARE_PAGE,
+            "--from-xtask",
+        ])
+        .args(["--shieldc"])
+        .arg_path(&shieldc))
 }
 
 /// One criterion result: benchmark id and median in nanoseconds.
@@ -108,10 +166,7 @@ fn human(ns: f64) -> String {
 pub fn write_page() -> Result<(), String> {
     let root = repo_root();
     let mut estimates = Vec::new();
-    let criterion_dir = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"))
-        .join("criterion");
+    let criterion_dir = target_dir().join("criterion");
     collect(&criterion_dir, &mut estimates);
     let mut page = String::new();
     page.push_str("# Benchmarks\n\n");

@@ -130,7 +130,8 @@ impl Connection {
         image: &[u8],
         page_size: u32,
     ) -> Result<(), FlashError> {
-        let first_page = (page_size as usize).clamp(SLOT_HEADER_LEN, image.len());
+        // The chunk written last: the first program page (at least the header).
+        let first_page = (page_size as usize).max(SLOT_HEADER_LEN).min(image.len());
         flashing::erase(
             &mut self.session,
             &mut FlashProgress::empty(),
