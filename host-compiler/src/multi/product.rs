@@ -9,13 +9,16 @@
 //! `trans_start[p] + (t - first_trans(s))`.
 
 use crate::ltl::Dfa;
+use crate::synth::product::{explore_reachable, Overflow};
+use crate::synth::NoProgress;
 
 use super::game::Game;
 use super::spec::{state_classes, validate_dfa};
 use super::MultiError;
 
-/// Marks an unvisited `(s, q)` in [`GameProduct::index`].
-pub const UNVISITED: u32 = u32::MAX;
+/// Marks an unvisited `(s, q)` in [`GameProduct::index`] (the same marker as
+/// the single-agent product's, whose exploration this one shares).
+pub use crate::synth::product::UNVISITED;
 
 /// The reachable product of a game and a DFA.
 #[derive(Debug, Clone, Default)]
@@ -52,60 +55,32 @@ impl GameProduct {
         game.validate()?;
         validate_dfa(dfa)?;
         let state_class = state_classes(game, dfa)?;
-        let q_n = dfa.num_states as usize;
-        let c_n = dfa.num_classes as usize;
-        let cells = (game.num_states as usize)
-            .checked_mul(q_n)
-            .filter(|&n| n < UNVISITED as usize)
-            .ok_or_else(|| MultiError::TooLarge("game states × DFA states exceed 2^32".into()))?;
-        let mut p = GameProduct {
+        let r = explore_reachable(
+            game.num_states,
+            &game.initial,
+            |s| first_trans(game, s),
+            &game.succ,
+            dfa,
+            &state_class,
+            &mut NoProgress,
+        )
+        .map_err(|e| {
+            MultiError::TooLarge(match e {
+                Overflow::Cells => "game states × DFA states exceed 2^32".into(),
+                Overflow::Transitions => "more than 2^32 product transitions".into(),
+            })
+        })?;
+        Ok(GameProduct {
             dfa_states: dfa.num_states,
-            index: vec![UNVISITED; cells],
-            trans_start: vec![0],
-            ..Default::default()
-        };
-        let visit = |p: &mut GameProduct, s: u32, q: u32| -> u32 {
-            let cell = s as usize * q_n + q as usize;
-            if p.index[cell] != UNVISITED {
-                return p.index[cell];
-            }
-            let id = p.game_state.len() as u32;
-            p.index[cell] = id;
-            p.game_state.push(s);
-            p.dfa_state.push(q);
-            p.bad.push(dfa.bad[q as usize]);
-            id
-        };
-        for &s0 in &game.initial {
-            let q = dfa.delta[dfa.initial as usize * c_n + state_class[s0 as usize] as usize];
-            let id = visit(&mut p, s0, q);
-            p.initial.push(id);
-        }
-        // Breadth first: ids are assigned in visiting order, so the queue is
-        // the id range itself.
-        let mut next = 0usize;
-        while next < p.game_state.len() {
-            let (s, q) = (p.game_state[next], p.dfa_state[next]);
-            if !p.bad[next] {
-                let (lo, hi) = (first_trans(game, s), first_trans(game, s + 1));
-                let row = q as usize * c_n;
-                for t in lo..hi {
-                    let s2 = game.succ[t];
-                    let q2 = dfa.delta[row + state_class[s2 as usize] as usize];
-                    let id = visit(&mut p, s2, q2);
-                    p.succ.push(id);
-                }
-                if p.succ.len() >= u32::MAX as usize {
-                    return Err(MultiError::TooLarge(
-                        "more than 2^32 product transitions".into(),
-                    ));
-                }
-            }
-            p.trans_start.push(p.succ.len() as u32);
-            next += 1;
-        }
-        p.state_class = state_class;
-        Ok(p)
+            state_class,
+            game_state: r.model_state,
+            dfa_state: r.dfa_state,
+            bad: r.bad,
+            trans_start: r.trans_start,
+            succ: r.succ,
+            initial: r.initial,
+            index: r.index,
+        })
     }
 
     /// Number of reachable product states.

@@ -8,24 +8,46 @@
 use crate::model::Mdp;
 
 /// The action-name groups of a model.
+///
+/// When every group is a single choice and the groups are in choice order
+/// (no state has two choices of one name and each state's choices come in
+/// increasing action order, which is what the PRISM explorer produces for
+/// models without shared names), group `g` *is* choice `g`: the group-start
+/// and choice-to-group arrays are then left empty (8 bytes per choice
+/// saved) and [`ActionGroups::group_of`] / [`ActionGroups::choices`]
+/// answer from the identity.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ActionGroups {
     /// Group ranges per state (`num_states + 1` entries).
     pub state_groups: Vec<u32>,
     /// Action index of each group.
     pub group_action: Vec<u32>,
-    /// Choice ranges per group into `group_choices` (`groups + 1` entries).
-    pub group_start: Vec<u32>,
+    /// Choice ranges per group into `group_choices` (`groups + 1` entries);
+    /// empty in the identity case.
+    group_start: Vec<u32>,
     /// The choices of each group, in model order.
     pub group_choices: Vec<u32>,
-    /// The group of each choice.
-    pub choice_group: Vec<u32>,
+    /// The group of each choice; empty in the identity case.
+    choice_group: Vec<u32>,
 }
 
 impl ActionGroups {
     /// Groups the choices of every state of `mdp` (which must be valid, see
     /// [`super::validate`]).
     pub fn new(mdp: &Mdp) -> Self {
+        let sorted = (0..mdp.num_states).all(|s| {
+            let r = mdp.choices(s);
+            mdp.choice_action[r].windows(2).all(|w| w[0] < w[1])
+        });
+        if sorted {
+            return ActionGroups {
+                state_groups: mdp.state_choices.clone(),
+                group_action: mdp.choice_action.clone(),
+                group_start: Vec::new(),
+                group_choices: (0..mdp.num_choices() as u32).collect(),
+                choice_group: Vec::new(),
+            };
+        }
         let mut g = ActionGroups {
             state_groups: Vec::with_capacity(mdp.num_states as usize + 1),
             choice_group: vec![0; mdp.num_choices()],
@@ -59,6 +81,20 @@ impl ActionGroups {
         g
     }
 
+    /// Whether group `g` is choice `g` for every `g` (see the type docs).
+    pub fn is_identity(&self) -> bool {
+        self.choice_group.is_empty() && !self.group_choices.is_empty()
+    }
+
+    /// The group of choice `c`.
+    #[inline]
+    pub fn group_of(&self, c: usize) -> u32 {
+        match self.choice_group.get(c) {
+            Some(&g) => g,
+            None => c as u32,
+        }
+    }
+
     /// Number of groups.
     pub fn num_groups(&self) -> usize {
         self.group_action.len()
@@ -71,6 +107,9 @@ impl ActionGroups {
 
     /// The choices of group `g`.
     pub fn choices(&self, g: usize) -> &[u32] {
+        if self.group_start.is_empty() {
+            return &self.group_choices[g..g + 1];
+        }
         &self.group_choices[self.group_start[g] as usize..self.group_start[g + 1] as usize]
     }
 

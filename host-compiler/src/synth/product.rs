@@ -50,6 +50,113 @@ pub fn first_trans(mdp: &Mdp, s: u32) -> usize {
     mdp.choice_trans[mdp.state_choices[s as usize] as usize] as usize
 }
 
+/// The arrays of a reachable product that do not depend on whether the
+/// first component is an MDP or a game; [`Product`] and
+/// [`crate::multi::product::GameProduct`] are built from it.
+pub(crate) struct Reachable {
+    /// First-component state of each product state.
+    pub model_state: Vec<u32>,
+    /// DFA state of each product state.
+    pub dfa_state: Vec<u32>,
+    /// Whether the DFA state of each product state is bad.
+    pub bad: Vec<bool>,
+    /// Successor block ranges; empty for bad states.
+    pub trans_start: Vec<u32>,
+    /// Product successor of each product transition.
+    pub succ: Vec<u32>,
+    /// The product state of each initial state.
+    pub initial: Vec<u32>,
+    /// Dense map `s * Q + q` to the product state id, or [`UNVISITED`].
+    pub index: Vec<u32>,
+}
+
+/// Which 32-bit index of a product would overflow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Overflow {
+    /// States × DFA states (the dense index).
+    Cells,
+    /// Product transitions.
+    Transitions,
+}
+
+/// Explores the product of a transition system in CSR form and `dfa` from
+/// `initial`, breadth first, with the conventions of the module docs. The
+/// transitions of state `s` are `first_trans(s)..first_trans(s + 1)` with
+/// targets `succ[t]`; `state_class` is the letter class of every state.
+pub(crate) fn explore_reachable(
+    num_states: u32,
+    initial: &[u32],
+    first_trans: impl Fn(u32) -> usize,
+    succ: &[u32],
+    dfa: &Dfa,
+    state_class: &[u32],
+    progress: &mut dyn Progress,
+) -> Result<Reachable, Overflow> {
+    let q_n = dfa.num_states as usize;
+    let c_n = dfa.num_classes as usize;
+    let cells = (num_states as usize)
+        .checked_mul(q_n)
+        .filter(|&n| n < UNVISITED as usize)
+        .ok_or(Overflow::Cells)?;
+    // The usual product of a safety formula has about one DFA state per
+    // model state: reserving the model's sizes avoids the growth copies (and
+    // the untouched slack costs no resident memory).
+    let n0 = num_states as usize;
+    let mut p = Reachable {
+        model_state: Vec::with_capacity(n0),
+        dfa_state: Vec::with_capacity(n0),
+        bad: Vec::with_capacity(n0),
+        trans_start: Vec::with_capacity(n0 + 1),
+        succ: Vec::with_capacity(succ.len()),
+        initial: Vec::with_capacity(initial.len()),
+        index: vec![UNVISITED; cells],
+    };
+    p.trans_start.push(0);
+    let visit = |p: &mut Reachable, s: u32, q: u32| -> u32 {
+        let cell = s as usize * q_n + q as usize;
+        let id = p.index[cell];
+        if id != UNVISITED {
+            return id;
+        }
+        let id = p.model_state.len() as u32;
+        p.index[cell] = id;
+        p.model_state.push(s);
+        p.dfa_state.push(q);
+        p.bad.push(dfa.bad[q as usize]);
+        id
+    };
+    for &s0 in initial {
+        let q = dfa.delta[dfa.initial as usize * c_n + state_class[s0 as usize] as usize];
+        let id = visit(&mut p, s0, q);
+        p.initial.push(id);
+    }
+    progress.start("exploring the product", None);
+    // Breadth first: product ids are assigned in visiting order, so the
+    // queue is the id range itself.
+    let mut next = 0usize;
+    while next < p.model_state.len() {
+        let (s, q) = (p.model_state[next], p.dfa_state[next]);
+        if !p.bad[next] {
+            let row = q as usize * c_n;
+            for &s2 in &succ[first_trans(s)..first_trans(s + 1)] {
+                let q2 = dfa.delta[row + state_class[s2 as usize] as usize];
+                let id = visit(&mut p, s2, q2);
+                p.succ.push(id);
+            }
+            if p.succ.len() >= u32::MAX as usize {
+                return Err(Overflow::Transitions);
+            }
+        }
+        p.trans_start.push(p.succ.len() as u32);
+        next += 1;
+        if next % 65536 == 0 {
+            progress.update(next as u64);
+        }
+    }
+    progress.finish();
+    Ok(p)
+}
+
 impl Product {
     /// Explores the product reachable from the initial states, breadth first.
     pub fn explore(
@@ -58,70 +165,34 @@ impl Product {
         state_class: &[u32],
         progress: &mut dyn Progress,
     ) -> Result<Product, SynthError> {
-        let q_n = dfa.num_states as usize;
-        let c_n = dfa.num_classes as usize;
-        let cells = (mdp.num_states as usize)
-            .checked_mul(q_n)
-            .filter(|&n| n < UNVISITED as usize)
-            .ok_or_else(|| {
-                SynthError::TooLarge(format!(
+        let r = explore_reachable(
+            mdp.num_states,
+            &mdp.initial,
+            |s| first_trans(mdp, s),
+            &mdp.succ,
+            dfa,
+            state_class,
+            progress,
+        )
+        .map_err(|e| {
+            SynthError::TooLarge(match e {
+                Overflow::Cells => format!(
                     "{} model states × {} DFA states exceed 2^32",
-                    mdp.num_states, q_n
-                ))
-            })?;
-        let mut p = Product {
+                    mdp.num_states, dfa.num_states
+                ),
+                Overflow::Transitions => "more than 2^32 product transitions".to_string(),
+            })
+        })?;
+        Ok(Product {
             dfa_states: dfa.num_states,
-            index: vec![UNVISITED; cells],
-            trans_start: vec![0],
-            ..Default::default()
-        };
-        let visit = |p: &mut Product, s: u32, q: u32| -> u32 {
-            let cell = s as usize * q_n + q as usize;
-            let id = p.index[cell];
-            if id != UNVISITED {
-                return id;
-            }
-            let id = p.model_state.len() as u32;
-            p.index[cell] = id;
-            p.model_state.push(s);
-            p.dfa_state.push(q);
-            p.bad.push(dfa.bad[q as usize]);
-            id
-        };
-        for &s0 in &mdp.initial {
-            let q = dfa.delta[dfa.initial as usize * c_n + state_class[s0 as usize] as usize];
-            let id = visit(&mut p, s0, q);
-            p.initial.push(id);
-        }
-        progress.start("exploring the product", None);
-        // Breadth first: product ids are assigned in visiting order, so the
-        // queue is the id range itself.
-        let mut next = 0usize;
-        while next < p.model_state.len() {
-            let (s, q) = (p.model_state[next], p.dfa_state[next]);
-            if !p.bad[next] {
-                let (lo, hi) = (first_trans(mdp, s), first_trans(mdp, s + 1));
-                let row = q as usize * c_n;
-                for t in lo..hi {
-                    let s2 = mdp.succ[t];
-                    let q2 = dfa.delta[row + state_class[s2 as usize] as usize];
-                    let id = visit(&mut p, s2, q2);
-                    p.succ.push(id);
-                }
-                if p.succ.len() >= u32::MAX as usize {
-                    return Err(SynthError::TooLarge(
-                        "more than 2^32 product transitions".to_string(),
-                    ));
-                }
-            }
-            p.trans_start.push(p.succ.len() as u32);
-            next += 1;
-            if next % 65536 == 0 {
-                progress.update(next as u64);
-            }
-        }
-        progress.finish();
-        Ok(p)
+            model_state: r.model_state,
+            dfa_state: r.dfa_state,
+            bad: r.bad,
+            trans_start: r.trans_start,
+            succ: r.succ,
+            initial: r.initial,
+            index: r.index,
+        })
     }
 
     /// Number of reachable product states.

@@ -157,6 +157,19 @@ fn group_values(
     x: &[f64],
     out: &mut Vec<f64>,
 ) {
+    group_values_by(mdp, groups, product, p, |q| x[q], out);
+}
+
+/// [`group_values`] with the state values read through `x`.
+#[inline]
+fn group_values_by(
+    mdp: &Mdp,
+    groups: &ActionGroups,
+    product: &Product,
+    p: usize,
+    x: impl Fn(usize) -> f64,
+    out: &mut Vec<f64>,
+) {
     out.clear();
     let s = product.model_state[p];
     let first = first_trans(mdp, s);
@@ -166,12 +179,161 @@ fn group_values(
         for &c in groups.choices(g) {
             let mut sum = 0.0;
             for t in mdp.transitions(c as usize) {
-                sum += mdp.prob[t] * x[product.succ[base + (t - first)] as usize];
+                sum += mdp.prob[t] * x(product.succ[base + (t - first)] as usize);
             }
             v = v.min(sum);
         }
         out.push(v);
     }
+}
+
+/// Below this many undecided states, interval iteration runs on the
+/// calling thread (two threads cost more per sweep than they save).
+const PARALLEL_MIN_MAYBE: usize = 1 << 15;
+
+/// Interval iteration over the undecided states, on one or two threads.
+///
+/// The undecided states (in descending order) are cut into at most two
+/// blocks of consecutive ids, one per thread. A sweep writes `next` from
+/// `cur`: each block is Gauss–Seidel on its own states (it reads the values
+/// it has already updated in this sweep) and reads the other block's values
+/// of the previous sweep from `cur`. With one block this is exactly the
+/// in-place Gauss–Seidel sweep; with two it is still a monotone chaotic
+/// iteration (every value read is a valid bound from this or the previous
+/// sweep, and every update is clamped against the state's previous bound),
+/// so the soundness argument of the module docs holds unchanged. The split
+/// depends only on the input (always two blocks above
+/// [`PARALLEL_MIN_MAYBE`], whatever the core count), so results are
+/// reproducible. A sweep that changes nothing is a fixed point of the
+/// combined update, as in the sequential case.
+struct Sweep<'a> {
+    /// The blocks: `(first owned id, states)`; a block owns ids from its
+    /// first up to the next block's (descending: block 0 owns the top).
+    blocks: Vec<(usize, &'a [usize])>,
+    cur: (Vec<f64>, Vec<f64>),
+    next: (Vec<f64>, Vec<f64>),
+}
+
+impl<'a> Sweep<'a> {
+    fn new(maybe: &'a [usize], lo: &[f64], hi: &[f64]) -> Self {
+        let blocks = if maybe.len() >= PARALLEL_MIN_MAYBE {
+            let (a, b) = maybe.split_at(maybe.len() / 2);
+            // `a` holds the larger ids; it owns everything from its smallest.
+            vec![(a[a.len() - 1], a), (0, b)]
+        } else {
+            vec![(0, maybe)]
+        };
+        Sweep {
+            blocks,
+            cur: (lo.to_vec(), hi.to_vec()),
+            next: (lo.to_vec(), hi.to_vec()),
+        }
+    }
+
+    /// One sweep; returns the largest gap and whether any bound moved.
+    fn run(&mut self, mdp: &Mdp, groups: &ActionGroups, product: &Product) -> (f64, bool) {
+        let (cur_lo, cur_hi) = (&self.cur.0[..], &self.cur.1[..]);
+        let n = cur_lo.len();
+        let result = if self.blocks.len() == 1 {
+            let (_, states) = self.blocks[0];
+            sweep_block(
+                mdp,
+                groups,
+                product,
+                states,
+                0..n,
+                (cur_lo, cur_hi),
+                (&mut self.next.0, &mut self.next.1),
+            )
+        } else {
+            let (top, top_states) = self.blocks[0];
+            let (_, low_states) = self.blocks[1];
+            let (low_lo, top_lo) = self.next.0.split_at_mut(top);
+            let (low_hi, top_hi) = self.next.1.split_at_mut(top);
+            std::thread::scope(|scope| {
+                let helper = scope.spawn(move || {
+                    sweep_block(
+                        mdp,
+                        groups,
+                        product,
+                        top_states,
+                        top..n,
+                        (cur_lo, cur_hi),
+                        (top_lo, top_hi),
+                    )
+                });
+                let low = sweep_block(
+                    mdp,
+                    groups,
+                    product,
+                    low_states,
+                    0..top,
+                    (cur_lo, cur_hi),
+                    (low_lo, low_hi),
+                );
+                let top = helper
+                    .join()
+                    .unwrap_or_else(|p| std::panic::resume_unwind(p));
+                (low.0.max(top.0), low.1 || top.1)
+            })
+        };
+        std::mem::swap(&mut self.cur, &mut self.next);
+        result
+    }
+
+    /// The bounds after the last sweep.
+    fn into_bounds(self) -> (Vec<f64>, Vec<f64>) {
+        self.cur
+    }
+}
+
+/// One block of a [`Sweep`]: updates `states` (all in `own`, descending)
+/// into `next` (which covers exactly `own`), reading `own` from `next` and
+/// everything else from `cur`.
+fn sweep_block(
+    mdp: &Mdp,
+    groups: &ActionGroups,
+    product: &Product,
+    states: &[usize],
+    own: std::ops::Range<usize>,
+    cur: (&[f64], &[f64]),
+    next: (&mut [f64], &mut [f64]),
+) -> (f64, bool) {
+    let (cur_lo, cur_hi) = cur;
+    let (next_lo, next_hi) = next;
+    let off = own.start;
+    // Undecided states start the sweep from their previous bounds (the
+    // others never change and are equal in both buffers).
+    for &p in states {
+        next_lo[p - off] = cur_lo[p];
+        next_hi[p - off] = cur_hi[p];
+    }
+    let (mut buf, mut buf2) = (Vec::new(), Vec::new());
+    let (mut gap, mut changed) = (0.0f64, false);
+    for &p in states {
+        {
+            let (nl, nh) = (&*next_lo, &*next_hi);
+            let read = |x: &[f64], cur: &[f64], q: usize| {
+                if own.contains(&q) {
+                    x[q - off]
+                } else {
+                    cur[q]
+                }
+            };
+            group_values_by(mdp, groups, product, p, |q| read(nl, cur_lo, q), &mut buf);
+            group_values_by(mdp, groups, product, p, |q| read(nh, cur_hi, q), &mut buf2);
+        }
+        let l = buf.iter().copied().fold(0.0, f64::max);
+        let h = buf2.iter().copied().fold(0.0, f64::max);
+        // Monotone by construction; the max/min guard against rounding
+        // moving a bound the wrong way.
+        let (l, h) = (cur_lo[p].max(l), cur_hi[p].min(h));
+        changed |= l != cur_lo[p] || h != cur_hi[p];
+        next_lo[p - off] = l;
+        next_hi[p - off] = h;
+        gap = gap.max(h - l);
+    }
+    (gap, changed)
 }
 
 /// The states that can reach the winning region with positive probability
@@ -254,7 +416,7 @@ fn can_reach_winning(
             if in_z[p as usize] {
                 continue;
             }
-            let g = groups.choice_group[pc_choice[pc] as usize];
+            let g = groups.group_of(pc_choice[pc] as usize);
             let left = pending
                 .entry((p, g))
                 .or_insert(groups.choices(g as usize).len() as u32);
@@ -325,22 +487,9 @@ pub fn compute(
             // so a descending sweep propagates values backwards quickly.
             maybe.reverse();
             progress.start("interval iteration", None);
+            let mut sweep = Sweep::new(&maybe, &lo, &hi);
             loop {
-                let mut gap = 0.0f64;
-                let mut changed = false;
-                for &p in &maybe {
-                    group_values(mdp, groups, product, p, &lo, &mut buf);
-                    group_values(mdp, groups, product, p, &hi, &mut buf2);
-                    let l = buf.iter().copied().fold(0.0, f64::max);
-                    let h = buf2.iter().copied().fold(0.0, f64::max);
-                    // Monotone by construction; the max/min guard against
-                    // rounding moving a bound the wrong way.
-                    let (l, h) = (lo[p].max(l), hi[p].min(h));
-                    changed |= l != lo[p] || h != hi[p];
-                    lo[p] = l;
-                    hi[p] = h;
-                    gap = gap.max(hi[p] - lo[p]);
-                }
+                let (gap, changed) = sweep.run(mdp, groups, product);
                 sweeps += 1;
                 progress.update(sweeps);
                 if gap <= options.precision {
@@ -365,6 +514,7 @@ pub fn compute(
                     )));
                 }
             }
+            (lo, hi) = sweep.into_bounds();
             progress.finish();
         }
         Some(h) => {

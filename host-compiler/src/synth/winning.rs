@@ -9,14 +9,28 @@
 //! # The linear-time worklist
 //!
 //! A *product group* is a pair (product state, action name of its model
-//! state). Each product group is alive until one of its transitions is found
-//! to lead to a removed state; each product state counts its live groups.
-//! The worklist starts with the bad and the deadlocked (choice-less) product
-//! states; removing a state walks its reverse edges, kills the groups they
-//! belong to (each group dies once) and removes a predecessor when its last
-//! group dies (each state is removed once). Every product transition is
-//! thus visited at most once forwards (building the reverse CSR) and once
-//! backwards, so the phase is `O(states + transitions)`.
+//! state); the groups of a product state are numbered `0..k` (`k ≤ 32`, the
+//! order of [`ActionGroups::of_state`]), so the dead groups of a state fit
+//! one `u32` bit mask. Each product group is alive until one of its
+//! transitions is found to lead to a removed state; each product state
+//! counts its live groups. The worklist starts with the bad and the
+//! deadlocked (choice-less) product states; removing a state walks its
+//! reverse edges, kills the groups they belong to (each group dies once)
+//! and removes a predecessor when its last group dies (each state is
+//! removed once). Every product transition is thus visited at most once
+//! forwards (building the reverse CSR) and once backwards, so the phase is
+//! `O(states + transitions)`.
+//!
+//! # Memory layout
+//!
+//! A reverse edge is one packed word `p << bits | i` (source product state
+//! `p`, its group `i`, `bits` wide enough for the largest group count): a
+//! `u32` when that fits, which is the usual case (4 bytes per transition),
+//! and a `u64` otherwise. The worklist then touches only arrays indexed by
+//! product state (dead masks, live counts, ranks), which the breadth-first
+//! numbering of the product keeps close together, instead of a separate
+//! per-group array with a random access per edge. The reverse CSR is built
+//! by counting sort in place (no second cursor array).
 //!
 //! The worklist is FIFO, so states leave in non-decreasing *rank*: rank 0
 //! for bad and deadlocked states, and `1 + r` for a state whose last live
@@ -51,11 +65,44 @@ pub struct Winning {
     pub edges_walked: u64,
 }
 
-/// Reverse edges: for each product state, the product groups with a
-/// transition into it.
-struct Reverse {
+/// A packed reverse edge `p << bits | i` (see the module docs).
+trait Edge: Copy + Default + Send {
+    /// Packs source state `p` and group `i` (`i < 2^bits`).
+    fn pack(p: usize, i: u32, bits: u32) -> Self;
+    /// The source state and the group.
+    fn unpack(self, bits: u32) -> (usize, u32);
+}
+
+impl Edge for u32 {
+    #[inline]
+    fn pack(p: usize, i: u32, bits: u32) -> Self {
+        ((p as u32) << bits) | i
+    }
+    #[inline]
+    fn unpack(self, bits: u32) -> (usize, u32) {
+        ((self >> bits) as usize, self & ((1u32 << bits) - 1))
+    }
+}
+
+impl Edge for u64 {
+    #[inline]
+    fn pack(p: usize, i: u32, bits: u32) -> Self {
+        ((p as u64) << bits) | u64::from(i)
+    }
+    #[inline]
+    fn unpack(self, bits: u32) -> (usize, u32) {
+        (
+            (self >> bits) as usize,
+            (self & ((1u64 << bits) - 1)) as u32,
+        )
+    }
+}
+
+/// Reverse edges: for each product state `x`, the (state, group) pairs with
+/// a transition into `x`, `edges[start[x]..start[x + 1]]`.
+struct Reverse<E> {
     start: Vec<u32>,
-    group: Vec<u32>,
+    edges: Vec<E>,
 }
 
 impl Winning {
@@ -68,31 +115,42 @@ impl Winning {
     ) -> Result<Winning, SynthError> {
         let n = product.num_states() as usize;
         progress.start("winning region", Some(n as u64));
-
-        // Product groups: `pg_start[p] + (g - state_groups[s])`.
-        let mut pg_start = Vec::with_capacity(n + 1);
-        pg_start.push(0u32);
-        let mut total = 0u64;
+        // Live groups per state; at most 32 names per state (checked before
+        // synthesis), so a `u8` count and a `u32` dead mask suffice.
+        let mut alive = vec![0u8; n];
+        let mut widest = 0usize;
         for p in 0..n {
             if !product.bad[p] {
-                total += groups.of_state(product.model_state[p]).len() as u64;
+                let k = groups.of_state(product.model_state[p]).len();
+                if k > 32 {
+                    return Err(SynthError::TooManyActions(k));
+                }
+                alive[p] = k as u8;
+                widest = widest.max(k);
             }
-            if total >= u32::MAX as u64 {
-                return Err(SynthError::TooLarge("more than 2^32 product groups".into()));
-            }
-            pg_start.push(total as u32);
         }
-        let mut pg_state = vec![0u32; total as usize];
-        let mut alive = vec![0u8; n];
-        for p in 0..n {
-            let (a, b) = (pg_start[p] as usize, pg_start[p + 1] as usize);
-            pg_state[a..b].fill(p as u32);
-            // At most 32 names per state (checked before synthesis).
-            alive[p] = (b - a) as u8;
-        }
-        let rev = Self::reverse(mdp, groups, product, &pg_start);
+        let bits = usize::BITS - widest.saturating_sub(1).leading_zeros();
+        let w = if (n as u64) << bits <= 1u64 << 32 {
+            Self::solve::<u32>(mdp, groups, product, alive, bits, progress)
+        } else {
+            Self::solve::<u64>(mdp, groups, product, alive, bits, progress)
+        };
+        progress.finish();
+        Ok(w)
+    }
 
-        let mut dead = vec![false; total as usize];
+    /// The worklist and the allowed masks, with reverse edges of type `E`.
+    fn solve<E: Edge>(
+        mdp: &Mdp,
+        groups: &ActionGroups,
+        product: &Product,
+        mut alive: Vec<u8>,
+        bits: u32,
+        progress: &mut dyn Progress,
+    ) -> Winning {
+        let n = product.num_states() as usize;
+        let rev = Self::reverse::<E>(mdp, groups, product, bits);
+        let mut dead = vec![0u32; n];
         let mut rank = vec![NOT_REMOVED; n];
         let mut queue: Vec<u32> = Vec::new();
         for p in 0..n {
@@ -107,16 +165,16 @@ impl Winning {
             let x = queue[head] as usize;
             head += 1;
             let r = rank[x];
-            let edges = &rev.group[rev.start[x] as usize..rev.start[x + 1] as usize];
+            let edges = &rev.edges[rev.start[x] as usize..rev.start[x + 1] as usize];
             walked += edges.len() as u64;
-            for &pg in edges {
-                let pg = pg as usize;
-                if dead[pg] {
+            for &e in edges {
+                let (p, i) = e.unpack(bits);
+                let bit = 1u32 << i;
+                if dead[p] & bit != 0 {
                     continue;
                 }
-                dead[pg] = true;
+                dead[p] |= bit;
                 killed += 1;
-                let p = pg_state[pg] as usize;
                 alive[p] -= 1;
                 if alive[p] == 0 && rank[p] == NOT_REMOVED {
                     rank[p] = r + 1;
@@ -127,6 +185,7 @@ impl Winning {
                 progress.update(head as u64);
             }
         }
+        drop(rev);
 
         let mut allowed = vec![0u32; n];
         let mut winning = vec![false; n];
@@ -136,35 +195,43 @@ impl Winning {
             }
             winning[p] = true;
             let gs = groups.of_state(product.model_state[p]);
-            let base = pg_start[p] as usize;
             for (i, g) in gs.enumerate() {
-                if !dead[base + i] {
+                if dead[p] & (1 << i) == 0 {
                     allowed[p] |= 1 << groups.group_action[g];
                 }
             }
         }
-        progress.finish();
-        Ok(Winning {
+        Winning {
             winning,
             allowed,
             rank,
             groups_killed: killed,
             edges_walked: walked,
-        })
+        }
     }
 
     /// Builds the reverse edges by counting sort over the successors.
-    fn reverse(mdp: &Mdp, groups: &ActionGroups, product: &Product, pg_start: &[u32]) -> Reverse {
+    ///
+    /// `start` has `n + 2` entries: the in-degree of `x` is counted at
+    /// `x + 2`, so after the prefix sum `start[x + 1]` is where the edges
+    /// into `x` begin and serves as the fill cursor; after the fill it has
+    /// advanced to the end of `x`'s block, which is where `x + 1`'s begins,
+    /// so `start[..=n]` is the finished CSR index.
+    fn reverse<E: Edge>(
+        mdp: &Mdp,
+        groups: &ActionGroups,
+        product: &Product,
+        bits: u32,
+    ) -> Reverse<E> {
         let n = product.num_states() as usize;
-        let mut start = vec![0u32; n + 1];
+        let mut start = vec![0u32; n + 2];
         for &t in &product.succ {
-            start[t as usize + 1] += 1;
+            start[t as usize + 2] += 1;
         }
-        for i in 0..n {
-            start[i + 1] += start[i];
+        for i in 2..n + 2 {
+            start[i] += start[i - 1];
         }
-        let mut fill = start.clone();
-        let mut group = vec![0u32; product.succ.len()];
+        let mut edges = vec![E::default(); product.succ.len()];
         for p in 0..n {
             if product.bad[p] {
                 continue;
@@ -174,17 +241,17 @@ impl Winning {
             let g0 = groups.state_groups[s as usize];
             let base = product.trans_start[p] as usize;
             for c in mdp.choices(s) {
-                let pg = pg_start[p] + (groups.choice_group[c] - g0);
+                let e = E::pack(p, groups.group_of(c) - g0, bits);
                 for t in mdp.transitions(c) {
-                    let target = product.succ[base + (t - first)] as usize;
-                    group[fill[target] as usize] = pg;
-                    fill[target] += 1;
+                    let cursor = &mut start[product.succ[base + (t - first)] as usize + 1];
+                    edges[*cursor as usize] = e;
+                    *cursor += 1;
                 }
             }
         }
-        Reverse { start, group }
+        start.truncate(n + 1);
+        Reverse { start, edges }
     }
-
     /// Whether product state `p` is winning.
     pub fn is_winning(&self, p: u32) -> bool {
         self.winning[p as usize]

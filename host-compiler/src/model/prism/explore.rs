@@ -23,16 +23,54 @@ pub const PROB_TOLERANCE: f64 = 1e-9;
 /// Largest number of valuations an `init ... endinit` block is checked on.
 const MAX_INIT_CANDIDATES: u128 = 1 << 26;
 
-/// The set of explored states.
-///
-/// States of one word (the common case) are kept in the table itself next
-/// to their index, saving the second cache miss into `data`; longer states
-/// are compared against `data`.
+/// Largest number of slots of a [`Index::Dense`] index (128 MiB of address
+/// space). The slot vector is zero-initialised, which the allocator serves
+/// with lazily mapped zero pages, so only the pages holding reached
+/// valuations become resident; above this bound the hash table is used.
+const DENSE_MAX_SLOTS: u64 = 1 << 25;
+
+/// One digit of the mixed-radix number of a state: the packed field of one
+/// variable (its value minus the low bound) times the product of the
+/// ranges of the variables before it.
+#[derive(Clone, Copy)]
+struct Digit {
+    word: u32,
+    shift: u32,
+    mask: u64,
+    stride: usize,
+}
+
+/// The mixed-radix number of packed state `s`.
+#[inline]
+fn slot_number(digits: &[Digit], s: &[u64]) -> usize {
+    digits
+        .iter()
+        .map(|d| ((s[d.word as usize] >> d.shift) & d.mask) as usize * d.stride)
+        .sum()
+}
+
+/// How an explored state's index is found from its packed words.
+enum Index {
+    /// Every valuation of the variables has its own slot (its mixed-radix
+    /// number over the variables' ranges), holding `index + 1` of the
+    /// state, or 0 while it is unreached. No hashing and no key
+    /// comparison, and states that differ in one variable by one step sit
+    /// next to each other, so BFS neighbours share cache lines.
+    Dense { digits: Vec<Digit>, slots: Vec<u32> },
+    /// One-word states, kept in the table next to their index, saving the
+    /// second cache miss into `data`.
+    Hash1(HashTable<(u64, u32)>),
+    /// Longer states: the table holds indices and keys are compared
+    /// against `data`.
+    Hash(HashTable<u32>),
+}
+
+/// The set of explored states: the packed states back to back in `data`
+/// (in index order, which is the BFS order) and an [`Index`].
 struct StateStore {
     words: usize,
     data: Vec<u64>,
-    table: HashTable<u32>,
-    table1: HashTable<(u64, u32)>,
+    index: Index,
     len: u32,
 }
 
@@ -52,13 +90,58 @@ fn hash_state(s: &[u64]) -> u64 {
 }
 
 impl StateStore {
-    fn new(words: usize) -> Self {
+    /// A store for the states of `prog`: dense when the product of the
+    /// variables' ranges is at most [`DENSE_MAX_SLOTS`], hashed otherwise.
+    fn new(prog: &Program) -> Self {
+        let mut digits = Vec::with_capacity(prog.vars.len());
+        let mut slots: Option<u64> = Some(1);
+        for v in &prog.vars {
+            let radix = (v.high - v.low) as u64 + 1;
+            if let Some(stride) = slots {
+                if radix > 1 {
+                    digits.push(Digit {
+                        word: v.vref.word,
+                        shift: v.vref.shift,
+                        mask: v.vref.mask,
+                        stride: stride as usize,
+                    });
+                }
+            }
+            slots = slots
+                .and_then(|s| s.checked_mul(radix))
+                .filter(|&s| s <= DENSE_MAX_SLOTS);
+        }
+        let index = match slots {
+            Some(n) => Index::Dense {
+                digits,
+                slots: vec![0; n as usize],
+            },
+            None if prog.words == 1 => Index::Hash1(HashTable::new()),
+            None => Index::Hash(HashTable::new()),
+        };
         StateStore {
-            words,
+            words: prog.words,
             data: Vec::new(),
-            table: HashTable::new(),
-            table1: HashTable::new(),
+            index,
             len: 0,
+        }
+    }
+
+    /// Whether the index is dense (lookups are a few shifts and one load,
+    /// cheaper than any cache in front of them).
+    fn is_dense(&self) -> bool {
+        matches!(self.index, Index::Dense { .. })
+    }
+
+    /// Loads the dense slot of `s` without using it. Called for all
+    /// successors of a choice before any is interned, so their (likely
+    /// missing) cache lines are fetched in parallel rather than one miss
+    /// after the other; the interning loop then hits the cache. A no-op for
+    /// hashed indices.
+    #[inline]
+    fn touch(&self, s: &[u64]) {
+        if let Index::Dense { digits, slots } = &self.index {
+            std::hint::black_box(slots.get(slot_number(digits, s)));
         }
     }
 
@@ -68,44 +151,61 @@ impl StateStore {
     }
 
     /// The index of `s`, adding it if new; `Err(())` when the limit is hit.
-    /// One probe of the table either way (`entry`).
+    /// One probe of the index either way.
     #[inline]
     fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
-        let w = self.words;
-        let h = hash_state(s);
         let next = self.len;
-        if w == 1 {
-            let key = s[0];
-            match self.table1.entry(
-                h,
-                |e| e.0 == key,
-                |e| hash_state(std::slice::from_ref(&e.0)),
-            ) {
-                hashbrown::hash_table::Entry::Occupied(o) => return Ok(o.get().1),
-                hashbrown::hash_table::Entry::Vacant(v) => {
-                    if u64::from(next) >= limit {
-                        return Err(());
-                    }
-                    v.insert((key, next));
+        match &mut self.index {
+            Index::Dense { digits, slots } => {
+                let k = slot_number(digits, s);
+                // In range: every field holds `value - low` of a value that
+                // was checked against the variable's bounds when written, so
+                // each digit is below its radix.
+                let slot = &mut slots[k];
+                if *slot != 0 {
+                    return Ok(*slot - 1);
                 }
-            }
-            self.data.push(key);
-        } else {
-            let data = &self.data;
-            match self.table.entry(
-                h,
-                |&i| &data[i as usize * w..i as usize * w + w] == s,
-                |&j| hash_state(&data[j as usize * w..j as usize * w + w]),
-            ) {
-                hashbrown::hash_table::Entry::Occupied(o) => return Ok(*o.get()),
-                hashbrown::hash_table::Entry::Vacant(v) => {
-                    if u64::from(next) >= limit {
-                        return Err(());
-                    }
-                    v.insert(next);
+                if u64::from(next) >= limit {
+                    return Err(());
                 }
+                // `limit < u32::MAX`, so `next + 1` does not overflow.
+                *slot = next + 1;
+                self.data.extend_from_slice(s);
             }
-            self.data.extend_from_slice(s);
+            Index::Hash1(table) => {
+                let key = s[0];
+                match table.entry(
+                    hash_state(s),
+                    |e| e.0 == key,
+                    |e| hash_state(std::slice::from_ref(&e.0)),
+                ) {
+                    hashbrown::hash_table::Entry::Occupied(o) => return Ok(o.get().1),
+                    hashbrown::hash_table::Entry::Vacant(v) => {
+                        if u64::from(next) >= limit {
+                            return Err(());
+                        }
+                        v.insert((key, next));
+                    }
+                }
+                self.data.push(key);
+            }
+            Index::Hash(table) => {
+                let (w, data) = (self.words, &self.data);
+                match table.entry(
+                    hash_state(s),
+                    |&i| &data[i as usize * w..i as usize * w + w] == s,
+                    |&j| hash_state(&data[j as usize * w..j as usize * w + w]),
+                ) {
+                    hashbrown::hash_table::Entry::Occupied(o) => return Ok(*o.get()),
+                    hashbrown::hash_table::Entry::Vacant(v) => {
+                        if u64::from(next) >= limit {
+                            return Err(());
+                        }
+                        v.insert(next);
+                    }
+                }
+                self.data.extend_from_slice(s);
+            }
         }
         self.len += 1;
         Ok(next)
@@ -263,6 +363,8 @@ struct Scratch {
     selected: Vec<u32>,
     /// DTMC: all choices of the state, merged.
     dtmc: Vec<(u32, f64)>,
+    /// Packed successor states of the current single-command choice.
+    succ_states: Vec<u64>,
 }
 
 /// The valuation of a packed state as `(x=1, b=true)`.
@@ -293,6 +395,13 @@ struct Explorer<'p> {
     cur: Vec<u64>,
     next: Vec<u64>,
     recent: RecentSuccessors,
+    /// Whether to look successors up in `recent` first (not with a dense
+    /// index, whose lookup is cheaper than the scan).
+    use_recent: bool,
+    /// Per command: its update probabilities when they are all constants
+    /// that pass the checks of [`Explorer::choice`] (non-negative, finite,
+    /// summing to one), so they need no evaluation or check per state.
+    const_probs: Vec<Option<Box<[f64]>>>,
     /// Unlabelled commands per module.
     unlabelled: Vec<GuardIndex>,
     /// Per action, per participating module.
@@ -307,7 +416,7 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
         .min(u64::from(u32::MAX - 1));
     let mut ex = Explorer {
         prog,
-        store: StateStore::new(prog.words),
+        store: StateStore::new(prog),
         limit,
         mdp: Mdp {
             state_choices: vec![0],
@@ -324,6 +433,8 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
         cur: vec![0; prog.words],
         next: vec![0; prog.words],
         recent: RecentSuccessors::default(),
+        use_recent: true,
+        const_probs: prog.commands.iter().map(constant_probabilities).collect(),
         unlabelled: (0..prog.modules.len() as u32)
             .map(|m| {
                 let cmds: Vec<u32> = prog
@@ -345,6 +456,7 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
             })
             .collect(),
     };
+    ex.use_recent = !ex.store.is_dense();
     ex.initial_states()?;
     let mut deadlocks = Vec::new();
     let mut i = 0u32;
@@ -386,34 +498,112 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
         dead.bits[s as usize / 64] |= 1 << (s % 64);
     }
     mdp.labels = vec![init, dead];
-    for (name, e) in &prog.labels {
-        let mut bits = vec![0u64; words];
-        for s in 0..n {
-            let st = store.state(s);
-            if e.eval(&Packed(st))
-                .map_err(|err| eval_error(&prog.src, err, state_string(prog, st)))?
-            {
-                bits[s as usize / 64] |= 1 << (s % 64);
-            }
-        }
+    let (label_bits, values) = annotate(prog, &store, n)?;
+    for ((name, _), bits) in prog.labels.iter().zip(label_bits) {
         mdp.labels.push(Label {
             name: name.clone(),
             bits,
         });
-    }
-    let nv = prog.vars.len();
-    let mut values = Vec::with_capacity(n as usize * nv);
-    for s in 0..n {
-        let view = Packed(store.state(s));
-        for v in &prog.vars {
-            values.push(super::expr::StateView::get(&view, &v.vref) as i32);
-        }
     }
     mdp.valuations = Some(Valuations {
         names: prog.vars.iter().map(|v| v.name.clone()).collect(),
         values,
     });
     Ok(mdp)
+}
+
+/// Below this many states, labels and valuations are computed on the
+/// calling thread (spawning costs more than it saves).
+const PARALLEL_MIN_STATES: u32 = 1 << 16;
+
+/// The model's own labels (bit sets, in declaration order) and the
+/// valuations (`n * vars` values) of the explored states.
+///
+/// Both are independent per state, so the states are cut into one block
+/// per core (block boundaries at multiples of 64, so every block owns whole
+/// label words) and the blocks run on scoped threads. The reported error is
+/// the one a sequential pass (labels outer, states inner) would report
+/// first: the smallest (label, state) pair over all blocks.
+fn annotate(
+    prog: &Program,
+    store: &StateStore,
+    n: u32,
+) -> Result<(Vec<Vec<u64>>, Vec<i32>), ModelError> {
+    type Block = Result<(Vec<Vec<u64>>, Vec<i32>), (usize, u32, ModelError)>;
+    let block = |lo: u32, hi: u32| -> Block {
+        let words = ((hi - lo) as usize).div_ceil(64);
+        let mut labels = Vec::with_capacity(prog.labels.len());
+        for (l, (_, e)) in prog.labels.iter().enumerate() {
+            let mut bits = vec![0u64; words];
+            for s in lo..hi {
+                let st = store.state(s);
+                let holds = e
+                    .eval(&Packed(st))
+                    .map_err(|err| (l, s, eval_error(&prog.src, err, state_string(prog, st))))?;
+                let k = (s - lo) as usize;
+                bits[k / 64] |= u64::from(holds) << (k % 64);
+            }
+            labels.push(bits);
+        }
+        let mut values = Vec::with_capacity((hi - lo) as usize * prog.vars.len());
+        for s in lo..hi {
+            let view = Packed(store.state(s));
+            values.extend(
+                prog.vars
+                    .iter()
+                    .map(|v| super::expr::StateView::get(&view, &v.vref) as i32),
+            );
+        }
+        Ok((labels, values))
+    };
+    let threads = if n < PARALLEL_MIN_STATES {
+        1
+    } else {
+        std::thread::available_parallelism().map_or(1, |t| t.get().min(8)) as u32
+    };
+    let per = n.div_ceil(threads).div_ceil(64) * 64;
+    let bounds: Vec<(u32, u32)> = (0..threads)
+        .map(|t| ((t * per).min(n), ((t + 1) * per).min(n)))
+        .filter(|(lo, hi)| lo < hi || n == 0)
+        .collect();
+    let blocks: Vec<Block> = if bounds.len() <= 1 {
+        vec![block(0, n)]
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = bounds
+                .iter()
+                .map(|&(lo, hi)| scope.spawn(move || block(lo, hi)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        })
+    };
+    let mut first_error: Option<(usize, u32, ModelError)> = None;
+    let mut labels = vec![Vec::with_capacity((n as usize).div_ceil(64)); prog.labels.len()];
+    let mut values = Vec::with_capacity(n as usize * prog.vars.len());
+    for b in blocks {
+        match b {
+            Ok((ls, vs)) => {
+                // Every block but the last covers a multiple of 64 states,
+                // so its words append without shifting.
+                for (all, part) in labels.iter_mut().zip(ls) {
+                    all.extend_from_slice(&part);
+                }
+                values.extend_from_slice(&vs);
+            }
+            Err(e) => {
+                if first_error.as_ref().is_none_or(|f| (e.0, e.1) < (f.0, f.1)) {
+                    first_error = Some(e);
+                }
+            }
+        }
+    }
+    match first_error {
+        Some((_, _, e)) => Err(e),
+        None => Ok((labels, values)),
+    }
 }
 
 impl Explorer<'_> {
@@ -615,6 +805,11 @@ impl Explorer<'_> {
     /// Builds the distribution of the choice made of `self.sc.selected`
     /// (one command per participating module) and appends it.
     fn choice(&mut self, action: u32, dtmc_choices: &mut usize) -> Result<(), ModelError> {
+        if let [c] = self.sc.selected[..] {
+            if self.const_probs[c as usize].is_some() {
+                return self.single_choice(action, c, dtmc_choices);
+            }
+        }
         let prog = self.prog;
         let sc = &mut self.sc;
         sc.probs.clear();
@@ -625,13 +820,17 @@ impl Explorer<'_> {
         for &c in &sc.selected {
             let cmd = &prog.commands[c as usize];
             sc.cmd_updates.push(sc.probs.len());
+            let fixed = self.const_probs[c as usize].as_deref();
             let mut sum = 0.0;
-            for u in &cmd.updates {
-                let p = u
-                    .prob
-                    .eval(&view)
-                    .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?;
-                if !(p >= 0.0 && p.is_finite()) {
+            for (k, u) in cmd.updates.iter().enumerate() {
+                let p = match fixed {
+                    Some(ps) => ps[k],
+                    None => u
+                        .prob
+                        .eval(&view)
+                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?,
+                };
+                if fixed.is_none() && !(p >= 0.0 && p.is_finite()) {
                     return Err(ModelError::BadProbability {
                         message: format!("an update of this command has probability {p}"),
                         state: state_string(prog, &self.cur),
@@ -670,7 +869,7 @@ impl Explorer<'_> {
                 }
                 sc.update_writes.push((start, sc.writes.len() as u32));
             }
-            if (sum - 1.0).abs() > PROB_TOLERANCE {
+            if fixed.is_none() && (sum - 1.0).abs() > PROB_TOLERANCE {
                 return Err(ModelError::BadProbability {
                     message: format!("the probabilities of this command sum to {sum}, not 1"),
                     state: state_string(prog, &self.cur),
@@ -701,14 +900,21 @@ impl Explorer<'_> {
                         *x = (*x & !w.clear) | w.set;
                     }
                 }
-                let t = match self.recent.find(&self.next) {
+                let cached = if self.use_recent {
+                    self.recent.find(&self.next)
+                } else {
+                    None
+                };
+                let t = match cached {
                     Some(t) => t,
                     None => {
                         let Ok(t) = self.store.intern(&self.next, self.limit) else {
                             self.sc.trans = trans;
                             return Err(self.too_many());
                         };
-                        self.recent.add(&self.next, t);
+                        if self.use_recent {
+                            self.recent.add(&self.next, t);
+                        }
                         t
                     }
                 };
@@ -729,16 +935,117 @@ impl Explorer<'_> {
                 break;
             }
         }
-        let result = if prog.model_type == ModelType::Dtmc {
-            *dtmc_choices += 1;
-            self.sc.dtmc.extend_from_slice(&trans);
-            Ok(())
-        } else {
-            merge_sorted(&mut trans);
-            self.push_choice(action, &trans)
-        };
+        let result = self.finish_choice(action, &mut trans, dtmc_choices);
         self.sc.trans = trans;
         result
+    }
+
+    /// [`Self::choice`] for a choice of one command whose probabilities are
+    /// constants (see [`constant_probabilities`]), the common case of
+    /// single-module models: each update writes its successor directly, with
+    /// no write lists and no odometer over commands. Errors come out in the
+    /// same order as in the general path: every update's assignments are
+    /// evaluated and checked before any successor is looked up.
+    fn single_choice(
+        &mut self,
+        action: u32,
+        c: u32,
+        dtmc_choices: &mut usize,
+    ) -> Result<(), ModelError> {
+        let prog = self.prog;
+        let cmd = &prog.commands[c as usize];
+        let Some(probs) = self.const_probs[c as usize].as_deref() else {
+            return Ok(());
+        };
+        let w = prog.words;
+        let view = Packed(&self.cur);
+        let succ = &mut self.sc.succ_states;
+        succ.clear();
+        let mut trans = std::mem::take(&mut self.sc.trans);
+        trans.clear();
+        for (u, &p) in cmd.updates.iter().zip(probs) {
+            if p <= 0.0 {
+                continue;
+            }
+            let at = succ.len();
+            succ.extend_from_slice(&self.cur);
+            let next = &mut succ[at..at + w];
+            for a in &u.assigns {
+                let var = &prog.vars[a.var as usize];
+                let x = match &a.value {
+                    AssignValue::Int(e) => e.eval(&view),
+                    AssignValue::Bool(e) => e.eval(&view).map(i64::from),
+                };
+                let x = match x {
+                    Ok(x) if x >= var.low && x <= var.high => x,
+                    Ok(x) => {
+                        self.sc.trans = trans;
+                        return Err(ModelError::OutOfBounds {
+                            var: var.name.clone(),
+                            value: x,
+                            low: var.low,
+                            high: var.high,
+                            state: state_string(prog, &self.cur),
+                            src: prog.src.clone(),
+                            span: a.span.source_span(),
+                        });
+                    }
+                    Err(e) => {
+                        self.sc.trans = trans;
+                        return Err(eval_error(&prog.src, e, state_string(prog, &self.cur)));
+                    }
+                };
+                let r = &var.vref;
+                let word = &mut next[r.word as usize];
+                *word = (*word & !(r.mask << r.shift)) | (((x - var.low) as u64) << r.shift);
+            }
+            trans.push((0, p));
+        }
+        for s in self.sc.succ_states.chunks_exact(w) {
+            self.store.touch(s);
+        }
+        for (k, t) in trans.iter_mut().enumerate() {
+            let s = &self.sc.succ_states[k * w..k * w + w];
+            let cached = if self.use_recent {
+                self.recent.find(s)
+            } else {
+                None
+            };
+            t.0 = match cached {
+                Some(i) => i,
+                None => {
+                    let Ok(i) = self.store.intern(s, self.limit) else {
+                        self.sc.trans = trans;
+                        return Err(self.too_many());
+                    };
+                    if self.use_recent {
+                        self.recent.add(s, i);
+                    }
+                    i
+                }
+            };
+        }
+        let result = self.finish_choice(action, &mut trans, dtmc_choices);
+        self.sc.trans = trans;
+        result
+    }
+
+    /// Hands the successors of a finished choice on: merged into the
+    /// state's single choice (DTMC) or sorted, merged and appended (MDP).
+    fn finish_choice(
+        &mut self,
+        action: u32,
+        trans: &mut Vec<(u32, f64)>,
+        dtmc_choices: &mut usize,
+    ) -> Result<(), ModelError> {
+        if self.prog.model_type == ModelType::Dtmc {
+            *dtmc_choices += 1;
+            self.sc.dtmc.extend_from_slice(trans);
+            Ok(())
+        } else {
+            merge_sorted(trans);
+            self.push_choice(action, trans)
+        }
     }
 
     /// Appends a choice with its (sorted, merged) successors.
@@ -760,6 +1067,24 @@ impl Explorer<'_> {
         mdp.choice_trans.push(mdp.succ.len() as u32);
         Ok(())
     }
+}
+
+/// The update probabilities of `cmd` when they are all constants that
+/// [`Explorer::choice`] would accept in every state (so it may skip both
+/// their evaluation and their checks); `None` otherwise.
+fn constant_probabilities(cmd: &super::compile::CCommand) -> Option<Box<[f64]>> {
+    use super::expr::DExpr;
+    let ps: Vec<f64> = cmd
+        .updates
+        .iter()
+        .map(|u| match u.prob {
+            DExpr::Const(p) if p >= 0.0 && p.is_finite() => Some(p),
+            _ => None,
+        })
+        .collect::<Option<_>>()?;
+    // The same summation order as `choice`, so the check is identical.
+    let sum: f64 = ps.iter().fold(0.0, |a, &p| a + p);
+    ((sum - 1.0).abs() <= PROB_TOLERANCE).then(|| ps.into_boxed_slice())
 }
 
 /// Sorts successors by state and sums the probabilities of duplicates.

@@ -150,6 +150,14 @@ pub enum IExpr {
     Round(Box<DExpr>, Span),
     /// `c ? a : b`
     Ite(Box<BExpr>, Box<IExpr>, Box<IExpr>),
+    /// `a + c` for a constant `c` (also `c + a` and `a - c`): the folded
+    /// form of the common `x + 1`, one tree level less to walk.
+    AddConst(Box<IExpr>, i64, Span),
+    /// `min(a, c)` for a constant `c`, the folded form of a bound check
+    /// such as `min(x + 1, N - 1)`.
+    MinConst(Box<IExpr>, i64),
+    /// `max(a, c)` for a constant `c`.
+    MaxConst(Box<IExpr>, i64),
 }
 
 /// A real-valued expression.
@@ -276,6 +284,12 @@ impl IExpr {
                     b.eval(s)?
                 }
             }
+            IExpr::AddConst(a, c, sp) => match a.eval(s)?.checked_add(*c) {
+                Some(v) => v,
+                None => return err(EvalErrorKind::Overflow, *sp),
+            },
+            IExpr::MinConst(a, c) => a.eval(s)?.min(*c),
+            IExpr::MaxConst(a, c) => a.eval(s)?.max(*c),
         })
     }
 
@@ -293,6 +307,7 @@ impl IExpr {
             IExpr::Min(xs) | IExpr::Max(xs) => xs.iter().all(IExpr::is_const),
             IExpr::Floor(x, _) | IExpr::Ceil(x, _) | IExpr::Round(x, _) => x.is_const(),
             IExpr::Ite(c, a, b) => c.is_const() && a.is_const() && b.is_const(),
+            IExpr::AddConst(a, ..) | IExpr::MinConst(a, _) | IExpr::MaxConst(a, _) => a.is_const(),
         }
     }
 
@@ -301,20 +316,53 @@ impl IExpr {
         matches!(self, IExpr::Const(_))
     }
 
-    /// Folds the node if its children are constants.
+    /// Folds the node if its children are constants, and rewrites sums and
+    /// two-argument `min`/`max` with one constant operand into the `*Const`
+    /// forms (same values and the same overflow errors).
     pub fn fold(self) -> R<IExpr> {
         if !self.is_const() && self.children_const() {
             return Ok(IExpr::Const(self.eval(&NoState)?));
         }
+        let e = match self {
+            IExpr::Add(a, b, sp) => match (*a, *b) {
+                (a, IExpr::Const(c)) | (IExpr::Const(c), a) => {
+                    return Ok(IExpr::AddConst(Box::new(a), c, sp))
+                }
+                (a, b) => IExpr::Add(Box::new(a), Box::new(b), sp),
+            },
+            // `a - c` overflows exactly when `a + (-c)` does, except for
+            // `c = i64::MIN`, whose negation does not exist.
+            IExpr::Sub(a, b, sp) => match *b {
+                IExpr::Const(c) if c != i64::MIN => {
+                    return Ok(IExpr::AddConst(a, -c, sp));
+                }
+                b => IExpr::Sub(a, Box::new(b), sp),
+            },
+            IExpr::Min(xs) if xs.len() == 2 => match <[IExpr; 2]>::try_from(xs) {
+                Ok([a, IExpr::Const(c)] | [IExpr::Const(c), a]) => {
+                    return Ok(IExpr::MinConst(Box::new(a), c))
+                }
+                Ok(xs) => IExpr::Min(xs.into()),
+                Err(xs) => IExpr::Min(xs),
+            },
+            IExpr::Max(xs) if xs.len() == 2 => match <[IExpr; 2]>::try_from(xs) {
+                Ok([a, IExpr::Const(c)] | [IExpr::Const(c), a]) => {
+                    return Ok(IExpr::MaxConst(Box::new(a), c))
+                }
+                Ok(xs) => IExpr::Max(xs.into()),
+                Err(xs) => IExpr::Max(xs),
+            },
+            other => other,
+        };
         // `c ? a : b` with a constant condition is the chosen branch.
-        if let IExpr::Ite(c, a, b) = self {
+        if let IExpr::Ite(c, a, b) = e {
             return Ok(match *c {
                 BExpr::Const(true) => *a,
                 BExpr::Const(false) => *b,
                 c => IExpr::Ite(Box::new(c), a, b),
             });
         }
-        Ok(self)
+        Ok(e)
     }
 }
 
