@@ -20,7 +20,12 @@
 //!    case (no table, corrupt, unsigned, foreign key, stale signal, unknown
 //!    state, outside the winning region) and tables with single bytes
 //!    changed, comparing every emitted frame with the host gateway, and
-//!    checking the status frames, the defmt log and the RAM/flash budgets.
+//!    checking the status frames, the defmt log and the RAM/flash budgets
+//!    (32 KiB flash for the whole image, signature verification included;
+//!    8 KiB RAM);
+//! 7. runs the gateway's example trace once more under the instruction
+//!    trace and repeats the constant-time check of step 4 on the gateway
+//!    image itself, printing its counts.
 //!
 //! It prints `N passed, N failed` per board and in total, and fails when
 //! any test failed.
@@ -527,15 +532,14 @@ fn report_footprint(board: Board) -> Result<String, String> {
     ))
 }
 
-/// Flash budget of the gateway (without the table), the issue's target,
-/// applied to the gateway without its Ed25519 verifier.
+/// Flash budget of the whole gateway image (without the table), Ed25519
+/// signature verification included: the issue's target.
 const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
-/// Regression ceiling of the whole gateway with signature verification.
-/// Ed25519 (ed25519-compact, 64-bit limbs on a 32-bit core) takes about
-/// 13 KiB; the whole image is above the 32 KiB target (docs/firmware.md).
-const GATEWAY_SIGNED_FLASH_CEILING: u64 = 40 * 1024;
-/// Symbols of the signature verifier (mangled-name fragments).
-const VERIFIER_SYMBOLS: &[&str] = &["ed25519_compact", "4boot6verify"];
+/// Symbols of the signature verifier (mangled-name fragments): salty, its
+/// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
+/// `table::ed25519` steps and the gateway's `boot::verify`, into which LTO
+/// inlines the rest of it.
+const VERIFIER_SYMBOLS: &[&str] = &["5salty", "fe25519_", "5table7ed25519", "4boot6verify"];
 /// RAM budget of the gateway: static RAM plus the stack high-water mark,
 /// at boot (table, signature and binding checked) and in service.
 const GATEWAY_RAM_MAX: u64 = 8 * 1024;
@@ -850,11 +854,128 @@ fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) -> Vec<Outc
             result: result.map(|(detail, _)| detail),
         });
     }
+    if let Some(first) = cases.first() {
+        out.push(Outcome {
+            name: format!("gateway step-count: {}", first.name),
+            result: run_gateway_step_count(board, dir, &elf, first, keys),
+        });
+    }
     out.push(Outcome {
         name: "gateway footprint".into(),
         result: gateway_footprint(&elf, peak_ram),
     });
     out
+}
+
+/// The constant-time check of `step-count`, repeated on the gateway image
+/// itself: runs `case` again under the instruction trace and checks that
+/// every call of `Shield::observe` and of `Shield::filter` the gateway
+/// makes executes the same number of instructions, at most
+/// [`STEP_TARGET_M4`] together on Cortex-M4. The symbols are those of the
+/// gateway's own ELF (after its LTO), so the check covers the code that
+/// ships, not a test build of it.
+fn run_gateway_step_count(
+    board: Board,
+    dir: &Path,
+    elf_path: &Path,
+    case: &GatewayCase,
+    keys: &gateway::TestKeys,
+) -> Result<String, String> {
+    let elf_bytes = elf::read(elf_path)?;
+    let observe = elf::function(&elf_bytes, "6Shield7observe")?;
+    let filter = elf::function(&elf_bytes, "6Shield6filter")?;
+    let stem = "gateway-step-count";
+    let mut paths = [None, None];
+    for (k, slot) in case.slots.iter().enumerate() {
+        if let Some(img) = slot {
+            let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
+            write(&p, img)?;
+            paths[k] = Some(p);
+        }
+    }
+    let (chosen, ..) = gateway::host_boot(&case.slots, &keys.trusted.pk);
+    let table = chosen.ok_or("the case boots no table on the host")?;
+    // One `filter` per command frame (the host gateway's decisions), one
+    // `observe` per command frame once every signal has been seen.
+    let commands = gateway::host_commands(&table, &case.trace)?.len();
+    let log = dir.join(format!("{stem}.trace.log"));
+    let _ = std::fs::remove_file(&log);
+    // Only the two functions are logged (`-dfilter`): the boot's signature
+    // check and the UART polling would fill gigabytes. Calls are then told
+    // apart by their entry address (trace::count_calls), which a straight
+    // line function executes once per call.
+    let ranges = format!(
+        "{:#x}+{:#x},{:#x}+{:#x}",
+        observe.start,
+        observe.len(),
+        filter.start,
+        filter.len()
+    );
+    let args: Vec<std::ffi::OsString> = vec![
+        "-singlestep".into(),
+        "-d".into(),
+        "exec,nochain".into(),
+        "-dfilter".into(),
+        ranges.into(),
+        "-D".into(),
+        log.clone().into(),
+    ];
+    let run = gateway::run(
+        board,
+        elf_path,
+        [paths[0].as_deref(), paths[1].as_deref()],
+        &case.trace,
+        dir,
+        stem,
+        &args,
+    )?;
+    if run.status != 0 {
+        return Err(format!(
+            "the traced gateway exited with {}; log:\n{}",
+            run.status,
+            run.log.join("\n")
+        ));
+    }
+    let trace_text =
+        std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let _ = std::fs::remove_file(&log);
+    let calls = trace::count_calls(&trace_text, &[observe, filter]);
+    let (obs, fil) = (&calls.counts[0], &calls.counts[1]);
+    if fil.len() != commands || obs.is_empty() || obs.len() > fil.len() {
+        return Err(format!(
+            "the trace shows {} observe and {} filter calls; the trace has {commands} \
+             command frames (one filter each, at most one observe each)",
+            obs.len(),
+            fil.len()
+        ));
+    }
+    let (d_obs, d_fil) = (trace::distinct(obs), trace::distinct(fil));
+    let summary = format!(
+        "observe {d_obs:?} + filter {d_fil:?} instructions over {} + {} calls (code {} + {} bytes)",
+        obs.len(),
+        fil.len(),
+        observe.len(),
+        filter.len()
+    );
+    if d_obs.len() != 1 || d_fil.len() != 1 {
+        return Err(format!("not constant time in the gateway: {summary}"));
+    }
+    let total = d_obs[0] + d_fil[0];
+    println!(
+        "  gateway step path on {}: observe = {} + filter = {} = {total} instructions, \
+         same for all {} observe and {} filter calls",
+        board.cpu,
+        d_obs[0],
+        d_fil[0],
+        obs.len(),
+        fil.len()
+    );
+    if board.cpu == "cortex-m4" && total > STEP_TARGET_M4 {
+        return Err(format!(
+            "{summary}: {total} instructions exceed the target of {STEP_TARGET_M4}"
+        ));
+    }
+    Ok(format!("{total} instructions per step; {summary}"))
 }
 
 /// Runs one gateway case; on success the detail line and the RAM peak
@@ -921,6 +1042,7 @@ fn run_gateway_case(
         &case.trace,
         dir,
         stem,
+        &[],
     )?;
     let log_text = run.log.join("\n");
     if run.status != 0 {
@@ -1036,10 +1158,8 @@ fn gateway_footprint(elf_path: &Path, peak_ram: u64) -> Result<String, String> {
     let filter = elf::function(&bytes, "6Shield6filter")?;
     let step = observe.len() + filter.len();
     let verifier = elf::symbols_size(&bytes, VERIFIER_SYMBOLS)?;
-    let unsigned = fp.flash - verifier.min(fp.flash);
     let summary = format!(
-        "flash {} B with Ed25519 verification ({verifier} B; ceiling \
-         {GATEWAY_SIGNED_FLASH_CEILING}), {unsigned} B without it (budget {GATEWAY_FLASH_MAX}), \
+        "flash {} B (budget {GATEWAY_FLASH_MAX}) including Ed25519 verification ({verifier} B), \
          RAM {} B peak (static {} + stack; budget {GATEWAY_RAM_MAX}), step path {} B \
          (observe {} + filter {}, budget {STEP_CODE_MAX})",
         fp.flash,
@@ -1050,8 +1170,8 @@ fn gateway_footprint(elf_path: &Path, peak_ram: u64) -> Result<String, String> {
         filter.len()
     );
     println!("  gateway size: {summary}");
-    if unsigned > GATEWAY_FLASH_MAX
-        || fp.flash > GATEWAY_SIGNED_FLASH_CEILING
+    if fp.flash > GATEWAY_FLASH_MAX
+        || verifier == 0
         || peak_ram > GATEWAY_RAM_MAX
         || peak_ram == 0
         || step > STEP_CODE_MAX

@@ -468,7 +468,8 @@ pub struct Run {
 
 /// Runs the gateway `elf` on `board` with the slot images `slots` (A, B;
 /// None: empty slot) loaded, feeding `trace` over the simulated bus and
-/// closing with `C`.
+/// closing with `C`. `extra_args` go to QEMU as they are (the instruction
+/// trace of the gateway's step-count test).
 pub fn run(
     board: Board,
     elf: &Path,
@@ -476,6 +477,7 @@ pub fn run(
     trace: &[Step],
     dir: &Path,
     stem: &str,
+    extra_args: &[std::ffi::OsString],
 ) -> Result<Run, String> {
     let defmt_path = dir.join(format!("{stem}.defmt.bin"));
     let _ = std::fs::remove_file(&defmt_path);
@@ -509,6 +511,7 @@ pub fn run(
             ));
         }
     }
+    cmd.args(extra_args);
     let mut child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
