@@ -5,11 +5,21 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cli;
+mod limits;
+
+/// Every heap allocation of `shieldc` is counted, for `--max-memory`.
+#[global_allocator]
+static ALLOC: limits::CountingAlloc = limits::CountingAlloc;
 
 /// Compiles safety LTL formulas and labelled MDPs into shield tables.
 #[derive(Debug, Parser)]
 #[command(name = "shieldc", version, about)]
 struct Cli {
+    /// Heap limit: `auto` (3/4 of the physical memory), `off`, or a size
+    /// such as `4GiB`, `512MiB`. Past it shieldc stops with exit code 2
+    /// and names the phase (model, formula, synthesis, output).
+    #[arg(long, global = true, value_name = "SIZE", default_value = "auto")]
+    max_memory: limits::MemoryLimit,
     #[command(subcommand)]
     command: Command,
 }
@@ -46,6 +56,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    limits::set_limit(cli.max_memory.bytes());
     let result = match cli.command {
         Command::Compile(a) => cli::compile::run(a),
         Command::Solve(a) => cli::solve::run(a),

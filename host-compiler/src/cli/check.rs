@@ -12,7 +12,7 @@ use shield_core::Table;
 
 use host_compiler::synth::check::check;
 
-use super::compile::{load_inputs, parse_consts, Inputs};
+use super::compile::{load_inputs_with, parse_consts, Inputs, LtlArgs};
 
 /// Arguments of `shieldc check`.
 #[derive(Debug, clap::Args)]
@@ -21,6 +21,8 @@ pub struct Args {
     pub table: PathBuf,
     #[command(flatten)]
     pub inputs: Inputs,
+    #[command(flatten)]
+    pub ltl: LtlArgs,
     /// Also check that the table is maximally permissive.
     #[arg(long)]
     pub maximal: bool,
@@ -36,11 +38,12 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         .wrap_err_with(|| format!("cannot read {}", args.table.display()))?;
     let table = Table::from_bytes(&bytes)
         .map_err(|e| miette!("{} is not a valid shield table: {e}", args.table.display()))?;
-    let loaded = load_inputs(
+    let loaded = load_inputs_with(
         args.inputs.model.as_deref(),
         parse_consts(&args.inputs.consts)?,
         args.inputs.formula.as_deref(),
         args.inputs.fix_deadlocks,
+        &args.ltl.options(),
     )?;
     let report = check(&table, &loaded.mdp, &loaded.dfa, args.maximal).map_err(Report::new)?;
     let file_index = |s: u32| loaded.mdp.file_index.as_ref().map_or(s, |f| f[s as usize]);

@@ -34,6 +34,27 @@ pub struct Inputs {
     pub fix_deadlocks: bool,
 }
 
+/// Limits of the formula-to-DFA construction, shared by the subcommands
+/// that compile a formula.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LtlArgs {
+    /// Work budget of the DFA construction, in formula operations (about
+    /// 10^7 per second); past it the formula is rejected with
+    /// `ltl::work_limit`.
+    #[arg(long, value_name = "N", default_value_t = ltl::DEFAULT_MAX_WORK)]
+    pub ltl_budget: u64,
+}
+
+impl LtlArgs {
+    /// The construction options these flags select.
+    pub fn options(&self) -> ltl::CompileOptions {
+        ltl::CompileOptions {
+            max_work: self.ltl_budget,
+            ..ltl::CompileOptions::default()
+        }
+    }
+}
+
 /// Probabilistic options shared by `compile` and `solve`.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct QuantArgs {
@@ -60,6 +81,8 @@ pub struct Args {
     pub config: Option<PathBuf>,
     #[command(flatten)]
     pub inputs: Inputs,
+    #[command(flatten)]
+    pub ltl: LtlArgs,
     #[command(flatten)]
     pub quant: QuantArgs,
     /// Store quantised per-action safety values so that thresholds can be
@@ -240,12 +263,29 @@ pub fn parse_consts(items: &[String]) -> miette::Result<Vec<(String, String)>> {
     Ok(out)
 }
 
-/// Loads the model and compiles the formula.
+/// Loads the model and compiles the formula with the default limits.
 pub fn load_inputs(
     model_path: Option<&Path>,
     consts: Vec<(String, String)>,
     formula: Option<&str>,
     fix_deadlocks: bool,
+) -> miette::Result<Loaded> {
+    load_inputs_with(
+        model_path,
+        consts,
+        formula,
+        fix_deadlocks,
+        &ltl::CompileOptions::default(),
+    )
+}
+
+/// [`load_inputs`] with explicit limits of the DFA construction.
+pub fn load_inputs_with(
+    model_path: Option<&Path>,
+    consts: Vec<(String, String)>,
+    formula: Option<&str>,
+    fix_deadlocks: bool,
+    ltl_options: &ltl::CompileOptions,
 ) -> miette::Result<Loaded> {
     let model_path = model_path.ok_or_else(|| miette!("no model given (--model FILE)"))?;
     let formula = formula.ok_or_else(|| miette!("no formula given (--formula F)"))?;
@@ -258,11 +298,15 @@ pub fn load_inputs(
         fix_deadlocks,
         ..Default::default()
     };
+    crate::limits::set_phase(crate::limits::Phase::Model);
     let mdp = model::load(model_path, &opts).map_err(Report::new)?;
     let model_time = t.elapsed();
     let t = Instant::now();
-    let dfa = ltl::compile(formula).map_err(Report::new)?;
+    crate::limits::set_phase(crate::limits::Phase::Formula);
+    let (dfa, _) = ltl::compile_with(formula, ltl_options).map_err(Report::new)?;
     let dfa_time = t.elapsed();
+    // Whatever the caller does next works on the product.
+    crate::limits::set_phase(crate::limits::Phase::Synthesis);
     Ok(Loaded {
         mdp,
         dfa,
@@ -346,11 +390,12 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let require_safe_init = args.require_safe_init || cfg.require_safe_init;
     let quotient_map = args.quotient_map.clone().or(cfg.quotient_map.clone());
 
-    let loaded = load_inputs(
+    let loaded = load_inputs_with(
         model_path.as_deref(),
         consts.clone(),
         formula.as_deref(),
         args.inputs.fix_deadlocks || cfg.fix_deadlocks,
+        &args.ltl.options(),
     )?;
     let options = Options {
         quant: quant_options(&qargs, runtime_values),
@@ -358,6 +403,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let mut bars = Bars::new();
     let syn =
         synth::synthesize(&loaded.mdp, &loaded.dfa, &options, &mut bars).map_err(Report::new)?;
+    crate::limits::set_phase(crate::limits::Phase::Output);
     let t = Instant::now();
     let body =
         emit::build_body(&loaded.mdp, &loaded.dfa, &syn, &emit_opts, None).map_err(Report::new)?;

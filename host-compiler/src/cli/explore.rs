@@ -64,6 +64,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         fix_deadlocks: args.fix_deadlocks,
     };
     let start = Instant::now();
+    crate::limits::set_phase(crate::limits::Phase::Model);
     let mdp = model::load(&args.model, &options)?;
     let elapsed = start.elapsed();
     if args.json {

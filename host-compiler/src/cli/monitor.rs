@@ -34,6 +34,8 @@ pub struct Args {
     /// Give up when the unminimised automaton exceeds this many states.
     #[arg(long, default_value_t = CompileOptions::default().max_states)]
     pub max_states: usize,
+    #[command(flatten)]
+    pub ltl: super::compile::LtlArgs,
     /// Do not print the statistics (states, classes, time) to standard error.
     #[arg(long)]
     pub quiet: bool,
@@ -43,9 +45,11 @@ pub struct Args {
 pub fn run(args: Args) -> miette::Result<ExitCode> {
     let opts = CompileOptions {
         max_states: args.max_states,
-        ..CompileOptions::default()
+        ..args.ltl.options()
     };
+    crate::limits::set_phase(crate::limits::Phase::Formula);
     let (dfa, stats) = ltl::compile_with(&args.formula, &opts)?;
+    crate::limits::set_phase(crate::limits::Phase::Output);
     let text = match args.format {
         Format::Json => export::to_json(&dfa)?,
         Format::Hoa => export::to_hoa(&dfa, &args.formula),
@@ -62,7 +66,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     }
     if !args.quiet {
         eprintln!(
-            "monitor: {} states ({} explored), {} letter classes over {} propositions, {} safety, {:.3} ms",
+            "monitor: {} states ({} explored), {} letter classes over {} propositions, {} safety, {} work units, {:.3} ms",
             stats.states,
             stats.explored_states,
             stats.classes,
@@ -71,6 +75,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
                 ltl::Safety::Syntactic => "syntactic",
                 ltl::Safety::Semantic => "semantic",
             },
+            stats.work,
             stats.elapsed.as_secs_f64() * 1e3
         );
     }

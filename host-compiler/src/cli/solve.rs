@@ -9,13 +9,17 @@ use miette::{IntoDiagnostic, Report, WrapErr};
 
 use host_compiler::synth::{self, Options};
 
-use super::compile::{load_inputs, parse_consts, quant_options, Bars, Inputs, QuantArgs};
+use super::compile::{
+    load_inputs_with, parse_consts, quant_options, Bars, Inputs, LtlArgs, QuantArgs,
+};
 
 /// Arguments of `shieldc solve`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
     pub inputs: Inputs,
+    #[command(flatten)]
+    pub ltl: LtlArgs,
     #[command(flatten)]
     pub quant: QuantArgs,
     /// Compute per-state safety probabilities (`pmax` in the dump).
@@ -32,11 +36,12 @@ pub struct Args {
 
 /// Runs `shieldc solve`.
 pub fn run(args: Args) -> miette::Result<ExitCode> {
-    let loaded = load_inputs(
+    let loaded = load_inputs_with(
         args.inputs.model.as_deref(),
         parse_consts(&args.inputs.consts)?,
         args.inputs.formula.as_deref(),
         args.inputs.fix_deadlocks,
+        &args.ltl.options(),
     )?;
     let options = Options {
         quant: quant_options(&args.quant, args.quantitative),

@@ -50,8 +50,14 @@ pub fn merge_cubes(cubes: &mut Vec<Cube>) {
 
 /// The coarsest common refinement of `partitions` (each a list of blocks,
 /// each block a list of disjoint cubes; the blocks of a partition cover all
-/// letters). Identical partitions are refined once.
-pub fn refine<'p>(partitions: impl IntoIterator<Item = &'p Vec<Vec<Cube>>>) -> Vec<Vec<Cube>> {
+/// letters). Identical partitions are refined once. Every cube
+/// intersection and merge comparison adds to `work`; `None` as soon as it
+/// exceeds `budget` (the refinement can be far larger than its inputs).
+pub fn refine<'p>(
+    partitions: impl IntoIterator<Item = &'p Vec<Vec<Cube>>>,
+    work: &mut u64,
+    budget: u64,
+) -> Option<Vec<Vec<Cube>>> {
     let mut seen: FxHashSet<&Vec<Vec<Cube>>> = FxHashSet::default();
     let mut classes: Vec<Vec<Cube>> = vec![vec![(0, 0)]];
     for p in partitions {
@@ -61,6 +67,10 @@ pub fn refine<'p>(partitions: impl IntoIterator<Item = &'p Vec<Vec<Cube>>>) -> V
         let mut next = Vec::with_capacity(classes.len() * 2);
         for k in &classes {
             for block in p {
+                *work += (k.len() * block.len()) as u64;
+                if *work > budget {
+                    return None;
+                }
                 let mut cubes: Vec<Cube> = Vec::new();
                 for &x in k {
                     for &y in block {
@@ -70,6 +80,9 @@ pub fn refine<'p>(partitions: impl IntoIterator<Item = &'p Vec<Vec<Cube>>>) -> V
                     }
                 }
                 if !cubes.is_empty() {
+                    // A merge round is quadratic and merges at least one pair.
+                    let n = cubes.len().min(MAX_MERGE) as u64;
+                    *work += n * n;
                     merge_cubes(&mut cubes);
                     next.push(cubes);
                 }
@@ -77,7 +90,7 @@ pub fn refine<'p>(partitions: impl IntoIterator<Item = &'p Vec<Vec<Cube>>>) -> V
         }
         classes = next;
     }
-    classes
+    Some(classes)
 }
 
 /// Whether `letter` lies in one of `cubes`.
@@ -94,7 +107,10 @@ mod tests {
         // a vs !a, and b vs !b: four classes.
         let pa = vec![vec![(1, 0)], vec![(1, 1)]];
         let pb = vec![vec![(2, 0)], vec![(2, 2)]];
-        let classes = refine([&pa, &pb, &pa]);
+        let mut work = 0;
+        let classes = refine([&pa, &pb, &pa], &mut work, u64::MAX).unwrap();
+        assert!(work > 0);
+        assert!(refine([&pa, &pb], &mut 0, 1).is_none());
         assert_eq!(classes.len(), 4);
         for letter in 0..4u64 {
             let hits = classes.iter().filter(|c| contains(c, letter)).count();

@@ -220,6 +220,23 @@ pub enum LtlError {
         /// The limit.
         limit: usize,
     },
+
+    /// The construction spent more work than the configured budget.
+    #[error("building the automaton exceeds the work budget of {limit} formula operations")]
+    #[diagnostic(
+        code(ltl::work_limit),
+        help("raise the budget (`--ltl-budget N`, default 500000000) or simplify the formula: many obligations that interleave (nested `W`/`R`/`U` over different propositions) make each automaton state expensive")
+    )]
+    WorkLimit {
+        /// The formula text.
+        #[source_code]
+        src: Src,
+        /// The whole formula.
+        #[label("this formula")]
+        span: SourceSpan,
+        /// The budget.
+        limit: u64,
+    },
 }
 
 /// The formula text as a named miette source.

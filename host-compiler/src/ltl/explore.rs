@@ -11,6 +11,7 @@
 //! `2^|AP|`.
 
 use std::collections::VecDeque;
+use std::rc::Rc;
 
 use rustc_hash::FxHashMap;
 
@@ -37,20 +38,36 @@ pub struct Explored {
     pub edges: Vec<Vec<Edge>>,
 }
 
-/// The exploration ran past `max_states` states.
+/// Which limit of [`explore`] stopped the exploration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exceeded {
+    /// More than `max_states` states.
+    States,
+    /// More than `max_work` work units (see [`FormulaArena::work`]).
+    Work,
+}
+
+/// The limits of [`explore`].
 #[derive(Debug, Clone, Copy)]
-pub struct TooManyStates;
+pub struct Limits {
+    /// Most states of the unminimised automaton.
+    pub max_states: usize,
+    /// Most work units (formula operations), see [`FormulaArena::work`].
+    pub max_work: u64,
+}
 
 /// Explores the states reachable from the lowered formula.
-pub fn explore(low: &mut Lowered, max_states: usize) -> Result<Explored, TooManyStates> {
+pub fn explore(low: &mut Lowered, limits: Limits) -> Result<Explored, Exceeded> {
+    low.arena.budget = limits.max_work;
     let mut ex = Explorer {
         low,
         index: FxHashMap::default(),
         states: Vec::new(),
         expand_memo: FxHashMap::default(),
         strip_memo: FxHashMap::default(),
-        canon_memo: FxHashMap::default(),
-        max_states,
+        restrict_memo: FxHashMap::default(),
+        split_memo: FxHashMap::default(),
+        max_states: limits.max_states,
     };
     let root = ex.low.root;
     let init = (root, 0);
@@ -74,13 +91,31 @@ pub fn explore(low: &mut Lowered, max_states: usize) -> Result<Explored, TooMany
     })
 }
 
+/// One cube of a letter split: letters `l` with `l & care == value` lead
+/// to formula `succ` (memory bits `mem` set).
+#[derive(Debug, Clone, Copy)]
+struct Leaf {
+    care: u64,
+    value: u64,
+    succ: FId,
+    mem: u64,
+}
+
 struct Explorer<'l> {
     low: &'l mut Lowered,
     index: FxHashMap<(FId, u64), u32>,
     states: Vec<(FId, u64)>,
     expand_memo: FxHashMap<FId, FId>,
     strip_memo: FxHashMap<FId, FId>,
-    canon_memo: FxHashMap<FId, FId>,
+    /// `restrict(f, ap, value)`, shared by every split of every state: the
+    /// expansions of different states share most of their subformulas.
+    restrict_memo: FxHashMap<(FId, u32, bool), FId>,
+    /// The split of a formula without memory updates (the common case, no
+    /// past operators), as cubes over the propositions the formula still
+    /// reads. Sound to share because a restricted formula no longer
+    /// mentions the propositions already decided on the path to it, so its
+    /// split does not depend on that path.
+    split_memo: FxHashMap<FId, Rc<[Leaf]>>,
     max_states: usize,
 }
 
@@ -88,23 +123,19 @@ struct Explorer<'l> {
 const MAX_DNF_CLAUSES: usize = 4096;
 
 impl Explorer<'_> {
-    fn state_id(&mut self, (f, mem): (FId, u64)) -> Result<u32, TooManyStates> {
-        let f = match self.canon_memo.get(&f) {
-            Some(&c) => c,
-            None => {
-                let c = self.low.arena.canonical(f, MAX_DNF_CLAUSES);
-                self.canon_memo.insert(f, c);
-                c
-            }
-        };
+    fn state_id(&mut self, (f, mem): (FId, u64)) -> Result<u32, Exceeded> {
+        let f = self.low.arena.canonical(f, MAX_DNF_CLAUSES);
         // Memory bits the formula never reads are irrelevant: dropping them
         // keeps equal states equal.
         let key = (f, mem & self.low.arena.info(f).past_mask);
         if let Some(&id) = self.index.get(&key) {
             return Ok(id);
         }
+        if self.low.arena.over_budget() {
+            return Err(Exceeded::Work);
+        }
         if self.states.len() >= self.max_states {
-            return Err(TooManyStates);
+            return Err(Exceeded::States);
         }
         let id = self.states.len() as u32;
         self.states.push(key);
@@ -112,7 +143,7 @@ impl Explorer<'_> {
         Ok(id)
     }
 
-    fn successors(&mut self, q: u32) -> Result<Vec<Edge>, TooManyStates> {
+    fn successors(&mut self, q: u32) -> Result<Vec<Edge>, Exceeded> {
         let (f, mem) = self.states[q as usize];
         let arena = &mut self.low.arena;
         let expansion = arena.expand(f, &mut self.expand_memo);
@@ -129,34 +160,90 @@ impl Explorer<'_> {
             bits &= bits - 1;
             updates.push((k, past.update(k, mem, arena, &mut past_memo)));
         }
-        let mut leaves = Vec::new();
-        self.split(now, &updates, 0, 0, &mut leaves);
+        let leaves = if updates.is_empty() {
+            self.split_pure(now)?
+        } else {
+            let mut leaves = Vec::new();
+            self.split(now, &updates, 0, 0, &mut leaves)?;
+            leaves.into()
+        };
         let mut edges = Vec::with_capacity(leaves.len());
-        for (care, value, succ, new_mem) in leaves {
-            let target = self.state_id((succ, new_mem))?;
+        for leaf in leaves.iter() {
+            let target = self.state_id((leaf.succ, leaf.mem))?;
             edges.push(Edge {
-                care,
-                value,
+                care: leaf.care,
+                value: leaf.value,
                 target,
             });
         }
         Ok(edges)
     }
 
+    fn restrict(&mut self, f: FId, ap: u32, v: bool) -> FId {
+        self.low.arena.restrict(f, ap, v, &mut self.restrict_memo)
+    }
+
+    /// The split of `f` when no memory bit is updated, memoised: the cubes
+    /// constrain only the propositions `f` still reads, so they hold
+    /// whatever path led to `f`.
+    fn split_pure(&mut self, f: FId) -> Result<Rc<[Leaf]>, Exceeded> {
+        if let Some(leaves) = self.split_memo.get(&f) {
+            return Ok(leaves.clone());
+        }
+        let arena = &mut self.low.arena;
+        if arena.over_budget() {
+            return Err(Exceeded::Work);
+        }
+        arena.work += 1;
+        let aps = arena.info(f).now_aps;
+        let leaves: Rc<[Leaf]> = if f == FormulaArena::FALSE || aps == 0 {
+            let succ = if f == FormulaArena::FALSE {
+                f
+            } else {
+                arena.strip_next(f, &mut self.strip_memo)
+            };
+            Rc::from([Leaf {
+                care: 0,
+                value: 0,
+                succ,
+                mem: 0,
+            }])
+        } else {
+            let ap = aps.trailing_zeros();
+            let bit = 1u64 << ap;
+            let low = self.restrict(f, ap, false);
+            let high = self.restrict(f, ap, true);
+            let (l, h) = (self.split_pure(low)?, self.split_pure(high)?);
+            self.low.arena.work += (l.len() + h.len()) as u64;
+            join_halves(bit, &l, &h).into()
+        };
+        self.split_memo.insert(f, leaves.clone());
+        Ok(leaves)
+    }
+
     /// Splits `f` (and the memory updates) on the propositions that matter;
-    /// pushes `(care, value, successor, memory)` per cube.
+    /// pushes one leaf per cube.
     fn split(
         &mut self,
         f: FId,
         updates: &[(u32, FId)],
         care: u64,
         value: u64,
-        out: &mut Vec<(u64, u64, FId, u64)>,
-    ) {
+        out: &mut Vec<Leaf>,
+    ) -> Result<(), Exceeded> {
         let arena = &mut self.low.arena;
+        if arena.over_budget() {
+            return Err(Exceeded::Work);
+        }
+        arena.work += 1 + updates.len() as u64;
         if f == FormulaArena::FALSE {
-            out.push((care, value, FormulaArena::FALSE, 0));
-            return;
+            out.push(Leaf {
+                care,
+                value,
+                succ: FormulaArena::FALSE,
+                mem: 0,
+            });
+            return Ok(());
         }
         let mut aps = arena.info(f).now_aps;
         let mut updates = updates.to_vec();
@@ -174,18 +261,22 @@ impl Explorer<'_> {
                     .iter()
                     .filter(|(_, u)| *u == FormulaArena::TRUE)
                     .fold(0u64, |m, (k, _)| m | 1 << k);
-                out.push((care, value, succ, mem));
-                return;
+                out.push(Leaf {
+                    care,
+                    value,
+                    succ,
+                    mem,
+                });
+                return Ok(());
             }
         }
         let ap = aps.trailing_zeros();
         let bit = 1u64 << ap;
         for v in [false, true] {
-            let arena = &mut self.low.arena;
-            let fr = arena.restrict(f, ap, v);
+            let fr = self.restrict(f, ap, v);
             let ur: Vec<(u32, FId)> = updates
                 .iter()
-                .map(|&(k, u)| (k, arena.restrict(u, ap, v)))
+                .map(|&(k, u)| (k, self.restrict(u, ap, v)))
                 .collect();
             self.split(
                 fr,
@@ -193,9 +284,46 @@ impl Explorer<'_> {
                 care | bit,
                 if v { value | bit } else { value },
                 out,
-            );
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The leaves of `f` from those of `f[ap := 0]` (`low`) and `f[ap := 1]`
+/// (`high`), each a partition of the letters over the other propositions.
+/// A cube with the same successor on both sides does not depend on `ap`
+/// and is kept once without it (fewer edges for every later stage). The
+/// result is again a partition: a merged cube is disjoint from the other
+/// cubes of both halves, and the others are separated by `ap`.
+fn join_halves(bit: u64, low: &[Leaf], high: &[Leaf]) -> Vec<Leaf> {
+    let key = |x: &Leaf| (x.care, x.value, x.succ, x.mem);
+    let in_high: FxHashMap<(u64, u64, FId, u64), usize> =
+        high.iter().enumerate().map(|(i, x)| (key(x), i)).collect();
+    let mut merged = vec![false; high.len()];
+    let mut out = Vec::with_capacity(low.len() + high.len());
+    for x in low {
+        match in_high.get(&key(x)) {
+            Some(&i) => {
+                merged[i] = true;
+                out.push(*x);
+            }
+            None => out.push(Leaf {
+                care: x.care | bit,
+                ..*x
+            }),
         }
     }
+    for (x, m) in high.iter().zip(merged) {
+        if !m {
+            out.push(Leaf {
+                care: x.care | bit,
+                value: x.value | bit,
+                ..*x
+            });
+        }
+    }
+    out
 }
 
 /// `good[q]`: whether some infinite path from `q` avoids the `false`

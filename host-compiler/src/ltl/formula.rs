@@ -86,6 +86,16 @@ pub struct FormulaArena {
     ids: FxHashMap<Node, FId>,
     /// `past_masks[i]`: memory bits read by past formula `i` (set by the lowering).
     pub past_masks: Vec<u64>,
+    /// Work units spent so far: one per operand normalised by a `&`/`|`
+    /// constructor, per node visited by [`FormulaArena::restrict`], per
+    /// clause combined or compared by the canonical DNF, and per cube of a
+    /// letter split. A deterministic measure of construction effort (unlike
+    /// time), so a limit on it gives the same verdict on every machine.
+    pub work: u64,
+    /// The work the construction may spend (see [`FormulaArena::over_budget`]).
+    pub budget: u64,
+    /// Canonical forms of `&`/`|` nodes (`None`: too many clauses).
+    canon_memo: FxHashMap<FId, Option<FId>>,
 }
 
 impl FormulaArena {
@@ -96,10 +106,18 @@ impl FormulaArena {
 
     /// An arena holding the two constants.
     pub fn new() -> Self {
-        let mut a = FormulaArena::default();
+        let mut a = FormulaArena {
+            budget: u64::MAX,
+            ..FormulaArena::default()
+        };
         a.intern(Node::True);
         a.intern(Node::False);
         a
+    }
+
+    /// Whether more than [`FormulaArena::budget`] work units were spent.
+    pub fn over_budget(&self) -> bool {
+        self.work > self.budget
     }
 
     /// Number of distinct formulas created so far.
@@ -225,6 +243,7 @@ impl FormulaArena {
         };
         let mut items: Vec<FId> = Vec::new();
         for f in fs {
+            self.work += 1;
             if f == absorbing {
                 return absorbing;
             }
@@ -558,12 +577,24 @@ impl FormulaArena {
     }
 
     /// Substitutes `value` for proposition `ap` in an expansion (a Boolean
-    /// combination of literals, past atoms and `X` formulas).
-    pub fn restrict(&mut self, f: FId, ap: u32, value: bool) -> FId {
+    /// combination of literals, past atoms and `X` formulas). Memoised in
+    /// `memo`: the expansion is a DAG, and without sharing a restriction
+    /// would visit shared subformulas once per path to them.
+    pub fn restrict(
+        &mut self,
+        f: FId,
+        ap: u32,
+        value: bool,
+        memo: &mut FxHashMap<(FId, u32, bool), FId>,
+    ) -> FId {
         if self.info(f).now_aps & (1 << ap) == 0 {
             return f;
         }
-        match self.node(f).clone() {
+        if let Some(&r) = memo.get(&(f, ap, value)) {
+            return r;
+        }
+        self.work += 1;
+        let r = match self.node(f).clone() {
             Node::Lit { ap: a, positive } if a == ap => {
                 if positive == value {
                     Self::TRUE
@@ -572,15 +603,23 @@ impl FormulaArena {
                 }
             }
             Node::And(fs) => {
-                let rs: Vec<FId> = fs.iter().map(|&g| self.restrict(g, ap, value)).collect();
+                let rs: Vec<FId> = fs
+                    .iter()
+                    .map(|&g| self.restrict(g, ap, value, memo))
+                    .collect();
                 self.and(rs)
             }
             Node::Or(fs) => {
-                let rs: Vec<FId> = fs.iter().map(|&g| self.restrict(g, ap, value)).collect();
+                let rs: Vec<FId> = fs
+                    .iter()
+                    .map(|&g| self.restrict(g, ap, value, memo))
+                    .collect();
                 self.or(rs)
             }
             _ => f,
-        }
+        };
+        memo.insert((f, ap, value), r);
+        r
     }
 
     /// Replaces the past atoms outside temporal operators by `value(index)`
@@ -664,36 +703,72 @@ impl FormulaArena {
     /// exceed `max_clauses` clauses the formula is kept as it is (still
     /// correct, only possibly less shared).
     pub fn canonical(&mut self, f: FId, max_clauses: usize) -> FId {
-        if !matches!(self.node(f), Node::And(_) | Node::Or(_)) {
-            return f;
-        }
-        match self.dnf(f, max_clauses) {
-            Some(clauses) => {
-                let terms: Vec<FId> = clauses.into_iter().map(|c| self.and(c)).collect();
-                self.or(terms)
-            }
-            None => f,
-        }
+        self.canonical_junction(f, max_clauses).unwrap_or(f)
     }
 
+    /// The canonical form of an `&`/`|` node (`None`: larger than `max`
+    /// clauses, or over budget), memoised per node. The DNF of a node is
+    /// read off the canonical forms of its operands, so the many successor
+    /// formulas that share operands share that work.
+    fn canonical_junction(&mut self, f: FId, max: usize) -> Option<FId> {
+        if !matches!(self.node(f), Node::And(_) | Node::Or(_)) {
+            return Some(f);
+        }
+        if let Some(&c) = self.canon_memo.get(&f) {
+            return c;
+        }
+        let c = self.dnf(f, max).map(|clauses| {
+            let terms: Vec<FId> = clauses.into_iter().map(|c| self.and(c)).collect();
+            self.or(terms)
+        });
+        // Over budget is not a property of `f`: leave it unmemoised (the
+        // construction stops anyway).
+        if c.is_some() || !self.over_budget() {
+            self.canon_memo.insert(f, c);
+        }
+        c
+    }
+
+    /// The clauses of `f`: of its canonical form if it is an `&`/`|` node.
+    fn clauses(&mut self, f: FId, max: usize) -> Option<Vec<Vec<FId>>> {
+        let c = self.canonical_junction(f, max)?;
+        Some(match self.node(c) {
+            Node::True => vec![vec![]],
+            Node::False => vec![],
+            // A canonical `|` has clauses (`&` of atoms) and atoms as operands.
+            Node::Or(cs) => cs
+                .iter()
+                .map(|&x| match self.node(x) {
+                    Node::And(atoms) => atoms.to_vec(),
+                    _ => vec![x],
+                })
+                .collect(),
+            Node::And(atoms) => vec![atoms.to_vec()],
+            _ => vec![vec![c]],
+        })
+    }
+
+    /// The irredundant DNF of an `&`/`|` node from its operands' clauses.
     fn dnf(&mut self, f: FId, max: usize) -> Option<Vec<Vec<FId>>> {
         match self.node(f).clone() {
-            Node::True => Some(vec![vec![]]),
-            Node::False => Some(vec![]),
             Node::Or(fs) => {
                 let mut all = Vec::new();
                 for g in fs.iter() {
-                    all.extend(self.dnf(*g, max)?);
+                    all.extend(self.clauses(*g, max)?);
                     if all.len() > max {
                         return None;
                     }
                 }
-                Some(absorb(all))
+                self.absorb(all)
             }
             Node::And(fs) => {
                 let mut acc: Vec<Vec<FId>> = vec![vec![]];
                 for g in fs.iter() {
-                    let d = self.dnf(*g, max)?;
+                    let d = self.clauses(*g, max)?;
+                    self.work += (acc.len() * d.len()) as u64;
+                    if self.over_budget() {
+                        return None;
+                    }
                     let mut next = Vec::with_capacity(acc.len() * d.len());
                     for a in &acc {
                         for b in &d {
@@ -708,11 +783,11 @@ impl FormulaArena {
                     if next.len() > max {
                         return None;
                     }
-                    acc = absorb(next);
+                    acc = self.absorb(next)?;
                 }
                 Some(acc)
             }
-            _ => Some(vec![vec![f]]),
+            _ => self.clauses(f, max),
         }
     }
 
@@ -723,21 +798,26 @@ impl FormulaArena {
                 .is_some_and(|cid| sorted.binary_search(&cid).is_ok())
         })
     }
-}
 
-/// Removes duplicate clauses and clauses that contain another clause.
-fn absorb(mut clauses: Vec<Vec<FId>>) -> Vec<Vec<FId>> {
-    clauses.sort_unstable_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
-    clauses.dedup();
-    let mut kept: Vec<Vec<FId>> = Vec::with_capacity(clauses.len());
-    for c in clauses {
-        let subsumed = kept.iter().any(|k| is_subset(k, &c));
-        if !subsumed {
-            kept.push(c);
+    /// Removes duplicate clauses and clauses that contain another clause
+    /// (quadratic in the clauses, so counted as work; `None` over budget).
+    fn absorb(&mut self, mut clauses: Vec<Vec<FId>>) -> Option<Vec<Vec<FId>>> {
+        clauses.sort_unstable_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
+        clauses.dedup();
+        let mut kept: Vec<Vec<FId>> = Vec::with_capacity(clauses.len());
+        for c in clauses {
+            self.work += kept.len() as u64 + 1;
+            if self.over_budget() {
+                return None;
+            }
+            let subsumed = kept.iter().any(|k| is_subset(k, &c));
+            if !subsumed {
+                kept.push(c);
+            }
         }
+        kept.sort_unstable();
+        Some(kept)
     }
-    kept.sort_unstable();
-    kept
 }
 
 /// Whether sorted `a` is a subset of sorted `b`.

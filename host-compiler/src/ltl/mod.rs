@@ -38,7 +38,7 @@ pub use parser::parse;
 
 use classes::Cube;
 use error::source;
-use explore::Explored;
+use explore::{Exceeded, Explored};
 
 /// Limits of [`compile_with`].
 #[derive(Debug, Clone, Copy)]
@@ -47,13 +47,26 @@ pub struct CompileOptions {
     pub max_states: usize,
     /// Most nesting levels of the formula.
     pub max_depth: usize,
+    /// Most work units of the construction before giving up: formula
+    /// operations (operands normalised, restrictions, DNF clauses combined,
+    /// letter cubes split; see [`formula::FormulaArena::work`]). The state
+    /// limit alone does not bound the time, as one state of a formula with
+    /// many interleaved obligations can cost millions of operations.
+    pub max_work: u64,
 }
+
+/// The default of [`CompileOptions::max_work`]: roughly a minute of
+/// construction on one core (about 10^7 units per second), 30 times what
+/// the largest benchmark formula needs (see `docs/formula-language.md`,
+/// "Limits").
+pub const DEFAULT_MAX_WORK: u64 = 500_000_000;
 
 impl Default for CompileOptions {
     fn default() -> Self {
         CompileOptions {
             max_states: 2_000_000,
             max_depth: parser::DEFAULT_MAX_DEPTH,
+            max_work: DEFAULT_MAX_WORK,
         }
     }
 }
@@ -81,6 +94,8 @@ pub struct CompileStats {
     pub classes: usize,
     /// How safety was established.
     pub safety: Safety,
+    /// Work units spent (compare with [`CompileOptions::max_work`]).
+    pub work: u64,
     /// Wall-clock time of the whole construction.
     pub elapsed: Duration,
 }
@@ -94,18 +109,16 @@ pub fn compile(formula: &str) -> Result<Dfa, LtlError> {
 /// [`compile`] with explicit limits, also returning statistics.
 pub fn compile_with(formula: &str, opts: &CompileOptions) -> Result<(Dfa, CompileStats), LtlError> {
     let started = Instant::now();
-    let (explored, good, aps, safety) = explore_checked(formula, opts)?;
-    let dfa = build_minimal(&explored, &good, aps).ok_or_else(|| LtlError::StateLimit {
-        src: source(formula),
-        span: Span::new(0, formula.len()).into(),
-        limit: opts.max_states,
-    })?;
+    let (explored, good, aps, safety, mut work) = explore_checked(formula, opts)?;
+    let dfa = build_minimal(&explored, &good, aps, &mut work, opts.max_work)
+        .map_err(|e| limit_error(e, formula, opts))?;
     let stats = CompileStats {
         aps: dfa.aps.len(),
         explored_states: explored.states.len(),
         states: dfa.num_states as usize,
         classes: dfa.num_classes as usize,
         safety,
+        work,
         elapsed: started.elapsed(),
     };
     Ok((dfa, stats))
@@ -114,20 +127,21 @@ pub fn compile_with(formula: &str, opts: &CompileOptions) -> Result<(Dfa, Compil
 /// The safety check alone: `Ok` with how safety was shown, or the
 /// diagnostic (`LtlError::NotSafety` for liveness).
 pub fn check_safety(formula: &str) -> Result<Safety, LtlError> {
-    explore_checked(formula, &CompileOptions::default()).map(|(_, _, _, s)| s)
+    explore_checked(formula, &CompileOptions::default()).map(|(_, _, _, s, _)| s)
 }
 
-type Checked = (Explored, Vec<bool>, Vec<String>, Safety);
+/// The explored automaton, its good states, the propositions, how safety
+/// was shown and the work spent.
+type Checked = (Explored, Vec<bool>, Vec<String>, Safety, u64);
 
 fn explore_checked(formula: &str, opts: &CompileOptions) -> Result<Checked, LtlError> {
     let ast = parser::parse_with_depth(formula, opts.max_depth)?;
     let mut low = lower::lower(&ast, formula)?;
-    let explored =
-        explore::explore(&mut low, opts.max_states).map_err(|_| LtlError::StateLimit {
-            src: source(formula),
-            span: Span::new(0, formula.len()).into(),
-            limit: opts.max_states,
-        })?;
+    let limits = explore::Limits {
+        max_states: opts.max_states,
+        max_work: opts.max_work,
+    };
+    let explored = explore::explore(&mut low, limits).map_err(|e| limit_error(e, formula, opts))?;
     let good = explore::good_states(&explored);
     if explore::has_live_cycle(&explored, &good, &low.arena) {
         return Err(lower::blame(&ast, &low, formula));
@@ -138,17 +152,41 @@ fn explore_checked(formula: &str, opts: &CompileOptions) -> Result<Checked, LtlE
     } else {
         Safety::Syntactic
     };
-    Ok((explored, good, low.aps, safety))
+    Ok((explored, good, low.aps, safety, low.arena.work))
 }
+
+/// The diagnostic of an exceeded limit.
+fn limit_error(e: Exceeded, formula: &str, opts: &CompileOptions) -> LtlError {
+    let span = Span::new(0, formula.len()).into();
+    match e {
+        Exceeded::States => LtlError::StateLimit {
+            src: source(formula),
+            span,
+            limit: opts.max_states,
+        },
+        Exceeded::Work => LtlError::WorkLimit {
+            src: source(formula),
+            span,
+            limit: opts.max_work,
+        },
+    }
+}
+
+/// Most `states x letter classes` entries of the transition table; beyond
+/// it the state limit is reported rather than exhausting memory.
+const MAX_TABLE_ENTRIES: usize = 1 << 26;
 
 /// Merges the bad states into one absorbing sink, computes the letter
 /// classes, minimises, and numbers the states in BFS order from the initial
-/// state.
-/// Most `states x letter classes` entries of the transition table; beyond
-/// it `None` (reported as the state limit) rather than exhausting memory.
-const MAX_TABLE_ENTRIES: usize = 1 << 26;
-
-fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Option<Dfa> {
+/// state. The letter-class refinement adds to `work` and fails with
+/// [`Exceeded::Work`] past `budget`.
+fn build_minimal(
+    ex: &Explored,
+    good: &[bool],
+    aps: Vec<String>,
+    work: &mut u64,
+    budget: u64,
+) -> Result<Dfa, Exceeded> {
     let n = ex.states.len();
     // Compact numbering: good states first, then one sink for all bad ones.
     let mut compact = vec![u32::MAX; n];
@@ -189,10 +227,10 @@ fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Option<Dfa> 
             blocks
         })
         .collect();
-    let letter_classes = classes::refine(&partitions);
+    let letter_classes = classes::refine(&partitions, work, budget).ok_or(Exceeded::Work)?;
     let k = letter_classes.len();
     if m.saturating_mul(k) > MAX_TABLE_ENTRIES {
-        return None;
+        return Err(Exceeded::States);
     }
 
     let mut delta = vec![sink; m * k];
@@ -268,7 +306,7 @@ fn build_minimal(ex: &Explored, good: &[bool], aps: Vec<String>) -> Option<Dfa> 
             final_delta[i * nk + old_to_new[c]] = min_delta[i * k + c];
         }
     }
-    Some(Dfa {
+    Ok(Dfa {
         aps,
         num_states: num_states as u32,
         initial: 0,
@@ -372,6 +410,28 @@ mod tests {
         assert!(!d.is_bad_prefix(&[all, all, all]));
         // p1 without q1 (bits: p0..p7 are 0..7, q0..q7 are 8..15).
         assert!(d.is_bad_prefix(&[0b10]));
+    }
+
+    #[test]
+    fn work_limit_is_an_error_and_work_is_reported() {
+        let f = "G(a -> X[6] b) & G(c -> X[4] d)";
+        let (_, stats) = compile_with(f, &CompileOptions::default()).unwrap();
+        assert!(stats.work > 100, "{}", stats.work);
+        let tight = CompileOptions {
+            max_work: stats.work / 2,
+            ..CompileOptions::default()
+        };
+        match compile_with(f, &tight) {
+            Err(e @ LtlError::WorkLimit { limit, .. }) => {
+                assert_eq!(limit, stats.work / 2);
+                assert!(e.to_string().contains("work budget"), "{e}");
+            }
+            other => panic!("{other:?}"),
+        }
+        // The budget is a deterministic count: the same formula always
+        // spends the same work.
+        let again = compile_with(f, &CompileOptions::default()).unwrap().1;
+        assert_eq!(again.work, stats.work);
     }
 
     #[test]
