@@ -114,8 +114,9 @@ fn check(id: SlotId, region: &'static [u8]) -> Result<SlotHeader, SlotError> {
 }
 
 /// Checks the table's signature against the built-in key (no key: nothing
-/// to check). Not inlined: the Ed25519 arithmetic's frame (about 3 KiB)
-/// must not add to the table loader's.
+/// to check). Not inlined: the frames of the Ed25519 steps (up to 3.7 KiB
+/// on the Cortex-M3, `shield_core::table`'s `ed25519` module) must not add
+/// to the table loader's.
 #[inline(never)]
 fn verify(table: &Table<'_>) -> Result<(), TableError> {
     match &PUBLIC_KEY {
