@@ -89,17 +89,9 @@ fn fuzz_short() -> Result<(), String> {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(10);
-    // The `formula` target has an open finding (a formula whose DFA
-    // construction exceeds the 10 s per-input limit, docs/reliability.md);
-    // until the LTL front end has a work budget it is run by
-    // `cargo xtask fuzz formula`, not by the test command.
-    println!("fuzz: SKIP formula in ci: open timeout finding, see docs/reliability.md");
-    let targets: Vec<String> = crate::fuzz::TARGETS
-        .iter()
-        .map(|(t, _)| t.to_string())
-        .filter(|t| t != "formula")
-        .collect();
-    crate::fuzz::run_targets(seconds, &targets)
+    // Every target, `formula` included (its timeout finding is fixed by
+    // the LTL work budget, docs/reliability.md).
+    crate::fuzz::run_targets(seconds, &[])
 }
 
 fn fmt() -> Result<(), String> {
