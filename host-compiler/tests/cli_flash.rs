@@ -16,6 +16,10 @@ fn shieldc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_shieldc"))
 }
 
+fn repo() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("shieldc-flash-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -321,4 +325,44 @@ fn bad_tables_keys_and_selectors_are_refused_before_the_probe() {
 
     let o = flash(&t, &["--probe", "not-a-probe"]);
     assert_refused(&o, "is not a probe selector");
+}
+
+#[test]
+fn table_larger_than_a_slot_is_refused() {
+    // The 40 x 40 grid world's table (about 29 KiB) does not fit a 16 KiB slot.
+    let table = scratch("grid40.bin");
+    let model = repo().join("host-compiler/benches/models/grid.prism");
+    let o = shieldc()
+        .args(["compile", "--model"])
+        .arg(&model)
+        .args(["--const", "N=40", "--formula", "G !\"bad\"", "-o"])
+        .arg(&table)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let len = std::fs::metadata(&table).unwrap().len();
+    assert!(len + 16 > 16 * 1024, "{len}");
+    // A 16 KiB firmware, slots in sectors 2 and 3 (16 KiB each).
+    let fw = scratch("tiny.elf");
+    std::fs::write(
+        &fw,
+        synthetic_elf32(&[(PT_LOAD, 0x0800_0000, 0x0800_0000, 0x4000)]),
+    )
+    .unwrap();
+    let o = flash(
+        &table,
+        &[
+            "--firmware",
+            fw.to_str().unwrap(),
+            "--slot-a",
+            "0x08008000",
+            "--slot-b",
+            "0x0800C000",
+            "--slot-size",
+            "16K",
+            "--dry-run",
+        ],
+    );
+    assert_refused(&o, &format!("the slot image is {} bytes", len + 16));
+    assert!(stderr(&o).contains("16384 bytes"), "{}", stderr(&o));
 }

@@ -249,6 +249,33 @@ mod tests {
         assert!(matches!(e, FlashError::SequenceExhausted(u32::MAX)));
     }
 
+    /// A slot region of erased flash with `image` at its start.
+    fn region(image: &[u8]) -> Vec<u8> {
+        let mut r = vec![0xFF; image.len() + 256];
+        r[..image.len()].copy_from_slice(image);
+        r
+    }
+
+    #[test]
+    fn choice_from_slot_contents_outranks_everything() {
+        let t = shield_core::example_table();
+        let a = region(&slot::image(4, &t));
+        // B: a newer write whose table was torn (last byte wrong).
+        let mut torn = slot::image(7, &t);
+        let last = torn.len() - 1;
+        torn[last] ^= 1;
+        let b = region(&torn);
+        let c = choose(&SlotState::of(&a), &SlotState::of(&b), None).unwrap();
+        assert_eq!(
+            (c.slot, c.sequence, c.active),
+            (SlotId::B, 8, Some(SlotId::A))
+        );
+        // What would be written there is what the firmware then boots.
+        let new = region(&slot::image(c.sequence, &t));
+        let (id, header, _) = slot::choose(slot::load(&a), slot::load(&new)).unwrap();
+        assert_eq!((id, header.sequence), (SlotId::B, 8));
+    }
+
     #[test]
     fn states_from_bytes() {
         let table = shield_core::example_table();
