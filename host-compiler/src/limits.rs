@@ -32,7 +32,7 @@ static PHASE: AtomicU8 = AtomicU8::new(Phase::Startup as u8);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Phase {
-    /// Argument parsing and set-up.
+    /// Set-up, or a command without finer phases (`inspect`, `simulate`, ...).
     Startup = 0,
     /// Reading and exploring the model.
     Model = 1,
@@ -56,7 +56,7 @@ impl Phase {
     /// The phase as the diagnostic words it.
     pub fn describe(self) -> &'static str {
         match self {
-            Phase::Startup => "starting up",
+            Phase::Startup => "running the command",
             Phase::Model => "reading and exploring the model",
             Phase::Formula => "building the formula's DFA",
             Phase::Synthesis => "synthesising the shield (product, winning region, values)",

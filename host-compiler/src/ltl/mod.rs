@@ -56,8 +56,8 @@ pub struct CompileOptions {
 }
 
 /// The default of [`CompileOptions::max_work`]: roughly a minute of
-/// construction on one core (about 10^7 units per second), 30 times what
-/// the largest benchmark formula needs (see `docs/formula-language.md`,
+/// construction on one core (about 10^7 units per second), over 20 times
+/// what the largest benchmark formula needs (see `docs/formula-language.md`,
 /// "Limits").
 pub const DEFAULT_MAX_WORK: u64 = 500_000_000;
 
@@ -231,6 +231,12 @@ fn build_minimal(
     let k = letter_classes.len();
     if m.saturating_mul(k) > MAX_TABLE_ENTRIES {
         return Err(Exceeded::States);
+    }
+    // Filling the table and Hopcroft's `O(k m log m)` are work as well.
+    let entries = (m * k) as u64;
+    *work = work.saturating_add(entries.saturating_mul(1 + u64::from(m.ilog2())));
+    if *work > budget {
+        return Err(Exceeded::Work);
     }
 
     let mut delta = vec![sink; m * k];
