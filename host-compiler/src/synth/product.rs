@@ -50,26 +50,6 @@ pub fn first_trans(mdp: &Mdp, s: u32) -> usize {
     mdp.choice_trans[mdp.state_choices[s as usize] as usize] as usize
 }
 
-/// The arrays of a reachable product that do not depend on whether the
-/// first component is an MDP or a game; [`Product`] and
-/// [`crate::multi::product::GameProduct`] are built from it.
-pub(crate) struct Reachable {
-    /// First-component state of each product state.
-    pub model_state: Vec<u32>,
-    /// DFA state of each product state.
-    pub dfa_state: Vec<u32>,
-    /// Whether the DFA state of each product state is bad.
-    pub bad: Vec<bool>,
-    /// Successor block ranges; empty for bad states.
-    pub trans_start: Vec<u32>,
-    /// Product successor of each product transition.
-    pub succ: Vec<u32>,
-    /// The product state of each initial state.
-    pub initial: Vec<u32>,
-    /// Dense map `s * Q + q` to the product state id, or [`UNVISITED`].
-    pub index: Vec<u32>,
-}
-
 /// Which 32-bit index of a product would overflow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Overflow {
@@ -80,7 +60,9 @@ pub(crate) enum Overflow {
 }
 
 /// Explores the product of a transition system in CSR form and `dfa` from
-/// `initial`, breadth first, with the conventions of the module docs. The
+/// `initial`, breadth first, with the conventions of the module docs (shared
+/// by [`Product::explore`] and [`crate::multi::product::GameProduct`], whose
+/// first component is a game). The
 /// transitions of state `s` are `first_trans(s)..first_trans(s + 1)` with
 /// targets `succ[t]`; `state_class` is the letter class of every state.
 pub(crate) fn explore_reachable(
@@ -91,7 +73,7 @@ pub(crate) fn explore_reachable(
     dfa: &Dfa,
     state_class: &[u32],
     progress: &mut dyn Progress,
-) -> Result<Reachable, Overflow> {
+) -> Result<Product, Overflow> {
     let q_n = dfa.num_states as usize;
     let c_n = dfa.num_classes as usize;
     let cells = (num_states as usize)
@@ -102,7 +84,8 @@ pub(crate) fn explore_reachable(
     // model state: reserving the model's sizes avoids the growth copies (and
     // the untouched slack costs no resident memory).
     let n0 = num_states as usize;
-    let mut p = Reachable {
+    let mut p = Product {
+        dfa_states: dfa.num_states,
         model_state: Vec::with_capacity(n0),
         dfa_state: Vec::with_capacity(n0),
         bad: Vec::with_capacity(n0),
@@ -112,7 +95,7 @@ pub(crate) fn explore_reachable(
         index: vec![UNVISITED; cells],
     };
     p.trans_start.push(0);
-    let visit = |p: &mut Reachable, s: u32, q: u32| -> u32 {
+    let visit = |p: &mut Product, s: u32, q: u32| -> u32 {
         let cell = s as usize * q_n + q as usize;
         let id = p.index[cell];
         if id != UNVISITED {
@@ -149,7 +132,7 @@ pub(crate) fn explore_reachable(
         }
         p.trans_start.push(p.succ.len() as u32);
         next += 1;
-        if next % 65536 == 0 {
+        if next.is_multiple_of(65536) {
             progress.update(next as u64);
         }
     }
@@ -165,7 +148,7 @@ impl Product {
         state_class: &[u32],
         progress: &mut dyn Progress,
     ) -> Result<Product, SynthError> {
-        let r = explore_reachable(
+        explore_reachable(
             mdp.num_states,
             &mdp.initial,
             |s| first_trans(mdp, s),
@@ -182,16 +165,6 @@ impl Product {
                 ),
                 Overflow::Transitions => "more than 2^32 product transitions".to_string(),
             })
-        })?;
-        Ok(Product {
-            dfa_states: dfa.num_states,
-            model_state: r.model_state,
-            dfa_state: r.dfa_state,
-            bad: r.bad,
-            trans_start: r.trans_start,
-            succ: r.succ,
-            initial: r.initial,
-            index: r.index,
         })
     }
 

@@ -181,7 +181,7 @@ impl Winning {
                     queue.push(p as u32);
                 }
             }
-            if head % 65536 == 0 {
+            if head.is_multiple_of(65536) {
                 progress.update(head as u64);
             }
         }

@@ -217,8 +217,32 @@ impl StateStore {
 /// wall), and a short linear scan is cheaper than a hash-table probe.
 #[derive(Default)]
 struct RecentSuccessors {
+    /// Whether the cache is used at all.
+    enabled: bool,
     states: Vec<u64>,
     index: Vec<u32>,
+}
+
+/// The index of successor `s`: from `recent` when it is enabled and knows
+/// `s`, otherwise interned into `store` (and remembered); `Err(())` when the
+/// state limit is hit.
+#[inline]
+fn lookup(
+    store: &mut StateStore,
+    recent: &mut RecentSuccessors,
+    s: &[u64],
+    limit: u64,
+) -> Result<u32, ()> {
+    if recent.enabled {
+        if let Some(i) = recent.find(s) {
+            return Ok(i);
+        }
+    }
+    let i = store.intern(s, limit)?;
+    if recent.enabled {
+        recent.add(s, i);
+    }
+    Ok(i)
 }
 
 /// How many successors of one state [`RecentSuccessors`] remembers.
@@ -395,9 +419,6 @@ struct Explorer<'p> {
     cur: Vec<u64>,
     next: Vec<u64>,
     recent: RecentSuccessors,
-    /// Whether to look successors up in `recent` first (not with a dense
-    /// index, whose lookup is cheaper than the scan).
-    use_recent: bool,
     /// Per command: its update probabilities when they are all constants
     /// that pass the checks of [`Explorer::choice`] (non-negative, finite,
     /// summing to one), so they need no evaluation or check per state.
@@ -433,7 +454,6 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
         cur: vec![0; prog.words],
         next: vec![0; prog.words],
         recent: RecentSuccessors::default(),
-        use_recent: true,
         const_probs: prog.commands.iter().map(constant_probabilities).collect(),
         unlabelled: (0..prog.modules.len() as u32)
             .map(|m| {
@@ -456,7 +476,8 @@ pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError>
             })
             .collect(),
     };
-    ex.use_recent = !ex.store.is_dense();
+    // A dense lookup is cheaper than the scan of the recent successors.
+    ex.recent.enabled = !ex.store.is_dense();
     ex.initial_states()?;
     let mut deadlocks = Vec::new();
     let mut i = 0u32;
@@ -900,23 +921,10 @@ impl Explorer<'_> {
                         *x = (*x & !w.clear) | w.set;
                     }
                 }
-                let cached = if self.use_recent {
-                    self.recent.find(&self.next)
-                } else {
-                    None
-                };
-                let t = match cached {
-                    Some(t) => t,
-                    None => {
-                        let Ok(t) = self.store.intern(&self.next, self.limit) else {
-                            self.sc.trans = trans;
-                            return Err(self.too_many());
-                        };
-                        if self.use_recent {
-                            self.recent.add(&self.next, t);
-                        }
-                        t
-                    }
+                let Ok(t) = lookup(&mut self.store, &mut self.recent, &self.next, self.limit)
+                else {
+                    self.sc.trans = trans;
+                    return Err(self.too_many());
                 };
                 trans.push((t, p));
             }
@@ -1006,24 +1014,11 @@ impl Explorer<'_> {
         }
         for (k, t) in trans.iter_mut().enumerate() {
             let s = &self.sc.succ_states[k * w..k * w + w];
-            let cached = if self.use_recent {
-                self.recent.find(s)
-            } else {
-                None
+            let Ok(i) = lookup(&mut self.store, &mut self.recent, s, self.limit) else {
+                self.sc.trans = trans;
+                return Err(self.too_many());
             };
-            t.0 = match cached {
-                Some(i) => i,
-                None => {
-                    let Ok(i) = self.store.intern(s, self.limit) else {
-                        self.sc.trans = trans;
-                        return Err(self.too_many());
-                    };
-                    if self.use_recent {
-                        self.recent.add(s, i);
-                    }
-                    i
-                }
-            };
+            t.0 = i;
         }
         let result = self.finish_choice(action, &mut trans, dtmc_choices);
         self.sc.trans = trans;
