@@ -241,6 +241,22 @@ fn slot_over_an_elf_segment_is_refused() {
         "{v}"
     );
 
+    // A firmware linked for another board (the QEMU MPS2 build at 0x0).
+    let qemu = scratch("qemu.elf");
+    std::fs::write(
+        &qemu,
+        synthetic_elf32(&[(PT_LOAD, 0, 0, 0x400), (PT_LOAD, 0x400, 0x400, 0x8000)]),
+    )
+    .unwrap();
+    let o = flash(&t, &["--firmware", qemu.to_str().unwrap(), "--dry-run"]);
+    // (miette wraps long messages: match the code and the unwrapped start.)
+    assert_refused(&o, "shieldc::flash::elf_chip");
+    assert!(
+        stderr(&o).contains("segment 0 0x00000000..0x00000400 is"),
+        "{}",
+        stderr(&o)
+    );
+
     let junk = scratch("junk.elf");
     std::fs::write(&junk, b"#!/bin/sh\necho not an elf\n").unwrap();
     let o = flash(&t, &["--firmware", junk.to_str().unwrap(), "--dry-run"]);

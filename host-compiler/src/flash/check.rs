@@ -89,6 +89,21 @@ pub fn check(request: Request) -> Result<Checked, FlashError> {
         // The ELF is the truth about where the firmware is; it replaces the
         // board's nominal firmware region.
         layout.protected = firmware::protected_ranges(elf)?;
+        // An ELF whose code is not in this chip's flash was linked for
+        // another board (e.g. the QEMU build at address 0): its ranges would
+        // protect nothing, so the overlap check would be vacuous.
+        if let Some(p) = layout
+            .protected
+            .iter()
+            .find(|p| !target::in_flash(&target, &p.range))
+        {
+            return Err(FlashError::ElfNotForChip {
+                path: elf.clone(),
+                segment: p.segment.map(|i| i.to_string()).unwrap_or_default(),
+                range: fmt_range(&p.range),
+                chip: target.name.clone(),
+            });
+        }
     }
     let on_chip_a = target::check_slot(&target, SlotId::A, &layout.a)?;
     let on_chip_b = target::check_slot(&target, SlotId::B, &layout.b)?;

@@ -205,6 +205,23 @@ pub enum FlashError {
         /// What went wrong.
         reason: String,
     },
+    /// A loadable segment of the firmware ELF is outside the chip's flash:
+    /// the ELF was linked for another board or chip.
+    #[error("{path}: segment {segment} {range} is outside the flash of {chip}: this firmware is not linked for this chip")]
+    #[diagnostic(
+        code(shieldc::flash::elf_chip),
+        help("pass the ELF of the firmware that runs on this board (e.g. the STM32 build, not the QEMU one)")
+    )]
+    ElfNotForChip {
+        /// The file.
+        path: PathBuf,
+        /// "0 (ELF program header index)".
+        segment: String,
+        /// The segment's load range.
+        range: String,
+        /// The chip.
+        chip: String,
+    },
     /// `--probe` is not `VID:PID[:SERIAL]`.
     #[error("`{text}` is not a probe selector: {reason}")]
     #[diagnostic(

@@ -32,6 +32,7 @@ pub fn protected_ranges(path: &Path) -> Result<Vec<Protected>, FlashError> {
                 .map(|(index, range)| Protected {
                     range,
                     source: format!("ELF {name} segment {index}"),
+                    segment: Some(index),
                 })
                 .collect()
         })

@@ -69,8 +69,10 @@ pub fn default_board(chip: &str) -> Option<&'static BoardLayout> {
 pub struct Protected {
     /// The addresses.
     pub range: AddrRange,
-    /// "board stm32f407-gateway" or "ELF fw.elf segment 0 (.text)".
+    /// "firmware region of board stm32f407-gateway" or "ELF fw.elf segment 0".
     pub source: String,
+    /// The ELF program header index, for ranges from an ELF.
+    pub segment: Option<usize>,
 }
 
 /// The resolved layout: both slots and the protected firmware ranges.
@@ -154,6 +156,7 @@ impl SlotLayout {
                 .map(|bd| Protected {
                     range: bd.firmware.clone(),
                     source: format!("firmware region of board {}", bd.name),
+                    segment: None,
                 })
                 .into_iter()
                 .collect(),

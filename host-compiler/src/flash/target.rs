@@ -51,6 +51,16 @@ fn close_matches(registry: &Registry, chip: &str) -> Vec<String> {
     Vec::new()
 }
 
+/// Whether `range` lies inside one flash (non-alias NVM) region of the target.
+pub fn in_flash(target: &Target, range: &AddrRange) -> bool {
+    target
+        .memory_map
+        .iter()
+        .filter_map(MemoryRegion::as_nvm_region)
+        .filter(|r| !r.is_alias)
+        .any(|r| r.range.start <= range.start && range.end <= r.range.end)
+}
+
 /// An erase sector: its first address and size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Sector {
