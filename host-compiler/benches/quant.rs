@@ -1,0 +1,85 @@
+//! Probabilistic solve benchmarks: interval iteration for
+//! `Pmax[G ¬bad]` per product state and action (synth::quant), on the
+//! repository's slippery grid world and on the drone example.
+//!
+//! * `quant/grid/N=<n>`: `benches/models/grid.prism` with `G !"bad"`,
+//!   unbounded, precision 1e-6: explore and qualitative synthesis happen
+//!   outside the measured loop, so the time is the probabilistic phase
+//!   plus the (small) qualitative part `synthesize` always runs.
+//! * `quant/drone`: `examples/drone`, `G !outside & G(low_battery ->
+//!   F[0,12] landed)`, ε = 0.01 (what `shieldc compile
+//!   examples/drone/shield.toml` computes).
+//!
+//! Run: `cargo bench -p host-compiler --bench quant`.
+
+use std::path::Path;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+
+use host_compiler::model::LoadOptions;
+use host_compiler::synth::{synthesize, NoProgress, Options, QuantOptions, Threshold};
+
+/// The settings `shieldc compile --risk EPS` uses, with `threshold`.
+fn quant(threshold: Threshold) -> Options {
+    Options {
+        quant: Some(QuantOptions {
+            threshold,
+            ..QuantOptions::default()
+        }),
+    }
+}
+
+fn grid(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/models/grid.prism");
+    let dfa = host_compiler::ltl::compile("G !\"bad\"").expect("formula compiles");
+    let mut g = c.benchmark_group("quant");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    for n in [30u32, 100, 300] {
+        let opts = LoadOptions {
+            consts: vec![("N".into(), n.to_string())],
+            ..Default::default()
+        };
+        let mdp = host_compiler::model::load(&path, &opts).expect("grid loads");
+        g.throughput(Throughput::Elements(mdp.succ.len() as u64));
+        g.bench_function(BenchmarkId::new("grid", format!("N={n}")), |b| {
+            b.iter(|| {
+                let syn = synthesize(
+                    &mdp,
+                    &dfa,
+                    &quant(Threshold::Absolute(0.01)),
+                    &mut NoProgress,
+                )
+                .expect("grid solves");
+                syn.quant.is_some()
+            })
+        });
+    }
+    g.finish();
+}
+
+fn drone(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/drone");
+    let mdp = host_compiler::model::load(&root.join("drone.prism"), &LoadOptions::default())
+        .expect("drone loads");
+    let dfa = host_compiler::ltl::compile("G !outside & G(low_battery -> F[0,12] landed)")
+        .expect("formula compiles");
+    let mut g = c.benchmark_group("quant");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    g.bench_function("drone", |b| {
+        b.iter(|| {
+            let syn = synthesize(
+                &mdp,
+                &dfa,
+                &quant(Threshold::Absolute(0.01)),
+                &mut NoProgress,
+            )
+            .expect("drone solves");
+            syn.quant.is_some()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, grid, drone);
+criterion_main!(benches);
