@@ -188,8 +188,16 @@ fn group_values_by(
 }
 
 /// Below this many undecided states, interval iteration runs on the
-/// calling thread (two threads cost more per sweep than they save).
-const PARALLEL_MIN_MAYBE: usize = 1 << 15;
+/// calling thread. Each sweep ends in a join, and on a loaded machine
+/// waiting for the second thread to be scheduled costs milliseconds: at
+/// 4·10^4 undecided states (~2 ms sweeps) two threads were 1.7× slower in
+/// wall time than one on the shared 2-core machine
+/// (`docs/benchmarks/synth.md`). From 2^18 states a sweep takes tens of
+/// milliseconds and that wait is a small fraction of it; the gain then
+/// depends on the second core being free (on the shared machine, at load
+/// 5, it was still 13 % slower per state at 3·10^5 states; on an idle
+/// second core the two blocks run concurrently).
+const PARALLEL_MIN_MAYBE: usize = 1 << 18;
 
 /// Interval iteration over the undecided states, on one or two threads.
 ///
@@ -202,8 +210,8 @@ const PARALLEL_MIN_MAYBE: usize = 1 << 15;
 /// iteration (every value read is a valid bound from this or the previous
 /// sweep, and every update is clamped against the state's previous bound),
 /// so the soundness argument of the module docs holds unchanged. The split
-/// depends only on the input (always two blocks above
-/// [`PARALLEL_MIN_MAYBE`], whatever the core count), so results are
+/// depends only on the input (always two blocks from
+/// [`PARALLEL_MIN_MAYBE`] on, whatever the core count), so results are
 /// reproducible. A sweep that changes nothing is a fixed point of the
 /// combined update, as in the sequential case.
 struct Sweep<'a> {
