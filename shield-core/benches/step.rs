@@ -7,7 +7,9 @@
 //! bench gives the host figure the issue asks for and the load time, which
 //! grows with the table (it recomputes the derived arrays).
 
-use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use shield_core::writer::{default_fallback_order, OwnedBody, Provenance};
 use shield_core::{Shield, Table};
 

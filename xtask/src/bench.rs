@@ -20,8 +20,17 @@ use std::path::{Path, PathBuf};
 
 use crate::util::{cargo, command_exists, repo_root, run, Cmd};
 
-/// The criterion benchmarks of host-compiler.
-const BENCHES: [&str; 3] = ["dfa", "explore", "synth"];
+/// The criterion benchmarks: (package, bench target).
+const BENCHES: [(&str, &str); 5] = [
+    ("host-compiler", "dfa"),
+    ("host-compiler", "explore"),
+    ("host-compiler", "synth"),
+    ("host-compiler", "quant"),
+    ("shield-core", "step"),
+];
+
+/// The pseudo-benchmark that writes the exact table sizes.
+const TABLE_SIZE: &str = "table-size";
 
 /// The pseudo-benchmark that runs the comparison script.
 const COMPARE: &str = "compare";
@@ -35,19 +44,33 @@ const COMPARE_PAGE: &str = "docs/benchmarks/compare.md";
 /// Runs per tool and model in the comparison (medians are reported).
 const COMPARE_RUNS: &str = "5";
 
-/// Runs the benchmarks (all, or those named; `compare` is the comparison
-/// against Storm and MASA-Safe-RL) and regenerates the page.
+/// Runs the benchmarks (all, or those named; `table-size` writes the exact
+/// table sizes, `compare` is the comparison against Storm and
+/// MASA-Safe-RL) and regenerates the page.
 pub fn run_cli(args: &[String]) -> Result<(), String> {
     let chosen: Vec<&str> = if args.is_empty() {
-        BENCHES.iter().copied().chain([COMPARE]).collect()
+        BENCHES
+            .iter()
+            .map(|(_, bench)| *bench)
+            .chain([TABLE_SIZE, COMPARE])
+            .collect()
     } else {
         args.iter().map(String::as_str).collect()
     };
     for bench in &chosen {
-        if *bench == COMPARE {
-            compare()?;
-        } else {
-            run(cargo().args(["bench", "-p", "host-compiler", "--bench", bench]))?;
+        match *bench {
+            COMPARE => compare()?,
+            TABLE_SIZE => crate::tablesize::run_cli()?,
+            name => {
+                let Some((package, _)) = BENCHES.iter().find(|(_, b)| *b == name) else {
+                    let known: Vec<&str> = BENCHES.iter().map(|(_, b)| *b).collect();
+                    return Err(format!(
+                        "unknown benchmark `{name}`; known: {}, {TABLE_SIZE}, {COMPARE}",
+                        known.join(", ")
+                    ));
+                };
+                run(cargo().args(["bench", "-p", package, "--bench", name]))?;
+            }
         }
     }
     write_page()

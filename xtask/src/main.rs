@@ -11,6 +11,7 @@ mod cross;
 mod demo;
 mod fuzz;
 mod qemu;
+mod tablesize;
 mod toolchain;
 mod util;
 
