@@ -91,8 +91,9 @@ fn hash_state(s: &[u64]) -> u64 {
 
 impl StateStore {
     /// A store for the states of `prog`: dense when the product of the
-    /// variables' ranges is at most [`DENSE_MAX_SLOTS`], hashed otherwise.
-    fn new(prog: &Program) -> Self {
+    /// variables' ranges is at most `dense_max` (normally
+    /// [`DENSE_MAX_SLOTS`]), hashed otherwise.
+    fn new(prog: &Program, dense_max: u64) -> Self {
         let mut digits = Vec::with_capacity(prog.vars.len());
         let mut slots: Option<u64> = Some(1);
         for v in &prog.vars {
@@ -109,7 +110,7 @@ impl StateStore {
             }
             slots = slots
                 .and_then(|s| s.checked_mul(radix))
-                .filter(|&s| s <= DENSE_MAX_SLOTS);
+                .filter(|&s| s <= dense_max);
         }
         let index = match slots {
             Some(n) => Index::Dense {
@@ -431,13 +432,19 @@ struct Explorer<'p> {
 
 /// Explores `prog` from its initial states.
 pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError> {
+    explore_with(prog, options, DENSE_MAX_SLOTS)
+}
+
+/// [`explore`] with the dense-index bound `dense_max` (tests force the hash
+/// table with 0).
+fn explore_with(prog: &Program, options: &LoadOptions, dense_max: u64) -> Result<Mdp, ModelError> {
     let limit = options
         .max_states
         .unwrap_or(u64::MAX)
         .min(u64::from(u32::MAX - 1));
     let mut ex = Explorer {
         prog,
-        store: StateStore::new(prog),
+        store: StateStore::new(prog, dense_max),
         limit,
         mdp: Mdp {
             state_choices: vec![0],
@@ -1128,4 +1135,56 @@ pub(crate) fn predicate_bits(
         }
     }
     Ok(bits)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two modules (general path), a single-command module with constant
+    /// probabilities (fast path), a state-dependent probability and
+    /// bounded arithmetic: the dense and the hashed index must give the
+    /// same MDP, state numbering included.
+    const MODEL: &str = "mdp
+const int N = 6;
+module a
+  x : [0..N] init 0;
+  [] x < N -> 0.5 : (x' = min(x + 2, N)) + 0.5 : (x' = max(x - 1, 0));
+  [go] true -> (x' = N - x);
+endmodule
+module b
+  y : [-3..3] init 0;
+  [go] y < 3 -> x / N : (y' = y + 1) + 1 - x / N : (y' = y - 1 < -3 ? -3 : y - 1);
+  [go] y = 3 -> true;
+endmodule
+label \"top\" = x = N;
+";
+
+    #[test]
+    fn dense_and_hashed_index_agree() {
+        let prog = super::super::compile_str("m.prism", MODEL, &[]).expect("compiles");
+        let opts = LoadOptions::default();
+        let dense = explore_with(&prog, &opts, DENSE_MAX_SLOTS).expect("explores");
+        let hashed = explore_with(&prog, &opts, 0).expect("explores");
+        assert!(StateStore::new(&prog, DENSE_MAX_SLOTS).is_dense());
+        assert!(!StateStore::new(&prog, 0).is_dense());
+        assert!(dense.num_states > 10, "{} states", dense.num_states);
+        assert_eq!(dense, hashed);
+    }
+
+    #[test]
+    fn state_limit_is_reported_with_both_indices() {
+        let prog = super::super::compile_str("m.prism", MODEL, &[]).expect("compiles");
+        let opts = LoadOptions {
+            max_states: Some(5),
+            ..LoadOptions::default()
+        };
+        for dense_max in [DENSE_MAX_SLOTS, 0] {
+            let err = explore_with(&prog, &opts, dense_max).unwrap_err();
+            assert!(
+                matches!(err, ModelError::TooManyStates { limit: 5, .. }),
+                "{err:?}"
+            );
+        }
+    }
 }

@@ -601,6 +601,45 @@ mod tests {
     }
 
     #[test]
+    fn constant_operands_fold_into_const_nodes() {
+        let x = var(0, 0, 0, 4, 0);
+        let v = || Box::new(IExpr::Var(x));
+        let c = |k| Box::new(IExpr::Const(k));
+        let sp = Span::default();
+        let sum = IExpr::Add(v(), c(2), sp).fold().unwrap();
+        assert!(matches!(sum, IExpr::AddConst(_, 2, _)));
+        let diff = IExpr::Sub(v(), c(3), sp).fold().unwrap();
+        assert!(matches!(diff, IExpr::AddConst(_, -3, _)));
+        // `x - i64::MIN` cannot be negated into a sum and stays a `Sub`.
+        let edge = IExpr::Sub(v(), c(i64::MIN), sp).fold().unwrap();
+        assert!(matches!(edge, IExpr::Sub(..)));
+        let lo = IExpr::Min(vec![
+            IExpr::Add(v(), c(1), sp).fold().unwrap(),
+            IExpr::Const(9),
+        ])
+        .fold()
+        .unwrap();
+        assert!(matches!(lo, IExpr::MinConst(_, 9)));
+        let hi = IExpr::Max(vec![IExpr::Const(4), IExpr::Var(x)])
+            .fold()
+            .unwrap();
+        assert!(matches!(hi, IExpr::MaxConst(_, 4)));
+        for value in 0..16u64 {
+            let s = [value];
+            let x = value as i64;
+            assert_eq!(sum.eval(&Packed(&s)), Ok(x + 2));
+            assert_eq!(diff.eval(&Packed(&s)), Ok(x - 3));
+            assert_eq!(lo.eval(&Packed(&s)), Ok((x + 1).min(9)));
+            assert_eq!(hi.eval(&Packed(&s)), Ok(x.max(4)));
+        }
+        let over = IExpr::Add(v(), c(i64::MAX), sp).fold().unwrap();
+        assert_eq!(
+            over.eval(&Packed(&[1])).unwrap_err().kind,
+            EvalErrorKind::Overflow
+        );
+    }
+
+    #[test]
     fn prism_mod_and_errors() {
         let m = |a, b| {
             IExpr::Mod(
