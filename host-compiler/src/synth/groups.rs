@@ -118,3 +118,61 @@ impl ActionGroups {
         self.group_choices.len() != self.group_action.len()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A model whose state `i` has one choice (a self-loop to state 0) per
+    /// entry of `actions[i]`, with that action.
+    fn mdp(actions: &[&[u32]]) -> Mdp {
+        let mut m = Mdp {
+            num_states: actions.len() as u32,
+            initial: vec![0],
+            state_choices: vec![0],
+            choice_trans: vec![0],
+            action_names: vec!["".into(), "a".into(), "b".into()],
+            ..Default::default()
+        };
+        for acts in actions {
+            for &a in *acts {
+                m.choice_action.push(a);
+                m.succ.push(0);
+                m.prob.push(1.0);
+                m.choice_trans.push(m.succ.len() as u32);
+            }
+            m.state_choices.push(m.choice_action.len() as u32);
+        }
+        m
+    }
+
+    #[test]
+    fn identity_groups_are_the_choices() {
+        let m = mdp(&[&[1, 2], &[0, 2]]);
+        let g = ActionGroups::new(&m);
+        assert!(g.is_identity());
+        assert!(!g.has_shared_names());
+        assert_eq!(g.state_groups, m.state_choices);
+        for c in 0..m.num_choices() {
+            assert_eq!(g.group_of(c), c as u32);
+            assert_eq!(g.choices(c), &[c as u32]);
+            assert_eq!(g.group_action[c], m.choice_action[c]);
+        }
+    }
+
+    #[test]
+    fn unsorted_and_shared_names_are_grouped() {
+        let m = mdp(&[&[1, 2], &[2, 0, 2]]);
+        let g = ActionGroups::new(&m);
+        assert!(!g.is_identity());
+        assert!(g.has_shared_names());
+        assert_eq!(g.state_groups, vec![0, 2, 4]);
+        assert_eq!(g.group_action, vec![1, 2, 0, 2]);
+        assert_eq!(g.choices(2), &[3]);
+        assert_eq!(g.choices(3), &[2, 4]);
+        assert_eq!(
+            (0..5).map(|c| g.group_of(c)).collect::<Vec<_>>(),
+            vec![0, 1, 3, 2, 3]
+        );
+    }
+}
