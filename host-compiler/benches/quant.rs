@@ -7,7 +7,7 @@
 //!   outside the measured loop, so the time is the probabilistic phase
 //!   plus the (small) qualitative part `synthesize` always runs.
 //! * `quant/drone`: `examples/drone`, `G !outside & G(low_battery ->
-//!   F[0,12] landed)`, ε = 0.01 (what `shieldc compile
+//!   F[0,20] landed)`, ε = 0.01 (what `shieldc compile
 //!   examples/drone/shield.toml` computes).
 //!
 //! Run: `cargo bench -p host-compiler --bench quant`.
@@ -62,7 +62,7 @@ fn drone(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/drone");
     let mdp = host_compiler::model::load(&root.join("drone.prism"), &LoadOptions::default())
         .expect("drone loads");
-    let dfa = host_compiler::ltl::compile("G !outside & G(low_battery -> F[0,12] landed)")
+    let dfa = host_compiler::ltl::compile("G !outside & G(low_battery -> F[0,20] landed)")
         .expect("formula compiles");
     let mut g = c.benchmark_group("quant");
     g.sample_size(10).measurement_time(Duration::from_secs(10));

@@ -280,7 +280,7 @@ fn acc_shield_never_collides_in_simulation() {
     assert!(run.interventions > 0);
 }
 
-const DRONE_FORMULA: &str = "G !outside & G(low_battery -> F[0,12] landed)";
+const DRONE_FORMULA: &str = "G !outside & G(low_battery -> F[0,20] landed)";
 
 #[test]
 fn drone_qualitative_shield_has_no_safe_start() {
@@ -293,7 +293,7 @@ fn drone_qualitative_shield_has_no_safe_start() {
     let s = c.syn.summary(&c.mdp, &c.dfa);
     assert_eq!(
         (s.dfa_states, s.model_states, s.product_states),
-        (14, 1073, 1173)
+        (22, 1073, 1373)
     );
     assert_eq!(s.winning_states, 22);
     // Landing fails with probability 0.1 each time: no strategy is sure to
