@@ -77,18 +77,14 @@ pub fn run_cli(args: &[String]) -> Result<(), String> {
 }
 
 /// The cargo target directory (`CARGO_TARGET_DIR` or `target/`).
-fn target_dir() -> PathBuf {
+pub fn target_dir() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo_root().join("target"))
 }
 
-/// Builds a release `shieldc` and runs the comparison script with it.
-fn compare() -> Result<(), String> {
-    if !command_exists("python3") {
-        println!("SKIP: bench compare: python3 not found; {COMPARE_PAGE} left unchanged");
-        return Ok(());
-    }
+/// Builds a release `shieldc` and returns its path.
+pub fn release_shieldc() -> Result<PathBuf, String> {
     run(cargo().args([
         "build",
         "--release",
@@ -97,7 +93,16 @@ fn compare() -> Result<(), String> {
         "--bin",
         "shieldc",
     ]))?;
-    let shieldc = target_dir().join("release").join("shieldc");
+    Ok(target_dir().join("release").join("shieldc"))
+}
+
+/// Builds a release `shieldc` and runs the comparison script with it.
+fn compare() -> Result<(), String> {
+    if !command_exists("python3") {
+        println!("SKIP: bench compare: python3 not found; {COMPARE_PAGE} left unchanged");
+        return Ok(());
+    }
+    let shieldc = release_shieldc()?;
     run(Cmd::new("python3")
         .args([
             COMPARE_SCRIPT,

@@ -8,7 +8,7 @@
 use std::fmt::Write as _;
 use std::process::Command;
 
-use crate::util::{cargo, repo_root, run};
+use crate::util::repo_root;
 
 /// The section this writes, relative to the repository root.
 const PAGE: &str = "docs/benchmarks/table-size.md";
@@ -56,19 +56,9 @@ const CASES: [(&str, &[&str]); 7] = [
 
 /// Builds a release `shieldc`, compiles every case and writes the page.
 pub fn run_cli() -> Result<(), String> {
-    run(cargo().args([
-        "build",
-        "--release",
-        "-p",
-        "host-compiler",
-        "--bin",
-        "shieldc",
-    ]))?;
+    let shieldc = crate::bench::release_shieldc()?;
     let root = repo_root();
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| root.join("target"));
-    let shieldc = target.join("release").join("shieldc");
+    let target = crate::bench::target_dir();
     let work = target.join("table-size");
     std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
     let mut rows = String::new();
