@@ -17,17 +17,23 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
-use host_compiler::model::LoadOptions;
+use host_compiler::ltl::dfa::Dfa;
+use host_compiler::model::{LoadOptions, Mdp};
 use host_compiler::synth::{synthesize, NoProgress, Options, QuantOptions, Threshold};
 
-/// The settings `shieldc compile --risk EPS` uses, with `threshold`.
-fn quant(threshold: Threshold) -> Options {
-    Options {
+/// Synthesis with the settings of `shieldc compile --risk 0.01` (the
+/// measured unit of every case).
+fn solve(mdp: &Mdp, dfa: &Dfa) -> bool {
+    let options = Options {
         quant: Some(QuantOptions {
-            threshold,
+            threshold: Threshold::Absolute(0.01),
             ..QuantOptions::default()
         }),
-    }
+    };
+    synthesize(mdp, dfa, &options, &mut NoProgress)
+        .expect("the model solves")
+        .quant
+        .is_some()
 }
 
 fn grid(c: &mut Criterion) {
@@ -43,16 +49,7 @@ fn grid(c: &mut Criterion) {
         let mdp = host_compiler::model::load(&path, &opts).expect("grid loads");
         g.throughput(Throughput::Elements(mdp.succ.len() as u64));
         g.bench_function(BenchmarkId::new("grid", format!("N={n}")), |b| {
-            b.iter(|| {
-                let syn = synthesize(
-                    &mdp,
-                    &dfa,
-                    &quant(Threshold::Absolute(0.01)),
-                    &mut NoProgress,
-                )
-                .expect("grid solves");
-                syn.quant.is_some()
-            })
+            b.iter(|| solve(&mdp, &dfa))
         });
     }
     g.finish();
@@ -66,18 +63,7 @@ fn drone(c: &mut Criterion) {
         .expect("formula compiles");
     let mut g = c.benchmark_group("quant");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
-    g.bench_function("drone", |b| {
-        b.iter(|| {
-            let syn = synthesize(
-                &mdp,
-                &dfa,
-                &quant(Threshold::Absolute(0.01)),
-                &mut NoProgress,
-            )
-            .expect("drone solves");
-            syn.quant.is_some()
-        })
-    });
+    g.bench_function("drone", |b| b.iter(|| solve(&mdp, &dfa)));
     g.finish();
 }
 

@@ -17,7 +17,10 @@
 use std::path::Path;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::measurement::WallTime;
+use criterion::{
+    criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion, Throughput,
+};
 
 use host_compiler::emit::{build_body, write_table, EmitOptions};
 use host_compiler::ltl::dfa::{Dfa, LetterClasses};
@@ -156,39 +159,32 @@ fn winning_region(c: &mut Criterion) {
         sides.push(2887);
     }
     for side in sides {
-        let mdp = lava_grid(side, false);
-        let classes = letters::state_classes(&mdp, &dfa).unwrap();
-        let groups = ActionGroups::new(&mdp);
-        let product = Product::explore(&mdp, &dfa, &classes, &mut NoProgress).unwrap();
-        let t = product.num_transitions() as u64;
-        g.throughput(Throughput::Elements(t));
-        g.bench_with_input(BenchmarkId::from_parameter(t), &product, |b, p| {
-            b.iter(|| {
-                Winning::compute(&mdp, &groups, p, &mut NoProgress)
-                    .unwrap()
-                    .groups_killed
-            })
-        });
+        bench_winning(&mut g, &lava_grid(side, false), &dfa);
     }
     g.finish();
     // The same 10^7 case with row-major state numbers (not the explorer's
     // order): what the scattered model-side lookups cost.
     let mut g = c.benchmark_group("winning_region_row_major");
     g.sample_size(10);
-    let mdp = lava_grid(913, true);
-    let classes = letters::state_classes(&mdp, &dfa).unwrap();
-    let groups = ActionGroups::new(&mdp);
-    let product = Product::explore(&mdp, &dfa, &classes, &mut NoProgress).unwrap();
+    bench_winning(&mut g, &lava_grid(913, true), &dfa);
+    g.finish();
+}
+
+/// Adds the winning-region phase on `mdp` ⊗ `dfa` to `g`, named and
+/// measured by its number of product transitions.
+fn bench_winning(g: &mut BenchmarkGroup<'_, WallTime>, mdp: &Mdp, dfa: &Dfa) {
+    let classes = letters::state_classes(mdp, dfa).unwrap();
+    let groups = ActionGroups::new(mdp);
+    let product = Product::explore(mdp, dfa, &classes, &mut NoProgress).unwrap();
     let t = product.num_transitions() as u64;
     g.throughput(Throughput::Elements(t));
     g.bench_with_input(BenchmarkId::from_parameter(t), &product, |b, p| {
         b.iter(|| {
-            Winning::compute(&mdp, &groups, p, &mut NoProgress)
+            Winning::compute(mdp, &groups, p, &mut NoProgress)
                 .unwrap()
                 .groups_killed
         })
     });
-    g.finish();
 }
 
 criterion_group!(benches, end_to_end, winning_region);

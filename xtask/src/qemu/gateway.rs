@@ -242,12 +242,23 @@ fn test_table_with(state_map: &[u8]) -> Result<(Vec<u8>, Vec<u8>), String> {
     Ok((bytes, binding))
 }
 
+/// A trace step: `frame` after `pause_ms` milliseconds.
+fn step(pause_ms: u64, frame: Frame) -> Step {
+    Step { pause_ms, frame }
+}
+
 /// Builds frames of the example binding (Toyota SPEED and ACC_CONTROL).
 struct Frames<'a> {
     spec: BindingSpec<'a>,
 }
 
-impl Frames<'_> {
+impl<'a> Frames<'a> {
+    /// The frames of the compiled binding section `binding`.
+    fn new(binding: &'a [u8]) -> Result<Self, String> {
+        let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
+        Ok(Frames { spec })
+    }
+
     /// A frame of message `m` with the signal at `layout` set to `raw`,
     /// checksum (if any) applied; `corrupt` flips a data bit afterwards.
     fn message(&self, m: usize, layout: Layout, raw: i64, corrupt: bool) -> Result<Frame, String> {
@@ -286,10 +297,8 @@ impl Frames<'_> {
 /// the winning region for good, and a pause that makes the speed signal
 /// stale.
 pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
-    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
-    let f = Frames { spec };
+    let f = Frames::new(binding)?;
     let mut rng = Rng::new(0x6a7e);
-    let step = |pause_ms, frame| Step { pause_ms, frame };
     let mut t = vec![step(1, f.command(1000)?)];
     let speeds = [500, 1500, 3000, 4500]; // 5..45 km/h in 0.01 km/h
     for _ in 0..60 {
@@ -314,9 +323,7 @@ pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 /// A short trace without long pauses, for the table fault cases: commands
 /// before and after observations at every speed, an unknown frame.
 pub fn short_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
-    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
-    let f = Frames { spec };
-    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let f = Frames::new(binding)?;
     let mut t = vec![step(1, f.command(1000)?)];
     for (speed, cmd) in [(500, 1000), (1500, -200), (3000, 1000), (500, 0)] {
         t.push(step(1, f.speed(speed, false)?));
@@ -332,9 +339,7 @@ pub fn short_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 /// Slow speed and fresh commands, then a pause that makes the speed signal
 /// stale, then commands (the stale-signal fault).
 pub fn stale_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
-    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
-    let f = Frames { spec };
-    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let f = Frames::new(binding)?;
     Ok(vec![
         step(1, f.speed(500, false)?),
         step(1, f.command(1000)?),              // accel allowed when slow
@@ -347,9 +352,7 @@ pub fn stale_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 /// A medium speed (no state of [`unknown_state_table`]) then commands (the
 /// unknown-state fault), after a slow phase.
 pub fn unknown_state_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
-    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
-    let f = Frames { spec };
-    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let f = Frames::new(binding)?;
     Ok(vec![
         step(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
@@ -362,9 +365,7 @@ pub fn unknown_state_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 /// A command frame with a wrong checksum between good ones (the
 /// unreadable-command fault: the proposal is not an action).
 pub fn unreadable_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
-    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
-    let f = Frames { spec };
-    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let f = Frames::new(binding)?;
     Ok(vec![
         step(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
@@ -376,9 +377,7 @@ pub fn unreadable_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 /// Slow, then fast (outside the winning region: `G !fast` violated), then
 /// slow again (the violation is remembered: still fail-safe).
 pub fn violation_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
-    let spec = BindingSpec::from_bytes(binding).map_err(|e| e.to_string())?;
-    let f = Frames { spec };
-    let step = |pause_ms, frame| Step { pause_ms, frame };
+    let f = Frames::new(binding)?;
     Ok(vec![
         step(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
