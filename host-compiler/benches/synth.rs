@@ -80,7 +80,7 @@ fn lava_grid(side: u32, row_major: bool) -> Mdp {
         choice_action: Vec::with_capacity(4 * n as usize),
         choice_trans: Vec::with_capacity(4 * n as usize + 1),
         succ: Vec::with_capacity(12 * n as usize),
-        prob: Vec::with_capacity(12 * n as usize),
+        prob: host_compiler::model::Probabilities::with_capacity(12 * n as usize),
         action_names: ["north", "south", "east", "west"]
             .map(String::from)
             .to_vec(),

@@ -81,7 +81,7 @@ fn dtmc_resolves_nondeterminism_uniformly() {
     let m = prism::load_str("d.prism", src, &LoadOptions::default()).unwrap();
     assert_eq!(counts(&m), (3, 3, 4));
     let t = m.transitions(0);
-    assert_eq!(m.prob[t], [0.75, 0.25]);
+    assert_eq!(m.prob.range(t).collect::<Vec<_>>(), [0.75, 0.25]);
 }
 
 #[test]
@@ -109,7 +109,7 @@ endmodule
     assert_eq!(sizes, [4, 2]);
     for c in c0 {
         assert_eq!(m.action_names[m.choice_action[c] as usize], "a");
-        let sum: f64 = m.prob[m.transitions(c)].iter().sum();
+        let sum: f64 = m.prob.range(m.transitions(c)).sum();
         assert!((sum - 1.0).abs() < 1e-12);
     }
     assert_eq!(m.num_states, 4);
@@ -193,4 +193,59 @@ fn max_states_applies_to_explicit_formats() {
     };
     assert!(model::load_str(Format::Drn, "d.drn", &text, &limited).is_err());
     assert!(model::load_str(Format::Json, "d.json", &json::write(&m), &limited).is_err());
+}
+
+/// A DRN file with more distinct probabilities than the table holds
+/// (70 000 states, two transitions each with `p` and `1 - p`): the
+/// probabilities switch to one value per transition and every value reads
+/// back exactly as written, as with a table; a DRN round trip keeps them.
+#[test]
+fn many_distinct_probabilities_are_kept_exactly() {
+    use std::fmt::Write;
+    let n = 70_000u32;
+    let p = |i: u32| f64::from(i + 1) / f64::from(n + 3);
+    let mut text = format!(
+        "@type: MDP\n@value_type: double\n@parameters\n\n@reward_models\n\n@nr_states\n{n}\n@nr_choices\n{n}\n@model\n"
+    );
+    for i in 0..n {
+        let init = if i == 0 { " init" } else { "" };
+        let _ = write!(
+            text,
+            "state {i}{init}\n\taction a\n\t\t{} : {:?}\n\t\t{} : {:?}\n",
+            i,
+            p(i),
+            (i + 1) % n,
+            1.0 - p(i)
+        );
+    }
+    let m = model::load_str(Format::Drn, "many.drn", &text, &LoadOptions::default()).unwrap();
+    assert_eq!(counts(&m), (n, n as usize, 2 * n as usize));
+    assert_eq!(m.prob.distinct(), None, "more than 65 536 distinct values");
+    for i in [0, 1, 40_000, n - 2] {
+        let t = m.transitions(m.choices(i).start);
+        assert_eq!(m.succ[t.clone()], [i, i + 1]);
+        assert_eq!(
+            m.prob.range(t).collect::<Vec<_>>(),
+            [p(i), 1.0 - p(i)],
+            "state {i}"
+        );
+    }
+    // The last state's successor 0 sorts first.
+    let t = m.transitions(m.choices(n - 1).start);
+    assert_eq!(m.succ[t.clone()], [0, n - 1]);
+    assert_eq!(
+        m.prob.range(t).collect::<Vec<_>>(),
+        [1.0 - p(n - 1), p(n - 1)]
+    );
+    let again = model::load_str(
+        Format::Drn,
+        "again.drn",
+        &drn::write(&m),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(again.prob, m.prob);
+    // A model with few values keeps its table.
+    let die = model::load(&data("die.prism"), &LoadOptions::default()).unwrap();
+    assert_eq!(die.prob.distinct(), Some(2));
 }

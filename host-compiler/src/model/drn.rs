@@ -198,7 +198,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     ) -> Result<(), ModelError> {
         if let Some(ch) = c.take() {
             let range = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize..mdp.succ.len();
-            let sum: f64 = mdp.prob[range.clone()].iter().sum();
+            let sum: f64 = mdp.prob.range(range.clone()).sum();
             if range.is_empty() || (sum - 1.0).abs() > PROB_TOLERANCE {
                 return Err(ModelError::BadProbability {
                     message: format!("the probabilities of this choice sum to {sum}, not 1"),

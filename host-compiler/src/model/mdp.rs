@@ -1,12 +1,16 @@
 //! The one in-memory representation of a labelled MDP: compressed sparse
 //! rows, states → choices → successors.
 
+use super::Probabilities;
+
 /// A labelled MDP.
 ///
 /// Choices of state `s` are `state_choices[s]..state_choices[s + 1]`;
 /// successors of choice `c` are `choice_trans[c]..choice_trans[c + 1]`
-/// into `succ` / `prob`. 12 bytes per transition (`u32` successor, `f64`
-/// probability) plus 8 bytes per choice.
+/// into `succ` / `prob`. 6 bytes per transition (`u32` successor and a
+/// `u16` index into the distinct probabilities, see [`Probabilities`]; 12
+/// for models with more than 65 536 distinct values) plus 8 bytes per
+/// choice.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Mdp {
     /// Number of states.
@@ -22,7 +26,7 @@ pub struct Mdp {
     /// Successor state of each transition.
     pub succ: Vec<u32>,
     /// Probability of each transition.
-    pub prob: Vec<f64>,
+    pub prob: Probabilities,
     /// Action names; PRISM's unlabelled commands have the name `""`.
     pub action_names: Vec<String>,
     /// State labels.

@@ -12,9 +12,11 @@ pub mod error;
 pub mod json;
 pub mod mdp;
 pub mod prism;
+pub mod probs;
 
 pub use error::ModelError;
 pub use mdp::{Label, Mdp, Valuations};
+pub use probs::{ProbView, Probabilities};
 
 use std::path::Path;
 

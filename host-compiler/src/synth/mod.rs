@@ -303,7 +303,7 @@ pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
     {
         return bad("a successor or initial state is out of range");
     }
-    if mdp.prob.iter().any(|&p| !(p > 0.0 && p <= 1.0)) {
+    if mdp.prob.iter().any(|p| !(p > 0.0 && p <= 1.0)) {
         return bad("a transition probability is not in (0, 1]");
     }
     if mdp

@@ -16,6 +16,7 @@ use super::expr::{EvalError, Packed, Unpacked};
 use super::kernel::{AssignKernel, Guard};
 use crate::model::error::ModelError;
 use crate::model::mdp::{Label, Mdp, Valuations};
+use crate::model::probs::Interned;
 use crate::model::LoadOptions;
 
 /// Tolerance for a command's probabilities to sum to one.
@@ -579,6 +580,8 @@ struct Explorer<'p> {
     cur: Vec<u64>,
     /// The dense slot of `cur` (0 for a hashed index).
     cur_slot: usize,
+    /// Whether [`Self::single_choice_word`] is used (see [`Paths`]).
+    one_word: bool,
     next: Vec<u64>,
     recent: RecentSuccessors,
     /// Per command, its flat form.
@@ -587,6 +590,9 @@ struct Explorer<'p> {
     /// that pass the checks of [`Explorer::choice`] (non-negative, finite,
     /// summing to one), so they need no evaluation or check per state.
     const_probs: Vec<Option<Box<[f64]>>>,
+    /// The same probabilities interned in `mdp.prob`, so the fast path
+    /// appends them without hashing.
+    const_handles: Vec<Option<Box<[Interned]>>>,
     /// Unlabelled commands per module.
     unlabelled: Vec<GuardIndex>,
     /// Per action, per participating module.
@@ -595,23 +601,37 @@ struct Explorer<'p> {
 
 /// Explores `prog` from its initial states.
 pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError> {
-    explore_with(prog, options, DENSE_MAX_SLOTS, true)
+    explore_with(prog, options, Paths::FASTEST)
 }
 
-/// [`explore`] with the dense-index bound `dense_max` (tests force the hash
-/// table with 0) and with or without the expansion of simple programs
-/// (see [`Explorer::simple_groups`]; tests compare both).
-fn explore_with(
-    prog: &Program,
-    options: &LoadOptions,
+/// Which of the explorer's equivalent code paths to use. Every combination
+/// gives the same MDP and the same errors; tests compare them.
+#[derive(Debug, Clone, Copy)]
+struct Paths {
+    /// The largest dense index (0 forces the hash table).
     dense_max: u64,
-    allow_simple: bool,
-) -> Result<Mdp, ModelError> {
+    /// The expansion of simple programs (see [`Explorer::simple_groups`]).
+    simple: bool,
+    /// [`Explorer::single_choice_word`] for one-word states.
+    one_word: bool,
+}
+
+impl Paths {
+    /// What [`explore`] uses.
+    const FASTEST: Paths = Paths {
+        dense_max: DENSE_MAX_SLOTS,
+        simple: true,
+        one_word: true,
+    };
+}
+
+/// [`explore`] with the code paths `paths`.
+fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<Mdp, ModelError> {
     let limit = options
         .max_states
         .unwrap_or(u64::MAX)
         .min(u64::from(u32::MAX - 1));
-    let store = StateStore::new(prog, dense_max);
+    let store = StateStore::new(prog, paths.dense_max);
     let flat = prog
         .commands
         .iter()
@@ -623,6 +643,7 @@ fn explore_with(
         flat,
         cur_slot: 0,
         limit,
+        one_word: paths.one_word,
         mdp: Mdp {
             state_choices: vec![0],
             choice_trans: vec![0],
@@ -639,6 +660,7 @@ fn explore_with(
         next: vec![0; prog.words],
         recent: RecentSuccessors::default(),
         const_probs: prog.commands.iter().map(constant_probabilities).collect(),
+        const_handles: Vec::new(),
         unlabelled: (0..prog.modules.len() as u32)
             .map(|m| {
                 let cmds: Vec<u32> = prog
@@ -660,9 +682,17 @@ fn explore_with(
             })
             .collect(),
     };
+    ex.const_handles = ex
+        .const_probs
+        .iter()
+        .map(|ps| {
+            ps.as_deref()
+                .map(|ps| ps.iter().map(|&p| ex.mdp.prob.intern(p)).collect())
+        })
+        .collect();
     // A dense lookup is cheaper than the scan of the recent successors.
     ex.recent.enabled = !ex.store.is_dense();
-    let simple = ex.simple_groups().filter(|_| allow_simple);
+    let simple = ex.simple_groups().filter(|_| paths.simple);
     ex.initial_states()?;
     let mut deadlocks = Vec::new();
     let mut i = 0u32;
@@ -1205,9 +1235,16 @@ impl Explorer<'_> {
         dtmc_choices: &mut usize,
     ) -> Result<(), ModelError> {
         let prog = self.prog;
-        let Some(probs) = self.const_probs[c as usize].as_deref() else {
+        let (Some(probs), Some(handles)) = (
+            self.const_probs[c as usize].as_deref(),
+            self.const_handles[c as usize].as_deref(),
+        ) else {
             return Ok(());
         };
+        let small = prog.model_type == ModelType::Mdp && probs.len() <= SMALL_CHOICE;
+        if small && prog.words == 1 && self.one_word {
+            return self.single_choice_word(action, c);
+        }
         let flat = &self.flat[c as usize];
         let cur = &self.cur[..];
         let succ = &mut self.sc.succ_states;
@@ -1245,18 +1282,34 @@ impl Explorer<'_> {
                     .wrapping_sub((old as usize).wrapping_mul(a.stride));
             }
             slots.push(slot);
-            trans.push((0, p));
+            // The update's number, for `push_small_choice` (which reads it
+            // back as a `usize`).
+            trans.push((u as u32, p));
         }
         for &k in &self.sc.succ_slots {
             self.store.touch_slot(k);
         }
-        if prog.model_type == ModelType::Mdp && trans.len() <= SMALL_CHOICE {
-            let r = self.append_successors(action, &trans);
-            self.sc.trans = trans;
-            return r;
-        }
         let w = prog.words;
         let dense = self.store.is_dense();
+        if small {
+            let mut order = [(0u32, 0usize); SMALL_CHOICE];
+            for (k, o) in order[..trans.len()].iter_mut().enumerate() {
+                let s = &self.sc.succ_states[k * w..k * w + w];
+                let i = if dense {
+                    self.store.intern_slot(self.sc.succ_slots[k], s, self.limit)
+                } else {
+                    lookup(&mut self.store, &mut self.recent, s, self.limit)
+                };
+                let Ok(i) = i else {
+                    self.sc.trans = trans;
+                    return Err(self.too_many());
+                };
+                *o = (i, trans[k].0 as usize);
+            }
+            let n = trans.len();
+            self.sc.trans = trans;
+            return push_small_choice(&mut self.mdp, action, &mut order[..n], probs, handles);
+        }
         for (k, t) in trans.iter_mut().enumerate() {
             let s = &self.sc.succ_states[k * w..k * w + w];
             let i = if dense {
@@ -1268,52 +1321,73 @@ impl Explorer<'_> {
                 self.sc.trans = trans;
                 return Err(self.too_many());
             };
-            t.0 = i;
+            *t = (i, t.1);
         }
         let result = self.finish_choice(action, &mut trans, dtmc_choices);
         self.sc.trans = trans;
         result
     }
 
-    /// The end of [`Self::single_choice`] for an MDP choice of at most
-    /// [`SMALL_CHOICE`] successors (`probs[k].1` is the probability of the
-    /// successor in `self.sc.succ_states` / `succ_slots` number `k`): interns
-    /// them and writes them straight into the CSR arrays, sorted and merged
-    /// there, with the errors and the result of `finish_choice` (the same
-    /// stable insertion sort, the same summation order of duplicates, the
-    /// same size checks after interning).
-    fn append_successors(&mut self, action: u32, probs: &[(u32, f64)]) -> Result<(), ModelError> {
-        let w = self.prog.words;
+    /// [`Self::single_choice`] for one-word states, an MDP and at most
+    /// [`SMALL_CHOICE`] updates, the bulk of the work on grid-like models:
+    /// the successors, their dense slots and update numbers stay in stack
+    /// arrays, so no scratch vector is written. The same errors in the same
+    /// order: all assignments first, then the lookups in update order.
+    fn single_choice_word(&mut self, action: u32, c: u32) -> Result<(), ModelError> {
+        let prog = self.prog;
+        let (Some(probs), Some(handles)) = (
+            self.const_probs[c as usize].as_deref(),
+            self.const_handles[c as usize].as_deref(),
+        ) else {
+            return Ok(());
+        };
+        let flat = &self.flat[c as usize];
+        let cur = &self.cur[..];
+        let mut next = [0u64; SMALL_CHOICE];
+        let mut slots = [0usize; SMALL_CHOICE];
+        let mut updates = [0usize; SMALL_CHOICE];
+        let mut n = 0;
+        // `probs.len() <= SMALL_CHOICE` (checked by the caller), so `n`
+        // stays in range.
+        for (u, &p) in probs.iter().enumerate() {
+            if p <= 0.0 {
+                continue;
+            }
+            let mut word = cur[0];
+            let mut slot = self.cur_slot;
+            for a in flat.update(u) {
+                let x = a.value(prog, cur)?;
+                // As in `single_choice`; one word, so `a.word == 0`.
+                let field = (x - a.low) as u64;
+                let old = (word >> a.shift) & a.mask;
+                word = (word & !(a.mask << a.shift)) | (field << a.shift);
+                slot = slot
+                    .wrapping_add((field as usize).wrapping_mul(a.stride))
+                    .wrapping_sub((old as usize).wrapping_mul(a.stride));
+            }
+            next[n] = word;
+            slots[n] = slot;
+            updates[n] = u;
+            n += 1;
+        }
+        for &k in &slots[..n] {
+            self.store.touch_slot(k);
+        }
         let dense = self.store.is_dense();
-        let base = self.mdp.succ.len();
-        for (k, &(_, p)) in probs.iter().enumerate() {
-            let s = &self.sc.succ_states[k * w..k * w + w];
+        let mut order = [(0u32, 0usize); SMALL_CHOICE];
+        for k in 0..n {
+            let s = std::slice::from_ref(&next[k]);
             let i = if dense {
-                self.store.intern_slot(self.sc.succ_slots[k], s, self.limit)
+                self.store.intern_slot(slots[k], s, self.limit)
             } else {
                 lookup(&mut self.store, &mut self.recent, s, self.limit)
             };
             let Ok(i) = i else {
-                self.mdp.succ.truncate(base);
-                self.mdp.prob.truncate(base);
                 return Err(self.too_many());
             };
-            self.mdp.succ.push(i);
-            self.mdp.prob.push(p);
+            order[k] = (i, updates[k]);
         }
-        let mdp = &mut self.mdp;
-        merge_sorted_tail(&mut mdp.succ, &mut mdp.prob, base);
-        if mdp.succ.len() > u32::MAX as usize {
-            return Err(ModelError::TooLarge {
-                what: "transitions",
-            });
-        }
-        if mdp.choice_action.len() >= u32::MAX as usize - 1 {
-            return Err(ModelError::TooLarge { what: "choices" });
-        }
-        mdp.choice_action.push(action);
-        mdp.choice_trans.push(mdp.succ.len() as u32);
-        Ok(())
+        push_small_choice(&mut self.mdp, action, &mut order[..n], probs, handles)
     }
 
     /// Hands the successors of a finished choice on: merged into the
@@ -1383,37 +1457,64 @@ fn constant_probabilities(cmd: &super::compile::CCommand) -> Option<Box<[f64]>> 
     ((sum - 1.0).abs() <= PROB_TOLERANCE).then(|| ps.into_boxed_slice())
 }
 
-/// [`merge_sorted`] of the successors `succ[base..]` with their
-/// probabilities `prob[base..]`, in place, for at most [`SMALL_CHOICE`]
-/// of them (the same stable insertion sort, the same summation order).
-fn merge_sorted_tail(succ: &mut Vec<u32>, prob: &mut Vec<f64>, base: usize) {
-    let (t, q) = (&mut succ[base..], &mut prob[base..]);
-    if t.len() <= 1 {
-        return;
+/// Appends an MDP choice of at most [`SMALL_CHOICE`] successors given as
+/// `(successor, update number)` pairs, with the result of
+/// `Explorer::finish_choice` on the same successors: sorted stably by
+/// successor, duplicates summed in that order, the same size checks. A
+/// successor reached by one update appends the update's interned
+/// probability (`handles[u]`) without hashing it; a sum is interned.
+fn push_small_choice(
+    mdp: &mut Mdp,
+    action: u32,
+    order: &mut [(u32, usize)],
+    probs: &[f64],
+    handles: &[Interned],
+) -> Result<(), ModelError> {
+    insertion_sort_by_state(order);
+    let n = order.len();
+    let mut r = 0;
+    while r < n {
+        let (s, u) = order[r];
+        let mut end = r + 1;
+        if end < n && order[end].0 == s {
+            let mut p = probs[u];
+            while end < n && order[end].0 == s {
+                p += probs[order[end].1];
+                end += 1;
+            }
+            mdp.prob.push(p);
+        } else {
+            mdp.prob.push_interned(handles[u]);
+        }
+        mdp.succ.push(s);
+        r = end;
     }
+    if mdp.succ.len() > u32::MAX as usize {
+        return Err(ModelError::TooLarge {
+            what: "transitions",
+        });
+    }
+    if mdp.choice_action.len() >= u32::MAX as usize - 1 {
+        return Err(ModelError::TooLarge { what: "choices" });
+    }
+    mdp.choice_action.push(action);
+    mdp.choice_trans.push(mdp.succ.len() as u32);
+    Ok(())
+}
+
+/// Sorts `(successor, update)` pairs by successor, stably (the order of
+/// [`insertion_sort`], so duplicates are summed in the same order).
+#[inline]
+fn insertion_sort_by_state(t: &mut [(u32, usize)]) {
     for i in 1..t.len() {
-        let (x, p) = (t[i], q[i]);
+        let x = t[i];
         let mut j = i;
-        while j > 0 && t[j - 1] > x {
+        while j > 0 && t[j - 1].0 > x.0 {
             t[j] = t[j - 1];
-            q[j] = q[j - 1];
             j -= 1;
         }
         t[j] = x;
-        q[j] = p;
     }
-    let mut w = 0;
-    for r in 1..t.len() {
-        if t[r] == t[w] {
-            q[w] += q[r];
-        } else {
-            w += 1;
-            t[w] = t[r];
-            q[w] = q[r];
-        }
-    }
-    succ.truncate(base + w + 1);
-    prob.truncate(base + w + 1);
 }
 
 /// Choices up to this many successors are sorted by insertion.
@@ -1513,8 +1614,12 @@ label \"top\" = x = N;
     fn dense_and_hashed_index_agree() {
         let prog = super::super::compile_str("m.prism", MODEL, &[]).expect("compiles");
         let opts = LoadOptions::default();
-        let dense = explore_with(&prog, &opts, DENSE_MAX_SLOTS, true).expect("explores");
-        let hashed = explore_with(&prog, &opts, 0, true).expect("explores");
+        let hashed_paths = Paths {
+            dense_max: 0,
+            ..Paths::FASTEST
+        };
+        let dense = explore_with(&prog, &opts, Paths::FASTEST).expect("explores");
+        let hashed = explore_with(&prog, &opts, hashed_paths).expect("explores");
         assert!(StateStore::new(&prog, DENSE_MAX_SLOTS).is_dense());
         assert!(!StateStore::new(&prog, 0).is_dense());
         assert!(dense.num_states > 10, "{} states", dense.num_states);
@@ -1529,7 +1634,11 @@ label \"top\" = x = N;
             ..LoadOptions::default()
         };
         for dense_max in [DENSE_MAX_SLOTS, 0] {
-            let err = explore_with(&prog, &opts, dense_max, true).unwrap_err();
+            let paths = Paths {
+                dense_max,
+                ..Paths::FASTEST
+            };
+            let err = explore_with(&prog, &opts, paths).unwrap_err();
             assert!(
                 matches!(err, ModelError::TooManyStates { limit: 5, .. }),
                 "{err:?}"
@@ -1538,8 +1647,9 @@ label \"top\" = x = N;
     }
 
     /// A simple program (one command per choice, constant probabilities,
-    /// guards of atoms): the simple expansion, the general one and both
-    /// indices give the same MDP, the same state-limit error and the same
+    /// guards of atoms): the simple expansion, the general one, with and
+    /// without the one-word path, and both indices give the same MDP, the
+    /// same state-limit error and the same
     /// first out-of-range error (in a state reached after others whose
     /// choices were built without error).
     #[test]
@@ -1569,17 +1679,19 @@ endmodule
         for prog in [&ok, &bad] {
             assert!(is_simple(prog), "the program is simple");
             for opts in [LoadOptions::default(), limited.clone()] {
-                let runs: Vec<String> = [
-                    (DENSE_MAX_SLOTS, true),
-                    (DENSE_MAX_SLOTS, false),
-                    (0, true),
-                    (0, false),
-                ]
-                .into_iter()
-                .map(|(dense_max, simple)| {
-                    format!("{:?}", explore_with(prog, &opts, dense_max, simple))
-                })
-                .collect();
+                let mut runs = Vec::new();
+                for dense_max in [DENSE_MAX_SLOTS, 0] {
+                    for simple in [true, false] {
+                        for one_word in [true, false] {
+                            let paths = Paths {
+                                dense_max,
+                                simple,
+                                one_word,
+                            };
+                            runs.push(format!("{:?}", explore_with(prog, &opts, paths)));
+                        }
+                    }
+                }
                 assert!(runs.iter().all(|r| *r == runs[0]), "{runs:#?}");
             }
         }

@@ -57,7 +57,7 @@
 mod deflate;
 mod zero;
 
-use crate::model::Mdp;
+use crate::model::{Mdp, ProbView};
 
 use super::groups::ActionGroups;
 use super::product::{first_trans, Product};
@@ -191,6 +191,34 @@ fn group_values_by(
     x: impl Fn(usize) -> f64,
     out: &mut Vec<f64>,
 ) {
+    // The storage of the probabilities is resolved once per state, not per
+    // transition: one copy of the loop per representation.
+    match mdp.prob.view() {
+        ProbView::Table { values, index } => group_values_with(
+            mdp,
+            groups,
+            product,
+            p,
+            |t| values[index[t] as usize],
+            x,
+            out,
+        ),
+        ProbView::Raw(v) => group_values_with(mdp, groups, product, p, |t| v[t], x, out),
+    }
+}
+
+/// [`group_values_by`] with the probability of transition `t` read
+/// through `prob`.
+#[inline(always)]
+fn group_values_with(
+    mdp: &Mdp,
+    groups: &ActionGroups,
+    product: &Product,
+    p: usize,
+    prob: impl Fn(usize) -> f64,
+    x: impl Fn(usize) -> f64,
+    out: &mut Vec<f64>,
+) {
     out.clear();
     let s = product.model_state[p];
     let first = first_trans(mdp, s);
@@ -200,7 +228,7 @@ fn group_values_by(
         for &c in groups.choices(g) {
             let mut sum = 0.0;
             for t in mdp.transitions(c as usize) {
-                sum += mdp.prob[t] * x(product.succ[base + (t - first)] as usize);
+                sum += prob(t) * x(product.succ[base + (t - first)] as usize);
             }
             v = v.min(sum);
         }
