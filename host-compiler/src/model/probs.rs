@@ -53,6 +53,11 @@ pub struct Probabilities {
 type Table = Box<[f64; TABLE_CAPACITY]>;
 
 enum Repr {
+    /// Nothing interned yet, and no table allocated: `Mdp::default()` and
+    /// struct-update syntax build and drop many of these, and a 512 KiB
+    /// allocation each would be wasted (and would steer the allocator's
+    /// thresholds).
+    Empty,
     /// `values[index[t]]` is transition `t`'s probability; `lookup` maps a
     /// value's bits to its index. Invariant: `len <= TABLE_CAPACITY` values
     /// are in use, every `index` entry is below `len`, and `lookup` is the
@@ -68,7 +73,8 @@ enum Repr {
 }
 
 /// A value already looked up in the table, for appending it many times
-/// without hashing ([`Probabilities::intern`]).
+/// without hashing ([`Probabilities::intern`]). Valid only for the
+/// [`Probabilities`] that made it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interned {
     value: f64,
@@ -94,11 +100,22 @@ fn zeroed_table() -> Table {
     }
 }
 
+/// An empty table representation with room for `n` indices.
+fn table_with_capacity(n: usize) -> Repr {
+    Repr::Table {
+        values: zeroed_table(),
+        len: 0,
+        index: Vec::with_capacity(n),
+        lookup: FxHashMap::default(),
+    }
+}
+
 /// Copies only the values in use (a derived `Clone` would copy, and so
 /// fault in, the whole 512 KiB table).
 impl Clone for Probabilities {
     fn clone(&self) -> Self {
         let repr = match &self.repr {
+            Repr::Empty => Repr::Empty,
             Repr::Table {
                 values,
                 len,
@@ -127,30 +144,22 @@ impl Default for Probabilities {
 }
 
 impl Probabilities {
-    /// No transitions.
+    /// No transitions (allocates nothing).
     pub fn new() -> Self {
-        Probabilities {
-            repr: Repr::Table {
-                values: zeroed_table(),
-                len: 0,
-                index: Vec::new(),
-                lookup: FxHashMap::default(),
-            },
-        }
+        Probabilities { repr: Repr::Empty }
     }
 
     /// No transitions, with room for `n` before reallocating.
     pub fn with_capacity(n: usize) -> Self {
-        let mut p = Self::new();
-        if let Repr::Table { index, .. } = &mut p.repr {
-            index.reserve(n);
+        Probabilities {
+            repr: table_with_capacity(n),
         }
-        p
     }
 
     /// Number of transitions.
     pub fn len(&self) -> usize {
         match &self.repr {
+            Repr::Empty => 0,
             Repr::Table { index, .. } => index.len(),
             Repr::Raw(v) => v.len(),
         }
@@ -165,6 +174,7 @@ impl Probabilities {
     #[inline]
     pub fn get(&self, t: usize) -> Option<f64> {
         match &self.repr {
+            Repr::Empty => None,
             Repr::Table { values, index, .. } => index.get(t).map(|&i| values[i as usize]),
             Repr::Raw(v) => v.get(t).copied(),
         }
@@ -181,6 +191,9 @@ impl Probabilities {
     /// A handle stays valid for the life of `self`: the table only grows,
     /// and when it overflows, the handle still carries its value.
     pub fn intern(&mut self, p: f64) -> Interned {
+        if let Repr::Empty = self.repr {
+            self.repr = table_with_capacity(0);
+        }
         if let Repr::Table {
             values,
             len,
@@ -220,6 +233,8 @@ impl Probabilities {
         match (&mut self.repr, h.index) {
             (Repr::Table { index, .. }, Some(i)) => return index.push(i),
             (Repr::Raw(v), _) => return v.push(h.value),
+            // Not from this object (nothing was interned here yet).
+            (Repr::Empty, _) => return self.push(h.value),
             (Repr::Table { .. }, None) => {}
         }
         self.switch_to_raw();
@@ -241,6 +256,7 @@ impl Probabilities {
     /// The table keeps its values.
     pub fn truncate(&mut self, len: usize) {
         match &mut self.repr {
+            Repr::Empty => {}
             Repr::Table { index, .. } => index.truncate(len),
             Repr::Raw(v) => v.truncate(len),
         }
@@ -253,6 +269,7 @@ impl Probabilities {
     #[inline]
     pub fn range(&self, r: Range<usize>) -> RangeIter<'_> {
         match &self.repr {
+            Repr::Empty => RangeIter::Raw([][r].iter()),
             Repr::Table { values, index, .. } => RangeIter::Table {
                 values,
                 index: index[r].iter(),
@@ -271,6 +288,7 @@ impl Probabilities {
     #[inline]
     pub fn view(&self) -> ProbView<'_> {
         match &self.repr {
+            Repr::Empty => ProbView::Raw(&[]),
             Repr::Table { values, index, .. } => ProbView::Table { values, index },
             Repr::Raw(v) => ProbView::Raw(v),
         }
@@ -280,6 +298,7 @@ impl Probabilities {
     /// after the switch to one value per transition.
     pub fn distinct(&self) -> Option<usize> {
         match &self.repr {
+            Repr::Empty => Some(0),
             Repr::Table { len, .. } => Some(*len),
             Repr::Raw(_) => None,
         }
@@ -289,7 +308,7 @@ impl Probabilities {
     /// table, 8 without), for size reports.
     pub fn bytes_per_transition(&self) -> usize {
         match &self.repr {
-            Repr::Table { .. } => 2,
+            Repr::Empty | Repr::Table { .. } => 2,
             Repr::Raw(_) => 8,
         }
     }
@@ -358,6 +377,7 @@ impl std::ops::Index<usize> for Probabilities {
     #[inline]
     fn index(&self, t: usize) -> &f64 {
         match &self.repr {
+            Repr::Empty => &[][t],
             Repr::Table { values, index, .. } => &values[index[t] as usize],
             Repr::Raw(v) => &v[t],
         }
@@ -465,6 +485,21 @@ mod tests {
         assert_eq!(p.distinct(), None);
         assert_eq!(p[TABLE_CAPACITY], 7.0);
         assert_eq!(p[TABLE_CAPACITY + 1], -1.0);
+    }
+
+    #[test]
+    fn empty_probabilities_allocate_nothing_and_behave_as_empty() {
+        let mut p = Probabilities::new();
+        assert!(p.is_empty());
+        assert_eq!(p.get(0), None);
+        assert_eq!(p.iter().count(), 0);
+        assert_eq!(p.distinct(), Some(0));
+        assert!(matches!(p.view(), ProbView::Raw([])));
+        assert_eq!(p, Probabilities::with_capacity(8));
+        p.truncate(0);
+        p.push(0.5);
+        assert_eq!(p[0], 0.5);
+        assert_eq!(p.distinct(), Some(1));
     }
 
     #[test]

@@ -41,7 +41,7 @@ pub mod winning;
 use std::time::{Duration, Instant};
 
 use crate::ltl::Dfa;
-use crate::model::Mdp;
+use crate::model::{Mdp, ProbView};
 
 pub use groups::ActionGroups;
 pub use product::Product;
@@ -303,7 +303,14 @@ pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
     {
         return bad("a successor or initial state is out of range");
     }
-    if mdp.prob.iter().any(|p| !(p > 0.0 && p <= 1.0)) {
+    let out_of_range = |p: f64| !(p > 0.0 && p <= 1.0);
+    let bad_probability = match mdp.prob.view() {
+        ProbView::Table { values, index } => {
+            index.iter().any(|&i| out_of_range(values[i as usize]))
+        }
+        ProbView::Raw(v) => v.iter().any(|&p| out_of_range(p)),
+    };
+    if bad_probability {
         return bad("a transition probability is not in (0, 1]");
     }
     if mdp
