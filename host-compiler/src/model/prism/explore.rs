@@ -1235,10 +1235,7 @@ impl Explorer<'_> {
         dtmc_choices: &mut usize,
     ) -> Result<(), ModelError> {
         let prog = self.prog;
-        let (Some(probs), Some(handles)) = (
-            self.const_probs[c as usize].as_deref(),
-            self.const_handles[c as usize].as_deref(),
-        ) else {
+        let Some((probs, handles)) = constants(&self.const_probs, &self.const_handles, c) else {
             return Ok(());
         };
         let small = prog.model_type == ModelType::Mdp && probs.len() <= SMALL_CHOICE;
@@ -1290,38 +1287,41 @@ impl Explorer<'_> {
             self.store.touch_slot(k);
         }
         let w = prog.words;
-        let dense = self.store.is_dense();
+        let (store, recent, limit) = (&mut self.store, &mut self.recent, self.limit);
+        let (succ_states, slots) = (&self.sc.succ_states, &self.sc.succ_slots);
+        // Successor `k` of the scratch lists, interned.
+        let mut intern = |k: usize| {
+            let s = &succ_states[k * w..k * w + w];
+            intern_successor(store, recent, slots[k], s, limit)
+        };
         if small {
             let mut order = [(0u32, 0usize); SMALL_CHOICE];
+            let mut full = false;
             for (k, o) in order[..trans.len()].iter_mut().enumerate() {
-                let s = &self.sc.succ_states[k * w..k * w + w];
-                let i = if dense {
-                    self.store.intern_slot(self.sc.succ_slots[k], s, self.limit)
-                } else {
-                    lookup(&mut self.store, &mut self.recent, s, self.limit)
-                };
-                let Ok(i) = i else {
-                    self.sc.trans = trans;
-                    return Err(self.too_many());
+                let Ok(i) = intern(k) else {
+                    full = true;
+                    break;
                 };
                 *o = (i, trans[k].0 as usize);
             }
             let n = trans.len();
             self.sc.trans = trans;
+            if full {
+                return Err(self.too_many());
+            }
             return push_small_choice(&mut self.mdp, action, &mut order[..n], probs, handles);
         }
+        let mut full = false;
         for (k, t) in trans.iter_mut().enumerate() {
-            let s = &self.sc.succ_states[k * w..k * w + w];
-            let i = if dense {
-                self.store.intern_slot(self.sc.succ_slots[k], s, self.limit)
-            } else {
-                lookup(&mut self.store, &mut self.recent, s, self.limit)
-            };
-            let Ok(i) = i else {
-                self.sc.trans = trans;
-                return Err(self.too_many());
+            let Ok(i) = intern(k) else {
+                full = true;
+                break;
             };
             *t = (i, t.1);
+        }
+        if full {
+            self.sc.trans = trans;
+            return Err(self.too_many());
         }
         let result = self.finish_choice(action, &mut trans, dtmc_choices);
         self.sc.trans = trans;
@@ -1335,10 +1335,7 @@ impl Explorer<'_> {
     /// order: all assignments first, then the lookups in update order.
     fn single_choice_word(&mut self, action: u32, c: u32) -> Result<(), ModelError> {
         let prog = self.prog;
-        let (Some(probs), Some(handles)) = (
-            self.const_probs[c as usize].as_deref(),
-            self.const_handles[c as usize].as_deref(),
-        ) else {
+        let Some((probs, handles)) = constants(&self.const_probs, &self.const_handles, c) else {
             return Ok(());
         };
         let flat = &self.flat[c as usize];
@@ -1373,15 +1370,10 @@ impl Explorer<'_> {
         for &k in &slots[..n] {
             self.store.touch_slot(k);
         }
-        let dense = self.store.is_dense();
         let mut order = [(0u32, 0usize); SMALL_CHOICE];
         for k in 0..n {
             let s = std::slice::from_ref(&next[k]);
-            let i = if dense {
-                self.store.intern_slot(slots[k], s, self.limit)
-            } else {
-                lookup(&mut self.store, &mut self.recent, s, self.limit)
-            };
+            let i = intern_successor(&mut self.store, &mut self.recent, slots[k], s, self.limit);
             let Ok(i) = i else {
                 return Err(self.too_many());
             };
@@ -1455,6 +1447,36 @@ fn constant_probabilities(cmd: &super::compile::CCommand) -> Option<Box<[f64]>> 
     // The same summation order as `choice`, so the check is identical.
     let sum: f64 = ps.iter().fold(0.0, |a, &p| a + p);
     ((sum - 1.0).abs() <= PROB_TOLERANCE).then(|| ps.into_boxed_slice())
+}
+
+/// Command `c`'s constant probabilities and their interned handles (see
+/// `Explorer::const_probs`), if it has them.
+fn constants<'a>(
+    probs: &'a [Option<Box<[f64]>>],
+    handles: &'a [Option<Box<[Interned]>>],
+    c: u32,
+) -> Option<(&'a [f64], &'a [Interned])> {
+    Some((
+        probs.get(c as usize)?.as_deref()?,
+        handles.get(c as usize)?.as_deref()?,
+    ))
+}
+
+/// The index of successor `s` (dense slot `slot`), added if new: through
+/// the dense index, or the recent successors and the hash table.
+#[inline(always)]
+fn intern_successor(
+    store: &mut StateStore,
+    recent: &mut RecentSuccessors,
+    slot: usize,
+    s: &[u64],
+    limit: u64,
+) -> Result<u32, ()> {
+    if store.is_dense() {
+        store.intern_slot(slot, s, limit)
+    } else {
+        lookup(store, recent, s, limit)
+    }
 }
 
 /// Appends an MDP choice of at most [`SMALL_CHOICE`] successors given as
