@@ -231,11 +231,21 @@ impl Probabilities {
     #[inline]
     pub fn push_interned(&mut self, h: Interned) {
         match (&mut self.repr, h.index) {
-            (Repr::Table { index, .. }, Some(i)) => return index.push(i),
-            (Repr::Raw(v), _) => return v.push(h.value),
-            // Not from this object (nothing was interned here yet).
-            (Repr::Empty, _) => return self.push(h.value),
-            (Repr::Table { .. }, None) => {}
+            (Repr::Table { index, .. }, Some(i)) => index.push(i),
+            (Repr::Raw(v), _) => v.push(h.value),
+            _ => self.push_interned_cold(h),
+        }
+    }
+
+    /// The rare cases of [`Self::push_interned`], out of line so that the
+    /// common one inlines into the explorer's loop: a handle not from this
+    /// object (nothing was interned here yet), or the first value after
+    /// the table filled up.
+    #[cold]
+    #[inline(never)]
+    fn push_interned_cold(&mut self, h: Interned) {
+        if let Repr::Empty = self.repr {
+            return self.push(h.value);
         }
         self.switch_to_raw();
         if let Repr::Raw(v) = &mut self.repr {
