@@ -13,7 +13,7 @@ use std::process::{Command, Output};
 use host_compiler::model::Mdp;
 use host_compiler::synth::{synthesize, NoProgress, Options, QuantOptions, Synthesis, Threshold};
 use proptest::prelude::*;
-use synth_support::{globally_not, mdp, Choice};
+use synth_support::{globally_not, mdp, Choice, Rng};
 
 const PRECISION: f64 = 1e-9;
 /// Group bounds come from one Bellman step on the state bounds, each
@@ -633,17 +633,6 @@ fn a_chain_of_stalling_cycles_converges_to_the_closed_form() {
         "{k} cycles: {} sweeps, {} deflations",
         q.sweeps, q.deflations
     );
-}
-
-/// xorshift64*.
-struct Rng(u64);
-impl Rng {
-    fn below(&mut self, n: u64) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % n
-    }
 }
 
 /// Larger random games (20–220 states, up to three names with up to three

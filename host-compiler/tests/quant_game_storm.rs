@@ -6,6 +6,7 @@
 //! passes when Python or stormpy is missing.
 
 mod synth_support;
+use synth_support::Rng;
 
 use std::process::Command;
 
@@ -33,17 +34,6 @@ for path in sys.argv[1:]:
         values = [1.0] * model.nr_states
     print(json.dumps(values))
 "#;
-
-/// xorshift64*.
-struct Rng(u64);
-impl Rng {
-    fn below(&mut self, n: u64) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % n
-    }
-}
 
 /// A random model with one name `a` per state and 1–3 choices of it, as a
 /// value and as DRN text: about an eighth of the states are bad, and the

@@ -9,6 +9,7 @@
 //! stormpy is missing.
 
 mod synth_support;
+use synth_support::Rng;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -61,20 +62,6 @@ fn formula_dfa(label: &str) -> Dfa {
     match host_compiler::ltl::compile(&format!("G !\"{label}\"")) {
         Ok(d) => d,
         Err(_) => synth_support::globally_not(label),
-    }
-}
-
-/// A small deterministic generator (xorshift64*).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
     }
 }
 

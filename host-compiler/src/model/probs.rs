@@ -313,15 +313,6 @@ impl Probabilities {
             Repr::Raw(_) => None,
         }
     }
-
-    /// Bytes used per transition by the per-transition part (2 with the
-    /// table, 8 without), for size reports.
-    pub fn bytes_per_transition(&self) -> usize {
-        match &self.repr {
-            Repr::Empty | Repr::Table { .. } => 2,
-            Repr::Raw(_) => 8,
-        }
-    }
 }
 
 /// The storage of [`Probabilities`] ([`Probabilities::view`]): transition
@@ -470,7 +461,7 @@ mod tests {
             p.push(value(t));
         }
         assert_eq!(p.distinct(), None);
-        assert_eq!(p.bytes_per_transition(), 8);
+        assert!(matches!(p.view(), ProbView::Raw(v) if v.len() == n));
         // A handle made while the table held still appends its value.
         p.push_interned(early);
         assert_eq!(p.len(), n + 1);

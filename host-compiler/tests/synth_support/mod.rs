@@ -4,6 +4,25 @@
 use host_compiler::ltl::dfa::{Dfa, LetterClasses};
 use host_compiler::model::{Label, Mdp};
 
+/// A small deterministic generator (xorshift64*) for the random-model
+/// tests; the seed must not be 0.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next value.
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    /// A value in `0..n` (`n > 0`).
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
 /// One choice: (action name, [(successor, probability)]).
 pub type Choice<'a> = (&'a str, Vec<(u32, f64)>);
 

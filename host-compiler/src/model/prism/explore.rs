@@ -588,11 +588,10 @@ struct Explorer<'p> {
     flat: Vec<FlatCommand>,
     /// Per command: its update probabilities when they are all constants
     /// that pass the checks of [`Explorer::choice`] (non-negative, finite,
-    /// summing to one), so they need no evaluation or check per state.
-    const_probs: Vec<Option<Box<[f64]>>>,
-    /// The same probabilities interned in `mdp.prob`, so the fast path
-    /// appends them without hashing.
-    const_handles: Vec<Option<Box<[Interned]>>>,
+    /// summing to one), so they need no evaluation or check per state;
+    /// interned in `mdp.prob`, so the fast path appends them without
+    /// hashing.
+    const_probs: Vec<Option<Box<[Interned]>>>,
     /// Unlabelled commands per module.
     unlabelled: Vec<GuardIndex>,
     /// Per action, per participating module.
@@ -637,6 +636,22 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         .iter()
         .map(|c| FlatCommand::new(prog, &store, c))
         .collect();
+    let mut mdp = Mdp {
+        state_choices: vec![0],
+        choice_trans: vec![0],
+        action_names: std::iter::once(String::new())
+            .chain(prog.actions.iter().cloned())
+            .collect(),
+        ..Mdp::default()
+    };
+    let const_probs = prog
+        .commands
+        .iter()
+        .map(|cmd| {
+            let ps = constant_probabilities(cmd)?;
+            Some(ps.iter().map(|&p| mdp.prob.intern(p)).collect())
+        })
+        .collect();
     let mut ex = Explorer {
         prog,
         store,
@@ -644,14 +659,7 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         cur_slot: 0,
         limit,
         one_word: paths.one_word,
-        mdp: Mdp {
-            state_choices: vec![0],
-            choice_trans: vec![0],
-            action_names: std::iter::once(String::new())
-                .chain(prog.actions.iter().cloned())
-                .collect(),
-            ..Mdp::default()
-        },
+        mdp,
         sc: Scratch {
             enabled: vec![Vec::new(); prog.modules.len()],
             ..Scratch::default()
@@ -659,8 +667,7 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         cur: vec![0; prog.words],
         next: vec![0; prog.words],
         recent: RecentSuccessors::default(),
-        const_probs: prog.commands.iter().map(constant_probabilities).collect(),
-        const_handles: Vec::new(),
+        const_probs,
         unlabelled: (0..prog.modules.len() as u32)
             .map(|m| {
                 let cmds: Vec<u32> = prog
@@ -682,14 +689,6 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
             })
             .collect(),
     };
-    ex.const_handles = ex
-        .const_probs
-        .iter()
-        .map(|ps| {
-            ps.as_deref()
-                .map(|ps| ps.iter().map(|&p| ex.mdp.prob.intern(p)).collect())
-        })
-        .collect();
     // A dense lookup is cheaper than the scan of the recent successors.
     ex.recent.enabled = !ex.store.is_dense();
     let simple = ex.simple_groups().filter(|_| paths.simple);
@@ -1135,7 +1134,7 @@ impl Explorer<'_> {
             let mut sum = 0.0;
             for (k, u) in cmd.updates.iter().enumerate() {
                 let p = match fixed {
-                    Some(ps) => ps[k],
+                    Some(ps) => ps[k].value(),
                     None => u
                         .prob
                         .eval(&view)
@@ -1235,7 +1234,7 @@ impl Explorer<'_> {
         dtmc_choices: &mut usize,
     ) -> Result<(), ModelError> {
         let prog = self.prog;
-        let Some((probs, handles)) = constants(&self.const_probs, &self.const_handles, c) else {
+        let Some(probs) = self.const_probs[c as usize].as_deref() else {
             return Ok(());
         };
         let small = prog.model_type == ModelType::Mdp && probs.len() <= SMALL_CHOICE;
@@ -1250,7 +1249,8 @@ impl Explorer<'_> {
         slots.clear();
         let mut trans = std::mem::take(&mut self.sc.trans);
         trans.clear();
-        for (u, &p) in probs.iter().enumerate() {
+        for (u, h) in probs.iter().enumerate() {
+            let p = h.value();
             if p <= 0.0 {
                 continue;
             }
@@ -1309,7 +1309,7 @@ impl Explorer<'_> {
             if full {
                 return Err(self.too_many());
             }
-            return push_small_choice(&mut self.mdp, action, &mut order[..n], probs, handles);
+            return push_small_choice(&mut self.mdp, action, &mut order[..n], probs);
         }
         let mut full = false;
         for (k, t) in trans.iter_mut().enumerate() {
@@ -1335,7 +1335,7 @@ impl Explorer<'_> {
     /// order: all assignments first, then the lookups in update order.
     fn single_choice_word(&mut self, action: u32, c: u32) -> Result<(), ModelError> {
         let prog = self.prog;
-        let Some((probs, handles)) = constants(&self.const_probs, &self.const_handles, c) else {
+        let Some(probs) = self.const_probs[c as usize].as_deref() else {
             return Ok(());
         };
         let flat = &self.flat[c as usize];
@@ -1346,7 +1346,8 @@ impl Explorer<'_> {
         let mut n = 0;
         // `probs.len() <= SMALL_CHOICE` (checked by the caller), so `n`
         // stays in range.
-        for (u, &p) in probs.iter().enumerate() {
+        for (u, h) in probs.iter().enumerate() {
+            let p = h.value();
             if p <= 0.0 {
                 continue;
             }
@@ -1379,7 +1380,7 @@ impl Explorer<'_> {
             };
             order[k] = (i, updates[k]);
         }
-        push_small_choice(&mut self.mdp, action, &mut order[..n], probs, handles)
+        push_small_choice(&mut self.mdp, action, &mut order[..n], probs)
     }
 
     /// Hands the successors of a finished choice on: merged into the
@@ -1449,19 +1450,6 @@ fn constant_probabilities(cmd: &super::compile::CCommand) -> Option<Box<[f64]>> 
     ((sum - 1.0).abs() <= PROB_TOLERANCE).then(|| ps.into_boxed_slice())
 }
 
-/// Command `c`'s constant probabilities and their interned handles (see
-/// `Explorer::const_probs`), if it has them.
-fn constants<'a>(
-    probs: &'a [Option<Box<[f64]>>],
-    handles: &'a [Option<Box<[Interned]>>],
-    c: u32,
-) -> Option<(&'a [f64], &'a [Interned])> {
-    Some((
-        probs.get(c as usize)?.as_deref()?,
-        handles.get(c as usize)?.as_deref()?,
-    ))
-}
-
 /// The index of successor `s` (dense slot `slot`), added if new: through
 /// the dense index, or the recent successors and the hash table.
 #[inline(always)]
@@ -1484,29 +1472,28 @@ fn intern_successor(
 /// `Explorer::finish_choice` on the same successors: sorted stably by
 /// successor, duplicates summed in that order, the same size checks. A
 /// successor reached by one update appends the update's interned
-/// probability (`handles[u]`) without hashing it; a sum is interned.
+/// probability (`probs[u]`) without hashing it; a sum is interned.
 fn push_small_choice(
     mdp: &mut Mdp,
     action: u32,
     order: &mut [(u32, usize)],
-    probs: &[f64],
-    handles: &[Interned],
+    probs: &[Interned],
 ) -> Result<(), ModelError> {
-    insertion_sort_by_state(order);
+    insertion_sort(order);
     let n = order.len();
     let mut r = 0;
     while r < n {
         let (s, u) = order[r];
         let mut end = r + 1;
         if end < n && order[end].0 == s {
-            let mut p = probs[u];
+            let mut p = probs[u].value();
             while end < n && order[end].0 == s {
-                p += probs[order[end].1];
+                p += probs[order[end].1].value();
                 end += 1;
             }
             mdp.prob.push(p);
         } else {
-            mdp.prob.push_interned(handles[u]);
+            mdp.prob.push_interned(probs[u]);
         }
         mdp.succ.push(s);
         r = end;
@@ -1524,28 +1511,15 @@ fn push_small_choice(
     Ok(())
 }
 
-/// Sorts `(successor, update)` pairs by successor, stably (the order of
-/// [`insertion_sort`], so duplicates are summed in the same order).
-#[inline]
-fn insertion_sort_by_state(t: &mut [(u32, usize)]) {
-    for i in 1..t.len() {
-        let x = t[i];
-        let mut j = i;
-        while j > 0 && t[j - 1].0 > x.0 {
-            t[j] = t[j - 1];
-            j -= 1;
-        }
-        t[j] = x;
-    }
-}
-
 /// Choices up to this many successors are sorted by insertion.
 const SMALL_CHOICE: usize = 8;
 
-/// Sorts a few successors by state (stable, so duplicates keep their order
-/// and their probabilities are summed in the same order as before).
+/// Sorts a few `(successor, payload)` pairs by successor (stable, so
+/// duplicates keep their order and their probabilities are summed in the
+/// same order on every path; the payload is a probability or an update
+/// number).
 #[inline]
-fn insertion_sort(t: &mut [(u32, f64)]) {
+fn insertion_sort<T: Copy>(t: &mut [(u32, T)]) {
     for i in 1..t.len() {
         let x = t[i];
         let mut j = i;
