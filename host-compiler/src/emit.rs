@@ -47,6 +47,11 @@ pub enum EmitError {
     #[error("the table format cannot hold this: {0}")]
     #[diagnostic(code(shieldc::format_limit))]
     FormatLimit(String),
+    /// Two table actions share a name (the target and the checker look
+    /// actions up by name, so they would be one action to them).
+    #[error("the table would have two actions named `{0}`")]
+    #[diagnostic(code(shieldc::duplicate_action))]
+    DuplicateAction(String),
     /// The writer or the validator refused the body (a bug if it happens).
     #[error("the table failed validation: {0}")]
     #[diagnostic(code(shieldc::invalid_table))]
@@ -265,7 +270,11 @@ pub fn build_body(
 
 /// Encodes `body` with a header carrying `fingerprint` and this compiler's
 /// version; the bytes are validated by `shield-core` before they are returned.
+/// Refused when two actions share a name ([`EmitError::DuplicateAction`]).
 pub fn write_table(body: &OwnedBody, fingerprint: u64) -> Result<Vec<u8>, EmitError> {
+    if let Some(name) = crate::synth::duplicate_name(&body.action_names) {
+        return Err(EmitError::DuplicateAction(display_action(name)));
+    }
     body.to_bytes(Provenance {
         fingerprint,
         compiler_version: compiler_version(),

@@ -374,7 +374,7 @@ fn drone_epsilon_shield_violation_frequency_within_bound() {
         emit_opts(&["hover", "land", "west", "north", "south", "east"]),
     );
     let s = c.syn.summary(&c.mdp, &c.dfa);
-    assert!(s.initial_winning);
+    assert!(s.initial_allowed && !s.initial_winning);
     let table = Table::from_bytes(&c.bytes).expect("table loads");
     let s0 = c.mdp.initial[0];
     // Episodes end when the drone has landed, left the fence or hovers with

@@ -110,7 +110,7 @@ fn assert_certified(m: &Mdp, d: &Dfa) -> Result<(), TestCaseError> {
     let bytes = table_of(m, d, &syn);
     let table = Table::from_bytes(&bytes).unwrap();
     let rep = check(&table, m, d, true).unwrap();
-    let init_ok = syn.initial_winning();
+    let init_ok = syn.initial_allowed();
     prop_assert_eq!(rep.initial_allowed, init_ok);
     // The only acceptable violation is an unsafe initial state.
     for v in &rep.violations {

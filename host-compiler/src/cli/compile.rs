@@ -562,7 +562,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         .then(|| quotient::bisimulation(&loaded.mdp, &syn.groups, &syn));
     let summary = syn.summary(&loaded.mdp, &loaded.dfa);
 
-    let safe_init = summary.initial_winning;
+    let safe_init = summary.initial_allowed;
     let written = safe_init || !require_safe_init;
     if written {
         std::fs::write(&output, &bytes)
@@ -635,7 +635,12 @@ fn print_summary(
     println!("winning states           {}", s.winning_states);
     println!("winning state-action pairs {}", s.winning_pairs);
     println!("actions                  {}", s.actions);
-    println!("initial state safe       {}", s.initial_winning);
+    if syn.quant.as_ref().is_some_and(|q| q.masks.is_some()) {
+        println!("allowed states           {}", s.allowed_states);
+        println!("allowed state-action pairs {}", s.allowed_pairs);
+        println!("initial state winning    {}", s.initial_winning);
+    }
+    println!("initial state safe       {}", s.initial_allowed);
     println!("table bytes              {bytes}");
     let sizes = match quotient.sizes {
         Some((m, q)) => format!(", {q} bytes instead of {m} without binding"),

@@ -29,7 +29,8 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     /// Write one JSON line per reachable product state to this file:
-    /// `{"s", "q", "winning", "allowed", "pmax"}`.
+    /// `{"s", "q", "winning", "allowed", "pmax"}` (`winning`: in the
+    /// qualitative region; `allowed`: the table's allowed set).
     #[arg(long, value_name = "FILE")]
     pub dump: Option<PathBuf>,
 }
@@ -95,9 +96,17 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         println!("reachable product states   {}", summary.product_states);
         println!("winning states             {}", summary.winning_states);
         println!("winning state-action pairs {}", summary.winning_pairs);
-        println!("initial state safe         {}", summary.initial_winning);
+        if syn.quant.as_ref().is_some_and(|q| q.masks.is_some()) {
+            // A threshold: the table's allowed sets are not the qualitative
+            // region's (see docs/shieldc.md, "solve").
+            println!("allowed states             {}", summary.allowed_states);
+            println!("allowed state-action pairs {}", summary.allowed_pairs);
+            println!("initial state winning      {}", summary.initial_winning);
+        }
+        println!("initial state safe         {}", summary.initial_allowed);
     }
-    Ok(if summary.initial_winning {
+    // Exit 0 iff the table allows an action in every initial state.
+    Ok(if summary.initial_allowed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -30,15 +30,13 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
+use crate::model::distribution;
 use crate::model::error::{source, ModelError, Source};
 use crate::model::mdp::{Label, Mdp};
 use crate::model::LoadOptions;
 
 /// Storm's action name for choices without a label.
 pub const NO_LABEL: &str = "__NOLABEL__";
-
-/// Tolerance for a choice's probabilities to sum to one.
-const PROB_TOLERANCE: f64 = 1e-9;
 
 struct Reader<'a> {
     text: &'a str,
@@ -199,7 +197,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         if let Some(ch) = c.take() {
             let range = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize..mdp.succ.len();
             let sum: f64 = mdp.prob.range(range.clone()).sum();
-            if range.is_empty() || (sum - 1.0).abs() > PROB_TOLERANCE {
+            if range.is_empty() || !distribution::sums_to_one(sum) {
                 return Err(ModelError::BadProbability {
                     message: format!("the probabilities of this choice sum to {sum}, not 1"),
                     state: ch.state.to_string(),
@@ -207,18 +205,10 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     span: (ch.start, ch.len).into(),
                 });
             }
-            // Merge duplicate successors, as the PRISM reader does.
+            // Merge duplicate successors and rescale, as every reader does.
             let mut t: Vec<(u32, f64)> =
                 range.clone().map(|k| (mdp.succ[k], mdp.prob[k])).collect();
-            t.sort_unstable_by_key(|x| x.0);
-            t.dedup_by(|b, a| {
-                if a.0 == b.0 {
-                    a.1 += b.1;
-                    true
-                } else {
-                    false
-                }
-            });
+            distribution::merge_and_renormalise(&mut t);
             mdp.succ.truncate(range.start);
             mdp.prob.truncate(range.start);
             for (s, p) in t {

@@ -29,12 +29,10 @@
 
 use std::fmt::Write as _;
 
+use crate::model::distribution;
 use crate::model::error::{source, ModelError, Source};
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::LoadOptions;
-
-/// Tolerance for a choice's probabilities to sum to one.
-const PROB_TOLERANCE: f64 = 1e-9;
 
 /// Deepest nesting of JSON arrays/objects accepted.
 const MAX_DEPTH: usize = 64;
@@ -353,6 +351,12 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             let mut names = Vec::new();
             for a in cx.arr(j, "`actions`")? {
                 match &a.v {
+                    // Two actions with one name would be one action to the
+                    // engine's grouping, the table and its checker, but two
+                    // to this list's indices: refuse them here.
+                    V::Str(s) if names.contains(s) => {
+                        return Err(cx.err(format!("action `{s}` is listed twice in `actions`"), a))
+                    }
                     V::Str(s) => names.push(s.clone()),
                     _ => return Err(cx.err("action names must be strings", a)),
                 }
@@ -413,7 +417,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                         pairs.push((succ, p));
                     }
                 }
-                if (sum - 1.0).abs() > PROB_TOLERANCE {
+                if !distribution::sums_to_one(sum) {
                     return Err(ModelError::BadProbability {
                         message: format!(
                             "the probabilities of action `{}` sum to {sum}, not 1",
@@ -424,15 +428,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                         span: (d.start, d.end - d.start).into(),
                     });
                 }
-                pairs.sort_unstable_by_key(|x| x.0);
-                pairs.dedup_by(|b, a| {
-                    if a.0 == b.0 {
-                        a.1 += b.1;
-                        true
-                    } else {
-                        false
-                    }
-                });
+                distribution::merge_and_renormalise(&mut pairs);
                 if mdp.succ.len() + pairs.len() > u32::MAX as usize {
                     return Err(ModelError::TooLarge {
                         what: "transitions",

@@ -7,6 +7,7 @@
 //! a self-loop from `--fix-deadlocks`), as in Storm. See
 //! `docs/model-formats.md` for the formats.
 
+pub mod distribution;
 pub mod drn;
 pub mod error;
 pub mod json;

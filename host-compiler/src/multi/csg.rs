@@ -8,7 +8,8 @@
 //! `[a] g -> p1 : u1 + p2 : u2;` and `[a1, a2] g -> …;` (a command labelled
 //! with several actions synchronises on all of them); `label "l" = e;`.
 //! Expressions: integer, boolean and real literals, `+ - * /`, comparisons,
-//! `! & | =>`, `c ? a : b`, `min`, `max`, `floor`, `ceil`.
+//! `! & | => <=>`, `c ? a : b`, `min`, `max`, `floor`, `ceil`, with
+//! PRISM's precedence and associativity (see [`Parser::binary`]).
 //!
 //! Semantics, as in PRISM-games: each player owns the actions of its
 //! modules (and those it lists); every action belongs to exactly one
@@ -64,9 +65,9 @@ struct Token {
 
 type Fail = (String, usize, usize);
 
-const SYMS: [&str; 26] = [
-    "->", "=>", "<=", ">=", "!=", "..", ";", ":", ",", "[", "]", "(", ")", "'", "=", "<", ">", "+",
-    "-", "*", "/", "&", "|", "!", "?", "{",
+const SYMS: [&str; 27] = [
+    "<=>", "->", "=>", "<=", ">=", "!=", "..", ";", ":", ",", "[", "]", "(", ")", "'", "=", "<",
+    ">", "+", "-", "*", "/", "&", "|", "!", "?", "{",
 ];
 
 fn lex(src: &str) -> Result<Vec<Token>, Fail> {
@@ -213,6 +214,7 @@ fn eval(e: &Expr, state: &[i64]) -> Result<Value, String> {
                 "&" => Value::Bool(x.bool()? && y.bool()?),
                 "|" => Value::Bool(x.bool()? || y.bool()?),
                 "=>" => Value::Bool(!x.bool()? || y.bool()?),
+                "<=>" => Value::Bool(x.bool()? == y.bool()?),
                 "=" | "!=" => {
                     let eq = match (x, y) {
                         (Value::Bool(p), Value::Bool(q)) => p == q,
@@ -402,17 +404,39 @@ impl Parser {
         Ok(c)
     }
 
+    /// The binary operators by PRISM's precedence, lowest first, as in
+    /// PRISM's grammar (`ExpressionImplies: Iff (=> Iff)*`, ...): every
+    /// level is a left-associative chain, and `!` sits between `&` and the
+    /// equalities (`!a = b` is `!(a = b)`; unary minus binds tightest).
     fn binary(&mut self, level: usize) -> Result<Expr, Fail> {
-        const LEVELS: [&[&str]; 6] = [
+        const LEVELS: [&[&str]; 9] = [
             &["=>"],
+            &["<=>"],
             &["|"],
             &["&"],
-            &["=", "!=", "<", "<=", ">", ">="],
+            &[], // `!`, a prefix operator: see `NOT`
+            &["=", "!="],
+            &["<", "<=", ">", ">="],
             &["+", "-"],
             &["*", "/"],
         ];
+        /// The level of `!` in `LEVELS`.
+        const NOT: usize = 4;
         if level == LEVELS.len() {
             return self.unary();
+        }
+        if level == NOT {
+            if self.is_sym("!") {
+                self.pos += 1;
+                self.depth += 1;
+                if self.depth > MAX_DEPTH {
+                    return self.fail("expression nested too deeply");
+                }
+                let e = self.binary(level);
+                self.depth -= 1;
+                return Ok(Expr::Un("!", Box::new(e?)));
+            }
+            return self.binary(level + 1);
         }
         let mut lhs = self.binary(level + 1)?;
         // Every operator of a chain deepens the (left-nested) tree by one;
@@ -433,12 +457,7 @@ impl Parser {
                 return self.fail("expression nested too deeply");
             }
             self.pos += 1;
-            // `=>` is right associative; the others left.
-            let rhs = if op == "=>" {
-                self.binary(level)?
-            } else {
-                self.binary(level + 1)?
-            };
+            let rhs = self.binary(level + 1)?;
             lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs));
         }
     }
@@ -454,11 +473,11 @@ impl Parser {
         if self.depth > MAX_DEPTH {
             return self.fail("expression nested too deeply");
         }
-        if self.is_sym("!") || self.is_sym("-") {
-            let op = if self.is_sym("!") { "!" } else { "-" };
+        if self.is_sym("-") {
             self.pos += 1;
-            return Ok(Expr::Un(op, Box::new(self.unary()?)));
+            return Ok(Expr::Un("-", Box::new(self.unary()?)));
         }
+
         let (s, e) = self.here();
         match self.peek().cloned() {
             Some(Tok::Int(i)) => {
@@ -1059,7 +1078,7 @@ fn build(text: &str) -> Result<Game, Fail> {
                         next.push((t, bp * pr));
                     }
                 }
-                if (total - 1.0).abs() > 1e-9 {
+                if !crate::model::distribution::sums_to_one(total) {
                     return Err(err_at(
                         format!(
                             "probabilities sum to {total} in state {}",

@@ -8,7 +8,7 @@
 //! list and no joint action is ever missing: the quantifiers of the
 //! controllable predecessor range over exactly these.
 
-use crate::model::Label;
+use crate::model::{distribution, Label};
 
 use super::MultiError;
 
@@ -178,8 +178,18 @@ impl Game {
         if self.succ.iter().any(|&t| t as usize >= ns) {
             return bad("a successor is out of range".into());
         }
-        if self.prob.iter().any(|&p| !(p > 0.0 && p <= 1.0)) {
-            return bad("a transition probability is not in (0, 1]".into());
+        if let Some(t) = self.prob.iter().position(|&p| !(p > 0.0 && p <= 1.0)) {
+            // Name the state and joint action (the readers refuse such
+            // games with their own diagnostics first).
+            let c = self.choice_trans.partition_point(|&x| x as usize <= t) - 1;
+            let s = self.state_choices.partition_point(|&x| x as usize <= c) - 1;
+            return bad(format!(
+                "the transition of ({}) in state {} to state {} has probability {}, not in (0, 1]",
+                self.joint_name(self.joint(c)),
+                self.state_name(s as u32),
+                self.succ[t],
+                self.prob[t]
+            ));
         }
         for s in 0..self.num_states {
             let masks: Vec<u32> = (0..n).map(|i| self.enabled(s, i)).collect();
@@ -212,7 +222,7 @@ impl Game {
                     ));
                 }
                 let sum: f64 = self.transitions(c).map(|t| self.prob[t]).sum();
-                if (sum - 1.0).abs() > 1e-9 {
+                if !distribution::sums_to_one(sum) {
                     return bad(format!(
                         "the distribution of ({}) in state {} sums to {sum}",
                         self.joint_name(want),
@@ -285,7 +295,8 @@ impl GameBuilder {
 
     /// Adds the next state: `enabled[i]` is agent `i`'s enabled mask and
     /// `dist(joint)` the successor distribution of a joint action (pairs of
-    /// successor and probability; equal successors are merged).
+    /// successor and probability; equal successors are merged and the result rescaled to sum to 1, see
+    /// [`distribution::merge_and_renormalise`]; the caller checked the sum).
     pub fn state<F>(&mut self, enabled: &[u32], mut dist: F) -> Result<(), MultiError>
     where
         F: FnMut(&[u8]) -> Result<Vec<(u32, f64)>, MultiError>,
@@ -294,15 +305,8 @@ impl GameBuilder {
         g.enabled.extend_from_slice(enabled);
         for joint in joint_actions(enabled) {
             let mut d = dist(&joint)?;
-            d.sort_by_key(|&(t, _)| t);
-            let mut merged: Vec<(u32, f64)> = Vec::with_capacity(d.len());
+            distribution::merge_and_renormalise(&mut d);
             for (t, p) in d {
-                match merged.last_mut() {
-                    Some(last) if last.0 == t => last.1 += p,
-                    _ => merged.push((t, p)),
-                }
-            }
-            for (t, p) in merged {
                 g.succ.push(t);
                 g.prob.push(p);
             }

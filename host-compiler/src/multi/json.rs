@@ -103,7 +103,50 @@ pub fn parse(name: &str, text: &str) -> Result<Game, MultiError> {
         let offset = line_col_offset(text, e.line(), e.column());
         err(format!("invalid game file: {e}"), offset)
     })?;
-    build(file).map_err(|m| err(m, 0))
+    build(file).map_err(|e| {
+        let (offset, len) = e.at.as_ref().map_or((0, 0), |a| a.find(text));
+        MultiError::Json(Box::new(JsonError {
+            message: e.message,
+            src: NamedSource::new(name, text.to_string()),
+            span: SourceSpan::from((offset.min(text.len()), len)),
+        }))
+    })
+}
+
+/// A semantic error of [`build`], with the string value it is about when
+/// there is one (the parsed file keeps no spans, so the span is found by
+/// searching the text for that string).
+struct BuildError {
+    message: String,
+    at: Option<Needle>,
+}
+
+impl From<String> for BuildError {
+    fn from(message: String) -> Self {
+        BuildError { message, at: None }
+    }
+}
+
+/// The `nth` (from 0) occurrence of the JSON string `value` after the
+/// first occurrence of the JSON string `after`.
+struct Needle {
+    after: String,
+    value: String,
+    nth: usize,
+}
+
+impl Needle {
+    /// The byte offset and length of the occurrence, or the start of the
+    /// file when it is not found (as written with escapes, say).
+    fn find(&self, text: &str) -> (usize, usize) {
+        let quote = |s: &str| serde_json::to_string(s).unwrap_or_default();
+        let (after, value) = (quote(&self.after), quote(&self.value));
+        let base = text.find(&after).map_or(0, |i| i + after.len());
+        text[base..]
+            .match_indices(&value)
+            .nth(self.nth)
+            .map_or((0, 0), |(i, _)| (base + i, value.len()))
+    }
 }
 
 /// Byte offset of a 1-based line and column.
@@ -116,7 +159,50 @@ fn line_col_offset(text: &str, line: usize, column: usize) -> usize {
     start + column.saturating_sub(1)
 }
 
-fn build(file: File) -> Result<Game, String> {
+/// The separator of joint action names in centralised tables
+/// ([`super::coalition::Coalition::tuple_name`]): refused inside agent
+/// action names, so that two joint actions never get the same name.
+pub const JOINT_SEPARATOR: char = '|';
+
+fn build(file: File) -> Result<Game, BuildError> {
+    check_action_names(&file.agents)?;
+    build_game(file).map_err(BuildError::from)
+}
+
+/// Refuses an agent's action listed twice or containing
+/// [`JOINT_SEPARATOR`], pointing at the name.
+fn check_action_names(agents: &[JAgent]) -> Result<(), BuildError> {
+    for a in agents {
+        let mut seen = std::collections::HashSet::new();
+        if let Some(dup) = a.actions.iter().find(|x| !seen.insert(*x)) {
+            return Err(BuildError {
+                message: format!("agent `{}` lists action `{dup}` twice", a.name),
+                at: Some(Needle {
+                    after: a.name.clone(),
+                    value: dup.clone(),
+                    nth: 1,
+                }),
+            });
+        }
+        if let Some(bad) = a.actions.iter().find(|x| x.contains(JOINT_SEPARATOR)) {
+            return Err(BuildError {
+                message: format!(
+                    "agent `{}` has action `{bad}`, whose `{JOINT_SEPARATOR}` is the separator of \
+                     joint action names",
+                    a.name
+                ),
+                at: Some(Needle {
+                    after: a.name.clone(),
+                    value: bad.clone(),
+                    nth: 0,
+                }),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn build_game(file: File) -> Result<Game, String> {
     if file.agents.is_empty() {
         return Err("the game has no agents".into());
     }
@@ -128,10 +214,6 @@ fn build(file: File) -> Result<Game, String> {
                 a.name,
                 a.actions.len()
             ));
-        }
-        let mut seen = std::collections::HashSet::new();
-        if let Some(dup) = a.actions.iter().find(|x| !seen.insert(*x)) {
-            return Err(format!("agent `{}` lists action `{dup}` twice", a.name));
         }
         if agent_index.insert(a.name.clone(), i).is_some() {
             return Err(format!("agent `{}` is declared twice", a.name));
@@ -183,7 +265,7 @@ fn build(file: File) -> Result<Game, String> {
             return Err(format!("{what} has a probability outside (0, 1]"));
         }
         let sum: f64 = d.iter().map(|&(_, p)| p).sum();
-        if (sum - 1.0).abs() > 1e-9 {
+        if !crate::model::distribution::sums_to_one(sum) {
             return Err(format!("{what} has probabilities summing to {sum}"));
         }
         Ok(d)

@@ -138,6 +138,22 @@ pub fn check_mapped(
         }
     }
     let row = |s: u32| table_state.map_or(s, |m| m[s as usize]);
+    // Actions are matched by name, so a name that two actions share (in
+    // the table or in the model) would make the check certify one of them
+    // for both: refused.
+    let table_names: Vec<&str> = (0..table.num_actions())
+        .filter_map(|a| u8::try_from(a).ok().and_then(|a| table.action_name(a)))
+        .collect();
+    if let Some(name) = super::duplicate_name(&table_names) {
+        return Err(CheckError::Mismatch(format!(
+            "the table has two actions named `{name}`"
+        )));
+    }
+    if let Some(name) = super::duplicate_name(&mdp.action_names) {
+        return Err(CheckError::Mismatch(format!(
+            "the model has two actions named `{name}`"
+        )));
+    }
     // Model action index -> table action id, by name.
     let mut to_table = Vec::with_capacity(mdp.action_names.len());
     let mut used = vec![false; mdp.action_names.len()];

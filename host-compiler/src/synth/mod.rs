@@ -169,14 +169,26 @@ pub struct Summary {
     pub product_states: u64,
     /// Product transitions (of expanded, non-bad states).
     pub product_transitions: u64,
-    /// Winning product states.
+    /// Product states in the qualitative (almost-sure) winning region.
     pub winning_states: u64,
-    /// Winning (product state, allowed action) pairs.
+    /// (qualitatively winning product state, qualitatively allowed action)
+    /// pairs: the maximally permissive qualitative shield's.
     pub winning_pairs: u64,
+    /// Product states whose table mask is non-empty: with a threshold
+    /// (`--risk`, `--relative`) the states with an action meeting it, a
+    /// superset of the winning region; without one, `winning_states`.
+    pub allowed_states: u64,
+    /// (product state, action) pairs the table allows.
+    pub allowed_pairs: u64,
     /// Number of actions of the table (names some choice uses).
     pub actions: u32,
-    /// Whether every initial product state is winning (allowed by the table).
+    /// Whether every initial product state is in the qualitative winning
+    /// region.
     pub initial_winning: bool,
+    /// Whether the table allows an action in every initial product state
+    /// (the exit code of `solve`/`compile`); `initial_winning` without a
+    /// threshold.
+    pub initial_allowed: bool,
 }
 
 impl Synthesis {
@@ -193,13 +205,17 @@ impl Synthesis {
     /// The summary numbers.
     pub fn summary(&self, mdp: &Mdp, dfa: &Dfa) -> Summary {
         let n = self.product.num_states();
-        let mut winning_states = 0u64;
-        let mut winning_pairs = 0u64;
+        let (mut winning_states, mut winning_pairs) = (0u64, 0u64);
+        let (mut allowed_states, mut allowed_pairs) = (0u64, 0u64);
         for p in 0..n {
+            if self.winning.winning[p as usize] {
+                winning_states += 1;
+                winning_pairs += self.winning.allowed[p as usize].count_ones() as u64;
+            }
             let m = self.table_mask(p);
             if m != 0 {
-                winning_states += 1;
-                winning_pairs += m.count_ones() as u64;
+                allowed_states += 1;
+                allowed_pairs += m.count_ones() as u64;
             }
         }
         Summary {
@@ -210,13 +226,22 @@ impl Synthesis {
             product_transitions: self.product.num_transitions() as u64,
             winning_states,
             winning_pairs,
+            allowed_states,
+            allowed_pairs,
             actions: crate::emit::table_actions(mdp).len() as u32,
-            initial_winning: self.initial_winning(),
+            initial_winning: self
+                .product
+                .initial
+                .iter()
+                .all(|&p| self.winning.winning[p as usize]),
+            initial_allowed: self.initial_allowed(),
         }
     }
 
-    /// Whether every initial product state has a non-empty table mask.
-    pub fn initial_winning(&self) -> bool {
+    /// Whether every initial product state has a non-empty table mask
+    /// (`Summary::initial_allowed`; with a threshold this is not the
+    /// qualitative `Summary::initial_winning`).
+    pub fn initial_allowed(&self) -> bool {
         self.product
             .initial
             .iter()
@@ -273,6 +298,15 @@ pub fn synthesize(
     })
 }
 
+/// The first name that occurs twice in `names`, if any.
+pub fn duplicate_name<S: AsRef<str>>(names: &[S]) -> Option<&str> {
+    let mut seen = std::collections::HashSet::new();
+    names
+        .iter()
+        .map(AsRef::as_ref)
+        .find(|name| !seen.insert(*name))
+}
+
 /// Checks the structural invariants of the CSR arrays and the DFA that the
 /// engine indexes without further checks.
 pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
@@ -311,7 +345,28 @@ pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
         ProbView::Raw(v) => v.iter().any(|&p| out_of_range(p)),
     };
     if bad_probability {
-        return bad("a transition probability is not in (0, 1]");
+        // The rare error path: find the first offending transition, so the
+        // message names its state and choice (the readers refuse such
+        // models with a span first; this is for models built in code).
+        let at = (0..mdp.num_states)
+            .flat_map(|s| mdp.choices(s).map(move |c| (s, c)))
+            .find_map(|(s, c)| {
+                mdp.transitions(c)
+                    .find(|&t| out_of_range(mdp.prob[t]))
+                    .map(|t| (s, c, t))
+            });
+        let Some((s, c, t)) = at else {
+            return bad("a transition probability is not in (0, 1]");
+        };
+        let action = mdp
+            .choice_action
+            .get(c)
+            .and_then(|&a| mdp.action_names.get(a as usize))
+            .map_or("?", String::as_str);
+        return Err(SynthError::Malformed(format!(
+            "the transition of state {s}, choice {c} (action `{action}`) to state {} has probability {}, not in (0, 1]",
+            mdp.succ[t], mdp.prob[t]
+        )));
     }
     if mdp
         .choice_action
@@ -319,6 +374,14 @@ pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
         .any(|&a| a as usize >= mdp.action_names.len())
     {
         return bad("a choice's action index is out of range");
+    }
+    if let Some(name) = duplicate_name(&mdp.action_names) {
+        // Choices are grouped, allowed and written by action index, but the
+        // table and its checker speak names: two actions with one name
+        // would be allowed separately and then read back as one.
+        return Err(SynthError::Malformed(format!(
+            "two actions are named `{name}`"
+        )));
     }
     let q = dfa.num_states as usize;
     let c = dfa.num_classes as usize;

@@ -14,13 +14,11 @@ use super::ast::{ModelType, Span};
 use super::compile::{eval_error, InitSpec, Program};
 use super::expr::{EvalError, Packed, Unpacked};
 use super::kernel::{AssignKernel, Guard};
+use crate::model::distribution;
 use crate::model::error::ModelError;
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::probs::Interned;
 use crate::model::LoadOptions;
-
-/// Tolerance for a command's probabilities to sum to one.
-pub const PROB_TOLERANCE: f64 = 1e-9;
 
 /// Largest number of valuations an `init ... endinit` block is checked on.
 const MAX_INIT_CANDIDATES: u128 = 1 << 26;
@@ -713,7 +711,7 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
                 });
             }
             deadlocks.push(i);
-            ex.push_choice(0, &[(i, 1.0)])?;
+            ex.push_choice(0, &mut [(i, 1.0)])?;
         }
         ex.mdp.state_choices.push(ex.mdp.choice_action.len() as u32);
         i += 1;
@@ -1017,8 +1015,9 @@ impl Explorer<'_> {
             let w = 1.0 / dtmc_choices as f64;
             all.iter_mut().for_each(|t| t.1 *= w);
             merge_sorted(&mut all);
-            self.push_choice(0, &all)?;
+            let r = self.push_choice(0, &mut all);
             self.sc.dtmc = all;
+            r?;
         }
         Ok(())
     }
@@ -1163,7 +1162,7 @@ impl Explorer<'_> {
                 }
                 sc.update_writes.push((start, sc.writes.len() as u32));
             }
-            if fixed.is_none() && (sum - 1.0).abs() > PROB_TOLERANCE {
+            if fixed.is_none() && !distribution::sums_to_one(sum) {
                 return Err(ModelError::BadProbability {
                     message: format!("the probabilities of this command sum to {sum}, not 1"),
                     state: state_string(prog, &self.cur),
@@ -1401,8 +1400,11 @@ impl Explorer<'_> {
         }
     }
 
-    /// Appends a choice with its (sorted, merged) successors.
-    fn push_choice(&mut self, action: u32, trans: &[(u32, f64)]) -> Result<(), ModelError> {
+    /// Appends a choice with its (sorted, merged) successors, rescaled to
+    /// sum to 1 ([`distribution::renormalise`]; each command's sum was
+    /// checked, a product of commands or a merge may still round above 1).
+    fn push_choice(&mut self, action: u32, trans: &mut [(u32, f64)]) -> Result<(), ModelError> {
+        distribution::renormalise(trans);
         let mdp = &mut self.mdp;
         if mdp.succ.len() + trans.len() > u32::MAX as usize {
             return Err(ModelError::TooLarge {
@@ -1447,7 +1449,14 @@ fn constant_probabilities(cmd: &super::compile::CCommand) -> Option<Box<[f64]>> 
         .collect::<Option<_>>()?;
     // The same summation order as `choice`, so the check is identical.
     let sum: f64 = ps.iter().fold(0.0, |a, &p| a + p);
-    ((sum - 1.0).abs() <= PROB_TOLERANCE).then(|| ps.into_boxed_slice())
+    if !distribution::sums_to_one(sum) {
+        return None;
+    }
+    // Rescaled once here, so that the choices of this command usually sum
+    // to exactly 1 and need no rescaling of their own (`push_choice`).
+    let mut ps: Vec<(usize, f64)> = ps.into_iter().enumerate().collect();
+    distribution::renormalise(&mut ps);
+    Some(ps.into_iter().map(|x| x.1).collect())
 }
 
 /// The index of successor `s` (dense slot `slot`), added if new: through
@@ -1481,6 +1490,8 @@ fn push_small_choice(
 ) -> Result<(), ModelError> {
     insertion_sort(order);
     let n = order.len();
+    let start = mdp.succ.len();
+    let mut sum = 0.0;
     let mut r = 0;
     while r < n {
         let (s, u) = order[r];
@@ -1491,12 +1502,17 @@ fn push_small_choice(
                 p += probs[order[end].1].value();
                 end += 1;
             }
+            sum += p;
             mdp.prob.push(p);
         } else {
+            sum += probs[u].value();
             mdp.prob.push_interned(probs[u]);
         }
         mdp.succ.push(s);
         r = end;
+    }
+    if sum != 1.0 {
+        renormalise_last(mdp, start);
     }
     if mdp.succ.len() > u32::MAX as usize {
         return Err(ModelError::TooLarge {
@@ -1509,6 +1525,20 @@ fn push_small_choice(
     mdp.choice_action.push(action);
     mdp.choice_trans.push(mdp.succ.len() as u32);
     Ok(())
+}
+
+/// Rescales the probabilities of transitions `start..` (one choice) as
+/// `Explorer::push_choice` does: the rare case of [`push_small_choice`],
+/// when the command's rescaled constants still sum to a little off 1 or a
+/// merge rounded.
+#[cold]
+#[inline(never)]
+fn renormalise_last(mdp: &mut Mdp, start: usize) {
+    let end = mdp.succ.len();
+    let mut t: Vec<(u32, f64)> = (start..end).map(|k| (mdp.succ[k], mdp.prob[k])).collect();
+    distribution::renormalise(&mut t);
+    mdp.prob.truncate(start);
+    mdp.prob.extend(t.into_iter().map(|x| x.1));
 }
 
 /// Choices up to this many successors are sorted by insertion.

@@ -547,13 +547,17 @@ impl Parser {
         Ok(c)
     }
 
+    // The binary levels follow PRISM's grammar (`PrismParser.jj`), lowest
+    // precedence first: `=>`, `<=>`, `|`, `&`, `!` (prefix), `= !=`,
+    // `< <= > >=`, `+ -`, `* /`, unary `-`. Every binary level is a
+    // left-associative chain, `=>` included (`ExpressionImplies: Iff (=>
+    // Iff)*`, so `a => b => c` is `(a => b) => c`); `? :` is right
+    // associative (its `else` branch is a whole expression).
+
     fn implies(&mut self) -> Result<Expr, ParseError> {
-        let a = self.iff()?;
-        if self.eat_punct("=>") {
-            let b = self.nested(Self::implies)?;
-            return Ok(bin(BinOp::Implies, a, b));
-        }
-        Ok(a)
+        self.chain(Self::iff, |t| {
+            (t == &Tok::Punct("=>")).then_some(BinOp::Implies)
+        })
     }
 
     /// Runs `f` one nesting level deeper (right recursion and parentheses).
@@ -627,17 +631,15 @@ impl Parser {
     }
 
     fn relational(&mut self) -> Result<Expr, ParseError> {
-        let a = self.additive()?;
-        let op = match self.peek() {
-            Tok::Punct("<") => BinOp::Lt,
-            Tok::Punct("<=") => BinOp::Le,
-            Tok::Punct(">") => BinOp::Gt,
-            Tok::Punct(">=") => BinOp::Ge,
-            _ => return Ok(a),
-        };
-        self.bump();
-        let b = self.additive()?;
-        Ok(bin(op, a, b))
+        // A chain as in PRISM; `a < b < c` then fails type checking (a
+        // boolean compared with a number), with the span of the whole.
+        self.chain(Self::additive, |t| match t {
+            Tok::Punct("<") => Some(BinOp::Lt),
+            Tok::Punct("<=") => Some(BinOp::Le),
+            Tok::Punct(">") => Some(BinOp::Gt),
+            Tok::Punct(">=") => Some(BinOp::Ge),
+            _ => None,
+        })
     }
 
     fn additive(&mut self) -> Result<Expr, ParseError> {
