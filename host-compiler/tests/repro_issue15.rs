@@ -440,6 +440,43 @@ fn duplicate_action_names_are_refused_at_load() {
     assert_eq!(m.choice_action, [0, 0]);
 }
 
+/// The engine, the table writer and the checker refuse two actions with
+/// one name even when a model is built in code (not through a reader).
+#[test]
+fn engine_writer_and_checker_refuse_shared_action_names() {
+    use host_compiler::emit::{build_body, write_table, EmitError, EmitOptions};
+    use host_compiler::synth::{self, check::check, NoProgress, Options, SynthError};
+    let json = r#"{"states":2,"initial":[0],"actions":["go","stay"],"labels":{"bad":[1]},
+        "transitions":[[[[0,1.0]],[[1,1.0]]],[[[1,1.0]], null]]}"#;
+    let mdp = model::load_str(Format::Json, "m.json", json, &LoadOptions::default()).unwrap();
+    let dfa = host_compiler::ltl::compile("G !\"bad\"").unwrap();
+    let syn = synth::synthesize(&mdp, &dfa, &Options::default(), &mut NoProgress).unwrap();
+    let mut body = build_body(&mdp, &dfa, &syn, &EmitOptions::default(), None).unwrap();
+    assert!(write_table(&body, 1).is_ok());
+    body.action_names = vec!["go".into(), "go".into()];
+    match write_table(&body, 1) {
+        Err(EmitError::DuplicateAction(name)) => assert_eq!(name, "go"),
+        other => panic!("{other:?}"),
+    }
+    // A table written around the check (by another tool, say).
+    let bytes = body
+        .to_bytes(shield_core::writer::Provenance {
+            fingerprint: 1,
+            compiler_version: (0, 0, 0),
+        })
+        .unwrap();
+    let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    let err = check(&table, &mdp, &dfa, true).unwrap_err();
+    assert!(err.to_string().contains("two actions named `go`"), "{err}");
+    // A model built in code with a shared name.
+    let mut shared = mdp.clone();
+    shared.action_names = vec!["go".into(), "go".into()];
+    match synth::synthesize(&shared, &dfa, &Options::default(), &mut NoProgress) {
+        Err(SynthError::Malformed(m)) => assert!(m.contains("`go`"), "{m}"),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+}
+
 // ---------------------------------------------------------------------------
 // 4. The joint-name separator.
 

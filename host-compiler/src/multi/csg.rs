@@ -404,52 +404,55 @@ impl Parser {
         Ok(c)
     }
 
-    /// The binary operators by PRISM's precedence, lowest first, as in
-    /// PRISM's grammar (`ExpressionImplies: Iff (=> Iff)*`, ...): every
-    /// level is a left-associative chain, and `!` sits between `&` and the
-    /// equalities (`!a = b` is `!(a = b)`; unary minus binds tightest).
-    fn binary(&mut self, level: usize) -> Result<Expr, Fail> {
-        const LEVELS: [&[&str]; 9] = [
-            &["=>"],
-            &["<=>"],
-            &["|"],
-            &["&"],
-            &[], // `!`, a prefix operator: see `NOT`
-            &["=", "!="],
-            &["<", "<=", ">", ">="],
-            &["+", "-"],
-            &["*", "/"],
-        ];
-        /// The level of `!` in `LEVELS`.
+    /// The binary operators and `!` by PRISM's precedence (as in PRISM's
+    /// grammar, `ExpressionImplies: Iff (=> Iff)*` and so on), parsed by
+    /// precedence climbing: the expression whose operators are all at
+    /// level `min` or above. Every binary level is a left-associative
+    /// chain (the right operand of a level-`l` operator only takes
+    /// operators above `l`); `!` sits between `&` and the equalities (its
+    /// operand takes `!` and everything above, so `!a = b` is `!(a = b)`
+    /// and `a = !b` does not parse, as in PRISM); unary minus binds
+    /// tightest ([`Self::unary`]). One frame per operand and parenthesis
+    /// (instead of one per level), so deep nesting stays within the stack.
+    fn binary(&mut self, min: usize) -> Result<Expr, Fail> {
+        /// The levels, lowest first; `!` is at [`NOT`], between `&` and `=`.
+        fn level_of(op: &str) -> Option<usize> {
+            Some(match op {
+                "=>" => 0,
+                "<=>" => 1,
+                "|" => 2,
+                "&" => 3,
+                "=" | "!=" => 5,
+                "<" | "<=" | ">" | ">=" => 6,
+                "+" | "-" => 7,
+                "*" | "/" => 8,
+                _ => return None,
+            })
+        }
         const NOT: usize = 4;
-        if level == LEVELS.len() {
-            return self.unary();
-        }
-        if level == NOT {
-            if self.is_sym("!") {
-                self.pos += 1;
-                self.depth += 1;
-                if self.depth > MAX_DEPTH {
-                    return self.fail("expression nested too deeply");
-                }
-                let e = self.binary(level);
-                self.depth -= 1;
-                return Ok(Expr::Un("!", Box::new(e?)));
+        let mut lhs = if min <= NOT && self.is_sym("!") {
+            self.pos += 1;
+            self.depth += 1;
+            if self.depth > MAX_DEPTH {
+                return self.fail("expression nested too deeply");
             }
-            return self.binary(level + 1);
-        }
-        let mut lhs = self.binary(level + 1)?;
+            let e = self.binary(NOT);
+            self.depth -= 1;
+            Expr::Un("!", Box::new(e?))
+        } else {
+            self.unary()?
+        };
         // Every operator of a chain deepens the (left-nested) tree by one;
         // count it against the nesting bound so that evaluation, which
         // recurses over the tree, stays shallow too.
         let mut added = 0;
         loop {
-            let op = match self.peek() {
-                Some(Tok::Sym(s)) if LEVELS[level].contains(s) => *s,
-                _ => {
-                    self.depth -= added;
-                    return Ok(lhs);
-                }
+            let (op, level) = match self.peek() {
+                Some(Tok::Sym(s)) => match level_of(s) {
+                    Some(l) if l >= min => (*s, l),
+                    _ => break,
+                },
+                _ => break,
             };
             self.depth += 1;
             added += 1;
@@ -460,6 +463,8 @@ impl Parser {
             let rhs = self.binary(level + 1)?;
             lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs));
         }
+        self.depth -= added;
+        Ok(lhs)
     }
 
     fn unary(&mut self) -> Result<Expr, Fail> {
