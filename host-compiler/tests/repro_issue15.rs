@@ -156,7 +156,7 @@ fn nine_ninths_drn() -> String {
 
 /// `bug_sum.json`'s shape.
 fn nine_ninths_json() -> String {
-    let pairs = vec!["[0, 0.1111111111111111]"; 9].join(", ");
+    let pairs = ["[0, 0.1111111111111111]"; 9].join(", ");
     format!(r#"{{"states": 1, "initial": [0], "actions": ["a"], "transitions": [[[{pairs}]]]}}"#)
 }
 
@@ -178,6 +178,7 @@ fn merged_sums_above_one_are_accepted_in_every_format() {
             cases.push((p, formula));
         }
     }
+    let storm = storm_available();
     for (model, formula) in &cases {
         for cmd in [&["--quantitative"][..], &[]] {
             let (code, summary, line, out) = solve(model, formula, cmd);
@@ -185,9 +186,15 @@ fn merged_sums_above_one_are_accepted_in_every_format() {
             assert_eq!(summary["initial_winning"], true, "{model}: {summary}");
             assert_eq!(line["winning"], true, "{model}: {line}");
             if !cmd.is_empty() {
-                // Storm's value of these one-state models: the property holds.
+                // The property holds in these models' only reachable state.
                 assert_eq!(line["pmax"].as_f64(), Some(1.0), "{model}: {line}");
             }
+        }
+        if storm && !model.ends_with(".json") {
+            // Storm builds the same model and gives the same value.
+            let v = python(STORM_PMAX_OF, &[model, &format!("Pmax=? [{formula}]")]);
+            assert_eq!(v[0].as_u64(), Some(1), "{model}: Storm {v}");
+            assert_eq!(v[2].as_f64(), Some(1.0), "{model}: Storm {v}");
         }
         let out = tmp("nine.bin");
         let (code, _, all) = shieldc(&[
@@ -301,14 +308,15 @@ label \"bad\" = s=1;
     ]
 }
 
-const STORM_PMAX: &str = r#"
+/// Storm's states, choices and value of property `argv[2]` at state 0.
+const STORM_PMAX_OF: &str = r#"
 import sys, json, stormpy
 path = sys.argv[1]
 if path.endswith(".drn"):
     m = stormpy.build_model_from_drn(path)
 else:
     m = stormpy.build_model(stormpy.parse_prism_program(path))
-r = stormpy.model_checking(m, stormpy.parse_properties('Pmax=? [G !"bad"]')[0])
+r = stormpy.model_checking(m, stormpy.parse_properties(sys.argv[2])[0])
 print(json.dumps([m.nr_states, m.nr_choices, r.get_value_vector()[0]]))
 "#;
 
@@ -334,7 +342,7 @@ fn values_of_merged_and_float32_distributions_equal_storms() {
             "{model}: pmax {pmax}, want {want}"
         );
         if storm {
-            let v = python(STORM_PMAX, &[&model]);
+            let v = python(STORM_PMAX_OF, &[&model, "Pmax=? [G !\"bad\"]"]);
             assert_eq!((v[0].as_u64(), v[1].as_u64()), (Some(3), Some(4)), "{v}");
             let storm_pmax = v[2].as_f64().unwrap();
             // Storm does not rescale the float32 sums (off by 3e-8) and

@@ -48,7 +48,8 @@ pub fn merge_and_renormalise(t: &mut Vec<(u32, f64)>) {
 /// cannot round a positive `f64` to 0.
 pub fn renormalise<T>(t: &mut [(T, f64)]) {
     let sum: f64 = t.iter().fold(0.0, |a, x| a + x.1);
-    if sum == 1.0 || !(sum > 0.0) {
+    // `sum <= 0.0` cannot happen after the callers' check; NaN neither.
+    if sum == 1.0 || sum.is_nan() || sum <= 0.0 {
         return;
     }
     for x in t.iter_mut() {

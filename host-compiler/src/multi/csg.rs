@@ -446,14 +446,10 @@ impl Parser {
         // count it against the nesting bound so that evaluation, which
         // recurses over the tree, stays shallow too.
         let mut added = 0;
-        loop {
-            let (op, level) = match self.peek() {
-                Some(Tok::Sym(s)) => match level_of(s) {
-                    Some(l) if l >= min => (*s, l),
-                    _ => break,
-                },
-                _ => break,
-            };
+        while let Some((op, level)) = match self.peek() {
+            Some(Tok::Sym(s)) => level_of(s).filter(|&l| l >= min).map(|l| (*s, l)),
+            _ => None,
+        } {
             self.depth += 1;
             added += 1;
             if self.depth > MAX_DEPTH {
