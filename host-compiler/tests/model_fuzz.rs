@@ -11,7 +11,7 @@ fn opts() -> LoadOptions {
     LoadOptions {
         consts: vec![("N".into(), "2".into())],
         max_states: Some(5000),
-        fix_deadlocks: false,
+        ..LoadOptions::default()
     }
 }
 

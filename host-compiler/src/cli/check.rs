@@ -21,7 +21,7 @@ use host_compiler::model::Mdp;
 use host_compiler::synth::check::check_mapped;
 use host_compiler::synth::quotient::QuotientMap;
 
-use super::compile::{load_inputs_with, parse_consts, Inputs, LtlArgs};
+use super::compile::{load_inputs_with, Inputs, LtlArgs};
 
 /// Arguments of `shieldc check`.
 #[derive(Debug, clap::Args)]
@@ -59,9 +59,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         .map_err(|e| miette!("{} is not a valid shield table: {e}", args.table.display()))?;
     let loaded = load_inputs_with(
         args.inputs.model.as_deref(),
-        parse_consts(&args.inputs.consts)?,
+        &args.inputs.load.load_options(Vec::new())?,
         args.inputs.formula.as_deref(),
-        args.inputs.fix_deadlocks,
         &args.ltl.options(),
     )?;
     let map = table_state_map(&args, &table, &loaded.mdp)?;

@@ -14,8 +14,12 @@ use miette::{miette, IntoDiagnostic, Report, WrapErr};
 
 use host_compiler::emit::{self, EmitOptions};
 use host_compiler::ltl::{self, Dfa};
-use host_compiler::model::{self, LoadOptions, Mdp};
+use host_compiler::model::{LoadOptions, Mdp};
+use host_compiler::propositions;
 use host_compiler::synth::{self, quotient, Options, Progress, QuantOptions, Synthesis, Threshold};
+
+use super::model_options::{load_model, LoadedModel, ModelOptions, PROGRESS_INTERVAL};
+use host_compiler::model::error::approx_count;
 
 /// Model and formula options shared by the synthesis subcommands.
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -23,15 +27,12 @@ pub struct Inputs {
     /// The model file (`.prism`/`.nm`/`.pm`, `.drn` or `.json`).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Values of undefined constants, `N=2,K=4` (repeatable).
-    #[arg(long = "const", value_name = "NAME=VALUE,...")]
-    pub consts: Vec<String>,
-    /// The safety LTL formula; propositions are model label names.
+    #[command(flatten)]
+    pub load: ModelOptions,
+    /// The safety LTL formula; propositions are model label names (or,
+    /// quoted, PRISM expressions over a PRISM model's variables).
     #[arg(long)]
     pub formula: Option<String>,
-    /// Add self-loops to deadlock states instead of treating them as losing.
-    #[arg(long)]
-    pub fix_deadlocks: bool,
 }
 
 /// Limits of the formula-to-DFA construction, shared by the subcommands
@@ -169,6 +170,39 @@ pub enum QuotientMode {
     Off,
 }
 
+/// Which action the table sends when nothing is allowed, and why: a
+/// default that matters for safety is never silent.
+struct FailSafeReport {
+    /// Its name (as displayed).
+    name: String,
+    /// Why it was chosen.
+    why: &'static str,
+    /// Whether neither `fail-safe` nor `fallback` chose it.
+    defaulted: bool,
+}
+
+impl FailSafeReport {
+    fn of(body: &shield_core::writer::OwnedBody, opts: &EmitOptions) -> Self {
+        let name = body
+            .action_names
+            .get(body.fail_safe as usize)
+            .map_or_else(|| "?".to_string(), |n| emit::display_action(n));
+        let (why, defaulted) = match (&opts.fail_safe, opts.fallback.first()) {
+            (Some(_), _) => ("given by fail-safe", false),
+            (None, Some(_)) => ("the first fallback action; no fail-safe given", false),
+            (None, None) => (
+                "no fail-safe or fallback given: the first action of the model, in declaration order",
+                true,
+            ),
+        };
+        FailSafeReport {
+            name,
+            why,
+            defaulted,
+        }
+    }
+}
+
 /// What `compile` reports about the quotient.
 struct QuotientReport {
     /// Row classes.
@@ -227,18 +261,32 @@ fn load_config(path: &Path) -> miette::Result<Config> {
     })
 }
 
-/// Progress bars on stderr, shown only when stderr is a terminal.
+/// Progress on stderr: bars when stderr is a terminal, otherwise (a log,
+/// a CI job) one line every [`PROGRESS_INTERVAL`] during a long phase.
+/// The engine calls [`Progress::update`] once per 65536 items, so the time
+/// check here is rare.
 pub struct Bars {
     enabled: bool,
     bar: Option<indicatif::ProgressBar>,
+    /// The running phase, its total, when it started and when the last
+    /// line was printed (lines mode).
+    phase: &'static str,
+    total: Option<u64>,
+    started: Instant,
+    last_line: Instant,
 }
 
 impl Bars {
-    /// Bars that draw iff stderr is a terminal.
+    /// Bars that draw iff stderr is a terminal (progress lines otherwise).
     pub fn new() -> Self {
+        let now = Instant::now();
         Bars {
             enabled: std::io::stderr().is_terminal(),
             bar: None,
+            phase: "",
+            total: None,
+            started: now,
+            last_line: now,
         }
     }
 }
@@ -251,6 +299,8 @@ impl Default for Bars {
 
 impl Progress for Bars {
     fn start(&mut self, phase: &'static str, total: Option<u64>) {
+        let now = Instant::now();
+        (self.phase, self.total, self.started, self.last_line) = (phase, total, now, now);
         if !self.enabled {
             return;
         }
@@ -273,7 +323,20 @@ impl Progress for Bars {
     fn update(&mut self, done: u64) {
         if let Some(b) = &self.bar {
             b.set_position(done);
+            return;
         }
+        let now = Instant::now();
+        if self.enabled || now.duration_since(self.last_line) < PROGRESS_INTERVAL {
+            return;
+        }
+        self.last_line = now;
+        let secs = now.duration_since(self.started).as_secs_f64().max(1e-9);
+        let of = self.total.map_or(String::new(), |t| format!(" of {t}"));
+        eprintln!(
+            "{}: {done}{of} ({}/s, {secs:.0} s)",
+            self.phase,
+            approx_count(done as f64 / secs)
+        );
     }
     fn finish(&mut self) {
         if let Some(b) = self.bar.take() {
@@ -298,42 +361,29 @@ pub struct Loaded {
     pub dfa_time: Duration,
 }
 
-/// Splits `--const` values `N=2,K=4` into pairs.
-pub fn parse_consts(items: &[String]) -> miette::Result<Vec<(String, String)>> {
-    let mut out = Vec::new();
-    for item in items {
-        for part in item.split(',').filter(|p| !p.trim().is_empty()) {
-            let (n, v) = part
-                .split_once('=')
-                .ok_or_else(|| miette!("--const expects NAME=VALUE, got `{part}`"))?;
-            out.push((n.trim().to_string(), v.trim().to_string()));
-        }
-    }
-    Ok(out)
-}
-
-/// Loads the model and compiles the formula with the default limits.
+/// Loads the model and compiles the formula with the default limits of
+/// the DFA construction.
 pub fn load_inputs(
     model_path: Option<&Path>,
-    consts: Vec<(String, String)>,
+    options: &LoadOptions,
     formula: Option<&str>,
-    fix_deadlocks: bool,
 ) -> miette::Result<Loaded> {
     load_inputs_with(
         model_path,
-        consts,
+        options,
         formula,
-        fix_deadlocks,
         &ltl::CompileOptions::default(),
     )
 }
 
-/// [`load_inputs`] with explicit limits of the DFA construction.
+/// [`load_inputs`] with explicit limits of the DFA construction. The
+/// formula's propositions are resolved against the model first
+/// ([`propositions::resolve`]): a quoted one that is not a label of a
+/// PRISM model becomes a label from its expression.
 pub fn load_inputs_with(
     model_path: Option<&Path>,
-    consts: Vec<(String, String)>,
+    options: &LoadOptions,
     formula: Option<&str>,
-    fix_deadlocks: bool,
     ltl_options: &ltl::CompileOptions,
 ) -> miette::Result<Loaded> {
     let model_path = model_path.ok_or_else(|| miette!("no model given (--model FILE)"))?;
@@ -342,16 +392,11 @@ pub fn load_inputs_with(
         .into_diagnostic()
         .wrap_err_with(|| format!("cannot read the model {}", model_path.display()))?;
     let t = Instant::now();
-    let opts = LoadOptions {
-        consts,
-        fix_deadlocks,
-        ..Default::default()
-    };
-    crate::limits::set_phase(crate::limits::Phase::Model);
-    let mdp = model::load(model_path, &opts).map_err(Report::new)?;
+    let LoadedModel { mut mdp, program } = load_model(model_path, options)?;
     let model_time = t.elapsed();
     let t = Instant::now();
     crate::limits::set_phase(crate::limits::Phase::Formula);
+    propositions::resolve(formula, &mut mdp, program.as_ref()).map_err(Report::new)?;
     let (dfa, _) = ltl::compile_with(formula, ltl_options).map_err(Report::new)?;
     let dfa_time = t.elapsed();
     // Whatever the caller does next works on the product.
@@ -410,7 +455,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         };
         consts.push((k.clone(), text));
     }
-    consts.extend(parse_consts(&args.inputs.consts)?);
+    let load_options = args.inputs.load.load_options(consts)?;
     let model_path = args.inputs.model.clone().or(cfg.model.clone());
     let formula = args.inputs.formula.clone().or(cfg.formula.clone());
     let output = args
@@ -450,11 +495,15 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         ));
     }
 
+    let load_options = LoadOptions {
+        fix_deadlocks: load_options.fix_deadlocks || cfg.fix_deadlocks,
+        ..load_options
+    };
+    let consts = load_options.consts.clone();
     let loaded = load_inputs_with(
         model_path.as_deref(),
-        consts.clone(),
+        &load_options,
         formula.as_deref(),
-        args.inputs.fix_deadlocks || cfg.fix_deadlocks,
         &args.ltl.options(),
     )?;
     let options = Options {
@@ -524,6 +573,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             host_compiler::binding::compile_binding(path, &target).map_err(Report::new)?;
         host_compiler::binding::attach_to_body(&mut body, section);
     }
+    let fail_safe = FailSafeReport::of(&body, &emit_opts);
     let mut quotient_report = QuotientReport {
         blocks: rows.blocks,
         used: use_quotient,
@@ -585,6 +635,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         v["quotient_table_bytes"] = quotient_report.sizes.map(|(_, q)| q).into();
         v["model_state_table_bytes"] = quotient_report.sizes.map(|(m, _)| m).into();
         v["bisimulation_blocks"] = bis.as_ref().map(|b| b.blocks).into();
+        v["fail_safe"] = fail_safe.name.clone().into();
+        v["fail_safe_reason"] = fail_safe.why.into();
         println!("{v}");
     } else {
         print_summary(
@@ -594,11 +646,19 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             bytes.len(),
             &quotient_report,
             bis.as_ref().map(|b| b.blocks),
+            &fail_safe,
             emit_time,
         );
         if written {
             println!("wrote {}", output.display());
         }
+    }
+    if fail_safe.defaulted {
+        eprintln!(
+            "note: no fail-safe action given: the table uses `{}` ({}); choose it with \
+             `--fail-safe NAME` or `fail-safe = \"NAME\"`",
+            fail_safe.name, fail_safe.why
+        );
     }
     if !safe_init {
         eprintln!(
@@ -621,6 +681,7 @@ fn print_summary(
     bytes: usize,
     quotient: &QuotientReport,
     bis_blocks: Option<u32>,
+    fail_safe: &FailSafeReport,
     emit_time: Duration,
 ) {
     println!("DFA states               {}", s.dfa_states);
@@ -636,6 +697,10 @@ fn print_summary(
     println!("winning state-action pairs {}", s.winning_pairs);
     println!("actions                  {}", s.actions);
     println!("initial state safe       {}", s.initial_winning);
+    println!(
+        "fail-safe action         {} ({})",
+        fail_safe.name, fail_safe.why
+    );
     println!("table bytes              {bytes}");
     let sizes = match quotient.sizes {
         Some((m, q)) => format!(", {q} bytes instead of {m} without binding"),

@@ -9,7 +9,7 @@ use host_compiler::model::Mdp;
 use host_compiler::synth::explain::{explain, Explanation};
 use host_compiler::synth::{self, Options};
 
-use super::compile::{load_inputs, parse_consts, Bars, Inputs};
+use super::compile::{load_inputs, Bars, Inputs};
 
 /// Arguments of `shieldc explain`.
 #[derive(Debug, clap::Args)]
@@ -63,12 +63,36 @@ fn find_state(mdp: &Mdp, spec: &str) -> miette::Result<u32> {
             want.push((i, v));
         }
         let w = vals.names.len();
-        (0..mdp.num_states)
-            .find(|&s| {
+        let matching: Vec<u32> = (0..mdp.num_states)
+            .filter(|&s| {
                 want.iter()
                     .all(|&(i, v)| vals.values[s as usize * w + i] == v)
             })
-            .ok_or_else(|| miette!("no reachable model state has {spec}"))
+            .collect();
+        match matching[..] {
+            [] => Err(miette!("no reachable model state has {spec}")),
+            [s] => Ok(s),
+            _ => {
+                const SHOWN: usize = 10;
+                let mut list: Vec<String> = matching
+                    .iter()
+                    .take(SHOWN)
+                    .map(|&s| format!("  {}", describe_state(mdp, s)))
+                    .collect();
+                if matching.len() > SHOWN {
+                    list.push(format!("  ... {} more", matching.len() - SHOWN));
+                }
+                Err(miette!(
+                    help = format!(
+                        "give more variables (the model's are {}) or a state number",
+                        vals.names.join(", ")
+                    ),
+                    "`{spec}` matches {} reachable states, not one:\n{}",
+                    matching.len(),
+                    list.join("\n")
+                ))
+            }
+        }
     } else {
         let n: u32 = spec
             .trim()
@@ -116,9 +140,8 @@ pub fn describe_state(mdp: &Mdp, s: u32) -> String {
 pub fn run(args: Args) -> miette::Result<ExitCode> {
     let loaded = load_inputs(
         args.inputs.model.as_deref(),
-        parse_consts(&args.inputs.consts)?,
+        &args.inputs.load.load_options(Vec::new())?,
         args.inputs.formula.as_deref(),
-        args.inputs.fix_deadlocks,
     )?;
     let (mdp, dfa) = (&loaded.mdp, &loaded.dfa);
     let s = find_state(mdp, &args.state)?;

@@ -7,7 +7,9 @@ use std::time::Instant;
 use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;
 
-use host_compiler::model::{self, LoadOptions, Mdp};
+use host_compiler::model::Mdp;
+
+use super::model_options::{load_model, valuation_json, ModelOptions};
 
 /// Arguments of `shieldc explore`.
 #[derive(Debug, clap::Args)]
@@ -15,18 +17,17 @@ pub struct Args {
     /// The model file (.prism/.nm/.pm, .drn or .json).
     #[arg(long)]
     pub model: PathBuf,
-    /// Values of undefined constants, e.g. `N=2,K=4` (may be repeated).
-    #[arg(long = "const", value_name = "NAME=VALUE,...")]
-    pub consts: Vec<String>,
+    #[command(flatten)]
+    pub load: ModelOptions,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Refuse models with more states than this.
-    #[arg(long)]
-    pub max_states: Option<u64>,
-    /// Add a self-loop to deadlock states instead of reporting them.
-    #[arg(long)]
-    pub fix_deadlocks: bool,
+    /// Write one JSON line per state with its variable valuation to this
+    /// file, `{"s": 17, "vars": {"x": 2, "y": 0}}` (PRISM models; booleans
+    /// as 0/1; `s` is the state number `solve --dump` and `explain
+    /// --state` use).
+    #[arg(long, value_name = "FILE")]
+    pub valuations: Option<PathBuf>,
 }
 
 /// The JSON summary: `{"states", "choices", "transitions", "initial",
@@ -54,19 +55,13 @@ impl Serialize for LabelCounts<'_> {
 
 /// Runs `shieldc explore`.
 pub fn run(args: Args) -> miette::Result<ExitCode> {
-    let mut consts = Vec::new();
-    for c in &args.consts {
-        consts.extend(LoadOptions::parse_consts(c).map_err(|e| miette::miette!("--const: {e}"))?);
-    }
-    let options = LoadOptions {
-        consts,
-        max_states: args.max_states,
-        fix_deadlocks: args.fix_deadlocks,
-    };
+    let options = args.load.load_options(Vec::new())?;
     let start = Instant::now();
-    crate::limits::set_phase(crate::limits::Phase::Model);
-    let mdp = model::load(&args.model, &options)?;
+    let mdp = load_model(&args.model, &options)?.mdp;
     let elapsed = start.elapsed();
+    if let Some(path) = &args.valuations {
+        write_valuations(&mdp, path)?;
+    }
     if args.json {
         let summary = Summary {
             states: mdp.num_states,
@@ -90,4 +85,25 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         println!("time:        {:.3} s", elapsed.as_secs_f64());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes `{"s": 17, "vars": {...}}` for every state of `mdp` to `path`.
+fn write_valuations(mdp: &Mdp, path: &std::path::Path) -> miette::Result<()> {
+    use miette::{IntoDiagnostic, WrapErr};
+    use std::io::Write;
+    if mdp.valuations.is_none() {
+        return Err(miette::miette!(
+            "--valuations: the model has no variable valuations (a PRISM model has them)"
+        ));
+    }
+    let file = std::fs::File::create(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot create {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    for s in 0..mdp.num_states {
+        let file_s = mdp.file_index.as_ref().map_or(s, |f| f[s as usize]);
+        let line = serde_json::json!({"s": file_s, "vars": valuation_json(mdp, s)});
+        writeln!(w, "{line}").into_diagnostic()?;
+    }
+    w.flush().into_diagnostic()
 }

@@ -1,9 +1,10 @@
 //! `shieldc inspect`: what a table holds.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use miette::{miette, IntoDiagnostic, WrapErr};
+use shield_core::binding::BindingSpec;
 use shield_core::{Table, MASK_LOSING, MASK_UNKNOWN};
 
 /// Arguments of `shieldc inspect`.
@@ -18,6 +19,10 @@ pub struct Args {
     /// does not record them); comma separated.
     #[arg(long, value_delimiter = ',')]
     pub initial: Vec<u32>,
+    /// Verify the table's signature with this public key (from `shieldc
+    /// keygen`); without it a signature is reported as not verified.
+    #[arg(long, value_name = "KEY")]
+    pub public_key: Option<PathBuf>,
 }
 
 /// Runs `shieldc inspect`.
@@ -42,6 +47,14 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             }
         }
     }
+    if let Some(&s0) = args.initial.iter().find(|&&s0| s0 >= s_n) {
+        return Err(miette!(
+            "--initial {s0} is out of range: the table has {s_n} model states (0..{})",
+            s_n.saturating_sub(1)
+        ));
+    }
+    let signature = signature_status(&table, args.public_key.as_deref())?;
+    let binding = binding_summary(&table);
     let initial_winning = if args.initial.is_empty() {
         serde_json::Value::Null
     } else {
@@ -72,6 +85,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         "initial_winning": initial_winning,
         "quantitative": b.quant.as_ref().map(|q| serde_json::json!({"horizon": q.horizon})),
         "signed": table.signature().is_some(),
+        "signature": signature,
+        "binding": binding,
     });
     if args.json {
         println!("{v}");
@@ -103,6 +118,56 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         if !args.initial.is_empty() {
             println!("initial winning  {initial_winning}");
         }
+        println!("signature        {signature}");
+        println!("binding          {binding}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Whether the table is signed and, with a public key, whether the
+/// signature holds: `none`, `present, not verified (...)`, `verified ...`.
+/// A signature that does not verify is an error.
+fn signature_status(table: &Table<'_>, key: Option<&Path>) -> miette::Result<String> {
+    if table.signature().is_none() {
+        return Ok(match key {
+            Some(_) => return Err(miette!("the table is not signed (--public-key given)")),
+            None => "none (unsigned)".to_string(),
+        });
+    }
+    let Some(path) = key else {
+        return Ok(
+            "present (Ed25519), not verified: give --public-key FILE to verify it".to_string(),
+        );
+    };
+    let public = host_compiler::signing::read_public(path)?;
+    table
+        .verify_signature(&public)
+        .map_err(|e| miette!("the signature does not verify with {}: {e}", path.display()))?;
+    Ok(format!("verified with {}", path.display()))
+}
+
+/// A one-line summary of the table's CAN binding section.
+fn binding_summary(table: &Table<'_>) -> String {
+    let Some(section) = table.body().binding else {
+        return "none".to_string();
+    };
+    match BindingSpec::from_bytes(section) {
+        Ok(spec) => {
+            let ids: Vec<String> = spec
+                .messages
+                .iter()
+                .map(|m| format!("0x{:x}", m.key & 0x1fff_ffff))
+                .collect();
+            format!(
+                "{} message(s) ({}), {} signal(s), {} variable(s), {} valuations in its state map, command in message {}",
+                spec.messages.len(),
+                ids.join(", "),
+                spec.signals.len(),
+                spec.variables.len(),
+                spec.num_valuations(),
+                ids.get(spec.command.message as usize).map_or("?", String::as_str)
+            )
+        }
+        Err(e) => format!("{} bytes, invalid: {e}", section.len()),
+    }
 }

@@ -16,6 +16,8 @@ use host_compiler::multi::spec::invariant_dfa;
 use host_compiler::multi::tables::{agent_bodies, centralised_body, TableOptions};
 use host_compiler::multi::{self, Coalition, Game};
 
+use super::model_options::StateLimit;
+
 /// Arguments of `shieldc multi`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -50,6 +52,8 @@ struct Problem {
     /// A safety LTL formula over the game's labels.
     #[arg(long)]
     formula: Option<String>,
+    #[command(flatten)]
+    limit: StateLimit,
 }
 
 #[derive(Debug, clap::Args)]
@@ -125,7 +129,8 @@ struct Loaded {
 }
 
 fn load(p: &Problem) -> miette::Result<Loaded> {
-    let game = multi::load(&p.model)?;
+    crate::limits::set_phase(crate::limits::Phase::Model);
+    let game = multi::load_with(&p.model, p.limit.max_states.0)?;
     let coalition = if p.coalition.is_empty() {
         Coalition::new(&game, (0..game.num_agents()).collect())?
     } else {
@@ -326,11 +331,28 @@ fn platoon_cmd(a: PlatoonArgs) -> miette::Result<ExitCode> {
         };
         let with = platoon::simulate(&config, Some(&tables), leader, steps, a.seed);
         let without = platoon::simulate(&config, None, leader, steps, a.seed);
-        println!("shielded:   {with:?}");
-        println!("unshielded: {without:?}");
+        let leader_name = match a.leader {
+            LeaderArg::Random => "random",
+            LeaderArg::Adversarial => "adversarial",
+        };
+        println!(
+            "simulation: {steps} steps, {} cars, {leader_name} leader, seed {}",
+            a.cars, a.seed
+        );
+        println!("{}", sim_line("shielded", &with));
+        println!("{}", sim_line("unshielded", &without));
         if with.collisions + with.gap_breaks + with.shield_empty > 0 {
             return Ok(ExitCode::from(1));
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One readable line of a platoon simulation report.
+fn sim_line(what: &str, r: &platoon::SimReport) -> String {
+    format!(
+        "{what:<11} {} collisions (gap <= 0), {} gap breaks (gap >= 200), \
+         {} steps with an empty shield, gaps {}..{} m",
+        r.collisions, r.gap_breaks, r.shield_empty, r.min_gap, r.max_gap
+    )
 }

@@ -20,7 +20,7 @@ use plotters::prelude::*;
 use host_compiler::ltl;
 use host_compiler::synth::{self, Options};
 
-use super::compile::{load_inputs, parse_consts, quant_options, Bars, Inputs, QuantArgs};
+use super::compile::{load_inputs, quant_options, Bars, Inputs, QuantArgs};
 
 /// Arguments of `shieldc render`.
 #[derive(Debug, clap::Args)]
@@ -135,9 +135,8 @@ fn render_heatmap(
 ) -> miette::Result<ExitCode> {
     let loaded = load_inputs(
         inputs.model.as_deref(),
-        parse_consts(&inputs.consts)?,
+        &inputs.load.load_options(Vec::new())?,
         inputs.formula.as_deref(),
-        inputs.fix_deadlocks,
     )?;
     let mdp = &loaded.mdp;
     let vals = mdp

@@ -9,9 +9,8 @@ use miette::{IntoDiagnostic, Report, WrapErr};
 
 use host_compiler::synth::{self, Options};
 
-use super::compile::{
-    load_inputs_with, parse_consts, quant_options, Bars, Inputs, LtlArgs, QuantArgs,
-};
+use super::compile::{load_inputs_with, quant_options, Bars, Inputs, LtlArgs, QuantArgs};
+use super::model_options::valuation_json;
 
 /// Arguments of `shieldc solve`.
 #[derive(Debug, clap::Args)]
@@ -32,15 +31,18 @@ pub struct Args {
     /// `{"s", "q", "winning", "allowed", "pmax"}`.
     #[arg(long, value_name = "FILE")]
     pub dump: Option<PathBuf>,
+    /// With `--dump`: add each state's variable valuation, `"vars": {"x":
+    /// 2, "y": 0}` (PRISM models; booleans as 0/1).
+    #[arg(long, requires = "dump")]
+    pub valuations: bool,
 }
 
 /// Runs `shieldc solve`.
 pub fn run(args: Args) -> miette::Result<ExitCode> {
     let loaded = load_inputs_with(
         args.inputs.model.as_deref(),
-        parse_consts(&args.inputs.consts)?,
+        &args.inputs.load.load_options(Vec::new())?,
         args.inputs.formula.as_deref(),
-        args.inputs.fix_deadlocks,
         &args.ltl.options(),
     )?;
     let options = Options {
@@ -49,6 +51,11 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let (mdp, dfa) = (&loaded.mdp, &loaded.dfa);
     let syn = synth::synthesize(mdp, dfa, &options, &mut Bars::new()).map_err(Report::new)?;
     let summary = syn.summary(mdp, dfa);
+    if args.valuations && mdp.valuations.is_none() {
+        return Err(miette::miette!(
+            "--valuations: the model has no variable valuations (a PRISM model has them)"
+        ));
+    }
     if let Some(path) = &args.dump {
         let file = std::fs::File::create(path)
             .into_diagnostic()
@@ -69,6 +76,9 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
                 "winning": syn.winning.winning[i as usize],
                 "allowed": allowed,
             });
+            if args.valuations {
+                line["vars"] = valuation_json(mdp, s).into();
+            }
             if let Some(q) = &syn.quant {
                 line["pmax"] = q.state_lo[i as usize].into();
                 line["pmax_upper"] = q.state_hi[i as usize].into();

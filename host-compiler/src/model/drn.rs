@@ -162,6 +162,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 limit,
                 src: r.src.clone(),
                 span: (lines[model_start - 1].0, 6).into(),
+                help: super::error::too_many_states_help(None),
             });
         }
     }

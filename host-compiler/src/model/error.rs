@@ -236,6 +236,9 @@ pub enum ModelError {
         /// The model.
         #[label("exploring this model")]
         span: SourceSpan,
+        /// How to go on (with the declared valuations of a PRISM model).
+        #[help]
+        help: String,
     },
 
     /// The model exceeds the 32-bit indices of the representation.
@@ -274,4 +277,37 @@ impl ModelError {
         let col = before[line_start..].chars().count() + 1;
         Some((src.name().to_string(), line, col))
     }
+}
+
+/// The help of [`ModelError::TooManyStates`]: how to raise the cap, with
+/// the number of valuations a PRISM model's variable ranges declare.
+pub fn too_many_states_help(declared: Option<f64>) -> String {
+    let raise = "raise the cap with `--max-states N` or lift it with `--max-states off` \
+                 (the exploration then runs until `--max-memory`)";
+    match declared {
+        Some(d) => format!(
+            "this model declares up to {} valuations of its variables (the product of their ranges); {raise}",
+            approx_count(d)
+        ),
+        None => raise.to_string(),
+    }
+}
+
+/// A count for a message: exact below 10^6, else `4.6·10^18`.
+pub fn approx_count(n: f64) -> String {
+    if !n.is_finite() {
+        return "more than 10^308".to_string();
+    }
+    if n < 1e6 {
+        return format!("{}", n.round() as u64);
+    }
+    let exp = n.log10().floor() as i32;
+    let mut mantissa = n / 10f64.powi(exp);
+    let mut exp = exp;
+    // Rounding 9.96 to one decimal gives 10.0: carry into the exponent.
+    if (mantissa * 10.0).round() >= 100.0 {
+        mantissa /= 10.0;
+        exp += 1;
+    }
+    format!("{mantissa:.1}·10^{exp}")
 }

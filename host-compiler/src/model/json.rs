@@ -326,6 +326,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 limit,
                 src: cx.src.clone(),
                 span: (root.start, 1).into(),
+                help: super::error::too_many_states_help(None),
             });
         }
     }

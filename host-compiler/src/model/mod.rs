@@ -19,6 +19,55 @@ pub use mdp::{Label, Mdp, Valuations};
 pub use probs::{ProbView, Probabilities};
 
 use std::path::Path;
+use std::sync::Arc;
+
+/// The state cap `shieldc` applies when `--max-states` is not given.
+///
+/// A shield table stores a 2-byte mask id per (model state, DFA state)
+/// pair, so a model past 4·10^6 states gives a table of tens of megabytes,
+/// far beyond the flash of the controllers the tables are made for (a CAN
+/// binding bounds a model to 2^20 states); the explorer needs roughly
+/// 100 bytes per state of such a model (states, choices, transitions,
+/// labels, valuations), so the cap also keeps a mistaken constant within
+/// a few seconds and about half a gigabyte. `--max-states off` lifts it.
+pub const DEFAULT_MAX_STATES: u64 = 4_000_000;
+
+/// How far a model exploration has got, for [`ProgressHook`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExploreProgress {
+    /// States whose choices have been computed.
+    pub expanded: u64,
+    /// States found (expanded or waiting).
+    pub found: u64,
+}
+
+/// A callback the PRISM explorer calls every [`ProgressHook::EVERY`]
+/// expanded states (never in the per-transition loop), e.g. to print a
+/// progress line every few seconds; the callback does its own time check.
+#[derive(Clone, Default)]
+pub struct ProgressHook(pub Option<Arc<dyn Fn(ExploreProgress) + Send + Sync>>);
+
+impl ProgressHook {
+    /// Expanded states between two calls.
+    pub const EVERY: u32 = 1 << 16;
+
+    /// Calls the callback, if any.
+    pub fn report(&self, progress: ExploreProgress) {
+        if let Some(f) = &self.0 {
+            f(progress);
+        }
+    }
+}
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "ProgressHook(set)"
+        } else {
+            "ProgressHook(none)"
+        })
+    }
+}
 
 /// Options for loading a model.
 #[derive(Debug, Clone, Default)]
@@ -29,6 +78,8 @@ pub struct LoadOptions {
     pub max_states: Option<u64>,
     /// Add a self-loop to deadlock states instead of reporting them.
     pub fix_deadlocks: bool,
+    /// Called now and then during a long exploration (PRISM models).
+    pub progress: ProgressHook,
 }
 
 impl LoadOptions {

@@ -754,7 +754,13 @@ fn resolve(e: &Expr, names: &Names, depth: usize) -> Result<Expr, Fail> {
 /// Parses and explores a PRISM-games `csg` model; `name` is the file name
 /// for diagnostics.
 pub fn parse(name: &str, text: &str) -> Result<Game, MultiError> {
-    build(text).map_err(|(message, s, e)| {
+    parse_with(name, text, MAX_STATES)
+}
+
+/// [`parse`] with a state cap (`shieldc multi --max-states`; at most
+/// [`MAX_STATES`]).
+pub fn parse_with(name: &str, text: &str, max_states: usize) -> Result<Game, MultiError> {
+    build(text, max_states.min(MAX_STATES)).map_err(|(message, s, e)| {
         MultiError::Csg(Box::new(CsgError {
             message,
             src: NamedSource::new(name, text.to_string()),
@@ -763,7 +769,7 @@ pub fn parse(name: &str, text: &str) -> Result<Game, MultiError> {
     })
 }
 
-fn build(text: &str) -> Result<Game, Fail> {
+fn build(text: &str, max_states: usize) -> Result<Game, Fail> {
     let toks = lex(text)?;
     let mut p = Parser {
         toks,
@@ -1076,8 +1082,15 @@ fn build(text: &str) -> Result<Game, Fail> {
                     Some(&id) => id,
                     None => {
                         let id = states.len() as u32;
-                        if states.len() >= MAX_STATES {
-                            return Err((format!("more than {MAX_STATES} states"), 0, 0));
+                        if states.len() >= max_states {
+                            return Err((
+                                format!(
+                                    "more than {max_states} states (raise the cap with \
+                                     `--max-states N`, at most {MAX_STATES})"
+                                ),
+                                0,
+                                0,
+                            ));
                         }
                         index.insert(t.clone(), id);
                         states.push(t);

@@ -112,16 +112,30 @@ pub enum MultiError {
 /// Loads a game, choosing the reader from the extension (`.json`: the
 /// JSON joint-action format; `.prism`, `.csg`: PRISM-games `csg`).
 pub fn load(path: &std::path::Path) -> Result<Game, MultiError> {
+    load_with(path, None)
+}
+
+/// [`load`] refusing games with more than `max_states` states.
+pub fn load_with(path: &std::path::Path, max_states: Option<u64>) -> Result<Game, MultiError> {
+    let cap = max_states.map_or(usize::MAX, |n| usize::try_from(n).unwrap_or(usize::MAX));
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| MultiError::Io {
         path: shown.clone(),
         source,
     })?;
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("json") => json::parse(&shown, &text),
-        Some("prism") | Some("csg") => csg::parse(&shown, &text),
-        _ => Err(MultiError::UnknownFormat(shown)),
+    let game = match path.extension().and_then(|e| e.to_str()) {
+        Some("json") => json::parse(&shown, &text)?,
+        Some("prism") | Some("csg") => csg::parse_with(&shown, &text, cap)?,
+        _ => return Err(MultiError::UnknownFormat(shown)),
+    };
+    // A JSON game lists its states: refuse it after reading.
+    if game.num_states as usize > cap {
+        return Err(MultiError::TooLarge(format!(
+            "the game has {} states, more than --max-states {cap}",
+            game.num_states
+        )));
     }
+    Ok(game)
 }
 
 /// Everything the multi-agent synthesis computed.

@@ -330,11 +330,27 @@ pub fn check_mapped(
                     t.0,
                     t.1,
                     format!(
-                        "not maximal: allows {got:#b}, the maximally permissive set is {want:#b}"
+                        "not maximal: allows {}, the maximally permissive set is {}",
+                        mask_names(table, got),
+                        mask_names(table, want)
                     ),
                 );
             }
         }
     }
     Ok(report)
+}
+
+/// An action mask as the table's action names, `{north, south}` (`{}`:
+/// nothing allowed).
+fn mask_names(table: &Table<'_>, mask: u32) -> String {
+    let names: Vec<String> = (0..32u8)
+        .filter(|&a| mask & (1 << a) != 0)
+        .map(|a| match table.action_name(a) {
+            Some("") => "\"\" (unlabelled)".to_string(),
+            Some(n) => n.to_string(),
+            None => format!("#{a}"),
+        })
+        .collect();
+    format!("{{{}}}", names.join(", "))
 }

@@ -17,7 +17,7 @@ use super::kernel::{AssignKernel, Guard};
 use crate::model::error::ModelError;
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::probs::Interned;
-use crate::model::LoadOptions;
+use crate::model::{ExploreProgress, LoadOptions, ProgressHook};
 
 /// Tolerance for a command's probabilities to sum to one.
 pub const PROB_TOLERANCE: f64 = 1e-9;
@@ -717,6 +717,13 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         }
         ex.mdp.state_choices.push(ex.mdp.choice_action.len() as u32);
         i += 1;
+        // Once per `EVERY` states, outside the per-choice work.
+        if i.is_multiple_of(ProgressHook::EVERY) {
+            options.progress.report(ExploreProgress {
+                expanded: u64::from(i),
+                found: u64::from(ex.store.len),
+            });
+        }
     }
     let n = ex.store.len;
     let Explorer { store, mut mdp, .. } = ex;
@@ -864,6 +871,7 @@ impl Explorer<'_> {
             limit: self.limit,
             src: self.prog.src.clone(),
             span: self.prog.type_span.source_span(),
+            help: crate::model::error::too_many_states_help(Some(self.prog.declared_valuations())),
         }
     }
 

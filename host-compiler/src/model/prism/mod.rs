@@ -61,6 +61,15 @@ impl Program {
         explore::explore(self, options)
     }
 
+    /// The number of valuations the variables' declared ranges allow (the
+    /// product of their sizes), an upper bound of the reachable states.
+    pub fn declared_valuations(&self) -> f64 {
+        self.vars
+            .iter()
+            .map(|v| (v.high - v.low + 1) as f64)
+            .product()
+    }
+
     /// Evaluates the PRISM boolean expression `expr` (over the model's
     /// variables, constants and formulas) on every state of `mdp`, which
     /// must have been explored from this program, and returns it as a label
