@@ -100,7 +100,7 @@ fn a_huge_constant_stops_within_seconds_at_the_default_state_cap() {
     let elapsed = t.elapsed();
     let all = text(&o);
     assert_eq!(o.status.code(), Some(2), "{all}");
-    assert!(all.contains("more than 4000000 states"), "{all}");
+    assert!(all.contains("more than 2000000 states"), "{all}");
     assert!(all.contains("--max-states"), "{all}");
     // The up-front estimate from the variables' ranges (7 · 7 · 2^31 · 2).
     assert!(all.contains("declares up to 2.1·10^11 valuations"), "{all}");

@@ -24,13 +24,13 @@ use std::sync::Arc;
 /// The state cap `shieldc` applies when `--max-states` is not given.
 ///
 /// A shield table stores a 2-byte mask id per (model state, DFA state)
-/// pair, so a model past 4·10^6 states gives a table of tens of megabytes,
-/// far beyond the flash of the controllers the tables are made for (a CAN
+/// pair, so a model past 2·10^6 states gives a table of megabytes,
+/// beyond the flash of the controllers the tables are made for (a CAN
 /// binding bounds a model to 2^20 states); the explorer needs roughly
 /// 100 bytes per state of such a model (states, choices, transitions,
 /// labels, valuations), so the cap also keeps a mistaken constant within
-/// a few seconds and about half a gigabyte. `--max-states off` lifts it.
-pub const DEFAULT_MAX_STATES: u64 = 4_000_000;
+/// a few seconds and a few hundred megabytes. `--max-states off` lifts it.
+pub const DEFAULT_MAX_STATES: u64 = 2_000_000;
 
 /// How far a model exploration has got, for [`ProgressHook`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
