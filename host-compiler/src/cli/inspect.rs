@@ -129,10 +129,10 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
 /// A signature that does not verify is an error.
 fn signature_status(table: &Table<'_>, key: Option<&Path>) -> miette::Result<String> {
     if table.signature().is_none() {
-        return Ok(match key {
-            Some(_) => return Err(miette!("the table is not signed (--public-key given)")),
-            None => "none (unsigned)".to_string(),
-        });
+        if key.is_some() {
+            return Err(miette!("the table is not signed (--public-key given)"));
+        }
+        return Ok("none (unsigned)".to_string());
     }
     let Some(path) = key else {
         return Ok(
