@@ -18,7 +18,7 @@ use miette::{Diagnostic, NamedSource, SourceSpan};
 
 use crate::ltl::lexer::{lex, Tok};
 use crate::model::prism::Program;
-use crate::model::{Mdp, ModelError};
+use crate::model::Mdp;
 
 /// Why a formula's propositions do not fit the model.
 #[derive(Debug, thiserror::Error, Diagnostic)]
@@ -49,9 +49,8 @@ pub enum PropositionError {
         /// The proposition's text.
         name: String,
         /// Why the expression was refused.
-        #[source]
         #[diagnostic_source]
-        error: ModelError,
+        error: Box<dyn Diagnostic + Send + Sync>,
     },
 }
 
@@ -79,7 +78,7 @@ pub fn resolve(
                 let label = prog.label(mdp, &name, &name).map_err(|error| {
                     PropositionError::BadExpression {
                         name: name.clone(),
-                        error,
+                        error: Box::new(error),
                     }
                 })?;
                 mdp.labels.push(label);

@@ -646,8 +646,11 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             bytes.len(),
             &quotient_report,
             bis.as_ref().map(|b| b.blocks),
-            &fail_safe,
             emit_time,
+        );
+        println!(
+            "fail-safe action         {} ({})",
+            fail_safe.name, fail_safe.why
         );
         if written {
             println!("wrote {}", output.display());
@@ -681,7 +684,6 @@ fn print_summary(
     bytes: usize,
     quotient: &QuotientReport,
     bis_blocks: Option<u32>,
-    fail_safe: &FailSafeReport,
     emit_time: Duration,
 ) {
     println!("DFA states               {}", s.dfa_states);
@@ -697,10 +699,6 @@ fn print_summary(
     println!("winning state-action pairs {}", s.winning_pairs);
     println!("actions                  {}", s.actions);
     println!("initial state safe       {}", s.initial_winning);
-    println!(
-        "fail-safe action         {} ({})",
-        fail_safe.name, fail_safe.why
-    );
     println!("table bytes              {bytes}");
     let sizes = match quotient.sizes {
         Some((m, q)) => format!(", {q} bytes instead of {m} without binding"),
