@@ -18,7 +18,7 @@ use crate::model::distribution;
 use crate::model::error::ModelError;
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::probs::Interned;
-use crate::model::LoadOptions;
+use crate::model::{ExploreProgress, LoadOptions, ProgressHook};
 
 /// Largest number of valuations an `init ... endinit` block is checked on.
 const MAX_INIT_CANDIDATES: u128 = 1 << 26;
@@ -715,6 +715,13 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         }
         ex.mdp.state_choices.push(ex.mdp.choice_action.len() as u32);
         i += 1;
+        // Once per `EVERY` states, outside the per-choice work.
+        if i.is_multiple_of(ProgressHook::EVERY) {
+            options.progress.report(ExploreProgress {
+                expanded: u64::from(i),
+                found: u64::from(ex.store.len),
+            });
+        }
     }
     let n = ex.store.len;
     let Explorer { store, mut mdp, .. } = ex;
@@ -862,6 +869,7 @@ impl Explorer<'_> {
             limit: self.limit,
             src: self.prog.src.clone(),
             span: self.prog.type_span.source_span(),
+            help: crate::model::error::too_many_states_help(Some(self.prog.declared_valuations())),
         }
     }
 
