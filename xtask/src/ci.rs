@@ -6,9 +6,11 @@
 //! 2. `fmt`: `cargo fmt --check` on both workspaces;
 //! 3. `clippy`: `-D warnings` on all targets;
 //! 4. `test`: host tests (nextest when installed, else `cargo test`) and doctests;
-//! 5. `cross`: shield-core for the four Cortex-M targets;
-//! 6. `qemu`: on-target tests on the emulated Cortex-M4F and M3;
-//! 7. `fuzz`: every libFuzzer target for a short time (`SHIELD_FUZZ_SECONDS`,
+//! 5. `readme`: every command of README.md and examples/*/README.md, as
+//!    written (`cargo xtask readme`; `cargo xtask demo` among them);
+//! 6. `cross`: shield-core for the four Cortex-M targets;
+//! 7. `qemu`: on-target tests on the emulated Cortex-M4F and M3;
+//! 8. `fuzz`: every libFuzzer target for a short time (`SHIELD_FUZZ_SECONDS`,
 //!    default 10 s each) from the seed corpora.
 
 use std::time::Instant;
@@ -22,11 +24,12 @@ type Stage = fn() -> Result<(), String>;
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
-    let stages: [(&str, Stage); 7] = [
+    let stages: [(&str, Stage); 8] = [
         ("setup", setup),
         ("fmt", fmt),
         ("clippy", clippy),
         ("test", test),
+        ("readme", crate::readme::run_all),
         ("cross", crate::cross::run),
         ("qemu", crate::qemu::run),
         ("fuzz", fuzz_short),

@@ -11,6 +11,7 @@ mod cross;
 mod demo;
 mod fuzz;
 mod qemu;
+mod readme;
 mod tablesize;
 mod toolchain;
 mod util;
@@ -25,7 +26,9 @@ tasks:
   fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...]
   bench   run the criterion benchmarks and write docs/benchmarks.md: bench [BENCH...]
   bench-page  rewrite docs/benchmarks.md from the last results, without running
-  demo    compile the bundled example shield and run it over its CAN trace";
+  demo    compile the bundled example shield and run it over its CAN trace
+          (on the host, then the gateway firmware under QEMU when present)
+  readme  run every command of README.md and examples/*/README.md as written";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -39,6 +42,7 @@ fn main() -> ExitCode {
         "bench" => bench::run_cli(&args[1..]),
         "bench-page" => bench::write_page(),
         "demo" => demo::run_demo(),
+        "readme" => readme::run_all(),
         _ => {
             eprintln!("{USAGE}");
             return ExitCode::from(2);

@@ -31,7 +31,7 @@
 //! any test failed.
 
 pub(crate) mod elf;
-mod gateway;
+pub(crate) mod gateway;
 mod script;
 mod tables;
 mod trace;
@@ -197,21 +197,26 @@ fn ensure_qemu() -> Result<(), String> {
 /// semihosting panic handler and the tests the gateway's defmt.
 /// The gateway gets the test public key (`SHIELD_PUBLIC_KEY`).
 fn build_tests(board: Board, key_file: &Path) -> Result<(), String> {
-    for package in ["qemu-tests", "shield-gateway"] {
-        let mut cmd = toolchain::cargo_build(board.target)?;
-        if package == "shield-gateway" {
-            cmd.env("SHIELD_PUBLIC_KEY", key_file);
-        }
-        cmd.args([
-            "--release",
-            "-p",
-            package,
-            "--features",
-            &format!("{package}/{}", board.machine),
-        ]);
-        toolchain::run(&mut cmd)?;
+    build_package(board, "qemu-tests", key_file)?;
+    build_package(board, "shield-gateway", key_file)
+}
+
+/// Builds one firmware package for `board` (the gateway with the public
+/// key in `key_file`); `cargo xtask demo` builds the gateway this way too,
+/// with the same test key, so the two share the build.
+pub(crate) fn build_package(board: Board, package: &str, key_file: &Path) -> Result<(), String> {
+    let mut cmd = toolchain::cargo_build(board.target)?;
+    if package == "shield-gateway" {
+        cmd.env("SHIELD_PUBLIC_KEY", key_file);
     }
-    Ok(())
+    cmd.args([
+        "--release",
+        "-p",
+        package,
+        "--features",
+        &format!("{package}/{}", board.machine),
+    ]);
+    toolchain::run(&mut cmd)
 }
 
 /// One table the tests load.

@@ -60,6 +60,20 @@ pub fn route_for(target: &str) -> Route {
     }
 }
 
+/// The packages the Arm build of `target` lacks, without installing
+/// anything (empty: it can build; `cargo xtask demo` asks before it
+/// builds the firmware).
+pub fn missing_for(target: &str) -> Vec<&'static str> {
+    if route_for(target) == Route::Rustup {
+        return Vec::new();
+    }
+    DEBIAN_TOOLS
+        .iter()
+        .filter(|(path, _)| !Path::new(path).exists())
+        .map(|(_, pkg)| *pkg)
+        .collect()
+}
+
 /// Makes sure the tools of the Debian route (and QEMU) are present,
 /// installing the missing packages with `apt-get` when running as root on
 /// Debian. Returns an error naming what to install otherwise.

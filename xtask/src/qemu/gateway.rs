@@ -478,6 +478,32 @@ pub fn run(
     stem: &str,
     extra_args: &[std::ffi::OsString],
 ) -> Result<Run, String> {
+    run_paced(
+        board,
+        elf,
+        slots,
+        trace,
+        (dir, stem),
+        extra_args,
+        REAL_PAUSE_MS,
+    )
+}
+
+/// [`run`], really waiting out every pause of at least `real_pause_ms`
+/// (`cargo xtask demo` replays a recorded trace at its own pace, 1 ms
+/// gaps back to back and the ~100 ms gaps between sensor cycles waited,
+/// so that the firmware's clock sees a radar dropout go stale as the
+/// trace's time stamps do). `(dir, stem)` name the run's files. The run
+/// may take 60 s plus the waited pauses.
+pub fn run_paced(
+    board: Board,
+    elf: &Path,
+    slots: [Option<&Path>; 2],
+    trace: &[Step],
+    (dir, stem): (&Path, &str),
+    extra_args: &[std::ffi::OsString],
+    real_pause_ms: u64,
+) -> Result<Run, String> {
     let defmt_path = dir.join(format!("{stem}.defmt.bin"));
     let _ = std::fs::remove_file(&defmt_path);
     // In the temporary directory: a Unix socket path must stay under 108
@@ -536,7 +562,7 @@ pub fn run(
     let mut bus_out = stream;
     let mut batches: Vec<(u64, Vec<u8>)> = vec![(0, Vec::new())];
     for s in trace {
-        if s.pause_ms >= REAL_PAUSE_MS {
+        if s.pause_ms >= real_pause_ms {
             batches.push((s.pause_ms, Vec::new()));
         }
         let mut buf = [0u8; slcan::MAX_LINE];
@@ -566,14 +592,20 @@ pub fn run(
         let _ = stdout.read_to_end(&mut s);
         s
     });
+    let waited: u64 = trace
+        .iter()
+        .filter(|s| s.pause_ms >= real_pause_ms)
+        .map(|s| s.pause_ms)
+        .sum();
+    let limit = Duration::from_secs(60) + Duration::from_millis(waited);
     let started = Instant::now();
     let status = loop {
         match child.try_wait() {
             Ok(Some(st)) => break st,
-            Ok(None) if started.elapsed() > Duration::from_secs(60) => {
+            Ok(None) if started.elapsed() > limit => {
                 let _ = child.kill();
                 let _ = child.wait();
-                return Err("the gateway did not finish within 60 s".into());
+                return Err(format!("the gateway did not finish within {limit:?}"));
             }
             Ok(None) => std::thread::sleep(Duration::from_millis(10)),
             Err(e) => return Err(format!("waiting for QEMU: {e}")),
