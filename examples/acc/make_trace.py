@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Generates trace.candump: an ACC drive on a Toyota CAN bus (signal layouts
-of opendbc's toyota_2017.dbc), deterministic, no dependencies.
+"""Generates trace.candump: an ACC drive on a Toyota CAN bus (the signal
+layouts of acc.dbc, which are Toyota's), deterministic, no dependencies.
 
 Every 100 ms the car sends SPEED (0xB4), LEAD_INFO (0x2E6) and KINEMATICS
 (0x24); every second the ACC controller sends its ACC_CONTROL (0x343)

@@ -67,7 +67,9 @@ fn verdict_of(status: u8) -> Verdict {
 }
 
 /// A running shield: a reference to a validated [`Table`], copies of the
-/// two array descriptors the step path reads, and 8 bytes of state.
+/// two array descriptors the step path reads, and 17 bytes of state (four
+/// `u32` and the mode flag): 40 bytes on a 32-bit MCU (checked at compile
+/// time for 32-bit targets below; 64 bytes on a 64-bit host).
 ///
 /// The run-time protocol is: [`observe`](Shield::observe) the abstract state
 /// just entered, then ask [`allowed`](Shield::allowed) (pre-emptive shield) or
@@ -105,6 +107,14 @@ pub struct Shield<'t, 'a> {
     /// Whether `rows` is the monitor-only half.
     monitor: bool,
 }
+
+// The size docs/firmware.md and the README state for a 32-bit MCU: five
+// words (the table reference and the two slice descriptors), four `u32`,
+// the flag, padded to a word. `cargo xtask cross` builds this for every
+// Cortex-M target, so a change of the struct that changes the size fails
+// there (and the host test `runtime_state_is_small` checks the formula).
+#[cfg(target_pointer_width = "32")]
+const _: () = assert!(core::mem::size_of::<Shield<'static, 'static>>() == 40);
 
 impl<'t, 'a> Shield<'t, 'a> {
     /// A shield in enforcing mode that has not observed anything yet.

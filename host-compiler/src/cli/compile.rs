@@ -29,7 +29,8 @@ pub struct Inputs {
     /// The safety LTL formula; propositions are model label names.
     #[arg(long)]
     pub formula: Option<String>,
-    /// Add self-loops to deadlock states instead of treating them as losing.
+    /// Add a self-loop (action "", label `deadlock`) to each state without
+    /// choices; without it such a state is an error.
     #[arg(long)]
     pub fix_deadlocks: bool,
 }
