@@ -13,7 +13,7 @@ static ALLOC: limits::CountingAlloc = limits::CountingAlloc;
 
 /// Compiles safety LTL formulas and labelled MDPs into shield tables.
 #[derive(Debug, Parser)]
-#[command(name = "shieldc", version, about)]
+#[command(name = "shieldc", version = version_text(), about)]
 struct Cli {
     /// Heap limit: `auto` (3/4 of the physical memory), `off`, or a size
     /// such as `4GiB`, `512MiB`. Past it shieldc stops with exit code 2
@@ -52,6 +52,21 @@ enum Command {
     Sign(cli::sign::Args),
     /// Multi-agent shields: coalition regions and per-agent tables.
     Multi(cli::multi::Args),
+}
+
+/// What `shieldc --version` prints after the name: the crate version and
+/// the formats the tables it writes use (taken from `shield-core`, the
+/// runtime that reads them), so a user can match a compiler to a firmware.
+fn version_text() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        format!(
+            "{} (writes table format {}, binding section version {})",
+            env!("CARGO_PKG_VERSION"),
+            shield_core::header::FORMAT_VERSION,
+            shield_core::binding::BINDING_VERSION,
+        )
+    })
 }
 
 fn main() -> ExitCode {

@@ -21,20 +21,8 @@ fn json(o: &Output) -> serde_json::Value {
 
 const ACC_FORMULA: &str = "G !collision & G(close -> X brake)";
 
-/// The ACC example needs the Toyota DBC from `../shared`.
-fn acc_available() -> bool {
-    let ok = Path::new(&repo("../shared/data/dbc/toyota_2017.dbc")).exists();
-    if !ok {
-        println!("SKIP: ../shared/data/dbc/toyota_2017.dbc is not present");
-    }
-    ok
-}
-
 #[test]
 fn binding_tables_are_indexed_by_classes_and_checked_through_the_binding() {
-    if !acc_available() {
-        return;
-    }
     let cfg = repo("examples/acc/shield.toml");
     let small = tmp("acc-quotient.bin");
     let full = tmp("acc-full.bin");

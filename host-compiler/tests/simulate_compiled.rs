@@ -55,14 +55,12 @@ fn frame(id: u32, layout: Layout, raw: i64) -> Frame {
 
 #[test]
 fn a_compiled_table_runs_over_a_trace_through_its_binding() {
+    // The ACC example's DBC (the Toyota SPEED and ACC_CONTROL layouts).
     let dbc = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/dbc/toyota_2017.dbc"
+        "/../examples/acc/acc.dbc"
     ));
-    if !dbc.is_file() {
-        println!("SKIP: {} is missing", dbc.display());
-        return;
-    }
+    assert!(dbc.is_file(), "{} is missing", dbc.display());
     let dir = std::env::temp_dir().join(format!("shield-simc-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let model_path = dir.join("car.prism");

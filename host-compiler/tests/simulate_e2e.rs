@@ -182,14 +182,12 @@ fn simulate_matches_the_gateway_and_the_binding_semantics() {
 
 #[test]
 fn simulate_with_a_binding_file_and_stale_signals() {
+    // The ACC example's DBC (the Toyota SPEED and ACC_CONTROL layouts).
     let dbc = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/dbc/toyota_2017.dbc"
+        "/../examples/acc/acc.dbc"
     ));
-    if !dbc.is_file() {
-        println!("SKIP: {} is missing", dbc.display());
-        return;
-    }
+    assert!(dbc.is_file(), "{} is missing", dbc.display());
     // A table without a binding section.
     let (with, _) = shield_core::binding::example();
     let t = Table::from_bytes(&with).unwrap();
