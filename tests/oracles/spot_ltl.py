@@ -4,14 +4,20 @@
 For random formulas from `spot.randltl` that Spot classifies as safety
 (`spot.mp_class(f) in 'SB'`), it checks that
 
-* shieldc accepts every formula Spot calls *syntactic* safety, and rejects
-  only with the `ltl::not_safety` diagnostic otherwise;
+* shieldc accepts every one of them (its safety decision is exact);
 * our DFA (JSON export) has the same language as Spot's minimised monitor
   completed with one bad sink, checked by exploring the product of the two
   automata over all letters (bad in ours iff Spot is in the sink);
 * our DFA has exactly as many states as that completed Spot monitor (both
   are minimal, so this checks minimality);
-* our HOA export, read back by Spot, is equivalent to the formula.
+* our HOA export, read back by Spot, is equivalent to the formula;
+
+and, for random formulas Spot classifies as *not* safety (`--liveness N`),
+that shieldc rejects every one with `ltl::not_safety` and a lasso word
+`u v^ω` such that the word violates the formula (its automaton does not
+intersect Spot's automaton of the formula) and every finite prefix of it
+can be extended to a model (it is accepted by Spot's monitor of the
+formula, whose language is the safety closure).
 
 Prints `SKIP:` and exits 0 when the `spot` module is missing. Exit status 1
 on any mismatch, with the offending formulas listed.
@@ -19,6 +25,7 @@ on any mismatch, with the offending formulas listed.
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 
@@ -90,6 +97,69 @@ def run_shieldc(shieldc, formula, fmt):
     )
 
 
+def parse_lasso(stderr):
+    """The counterexample word of a `not_safety` diagnostic: (prefix, cycle),
+    each a list of sets of true propositions; None if absent."""
+    # miette wraps long lines and draws a left margin: undo both.
+    flat = re.sub(r"\s*\n[\s│|]*", " ", stderr)
+    m = re.search(r"the word `([^`]*)` violates it", flat)
+    if m is None:
+        return None
+    text = m.group(1)
+    tokens = re.findall(r"\(|\)\^ω|\{[^}]*\}\^ω|\{[^}]*\}", text)
+    prefix, cycle, in_cycle = [], [], False
+    for t in tokens:
+        if t == "(":
+            in_cycle = True
+        elif t == ")^ω":
+            in_cycle = False
+        else:
+            names = {n.strip() for n in t.strip("{}^ω").split(",") if n.strip()}
+            if t.endswith("^ω"):
+                cycle.append(names)
+            elif in_cycle:
+                cycle.append(names)
+            else:
+                prefix.append(names)
+    return (prefix, cycle) if cycle else None
+
+
+def check_liveness(spot, shieldc, formulas):
+    """Every formula must be rejected with a lasso that violates it and
+    that lies in its safety closure. Returns the failures."""
+    failures = []
+    for f in formulas:
+        text = str(f)
+        res = run_shieldc(shieldc, text, "json")
+        if res.returncode == 0 or "not_safety" not in res.stderr:
+            failures.append(f"{text}: not rejected as not safety:\n{res.stderr}")
+            continue
+        lasso = parse_lasso(res.stderr)
+        if lasso is None:
+            failures.append(f"{text}: no lasso word in the diagnostic:\n{res.stderr}")
+            continue
+        aps = sorted(str(a) for a in spot.atomic_prop_collect(f))
+
+        def letter(names):
+            unknown = names - set(aps)
+            if unknown:
+                raise RuntimeError(f"unknown propositions {unknown}")
+            return " & ".join(a if a in names else f"!{a}" for a in aps) or "1"
+
+        prefix, cycle = lasso
+        word = "; ".join([letter(x) for x in prefix] + [f"cycle{{{'; '.join(letter(x) for x in cycle)}}}"])
+        try:
+            w = spot.parse_word(word).as_automaton()
+        except (RuntimeError, SyntaxError) as e:
+            failures.append(f"{text}: cannot read the lasso {word}: {e}")
+            continue
+        if w.intersects(spot.translate(f)):
+            failures.append(f"{text}: the lasso {word} satisfies the formula")
+        if not w.intersects(spot.translate(f, "monitor", "det")):
+            failures.append(f"{text}: the lasso {word} has a bad prefix")
+    return failures
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--shieldc", required=True, help="path of the shieldc binary")
@@ -97,6 +167,8 @@ def main():
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--aps", type=int, default=3, help="propositions p0, p1, ...")
     p.add_argument("--tree-size", type=int, default=15)
+    p.add_argument("--liveness", type=int, default=0, help="non-safety formulas to test")
+    p.add_argument("--liveness-seed", type=int, default=2)
     args = p.parse_args()
     try:
         import spot  # noqa: I001 (spot puts its `buddy` module on the path)
@@ -119,7 +191,7 @@ def main():
         formulas.append(f)
 
     failures = []
-    accepted = rejected = syntactic = 0
+    accepted = syntactic = 0
     max_states = 0
     for f in formulas:
         text = str(f)
@@ -127,9 +199,6 @@ def main():
             syntactic += 1
         res = run_shieldc(args.shieldc, text, "json")
         if res.returncode != 0:
-            if "not_safety" in res.stderr and not f.is_syntactic_safety():
-                rejected += 1
-                continue
             failures.append(f"{text}: shieldc failed:\n{res.stderr}")
             continue
         accepted += 1
@@ -148,10 +217,24 @@ def main():
         elif not spot.are_equivalent(spot.automaton(hoa.stdout), f):
             failures.append(f"{text}: HOA export is not equivalent to the formula")
 
+    live = []
+    seen = set()
+    for f in spot.randltl(args.aps, seed=args.liveness_seed, tree_size=(3, args.tree_size)):
+        if len(live) >= args.liveness:
+            break
+        text = str(f)
+        if text in seen or spot.mp_class(f) in ("S", "B"):
+            continue
+        seen.add(text)
+        live.append(f)
+    live_failures = check_liveness(spot, args.shieldc, live)
+    failures.extend(live_failures)
+
     print(
         f"spot differential: {len(formulas)} safety formulas (seed {args.seed}, {syntactic} syntactic), "
-        f"{accepted} compiled and compared, {rejected} rejected as not provably safety, "
-        f"largest DFA {max_states} states, {len(failures)} failures"
+        f"{accepted} compiled and compared, largest DFA {max_states} states; "
+        f"{len(live)} non-safety formulas (seed {args.liveness_seed}), "
+        f"{len(live) - len(live_failures)} rejected with a checked lasso; {len(failures)} failures"
     )
     for msg in failures[:20]:
         print("FAIL:", msg)

@@ -66,7 +66,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     }
     if !args.quiet {
         eprintln!(
-            "monitor: {} states ({} explored), {} letter classes over {} propositions, {} safety, {} work units, {:.3} ms",
+            "monitor: {} states ({} explored), {} letter classes over {} propositions, {} safety{}, {} work units, {:.3} ms (exploration {:.3} ms, safety decision {:.3} ms)",
             stats.states,
             stats.explored_states,
             stats.classes,
@@ -75,8 +75,18 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
                 ltl::Safety::Syntactic => "syntactic",
                 ltl::Safety::Semantic => "semantic",
             },
+            if stats.tableau_states > 0 {
+                format!(
+                    " ({} tableau states, {} product states)",
+                    stats.tableau_states, stats.product_states
+                )
+            } else {
+                String::new()
+            },
             stats.work,
-            stats.elapsed.as_secs_f64() * 1e3
+            stats.elapsed.as_secs_f64() * 1e3,
+            stats.explore_time.as_secs_f64() * 1e3,
+            stats.safety_time.as_secs_f64() * 1e3,
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -186,7 +186,8 @@ pub enum LtlError {
         past: String,
     },
 
-    /// The formula is (or could not be proven to be) a safety property.
+    /// The formula is not a safety property (decided exactly; `reason`
+    /// gives the counterexample word).
     #[error("not a safety formula: {reason}")]
     #[diagnostic(code(ltl::not_safety), help("{suggestion}"))]
     NotSafety {
@@ -202,6 +203,8 @@ pub enum LtlError {
         reason: String,
         /// The suggested bounded form.
         suggestion: String,
+        /// The word that violates the formula without a bad prefix.
+        counterexample: Box<LassoWord>,
     },
 
     /// The DFA under construction grew past the configured limit.
@@ -237,6 +240,17 @@ pub enum LtlError {
         /// The budget.
         limit: u64,
     },
+}
+
+/// An infinite word `prefix · cycle^ω`; letter bit `i` is proposition `aps[i]`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LassoWord {
+    /// The propositions, sorted as in the DFA.
+    pub aps: Vec<String>,
+    /// The letters before the loop.
+    pub prefix: Vec<u64>,
+    /// The repeated letters (non-empty).
+    pub cycle: Vec<u64>,
 }
 
 /// The formula text as a named miette source.

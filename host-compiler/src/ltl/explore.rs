@@ -328,8 +328,8 @@ fn join_halves(bit: u64, low: &[Leaf], high: &[Leaf]) -> Vec<Leaf> {
 
 /// `good[q]`: whether some infinite path from `q` avoids the `false`
 /// state (a greatest fixed point, computed by removing states without a
-/// good successor). For safety formulas this is exactly satisfiability, so
-/// the other states are the bad ones.
+/// good successor). For a state without unbounded eventualities this is
+/// exactly satisfiability; [`super::safety`] decides the other states.
 pub fn good_states(ex: &Explored) -> Vec<bool> {
     let n = ex.states.len();
     let mut preds: Vec<Vec<u32>> = vec![Vec::new(); n];
@@ -361,42 +361,4 @@ pub fn good_states(ex: &Explored) -> Vec<bool> {
         }
     }
     good
-}
-
-/// Whether a cycle runs through good states whose formulas contain an
-/// unbounded liveness operator. Without such a cycle the formula is safety
-/// (see `docs/formula-language.md`, "Safety check").
-pub fn has_live_cycle(ex: &Explored, good: &[bool], arena: &FormulaArena) -> bool {
-    let n = ex.states.len();
-    let live: Vec<bool> = (0..n)
-        .map(|q| good[q] && arena.info(ex.states[q].0).live)
-        .collect();
-    // Kahn's algorithm on the subgraph of live states: it is acyclic iff
-    // every live state gets removed.
-    let mut indeg = vec![0u32; n];
-    for q in 0..n {
-        if live[q] {
-            for e in &ex.edges[q] {
-                if live[e.target as usize] {
-                    indeg[e.target as usize] += 1;
-                }
-            }
-        }
-    }
-    let mut stack: Vec<usize> = (0..n).filter(|&q| live[q] && indeg[q] == 0).collect();
-    let mut removed = 0;
-    let total = live.iter().filter(|&&l| l).count();
-    while let Some(q) = stack.pop() {
-        removed += 1;
-        for e in &ex.edges[q] {
-            let t = e.target as usize;
-            if live[t] {
-                indeg[t] -= 1;
-                if indeg[t] == 0 {
-                    stack.push(t);
-                }
-            }
-        }
-    }
-    removed < total
 }

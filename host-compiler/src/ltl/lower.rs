@@ -16,6 +16,8 @@ pub const MAX_APS: usize = 64;
 pub struct Lowered {
     /// The formula in negation normal form.
     pub root: FId,
+    /// Its negation in negation normal form.
+    pub neg_root: FId,
     /// The propositions, sorted; proposition `i` is letter bit `i`.
     pub aps: Vec<String>,
     /// The formulas.
@@ -50,9 +52,10 @@ pub fn lower(ast: &Ast, text: &str) -> Result<Lowered, LtlError> {
         past: PastArena::default(),
         polarities: FxHashMap::default(),
     };
-    let (root, _) = l.lower(ast)?;
+    let (root, neg_root) = l.lower(ast)?;
     Ok(Lowered {
         root,
+        neg_root,
         aps,
         arena: l.arena,
         past: l.past,
@@ -296,11 +299,21 @@ impl Lowerer<'_> {
     }
 }
 
-/// The liveness operator to blame for `ast` not being safety: the first
-/// operator in pre-order that is `F`, `U` or `M` in positive position (or
-/// `G`, `R`, `W` under negation) and whose lowering is still a liveness
-/// operator after simplification. Returns the NotSafety error.
-pub fn blame(ast: &Ast, lowered: &Lowered, text: &str) -> LtlError {
+/// An operator of the formula text to blame for a liveness verdict.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Culprit {
+    /// The operator's span.
+    pub span: Span,
+    /// What the operator is, e.g. "`F` (eventually) is a liveness operator".
+    pub what: String,
+    /// A bounded or weak form to use instead.
+    pub suggestion: String,
+}
+
+/// The first operator in pre-order that is `F`, `U` or `M` in positive
+/// position (or `G`, `R`, `W` under negation) and whose lowering is still
+/// a liveness operator after simplification.
+pub fn liveness_operator(ast: &Ast, lowered: &Lowered, text: &str) -> Option<Culprit> {
     let mut stack: Vec<(&Ast, bool, bool)> = vec![(ast, true, false)];
     while let Some((a, pos, neg)) = stack.pop() {
         let (lp, ln) = lowered
@@ -314,10 +327,9 @@ pub fn blame(ast: &Ast, lowered: &Lowered, text: &str) -> LtlError {
                 Node::Finally(_) | Node::Until(..) | Node::StrongRelease(..)
             )
         };
-        let culprit = (pos && is_live(lp)) || (neg && is_live(ln));
-        if culprit {
-            if let Some(e) = not_safety(a, pos && is_live(lp), text) {
-                return e;
+        if (pos && is_live(lp)) || (neg && is_live(ln)) {
+            if let Some(c) = describe(a, pos && is_live(lp), text) {
+                return Some(c);
             }
         }
         use AstKind::*;
@@ -339,16 +351,31 @@ pub fn blame(ast: &Ast, lowered: &Lowered, text: &str) -> LtlError {
         };
         stack.extend(children.into_iter().rev());
     }
-    LtlError::NotSafety {
-        src: source(text),
-        span: ast.span.into(),
-        what: "this formula".to_string(),
-        reason: "the construction could not prove it a safety property (some obligation can be postponed forever)".to_string(),
-        suggestion: "bound every eventuality, e.g. `F[0,n] p` instead of `F p`, `p U[0,n] q` instead of `p U q`, or use the weak forms `p W q`, `p R q`".to_string(),
-    }
+    None
 }
 
-fn not_safety(a: &Ast, positive: bool, text: &str) -> Option<LtlError> {
+/// The first operator in pre-order whose lowering (positive, or negated
+/// for `G`, `R`, `W`) is the eventuality `f`.
+pub fn operator_of(ast: &Ast, lowered: &Lowered, f: FId, text: &str) -> Option<Culprit> {
+    let mut stack = vec![ast];
+    while let Some(a) = stack.pop() {
+        if let Some(&(lp, ln)) = lowered.polarities.get(&(a as *const Ast as usize)) {
+            for (lowering, positive) in [(lp, true), (ln, false)] {
+                if lowering == f {
+                    if let Some(c) = describe(a, positive, text) {
+                        return Some(c);
+                    }
+                }
+            }
+        }
+        stack.extend(a.kind.children().into_iter().rev());
+    }
+    None
+}
+
+/// What a liveness operator is and what to use instead; `None` if `a`
+/// is not one in this polarity.
+fn describe(a: &Ast, positive: bool, text: &str) -> Option<Culprit> {
     use AstKind::*;
     let op = &text[a.op.start..a.op.end];
     let (what, suggestion) = match (&a.kind, positive) {
@@ -378,11 +405,9 @@ fn not_safety(a: &Ast, positive: bool, text: &str) -> Option<LtlError> {
         ),
         _ => return None,
     };
-    Some(LtlError::NotSafety {
-        src: source(text),
-        span: a.op.into(),
+    Some(Culprit {
+        span: a.op,
         what,
-        reason: "no finite prefix can violate it, so a shield could never block an action because of it (a liveness property)".to_string(),
         suggestion,
     })
 }

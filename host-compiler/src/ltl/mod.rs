@@ -4,8 +4,9 @@
 //! [`lexer`] and [`parser`] (Spot-compatible syntax, spans) →
 //! [`lower`] (negation normal form in the hash-consed [`formula`] arena,
 //! past operators into the [`past`] observer) →
-//! [`explore`] (formula progression with symbolic letter splitting; the
-//! safety check) → [`classes`] (global letter classes) → [`minimize`]
+//! [`explore`] (formula progression with symbolic letter splitting) →
+//! [`safety`] (bad states by satisfiability, the exact safety decision, on
+//! the Büchi [`tableau`]) → [`classes`] (global letter classes) → [`minimize`]
 //! (Hopcroft) → [`Dfa`]. [`export`] writes JSON, HOA and DOT;
 //! [`reference`] is an independent evaluator used by the tests.
 //!
@@ -26,6 +27,8 @@ pub mod minimize;
 pub mod parser;
 pub mod past;
 pub mod reference;
+pub mod safety;
+pub mod tableau;
 
 use std::time::{Duration, Instant};
 
@@ -33,7 +36,7 @@ use rustc_hash::FxHashMap;
 
 pub use ast::{Ast, AstKind, Interval, Span};
 pub use dfa::{Dfa, LetterClasses};
-pub use error::LtlError;
+pub use error::{LassoWord, LtlError};
 pub use parser::parse;
 
 use classes::Cube;
@@ -76,8 +79,9 @@ impl Default for CompileOptions {
 pub enum Safety {
     /// After simplification it lies in the syntactic safety fragment.
     Syntactic,
-    /// It uses liveness operators, but no reachable state can postpone them
-    /// forever (no cycle through non-fragment states), which proves it safety.
+    /// It uses liveness operators, but every word whose prefixes can all be
+    /// extended to models satisfies it (the product of the DFA's good part
+    /// with the tableau of its negation is empty), so it is safety.
     Semantic,
 }
 
@@ -94,8 +98,18 @@ pub struct CompileStats {
     pub classes: usize,
     /// How safety was established.
     pub safety: Safety,
+    /// States of the Büchi tableau (satisfiability of the states with
+    /// eventualities, and `¬φ`); 0 for syntactic safety.
+    pub tableau_states: usize,
+    /// States of the product of the DFA's good part with the tableau of
+    /// `¬φ`; 0 when not needed.
+    pub product_states: usize,
     /// Work units spent (compare with [`CompileOptions::max_work`]).
     pub work: u64,
+    /// Wall-clock time of the progression exploration.
+    pub explore_time: Duration,
+    /// Wall-clock time of the safety decision (bad states and safety).
+    pub safety_time: Duration,
     /// Wall-clock time of the whole construction.
     pub elapsed: Duration,
 }
@@ -109,30 +123,44 @@ pub fn compile(formula: &str) -> Result<Dfa, LtlError> {
 /// [`compile`] with explicit limits, also returning statistics.
 pub fn compile_with(formula: &str, opts: &CompileOptions) -> Result<(Dfa, CompileStats), LtlError> {
     let started = Instant::now();
-    let (explored, good, aps, safety, mut work) = explore_checked(formula, opts)?;
-    let dfa = build_minimal(&explored, &good, aps, &mut work, opts.max_work)
+    let c = explore_checked(formula, opts)?;
+    let mut work = c.work;
+    let dfa = build_minimal(&c.explored, &c.good, c.aps, &mut work, opts.max_work)
         .map_err(|e| limit_error(e, formula, opts))?;
     let stats = CompileStats {
         aps: dfa.aps.len(),
-        explored_states: explored.states.len(),
+        explored_states: c.explored.states.len(),
         states: dfa.num_states as usize,
         classes: dfa.num_classes as usize,
-        safety,
+        safety: c.safety,
+        tableau_states: c.tableau_states,
+        product_states: c.product_states,
         work,
+        explore_time: c.explore_time,
+        safety_time: c.safety_time,
         elapsed: started.elapsed(),
     };
     Ok((dfa, stats))
 }
 
 /// The safety check alone: `Ok` with how safety was shown, or the
-/// diagnostic (`LtlError::NotSafety` for liveness).
+/// diagnostic (`LtlError::NotSafety`, with a counterexample word).
 pub fn check_safety(formula: &str) -> Result<Safety, LtlError> {
-    explore_checked(formula, &CompileOptions::default()).map(|(_, _, _, s, _)| s)
+    explore_checked(formula, &CompileOptions::default()).map(|c| c.safety)
 }
 
-/// The explored automaton, its good states, the propositions, how safety
-/// was shown and the work spent.
-type Checked = (Explored, Vec<bool>, Vec<String>, Safety, u64);
+/// The explored automaton with its good states, and what the check did.
+struct Checked {
+    explored: Explored,
+    good: Vec<bool>,
+    aps: Vec<String>,
+    safety: Safety,
+    tableau_states: usize,
+    product_states: usize,
+    work: u64,
+    explore_time: Duration,
+    safety_time: Duration,
+}
 
 fn explore_checked(formula: &str, opts: &CompileOptions) -> Result<Checked, LtlError> {
     let ast = parser::parse_with_depth(formula, opts.max_depth)?;
@@ -141,18 +169,76 @@ fn explore_checked(formula: &str, opts: &CompileOptions) -> Result<Checked, LtlE
         max_states: opts.max_states,
         max_work: opts.max_work,
     };
+    let started = Instant::now();
     let explored = explore::explore(&mut low, limits).map_err(|e| limit_error(e, formula, opts))?;
-    let good = explore::good_states(&explored);
-    if explore::has_live_cycle(&explored, &good, &low.arena) {
-        return Err(lower::blame(&ast, &low, formula));
-    }
-    let any_live = explored.states.iter().any(|&(f, _)| low.arena.info(f).live);
-    let safety = if any_live {
-        Safety::Semantic
-    } else {
-        Safety::Syntactic
+    let explore_time = started.elapsed();
+    let started = Instant::now();
+    let neg_root = low.neg_root;
+    let decision = safety::decide(&explored, &mut low, neg_root, opts.max_states)
+        .map_err(|e| limit_error(e, formula, opts))?;
+    let safety = match decision.verdict {
+        Ok(s) => s,
+        Err(cex) => return Err(not_safety(&ast, &low, &explored, &cex, formula)),
     };
-    Ok((explored, good, low.aps, safety, low.arena.work))
+    Ok(Checked {
+        explored,
+        good: decision.good,
+        aps: low.aps,
+        safety,
+        tableau_states: decision.tableau_states,
+        product_states: decision.product_states,
+        work: low.arena.work,
+        explore_time,
+        safety_time: started.elapsed(),
+    })
+}
+
+/// The diagnostic of a formula that is not safety: the counterexample
+/// word, and the operator whose obligation its loop postpones forever
+/// (else the first liveness operator of the text).
+fn not_safety(
+    ast: &Ast,
+    low: &lower::Lowered,
+    ex: &Explored,
+    cex: &safety::Counterexample,
+    formula: &str,
+) -> LtlError {
+    let pending = safety::pending_eventualities(ex, &low.arena, &cex.loop_states);
+    let culprit = pending
+        .iter()
+        .find_map(|&f| lower::operator_of(ast, low, f, formula))
+        .map(|c| lower::Culprit {
+            what: format!(
+                "{}; on that word its obligation stays pending forever",
+                c.what
+            ),
+            ..c
+        })
+        .or_else(|| lower::liveness_operator(ast, low, formula));
+    let word = safety::render_word(&low.aps, &cex.prefix, &cex.cycle);
+    let reason = format!(
+        "the word `{word}` violates it, but every finite prefix of that word can still be extended to satisfy it, so a monitor can never reject it"
+    );
+    let (span, what, suggestion) = match culprit {
+        Some(c) => (c.span, c.what, c.suggestion),
+        None => (
+            Span::new(0, formula.len()),
+            "this formula".to_string(),
+            "bound every eventuality, e.g. `F[0,n] p` instead of `F p`, `p U[0,n] q` instead of `p U q`, or use the weak forms `p W q`, `p R q`".to_string(),
+        ),
+    };
+    LtlError::NotSafety {
+        src: source(formula),
+        span: span.into(),
+        what,
+        reason,
+        suggestion,
+        counterexample: Box::new(LassoWord {
+            aps: low.aps.clone(),
+            prefix: cex.prefix.clone(),
+            cycle: cex.cycle.clone(),
+        }),
+    }
 }
 
 /// The diagnostic of an exceeded limit.
