@@ -73,18 +73,32 @@ pub fn decide(
             product_states: 0,
         });
     }
+    // A state that reaches a satisfiable state is satisfiable (a prefix
+    // leading there, then a model of that residual). The fragment states
+    // are decided already; only the live states that reach no good
+    // fragment state need the tableau.
+    let mut known = reaches(ex, &good_fragment(&good, &live));
     let mut tab = Tableau::new(low, max_states);
     let mut starts = Vec::new();
     for (q, &(f, mem)) in ex.states.iter().enumerate() {
-        if live[q] {
+        if live[q] && !known[q] {
             starts.push((q, tab.state_of(f, mem)?));
         }
     }
-    let roots: Vec<u32> = starts.iter().map(|&(_, s)| s).collect();
-    tab.build_from(&roots)?;
-    let nonempty = tab.graph().nonempty();
-    for &(q, s) in &starts {
-        good[q] = nonempty[s as usize];
+    if !starts.is_empty() {
+        let roots: Vec<u32> = starts.iter().map(|&(_, s)| s).collect();
+        tab.build_from(&roots)?;
+        let nonempty = tab.graph().nonempty();
+        let mut sat = known.clone();
+        for &(q, s) in &starts {
+            sat[q] = nonempty[s as usize];
+        }
+        known = reaches(ex, &sat);
+    }
+    for ((g, &l), &k) in good.iter_mut().zip(&live).zip(&known) {
+        if l {
+            *g = k;
+        }
     }
     if !live[0] || !good[0] {
         // No eventuality at the root: the syntactic fragment. An
@@ -117,7 +131,11 @@ pub fn decide(
         for te in tedges.iter() {
             for e in &ex.edges[q as usize] {
                 tab.add_work(1);
-                if !good[e.target as usize] {
+                // A word that enters a good fragment state satisfies the
+                // formula if it never reaches a bad state (a path avoiding
+                // `false` is a model there): counterexamples stay in the
+                // live good states.
+                if !good[e.target as usize] || !live[e.target as usize] {
                     continue;
                 }
                 let Some(cube) = classes::intersect(te.cube, (e.care, e.value)) else {
@@ -166,6 +184,33 @@ pub fn decide(
         tableau_states: tab.states.len(),
         product_states: nodes.len(),
     })
+}
+
+/// The good states outside the live ones (`good` there is exact).
+fn good_fragment(good: &[bool], live: &[bool]) -> Vec<bool> {
+    good.iter().zip(live).map(|(&g, &l)| g && !l).collect()
+}
+
+/// `r[q]`: whether `q` reaches (in zero or more steps) a state of `target`.
+fn reaches(ex: &Explored, target: &[bool]) -> Vec<bool> {
+    let n = ex.states.len();
+    let mut preds: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for (q, es) in ex.edges.iter().enumerate() {
+        for e in es {
+            preds[e.target as usize].push(q as u32);
+        }
+    }
+    let mut r = target.to_vec();
+    let mut stack: Vec<u32> = (0..n as u32).filter(|&q| r[q as usize]).collect();
+    while let Some(q) = stack.pop() {
+        for &p in &preds[q as usize] {
+            if !r[p as usize] {
+                r[p as usize] = true;
+                stack.push(p);
+            }
+        }
+    }
+    r
 }
 
 /// The same infinite word `prefix cycle^ω` written as short as possible:

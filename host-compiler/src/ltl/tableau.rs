@@ -493,6 +493,9 @@ impl<'l> Tableau<'l> {
     }
 }
 
+/// A path as the edges it takes: `(node, index into edges[node])`.
+pub type EdgePath = Vec<(u32, usize)>;
+
 /// An explicit generalised Büchi graph: `edges[v]` lists `(target, cube,
 /// promises)`; an edge is accepting for every eventuality not among its
 /// promises.
@@ -614,7 +617,7 @@ impl Graph {
     /// a path to a node of an accepting component, then of a cycle back to
     /// it that passes, for every promise of the component, an internal
     /// edge without it. `None` if no accepting run starts at `start`.
-    pub fn lasso(&self, start: u32) -> Option<(Vec<(u32, usize)>, Vec<(u32, usize)>)> {
+    pub fn lasso(&self, start: u32) -> Option<(EdgePath, EdgePath)> {
         let comp = self.sccs();
         let acc = self.accepting(&comp);
         // Shortest path to any node of an accepting component.
@@ -673,7 +676,7 @@ impl Graph {
         from: u32,
         goal: &dyn Fn(u32) -> bool,
         allowed: impl Fn(u32) -> bool,
-    ) -> Option<Vec<(u32, usize)>> {
+    ) -> Option<EdgePath> {
         if goal(from) {
             return Some(Vec::new());
         }
