@@ -14,5 +14,6 @@ pub mod flash;
 pub mod ltl;
 pub mod model;
 pub mod multi;
+pub mod pipeline;
 pub mod signing;
 pub mod synth;

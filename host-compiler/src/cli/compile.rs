@@ -12,10 +12,11 @@ use std::time::{Duration, Instant};
 
 use miette::{miette, IntoDiagnostic, Report, WrapErr};
 
-use host_compiler::emit::{self, EmitOptions};
+use host_compiler::emit::EmitOptions;
 use host_compiler::ltl::{self, Dfa};
 use host_compiler::model::{self, LoadOptions, Mdp};
-use host_compiler::synth::{self, quotient, Options, Progress, QuantOptions, Synthesis, Threshold};
+use host_compiler::pipeline;
+use host_compiler::synth::{self, quotient, Options, Progress, QuantOptions, Synthesis};
 
 /// Model and formula options shared by the synthesis subcommands.
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -155,19 +156,7 @@ struct Config {
     sign: Option<PathBuf>,
 }
 
-/// When `shieldc compile` indexes the table by quotient classes of model
-/// states (row classes, [`quotient::table_rows`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum QuotientMode {
-    /// With `--quotient-map` (the system reports classes), or with a CAN
-    /// binding when there are fewer classes than model states (the
-    /// binding's state map then points at the classes).
-    #[default]
-    Auto,
-    /// Never: the table is indexed by model states.
-    Off,
-}
+pub use host_compiler::pipeline::QuotientMode;
 
 /// What `compile` reports about the quotient.
 struct QuotientReport {
@@ -368,23 +357,7 @@ pub fn load_inputs_with(
 
 /// Turns the probabilistic flags into engine options.
 pub fn quant_options(q: &QuantArgs, force: bool) -> Option<QuantOptions> {
-    let threshold = match (q.risk, q.relative) {
-        (Some(e), _) => Threshold::Absolute(e),
-        (None, Some(d)) => Threshold::Relative(d),
-        (None, None) => Threshold::None,
-    };
-    if threshold == Threshold::None && !force && q.horizon.is_none() {
-        return None;
-    }
-    let mut o = QuantOptions {
-        threshold,
-        horizon: q.horizon,
-        ..Default::default()
-    };
-    if let Some(p) = q.precision {
-        o.precision = p;
-    }
-    Some(o)
+    pipeline::quant_options(q.risk, q.relative, q.horizon, q.precision, force)
 }
 
 fn ms(d: Duration) -> String {
@@ -465,66 +438,27 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         synth::synthesize(&loaded.mdp, &loaded.dfa, &options, &mut bars).map_err(Report::new)?;
     crate::limits::set_phase(crate::limits::Phase::Output);
     let t = Instant::now();
-    let full =
-        emit::build_body(&loaded.mdp, &loaded.dfa, &syn, &emit_opts, None).map_err(Report::new)?;
-    let rows = quotient::table_rows(&loaded.mdp, &syn, |s, q| {
-        full.product_mask[(s as usize) * loaded.dfa.num_states as usize + q as usize]
-    });
     let binding_path = args.binding.clone().or(cfg.binding.clone());
-    let use_quotient = match quotient_mode {
-        QuotientMode::Off => false,
-        // Fewer rows always means a smaller table (every state-sized array
-        // shrinks, nothing grows); with a binding the gateway reaches the
-        // rows through the binding's state map, so nothing else changes.
-        QuotientMode::Auto => {
-            quotient_map.is_some()
-                || (binding_path.is_some() && rows.blocks < loaded.mdp.num_states)
-        }
-    };
-    // The table not written is encoded only to report the size difference
-    // (without binding or signature): the class-indexed one is small; the
-    // one by model states is built only when a binding chose the classes,
-    // and a binding bounds the model to 2^20 states.
-    let report_other =
-        !use_quotient && quotient_mode == QuotientMode::Auto && rows.blocks < loaded.mdp.num_states;
-    let by_classes = if use_quotient || report_other {
-        Some(
-            emit::build_body(&loaded.mdp, &loaded.dfa, &syn, &emit_opts, Some(&rows))
-                .map_err(Report::new)?,
-        )
-    } else {
-        None
-    };
-    let (mut body, other) = match by_classes {
-        Some(q) if use_quotient => (q, Some(full)),
-        Some(q) => (full, Some(q)),
-        None => (full, None),
-    };
-    let other_bytes = match &other {
-        Some(b) => Some(emit::write_table(b, 0).map_err(Report::new)?.len()),
-        None => None,
-    };
-    drop(other);
-    // The written table's own unbound size: when it is the class-indexed
-    // one, encode it (small) before the binding is attached; otherwise it
-    // has no binding (a binding would have chosen the classes) and the
-    // final unsigned encoding below gives it, without encoding the large
-    // table twice.
-    let unbound_classes = match other_bytes {
-        Some(_) if use_quotient => Some(emit::write_table(&body, 0).map_err(Report::new)?.len()),
-        _ => None,
-    };
-    if let Some(path) = &binding_path {
-        let target = host_compiler::binding::BindingTarget::from_body(
-            &body,
-            loaded.mdp.valuations.clone(),
-            use_quotient.then(|| rows.block.clone()),
-        );
-        let section =
-            host_compiler::binding::compile_binding(path, &target).map_err(Report::new)?;
-        host_compiler::binding::attach_to_body(&mut body, section);
-    }
-    let mut quotient_report = QuotientReport {
+    let sign_path = args.sign.clone().or(cfg.sign.clone());
+    let emitted = pipeline::emit_table(
+        &loaded.mdp,
+        &loaded.dfa,
+        &syn,
+        &pipeline::TableRequest {
+            model_bytes: &loaded.model_bytes,
+            formula: &loaded.formula,
+            consts: &consts,
+            quant: &options.quant,
+            emit: &emit_opts,
+            quotient: quotient_mode,
+            quotient_map: quotient_map.is_some(),
+            binding: binding_path.as_deref(),
+            sign: sign_path.as_deref(),
+        },
+    )
+    .map_err(Report::new)?;
+    let (bytes, rows, use_quotient) = (emitted.bytes, emitted.rows, emitted.use_quotient);
+    let quotient_report = QuotientReport {
         blocks: rows.blocks,
         used: use_quotient,
         why: quotient_reason(
@@ -534,28 +468,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             &rows,
             &loaded.mdp,
         ),
-        // (table by model states, table by classes), both unbound; the
-        // size of an unused class table is filled in once the table by
-        // model states is encoded.
-        sizes: other_bytes.zip(unbound_classes),
+        sizes: emitted.sizes,
     };
-    let binding_text = match &binding_path {
-        Some(p) => std::fs::read_to_string(p).unwrap_or_default(),
-        None => String::new(),
-    };
-    let options_text = format!(
-        "consts={consts:?};quant={:?};emit={emit_opts:?};quotient={};binding={binding_text}",
-        options.quant, use_quotient
-    );
-    let fp = emit::fingerprint(&loaded.model_bytes, &loaded.formula, &options_text);
-    let mut bytes = emit::write_table(&body, fp).map_err(Report::new)?;
-    if let (Some(classes), false) = (other_bytes, use_quotient) {
-        quotient_report.sizes = Some((bytes.len(), classes));
-    }
-    if let Some(key) = args.sign.clone().or(cfg.sign.clone()) {
-        let pair = host_compiler::signing::read_secret(&key)?;
-        bytes = host_compiler::signing::sign_table(&bytes, &pair)?;
-    }
     let emit_time = t.elapsed();
     let bis = args
         .bisimulation

@@ -1,0 +1,204 @@
+//! The table-writing half of `shieldc compile` as a library function, so
+//! that other front ends (the Python package) write the same bytes.
+//!
+//! [`emit_table`] takes what synthesis produced and does what `shieldc
+//! compile` does after it: build the body, choose between indexing by model
+//! states and by quotient classes, attach a CAN binding, fingerprint, encode
+//! and sign. Loading the model and the formula and running
+//! [`synth::synthesize`](crate::synth::synthesize) stay with the caller
+//! (they are single library calls already).
+
+use std::path::Path;
+
+use crate::emit::{self, EmitError, EmitOptions};
+use crate::ltl::Dfa;
+use crate::model::Mdp;
+use crate::synth::{quotient, QuantOptions, Synthesis, Threshold};
+
+/// When `shieldc compile` indexes the table by quotient classes of model
+/// states (row classes, [`quotient::table_rows`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QuotientMode {
+    /// With `--quotient-map` (the system reports classes), or with a CAN
+    /// binding when there are fewer classes than model states (the
+    /// binding's state map then points at the classes).
+    #[default]
+    Auto,
+    /// Never: the table is indexed by model states.
+    Off,
+}
+
+/// The engine options of the probabilistic settings (`--risk`, `--relative`,
+/// `--horizon`, `--precision`); `None` (qualitative shield) when no
+/// threshold and no horizon is given, unless `force` (run-time values need
+/// the values computed).
+pub fn quant_options(
+    risk: Option<f64>,
+    relative: Option<f64>,
+    horizon: Option<u32>,
+    precision: Option<f64>,
+    force: bool,
+) -> Option<QuantOptions> {
+    let threshold = match (risk, relative) {
+        (Some(e), _) => Threshold::Absolute(e),
+        (None, Some(d)) => Threshold::Relative(d),
+        (None, None) => Threshold::None,
+    };
+    if threshold == Threshold::None && !force && horizon.is_none() {
+        return None;
+    }
+    let mut o = QuantOptions {
+        threshold,
+        horizon,
+        ..Default::default()
+    };
+    if let Some(p) = precision {
+        o.precision = p;
+    }
+    Some(o)
+}
+
+/// Why a table could not be written.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum PipelineError {
+    /// Building or encoding the table failed.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Emit(#[from] EmitError),
+    /// The CAN binding file is wrong.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Binding(#[from] crate::binding::BindingFileError),
+    /// The signing key could not be read or used.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Signing(#[from] crate::signing::SigningError),
+}
+
+/// The inputs of [`emit_table`] besides the model, the DFA and the synthesis.
+#[derive(Debug, Clone, Copy)]
+pub struct TableRequest<'r> {
+    /// The model file's bytes (fingerprinted).
+    pub model_bytes: &'r [u8],
+    /// The formula text (fingerprinted).
+    pub formula: &'r str,
+    /// The constant values the model was loaded with (fingerprinted).
+    pub consts: &'r [(String, String)],
+    /// The probabilistic options synthesis ran with (fingerprinted).
+    pub quant: &'r Option<QuantOptions>,
+    /// Fail-safe, fallback order, run-time values.
+    pub emit: &'r EmitOptions,
+    /// When to index by quotient classes.
+    pub quotient: QuotientMode,
+    /// Whether the system reports quotient classes (`--quotient-map`).
+    pub quotient_map: bool,
+    /// A CAN binding file to compile into the table.
+    pub binding: Option<&'r Path>,
+    /// A secret key to sign the table with.
+    pub sign: Option<&'r Path>,
+}
+
+/// A written table and what `shieldc compile` reports about it.
+#[derive(Debug)]
+pub struct EmittedTable {
+    /// The encoded (and, if asked, signed) table.
+    pub bytes: Vec<u8>,
+    /// The row classes of the model states.
+    pub rows: quotient::Partition,
+    /// Whether the table is indexed by the classes.
+    pub use_quotient: bool,
+    /// Encoded size of the table by model states and by classes, both
+    /// without binding and signature, when they differ.
+    pub sizes: Option<(usize, usize)>,
+}
+
+/// Builds, encodes and signs the table of a synthesis, exactly as `shieldc
+/// compile` writes it.
+pub fn emit_table(
+    mdp: &Mdp,
+    dfa: &Dfa,
+    syn: &Synthesis,
+    req: &TableRequest<'_>,
+) -> Result<EmittedTable, PipelineError> {
+    let emit_opts = req.emit;
+    let full = emit::build_body(mdp, dfa, syn, emit_opts, None)?;
+    let rows = quotient::table_rows(mdp, syn, |s, q| {
+        full.product_mask[(s as usize) * dfa.num_states as usize + q as usize]
+    });
+    let use_quotient = match req.quotient {
+        QuotientMode::Off => false,
+        // Fewer rows always means a smaller table (every state-sized array
+        // shrinks, nothing grows); with a binding the gateway reaches the
+        // rows through the binding's state map, so nothing else changes.
+        QuotientMode::Auto => {
+            req.quotient_map || (req.binding.is_some() && rows.blocks < mdp.num_states)
+        }
+    };
+    // The table not written is encoded only to report the size difference
+    // (without binding or signature): the class-indexed one is small; the
+    // one by model states is built only when a binding chose the classes,
+    // and a binding bounds the model to 2^20 states.
+    let report_other =
+        !use_quotient && req.quotient == QuotientMode::Auto && rows.blocks < mdp.num_states;
+    let by_classes = if use_quotient || report_other {
+        Some(emit::build_body(mdp, dfa, syn, emit_opts, Some(&rows))?)
+    } else {
+        None
+    };
+    let (mut body, other) = match by_classes {
+        Some(q) if use_quotient => (q, Some(full)),
+        Some(q) => (full, Some(q)),
+        None => (full, None),
+    };
+    let other_bytes = match &other {
+        Some(b) => Some(emit::write_table(b, 0)?.len()),
+        None => None,
+    };
+    drop(other);
+    // The written table's own unbound size: when it is the class-indexed
+    // one, encode it (small) before the binding is attached; otherwise it
+    // has no binding (a binding would have chosen the classes) and the
+    // final unsigned encoding below gives it, without encoding the large
+    // table twice.
+    let unbound_classes = match other_bytes {
+        Some(_) if use_quotient => Some(emit::write_table(&body, 0)?.len()),
+        _ => None,
+    };
+    if let Some(path) = req.binding {
+        let target = crate::binding::BindingTarget::from_body(
+            &body,
+            mdp.valuations.clone(),
+            use_quotient.then(|| rows.block.clone()),
+        );
+        let section = crate::binding::compile_binding(path, &target)?;
+        crate::binding::attach_to_body(&mut body, section);
+    }
+    // (table by model states, table by classes), both unbound; the size of
+    // an unused class table is filled in once the table by model states is
+    // encoded.
+    let mut sizes = other_bytes.zip(unbound_classes);
+    let binding_text = match req.binding {
+        Some(p) => std::fs::read_to_string(p).unwrap_or_default(),
+        None => String::new(),
+    };
+    let options_text = format!(
+        "consts={:?};quant={:?};emit={emit_opts:?};quotient={};binding={binding_text}",
+        req.consts, req.quant, use_quotient
+    );
+    let fp = emit::fingerprint(req.model_bytes, req.formula, &options_text);
+    let mut bytes = emit::write_table(&body, fp)?;
+    if let (Some(classes), false) = (other_bytes, use_quotient) {
+        sizes = Some((bytes.len(), classes));
+    }
+    if let Some(key) = req.sign {
+        let pair = crate::signing::read_secret(key)?;
+        bytes = crate::signing::sign_table(&bytes, &pair)?;
+    }
+    Ok(EmittedTable {
+        bytes,
+        rows,
+        use_quotient,
+        sizes,
+    })
+}
