@@ -6,6 +6,7 @@
 //! 2. `fmt`: `cargo fmt --check` on both workspaces;
 //! 3. `clippy`: `-D warnings` on all targets;
 //! 4. `test`: host tests (nextest when installed, else `cargo test`) and doctests;
+//!    then `python`: the Python package's wheel and pytest (`xtask/src/python.rs`);
 //! 5. `cross`: shield-core for the four Cortex-M targets;
 //! 6. `qemu`: on-target tests on the emulated Cortex-M4F and M3;
 //! 7. `fuzz`: every libFuzzer target for a short time (`SHIELD_FUZZ_SECONDS`,
@@ -22,11 +23,12 @@ type Stage = fn() -> Result<(), String>;
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
-    let stages: [(&str, Stage); 7] = [
+    let stages: [(&str, Stage); 8] = [
         ("setup", setup),
         ("fmt", fmt),
         ("clippy", clippy),
         ("test", test),
+        ("python", crate::python::run_stage),
         ("cross", crate::cross::run),
         ("qemu", crate::qemu::run),
         ("fuzz", fuzz_short),

@@ -10,6 +10,7 @@ mod ci;
 mod cross;
 mod demo;
 mod fuzz;
+mod python;
 mod qemu;
 mod tablesize;
 mod toolchain;
@@ -22,6 +23,7 @@ tasks:
   setup   install missing system packages and Python oracles
   cross   build shield-core for thumbv6m/7m/7em/8m
   qemu    on-target tests under QEMU (Cortex-M4F and M3)
+  python  build the Python wheel into target/python-venv and run its pytest suite
   fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...]
   bench   run the criterion benchmarks and write docs/benchmarks.md: bench [BENCH...]
   bench-page  rewrite docs/benchmarks.md from the last results, without running
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
         "setup" => ci::setup(),
         "cross" => cross::run(),
         "qemu" => qemu::run(),
+        "python" => python::run_stage(),
         "fuzz" => fuzz::run_cli(&args[1..]),
         "bench" => bench::run_cli(&args[1..]),
         "bench-page" => bench::write_page(),
