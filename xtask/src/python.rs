@@ -29,13 +29,18 @@ const PACKAGES: &[&str] = &[
 pub fn run_stage() -> Result<(), String> {
     let root = repo_root();
     let manifest = root.join("python").join("Cargo.toml");
+    // Cargo reads `python/.cargo/config.toml` (the shared target
+    // directory) only when run from `python/`.
+    let dir = root.join("python");
     run(cargo()
         .args(["fmt", "--check", "--manifest-path"])
-        .arg_path(&manifest))?;
+        .arg_path(&manifest)
+        .dir(&dir))?;
     run(cargo()
         .args(["clippy", "--all-targets", "--manifest-path"])
         .arg_path(&manifest)
-        .args(["--", "-D", "warnings"]))?;
+        .args(["--", "-D", "warnings"])
+        .dir(&dir))?;
     let python = std::env::var("SHIELD_PYTHON").unwrap_or_else(|_| "python3".into());
     if !command_exists(&python) && !Path::new(&python).is_file() {
         println!("SKIP: python: `{python}` not found; the Python package is not tested");
@@ -74,11 +79,12 @@ pub fn run_stage() -> Result<(), String> {
     run(
         Cmd::new(bin.join("maturin").to_str().ok_or("non-UTF-8 venv path")?)
             // The dev profile with the decision path optimised
-            // (python/Cargo.toml): shares the workspace's debug build.
+            // (python/Cargo.toml), in the workspace's target directory.
             .args(["build", "--manifest-path"])
             .arg_path(&manifest)
             .args(["--interpreter", vpython, "--out"])
-            .arg_path(&wheels),
+            .arg_path(&wheels)
+            .dir(&dir),
     )?;
     let wheel = only_wheel(&wheels)?;
     run(Cmd::new(vpython)
@@ -98,7 +104,7 @@ pub fn run_stage() -> Result<(), String> {
         .env("SHIELD_REPLAY", &replay)
         .env("SHIELD_SHIELDC", &shieldc)
         .env("SHIELD_REPO", &root)
-        .dir(root.join("python")))
+        .dir(&root))
 }
 
 /// The one wheel in `dir`.

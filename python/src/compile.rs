@@ -1,0 +1,214 @@
+//! `shield.compile(...)`: `shieldc compile` as a function, through the host
+//! compiler's library (`model::load*`, `ltl::compile_with`,
+//! `synth::synthesize`, `pipeline::emit_table`: the calls the CLI makes).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use host_compiler::emit::EmitOptions;
+use host_compiler::model::{self, Format, LoadOptions};
+use host_compiler::pipeline::{self, QuotientMode, TableRequest};
+use host_compiler::{ltl, synth};
+use pyo3::prelude::*;
+
+use crate::errors::{compile_error, option_error};
+use crate::table::PyTable;
+
+/// Where the model comes from: a file (format from its extension, as
+/// `shieldc`) or text (format given or guessed).
+enum ModelInput {
+    File(PathBuf),
+    Text(String),
+}
+
+impl ModelInput {
+    /// A `str`/`os.PathLike` naming an existing file is a file; any other
+    /// `str` is model text.
+    fn of(model: &Bound<'_, PyAny>) -> PyResult<Self> {
+        if let Ok(text) = model.extract::<String>() {
+            let looks_like_path = !text.contains('\n') && Path::new(&text).is_file();
+            return Ok(if looks_like_path {
+                ModelInput::File(PathBuf::from(text))
+            } else {
+                ModelInput::Text(text)
+            });
+        }
+        Ok(ModelInput::File(model.extract::<PathBuf>()?))
+    }
+}
+
+/// The format of model text: `format` when given, else JSON for text that
+/// starts with `{`, DRN when it has an `@type` line, PRISM otherwise.
+fn text_format(py: Python<'_>, text: &str, format: Option<&str>) -> PyResult<Format> {
+    match format.map(str::to_ascii_lowercase).as_deref() {
+        Some("prism") => Ok(Format::Prism),
+        Some("drn") => Ok(Format::Drn),
+        Some("json") => Ok(Format::Json),
+        Some(other) => Err(option_error(
+            py,
+            format!("unknown model format `{other}`: expected prism, drn or json"),
+        )),
+        None if text.trim_start().starts_with('{') => Ok(Format::Json),
+        None if text.lines().any(|l| l.trim_start().starts_with("@type")) => Ok(Format::Drn),
+        None => Ok(Format::Prism),
+    }
+}
+
+/// A constant's value as `shieldc`'s `--const` text.
+fn const_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
+    if let Ok(b) = value.extract::<bool>() {
+        return Ok(b.to_string());
+    }
+    Ok(value.str()?.to_string())
+}
+
+/// Loads a model as `shieldc` does: the MDP, the bytes that are
+/// fingerprinted, and the constants as `(name, text)`.
+pub fn load(
+    py: Python<'_>,
+    model: &Bound<'_, PyAny>,
+    consts: Option<BTreeMap<String, Bound<'_, PyAny>>>,
+    format: Option<&str>,
+    fix_deadlocks: bool,
+) -> PyResult<(host_compiler::model::Mdp, Vec<u8>, Vec<(String, String)>)> {
+    let mut const_pairs = Vec::new();
+    for (k, v) in consts.unwrap_or_default() {
+        const_pairs.push((k, const_text(&v)?));
+    }
+    let input = ModelInput::of(model)?;
+    let load_options = LoadOptions {
+        consts: const_pairs.clone(),
+        fix_deadlocks,
+        ..Default::default()
+    };
+    let (mdp, model_bytes) = match &input {
+        ModelInput::File(path) => {
+            let bytes = std::fs::read(path).map_err(|e| {
+                option_error(py, format!("cannot read the model {}: {e}", path.display()))
+            })?;
+            let mdp = model::load(path, &load_options).map_err(|e| compile_error(py, &e))?;
+            (mdp, bytes)
+        }
+        ModelInput::Text(text) => {
+            let format = text_format(py, text, format)?;
+            let mdp = model::load_str(format, "<model>", text, &load_options)
+                .map_err(|e| compile_error(py, &e))?;
+            (mdp, text.as_bytes().to_vec())
+        }
+    };
+    Ok((mdp, model_bytes, const_pairs))
+}
+
+/// Compiles a shield table from a model and a safety LTL formula, with the
+/// options and the diagnostics of `shieldc compile` (see
+/// `docs/shieldc.md`; a flag `--x-y` is the keyword `x_y`).
+///
+/// `model` is a path (`str` or `os.PathLike`; the format from the
+/// extension) or the model text (`format` = "prism", "drn" or "json",
+/// guessed when omitted). `consts` maps undefined constants to values.
+/// Raises `shield.CompileError` with the diagnostic text and span; warns
+/// (`RuntimeWarning`) when the initial state is not safe, and raises with
+/// `require_safe_init=True`.
+#[pyfunction]
+#[pyo3(signature = (
+    model, formula, *, consts = None, format = None, fix_deadlocks = false,
+    risk = None, relative = None, horizon = None, precision = None,
+    runtime_threshold = false, fallback = None, fail_safe = None,
+    quotient = "auto", binding = None, sign = None, require_safe_init = false,
+    ltl_budget = None,
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn compile(
+    py: Python<'_>,
+    model: &Bound<'_, PyAny>,
+    formula: &str,
+    consts: Option<BTreeMap<String, Bound<'_, PyAny>>>,
+    format: Option<&str>,
+    fix_deadlocks: bool,
+    risk: Option<f64>,
+    relative: Option<f64>,
+    horizon: Option<u32>,
+    precision: Option<f64>,
+    runtime_threshold: bool,
+    fallback: Option<Vec<String>>,
+    fail_safe: Option<String>,
+    quotient: &str,
+    binding: Option<PathBuf>,
+    sign: Option<PathBuf>,
+    require_safe_init: bool,
+    ltl_budget: Option<u64>,
+) -> PyResult<PyTable> {
+    if risk.is_some() && relative.is_some() {
+        return Err(option_error(
+            py,
+            "`risk` and `relative` exclude each other".into(),
+        ));
+    }
+    let quotient = match quotient {
+        "auto" => QuotientMode::Auto,
+        "off" => QuotientMode::Off,
+        other => {
+            return Err(option_error(
+                py,
+                format!("quotient must be \"auto\" or \"off\", not `{other}`"),
+            ))
+        }
+    };
+    let (mdp, model_bytes, const_pairs) = load(py, model, consts, format, fix_deadlocks)?;
+    let ltl_options = ltl::CompileOptions {
+        max_work: ltl_budget.unwrap_or(ltl::DEFAULT_MAX_WORK),
+        ..ltl::CompileOptions::default()
+    };
+    let (dfa, _) = ltl::compile_with(formula, &ltl_options).map_err(|e| compile_error(py, &e))?;
+    let options = synth::Options {
+        quant: pipeline::quant_options(risk, relative, horizon, precision, runtime_threshold),
+    };
+    let emit = EmitOptions {
+        fail_safe,
+        fallback: fallback.unwrap_or_default(),
+        runtime_values: runtime_threshold,
+    };
+    // Synthesis and encoding hold no Python object: let other threads run.
+    let result = py.detach(|| {
+        let syn = synth::synthesize(&mdp, &dfa, &options, &mut synth::NoProgress)
+            .map_err(miette::Report::new)?;
+        let emitted = pipeline::emit_table(
+            &mdp,
+            &dfa,
+            &syn,
+            &TableRequest {
+                model_bytes: &model_bytes,
+                formula,
+                consts: &const_pairs,
+                quant: &options.quant,
+                emit: &emit,
+                quotient,
+                quotient_map: false,
+                binding: binding.as_deref(),
+                sign: sign.as_deref(),
+            },
+        )
+        .map_err(miette::Report::new)?;
+        let safe_init = syn.summary(&mdp, &dfa).initial_winning;
+        Ok::<_, miette::Report>((emitted.bytes, safe_init))
+    });
+    let (bytes, safe_init) = result.map_err(|e| compile_error(py, e.as_ref()))?;
+    if !safe_init {
+        let text = "the initial state is not safe: no strategy avoids the violation from it";
+        if require_safe_init {
+            return Err(option_error(
+                py,
+                format!("{text}; no table (require_safe_init=True)"),
+            ));
+        }
+        PyErr::warn(
+            py,
+            &py.get_type::<pyo3::exceptions::PyRuntimeWarning>().into_any(),
+            &std::ffi::CString::new(format!(
+                "{text}; its shield emits the fail-safe action from the start"
+            ))?,
+            1,
+        )?;
+    }
+    PyTable::new(bytes)
+}

@@ -1,0 +1,121 @@
+"""shield.compile: same tables and same diagnostics as `shieldc compile`."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import pickle
+import subprocess
+
+import pytest
+
+import shield
+from conftest import EXAMPLES, REPO
+
+SHIELDC = os.environ.get("SHIELD_SHIELDC")
+
+FOUR_STATE = REPO / "examples/seed/four_state.json"
+
+
+@pytest.mark.skipif(
+    not (SHIELDC and pathlib.Path(SHIELDC).is_file()),
+    reason="SKIP: SHIELD_SHIELDC (the shieldc binary) not built; `cargo xtask python` builds it",
+)
+@pytest.mark.parametrize("name,toml", EXAMPLES)
+def test_same_bytes_as_shieldc(name, toml, example_tables, tmp_path):
+    out = tmp_path / f"{name}.bin"
+    # The binding of `acc` is not part of the Python spec (see conftest).
+    args = [SHIELDC, "compile", str(REPO / toml), "-o", str(out)]
+    cfg = (REPO / toml).read_text()
+    if "binding" in cfg:
+        stripped = tmp_path / "shield.toml"
+        lines = [l for l in cfg.splitlines() if not l.startswith("binding")]
+        text = "\n".join(lines).replace('model = "', f'model = "{(REPO / toml).parent}/')
+        stripped.write_text(text)
+        args[2] = str(stripped)
+    subprocess.run(args, check=False, capture_output=True)
+    table, _ = example_tables[name]
+    assert out.read_bytes() == table.to_bytes(), name
+
+
+def test_model_text_and_path_give_the_same_table():
+    from_path = shield.compile(FOUR_STATE, "G !bad", fallback=["stay", "go"])
+    from_text = shield.compile(FOUR_STATE.read_text(), "G !bad", fallback=["stay", "go"])
+    assert from_path.num_states == 4 and from_path.action_names == ["stay", "go"]
+    # Same decisions; the bytes differ only where the source name is
+    # fingerprinted (they fingerprint the same model bytes here).
+    assert from_path.to_bytes() == from_text.to_bytes()
+
+
+def test_table_bytes_round_trip_and_pickle(tmp_path):
+    table = shield.compile(FOUR_STATE, "G !bad")
+    again = shield.Table.from_bytes(table.to_bytes())
+    assert again == table and len(again) == len(table.to_bytes())
+    table.save(tmp_path / "t.bin")
+    assert shield.Table.load(tmp_path / "t.bin") == table
+    assert (tmp_path / "t.bin").read_bytes() == table.to_bytes()
+    unpickled = pickle.loads(pickle.dumps(table))
+    assert isinstance(unpickled, shield.Table) and unpickled == table
+
+
+def test_corrupt_bytes_raise_table_error():
+    data = bytearray(shield.compile(FOUR_STATE, "G !bad").to_bytes())
+    data[len(data) // 2] ^= 0xFF
+    with pytest.raises(shield.TableError, match="invalid shield table"):
+        shield.Table.from_bytes(bytes(data))
+    with pytest.raises(shield.TableError):
+        shield.Table.from_bytes(b"not a table")
+
+
+def test_bad_formula_raises_with_the_diagnostic():
+    with pytest.raises(shield.CompileError) as info:
+        shield.compile(FOUR_STATE, "G (bad &&& x")
+    e = info.value
+    assert e.code is not None and e.code.startswith("ltl::")
+    assert e.span is not None and e.line == 1 and e.column is not None
+    # str(e) is the rendered diagnostic, with the formula and a pointer.
+    assert e.message in str(e) and "G (bad &&& x" in str(e)
+
+
+def test_bad_model_raises_with_line_and_column():
+    text = FOUR_STATE.read_text().replace('"states": 4', '"states": "four"')
+    with pytest.raises(shield.CompileError) as info:
+        shield.compile(text, "G !bad", format="json")
+    e = info.value
+    assert e.code is not None and e.code.startswith("model::")
+    assert e.line is not None and e.line > 1
+    assert "states" in str(e)
+
+
+def test_bad_prism_model_raises():
+    with pytest.raises(shield.CompileError) as info:
+        shield.compile("mdp\nmodule m\n x : [0..1] init 0;\n [a] x=0 -> (x'=y);\nendmodule\n", "G !p")
+    assert "y" in str(info.value) and info.value.line == 4
+
+
+def test_unknown_label_and_bad_options_raise():
+    with pytest.raises(shield.CompileError):
+        shield.compile(FOUR_STATE, "G !no_such_label")
+    with pytest.raises(shield.CompileError, match="exclude each other"):
+        shield.compile(FOUR_STATE, "G !bad", risk=0.1, relative=0.5)
+    with pytest.raises(shield.CompileError):
+        shield.compile(FOUR_STATE, "G !bad", fail_safe="fly")
+    with pytest.raises(shield.CompileError):
+        shield.compile(REPO / "examples/minipacman/minipacman.prism", "G !ghost", consts={"N": "x"})
+
+
+def test_unsafe_initial_state_warns_or_raises():
+    model = '{"states": 2, "initial": [0], "actions": ["a"], "labels": {"bad": [0]}, "transitions": [[[[1, 1.0]]], [[[1, 1.0]]]]}'
+    with pytest.warns(RuntimeWarning, match="initial state is not safe"):
+        shield.compile(model, "G !bad")
+    with pytest.raises(shield.CompileError, match="require_safe_init"):
+        shield.compile(model, "G !bad", require_safe_init=True)
+
+
+def test_consts_are_passed(tmp_path):
+    small = shield.compile(REPO / "examples/minipacman/minipacman.prism", "G !ghost")
+    model = shield.load_model(REPO / "examples/minipacman/minipacman.prism")
+    assert small.num_states == model.num_states == 441
+    assert model.variables == ["px", "py", "gx", "gy"]
+    assert model.valuations.shape == (441, 4)
+    assert model.label("ghost").sum() == 21
