@@ -37,7 +37,7 @@ def train(env, episodes: int, shielded: bool, seed: int, alpha=0.2, gamma=0.95, 
         key = tuple(int(x) for x in obs)
         total, caught, done = 0.0, 0, False
         while not done:
-            allowed = info["action_mask"] if shielded else np.ones(k, dtype=bool)
+            allowed = info["action_mask"].astype(bool) if shielded else np.ones(k, dtype=bool)
             values = q.setdefault(key, np.zeros(k))
             if rng.random() < eps:
                 action = int(rng.choice(np.flatnonzero(allowed)))
@@ -45,7 +45,7 @@ def train(env, episodes: int, shielded: bool, seed: int, alpha=0.2, gamma=0.95, 
                 action = int(np.flatnonzero(allowed)[np.argmax(values[allowed])])
             obs, reward, terminated, truncated, info = env.step(action)
             nkey = tuple(int(x) for x in obs)
-            nallowed = info["action_mask"] if shielded else np.ones(k, dtype=bool)
+            nallowed = info["action_mask"].astype(bool) if shielded else np.ones(k, dtype=bool)
             nvalues = q.setdefault(nkey, np.zeros(k))
             best_next = 0.0 if terminated or not nallowed.any() else nvalues[nallowed].max()
             values[action] += alpha * (reward + gamma * best_next - values[action])

@@ -57,7 +57,7 @@ class _ShieldWrapper(gym.Wrapper):
     def _observe(self, obs, info: dict) -> dict:
         self.shield.observe(_state_of(self.label_fn, obs))
         info = dict(info)
-        info["action_mask"] = self.shield.allowed()
+        info["action_mask"] = self.shield.allowed().astype(np.int8)
         info["shield_verdict"] = self.shield.verdict()
         return info
 

@@ -93,12 +93,12 @@ class ParallelShield(BaseParallelWrapper):
                 for j, t in enumerate(self._joint_of):
                     if joint[j]:
                         proj[names.index(t[i])] = True
-                infos[agent]["joint_action_mask"] = joint
-                infos[agent]["action_mask"] = proj
+                infos[agent]["joint_action_mask"] = joint.astype(np.int8)
+                infos[agent]["action_mask"] = proj.astype(np.int8)
                 infos[agent]["shield_verdict"] = self.shields[None].verdict()
         else:
             for agent in infos:
-                infos[agent]["action_mask"] = self.shields[agent].allowed()
+                infos[agent]["action_mask"] = self.shields[agent].allowed().astype(np.int8)
                 infos[agent]["shield_verdict"] = self.shields[agent].verdict()
         return infos
 

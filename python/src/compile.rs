@@ -203,7 +203,8 @@ pub fn compile(
         }
         PyErr::warn(
             py,
-            &py.get_type::<pyo3::exceptions::PyRuntimeWarning>().into_any(),
+            &py.get_type::<pyo3::exceptions::PyRuntimeWarning>()
+                .into_any(),
             &std::ffi::CString::new(format!(
                 "{text}; its shield emits the fail-safe action from the start"
             ))?,

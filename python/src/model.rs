@@ -76,7 +76,8 @@ impl PyModel {
             return Ok(None);
         };
         let n = v.names.len();
-        let arr = PyArray1::from_vec(py, v.values.clone()).reshape([self.mdp.num_states as usize, n])?;
+        let arr =
+            PyArray1::from_vec(py, v.values.clone()).reshape([self.mdp.num_states as usize, n])?;
         Ok(Some(arr))
     }
 
@@ -84,7 +85,8 @@ impl PyModel {
     /// `succ` (int64) and `prob` (float64).
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<BTreeMap<&'static str, Bound<'py, PyAny>>> {
         let m = &self.mdp;
-        let ints = |v: &[u32]| PyArray1::from_vec(py, v.iter().map(|&x| x as i64).collect()).into_any();
+        let ints =
+            |v: &[u32]| PyArray1::from_vec(py, v.iter().map(|&x| x as i64).collect()).into_any();
         let probs: Vec<f64> = (0..m.num_transitions())
             .map(|t| m.prob.get(t).unwrap_or(0.0))
             .collect();

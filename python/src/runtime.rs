@@ -57,9 +57,9 @@ fn push_mask(out: &mut Vec<bool>, bits: u32, k: usize) {
 fn int_vector(py: Python<'_>, values: &Bound<'_, PyAny>) -> PyResult<Vec<i64>> {
     let np = py.import("numpy")?;
     let arr = np.call_method1("ascontiguousarray", (values, "int64"))?;
-    let arr = arr.cast_into::<PyArray1<i64>>().map_err(|_| {
-        PyValueError::new_err("expected a one-dimensional array of integers")
-    })?;
+    let arr = arr
+        .cast_into::<PyArray1<i64>>()
+        .map_err(|_| PyValueError::new_err("expected a one-dimensional array of integers"))?;
     Ok(arr.readonly().as_slice()?.to_vec())
 }
 

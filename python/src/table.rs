@@ -122,7 +122,11 @@ impl PyTable {
     #[getter]
     fn action_names(&self) -> Vec<String> {
         let t = self.table();
-        t.body().action_names.iter().map(|n| n.to_string()).collect()
+        t.body()
+            .action_names
+            .iter()
+            .map(|n| n.to_string())
+            .collect()
     }
 
     /// The index of the action called `name`, or None.
@@ -183,12 +187,20 @@ impl PyTable {
         let fallback: Vec<i64> = b.fallback_order.iter().map(|&x| x as i64).collect();
         let bad: Vec<bool> = b.dfa_bad.iter().map(|&x| x == 1).collect();
         let mut out = std::collections::BTreeMap::new();
-        out.insert("state_class", PyArray1::from_vec(py, u16s(b.state_class)).into_any());
-        out.insert("delta", PyArray1::from_vec(py, delta).reshape([q, c])?.into_any());
+        out.insert(
+            "state_class",
+            PyArray1::from_vec(py, u16s(b.state_class)).into_any(),
+        );
+        out.insert(
+            "delta",
+            PyArray1::from_vec(py, delta).reshape([q, c])?.into_any(),
+        );
         out.insert("dfa_bad", PyArray1::from_vec(py, bad).into_any());
         out.insert(
             "product_mask",
-            PyArray1::from_vec(py, u16s(b.product_mask)).reshape([s, q])?.into_any(),
+            PyArray1::from_vec(py, u16s(b.product_mask))
+                .reshape([s, q])?
+                .into_any(),
         );
         out.insert("masks", PyArray1::from_vec(py, masks).into_any());
         out.insert(

@@ -6,6 +6,8 @@ import importlib.util
 import re
 import sys
 
+import pytest
+
 from conftest import REPO
 
 EXAMPLES = REPO / "python" / "examples"
@@ -34,7 +36,7 @@ def test_maskable_ppo_runs_or_skips_visibly(capsys):
     code = _load("maskable_ppo").main(["--timesteps", "512", "--eval-episodes", "2"])
     out = capsys.readouterr().out
     if importlib.util.find_spec("sb3_contrib") is None:
-        print(out)
         assert out.startswith("SKIP:") and code == 0
+        pytest.skip(out.strip())
     else:
         assert "violations 0" in out and code == 0
