@@ -35,12 +35,12 @@ pub fn run_stage() -> Result<(), String> {
     run(cargo()
         .args(["fmt", "--check", "--manifest-path"])
         .arg_path(&manifest)
-        .dir(&dir))?;
+        .dir(dir.as_path()))?;
     run(cargo()
         .args(["clippy", "--all-targets", "--manifest-path"])
         .arg_path(&manifest)
         .args(["--", "-D", "warnings"])
-        .dir(&dir))?;
+        .dir(dir.as_path()))?;
     let python = std::env::var("SHIELD_PYTHON").unwrap_or_else(|_| "python3".into());
     if !command_exists(&python) && !Path::new(&python).is_file() {
         println!("SKIP: python: `{python}` not found; the Python package is not tested");
@@ -84,7 +84,7 @@ pub fn run_stage() -> Result<(), String> {
             .arg_path(&manifest)
             .args(["--interpreter", vpython, "--out"])
             .arg_path(&wheels)
-            .dir(&dir),
+            .dir(dir.as_path()),
     )?;
     let wheel = only_wheel(&wheels)?;
     run(Cmd::new(vpython)
@@ -104,7 +104,7 @@ pub fn run_stage() -> Result<(), String> {
         .env("SHIELD_REPLAY", &replay)
         .env("SHIELD_SHIELDC", &shieldc)
         .env("SHIELD_REPO", &root)
-        .dir(&root))
+        .dir(root.as_path()))
 }
 
 /// The one wheel in `dir`.
