@@ -14,6 +14,7 @@ pub mod flash;
 pub mod ltl;
 pub mod model;
 pub mod multi;
+pub mod pipeline;
 pub mod propositions;
 pub mod signing;
 pub mod synth;

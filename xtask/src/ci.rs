@@ -6,6 +6,7 @@
 //! 2. `fmt`: `cargo fmt --check` on both workspaces;
 //! 3. `clippy`: `-D warnings` on all targets;
 //! 4. `test`: host tests (nextest when installed, else `cargo test`) and doctests;
+//!    then `python`: the Python package's wheel and pytest (`xtask/src/python.rs`);
 //! 5. `readme`: every command of README.md and examples/*/README.md, as
 //!    written (`cargo xtask readme`; `cargo xtask demo` among them);
 //! 6. `cross`: shield-core for the four Cortex-M targets;
@@ -24,11 +25,12 @@ type Stage = fn() -> Result<(), String>;
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
-    let stages: [(&str, Stage); 8] = [
+    let stages: [(&str, Stage); 9] = [
         ("setup", setup),
         ("fmt", fmt),
         ("clippy", clippy),
         ("test", test),
+        ("python", crate::python::run_stage),
         ("readme", crate::readme::run_all),
         ("cross", crate::cross::run),
         ("qemu", crate::qemu::run),
