@@ -218,7 +218,9 @@ fn reaches(ex: &Explored, target: &[bool]) -> Vec<bool> {
 /// rolled back into the prefix while the prefix ends with its last letter.
 fn shortest_lasso(mut prefix: Vec<u64>, mut cycle: Vec<u64>) -> (Vec<u64>, Vec<u64>) {
     let n = cycle.len();
-    if let Some(p) = (1..n).find(|&p| n % p == 0 && (p..n).all(|i| cycle[i] == cycle[i - p])) {
+    if let Some(p) =
+        (1..n).find(|&p| n.is_multiple_of(p) && (p..n).all(|i| cycle[i] == cycle[i - p]))
+    {
         cycle.truncate(p);
     }
     while !cycle.is_empty() && prefix.last() == cycle.last() {

@@ -496,13 +496,16 @@ impl<'l> Tableau<'l> {
 /// A path as the edges it takes: `(node, index into edges[node])`.
 pub type EdgePath = Vec<(u32, usize)>;
 
+/// One edge of the tableau graph: `(target node, letter cube, promises)`.
+pub type Edge = (u32, Cube, Rc<[u32]>);
+
 /// An explicit generalised Büchi graph: `edges[v]` lists `(target, cube,
 /// promises)`; an edge is accepting for every eventuality not among its
 /// promises.
 #[derive(Debug, Clone, Default)]
 pub struct Graph {
     /// The edges of every node.
-    pub edges: Vec<Vec<(u32, Cube, Rc<[u32]>)>>,
+    pub edges: Vec<Vec<Edge>>,
 }
 
 impl Graph {
