@@ -75,14 +75,22 @@ pub fn resolve(
         let quoted = formula.as_bytes().get(span.start) == Some(&b'"');
         if quoted {
             if let Some(prog) = program {
-                let label = prog.label(mdp, &name, &name).map_err(|error| {
-                    PropositionError::BadExpression {
-                        name: name.clone(),
-                        error: Box::new(error),
+                match prog.label(mdp, &name, &name) {
+                    Ok(label) => {
+                        mdp.labels.push(label);
+                        continue;
                     }
-                })?;
-                mdp.labels.push(label);
-                continue;
+                    // A bare word that is no label and no valid expression
+                    // (an undeclared identifier) is most likely a mistyped
+                    // label: say so, with the labels and suggestions.
+                    Err(_) if name.bytes().all(is_word_char) => {}
+                    Err(error) => {
+                        return Err(PropositionError::BadExpression {
+                            name: name.clone(),
+                            error: Box::new(error),
+                        })
+                    }
+                }
             }
         }
         return Err(not_a_label(

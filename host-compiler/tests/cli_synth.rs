@@ -152,7 +152,7 @@ fn unknown_proposition_is_bad_input() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
     assert!(
-        t.contains("lava") && t.contains("\"bad\"") && t.contains("\"goal\""),
+        t.contains("lava") && t.contains("the model's labels:") && t.contains("bad, goal"),
         "{t}"
     );
 }

@@ -71,7 +71,12 @@ fn liveness_errors_explain_and_suggest_a_bounded_form() {
     let e = ltl::compile("G(obstacle -> F brake)").unwrap_err();
     let help = e.help().unwrap().to_string();
     assert!(help.contains("F[0,n]"), "{help}");
-    assert!(e.to_string().contains("liveness"), "{e}");
+    // The diagnostic names a violating word no finite prefix of which is bad.
+    let msg = e.to_string();
+    assert!(
+        msg.contains("not a safety formula") && msg.contains("^ω"),
+        "{msg}"
+    );
     let e = ltl::compile("a U b").unwrap_err();
     assert!(e.help().unwrap().to_string().contains("U[0,n]"));
 }

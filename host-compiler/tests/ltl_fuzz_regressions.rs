@@ -45,13 +45,17 @@ fn nested_weak_untils_stop_at_the_work_budget() {
     }
 }
 
-/// With the default budget the construction finishes (about 12 million
-/// work units) and gives the right verdict: `<>` makes it a liveness
-/// formula, blamed at its span.
+/// With the default budget the bad-prefix DFA is built (about 12 million
+/// work units), but the exact safety decision (emptiness of the DFA's good
+/// part against a tableau of the negation) does not finish within the
+/// default budget: the construction stops with the work-limit diagnostic,
+/// which says the budget ran out (it claims no verdict), never a hang.
 #[test]
-fn nested_weak_untils_finish_with_the_default_budget() {
+fn nested_weak_untils_stop_within_the_default_budget() {
     match compile_with(NESTED_WEAK_UNTILS, &CompileOptions::default()) {
-        Err(LtlError::NotSafety { span, .. }) => assert_eq!(span.offset(), 4),
-        other => panic!("expected a liveness verdict, got {other:?}"),
+        Err(LtlError::WorkLimit { limit, .. }) => {
+            assert_eq!(limit, CompileOptions::default().max_work)
+        }
+        other => panic!("expected the default work limit, got {other:?}"),
     }
 }

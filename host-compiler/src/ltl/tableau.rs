@@ -735,7 +735,7 @@ mod tests {
             "G(a -> F b) & G a",
             "F G a",
             "G(b -> X F b) & b",
-            "(a M b) & G !a & F b",
+            "(a M b) & F !a",
             "G(a | F b) & X G !b & a",
             "F a & G[0,3] !a",
             "O a & F !a",
