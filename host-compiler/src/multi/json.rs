@@ -83,11 +83,41 @@ struct JTrans {
     to: Target,
 }
 
+/// A transition's target: one state, or a distribution `[[id, p], ...]`.
+///
+/// Read through a JSON value rather than `#[serde(untagged)]`: an untagged
+/// enum buffers numbers, and with serde_json's `arbitrary_precision`
+/// feature (which a workspace build can switch on through another crate's
+/// dependency) a buffered number no longer matches `f64`, so valid games
+/// were refused depending on how the binary was built.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[serde(try_from = "serde_json::Value")]
 enum Target {
     One(u64),
     Dist(Vec<(u64, f64)>),
+}
+
+impl TryFrom<serde_json::Value> for Target {
+    type Error = String;
+
+    fn try_from(v: serde_json::Value) -> Result<Self, String> {
+        const EXPECTED: &str = "a target is a state id or a list of [state id, probability] pairs";
+        if let Some(id) = v.as_u64() {
+            return Ok(Target::One(id));
+        }
+        let items = v.as_array().ok_or_else(|| EXPECTED.to_string())?;
+        items
+            .iter()
+            .map(|pair| match pair.as_array().map(Vec::as_slice) {
+                Some([id, p]) => match (id.as_u64(), p.as_f64()) {
+                    (Some(id), Some(p)) => Ok((id, p)),
+                    _ => Err(EXPECTED.to_string()),
+                },
+                _ => Err(EXPECTED.to_string()),
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Target::Dist)
+    }
 }
 
 /// Parses a JSON game; `name` is the file name for diagnostics.
