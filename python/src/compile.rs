@@ -62,15 +62,18 @@ fn const_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
     Ok(value.str()?.to_string())
 }
 
-/// Loads a model as `shieldc` does: the MDP, the bytes that are
-/// fingerprinted, and the constants as `(name, text)`.
+/// A loaded model: the MDP, the bytes that are fingerprinted, and the
+/// constants as `(name, text)`.
+pub type LoadedModel = (host_compiler::model::Mdp, Vec<u8>, Vec<(String, String)>);
+
+/// Loads a model as `shieldc` does (see [`LoadedModel`]).
 pub fn load(
     py: Python<'_>,
     model: &Bound<'_, PyAny>,
     consts: Option<BTreeMap<String, Bound<'_, PyAny>>>,
     format: Option<&str>,
     fix_deadlocks: bool,
-) -> PyResult<(host_compiler::model::Mdp, Vec<u8>, Vec<(String, String)>)> {
+) -> PyResult<LoadedModel> {
     let mut const_pairs = Vec::new();
     for (k, v) in consts.unwrap_or_default() {
         const_pairs.push((k, const_text(&v)?));
