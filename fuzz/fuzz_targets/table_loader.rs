@@ -20,6 +20,19 @@ fn exercise(table: &Table<'_>) {
             let _ = shield.allowed_at_least(p as u16 * 1000);
         }
     }
+    // The encoder: every row it gives is a row of the table.
+    let v = table.encoder().num_variables();
+    for x in [-1, 0, 1, 2, 1000, i32::MIN, i32::MAX] {
+        let values = [x; 32];
+        for len in [v, v + 1] {
+            let vals = &values[..len.min(32)];
+            if let Some(r) = table.row_of(vals) {
+                assert!(r < table.num_states());
+            }
+            shield.observe_valuation(vals);
+            assert!((shield.filter(0).action as u32) < k);
+        }
+    }
 }
 
 fuzz_target!(|data: &[u8]| {

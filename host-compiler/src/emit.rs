@@ -265,7 +265,26 @@ pub fn build_body(
         quant,
         agent: None,
         binding: None,
+        encoder: None,
     })
+}
+
+/// Computes the state encoder of a table laid out by [`build_body`] with
+/// the same `rows` (model states when `None`) and stores it in `body`:
+/// every model state's valuation maps to its row. Returns the choice made
+/// and the sizes of the forms considered ([`crate::encoder::build`]).
+pub fn attach_encoder(
+    body: &mut OwnedBody,
+    mdp: &Mdp,
+    rows: Option<&Partition>,
+) -> crate::encoder::EncoderChoice {
+    let row: Vec<u32> = match rows {
+        Some(p) => p.block.clone(),
+        None => (0..mdp.num_states).collect(),
+    };
+    let choice = crate::encoder::build(mdp, &row);
+    body.encoder = Some(choice.encoder.clone());
+    choice
 }
 
 /// Encodes `body` with a header carrying `fingerprint` and this compiler's

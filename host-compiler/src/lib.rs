@@ -9,6 +9,7 @@
 pub mod binding;
 pub mod candump;
 pub mod emit;
+pub mod encoder;
 pub mod fingerprint;
 pub mod flash;
 pub mod ltl;

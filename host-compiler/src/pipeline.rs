@@ -20,9 +20,9 @@ use crate::synth::{quotient, QuantOptions, Synthesis, Threshold};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum QuotientMode {
-    /// With `--quotient-map` (the system reports classes), or with a CAN
-    /// binding when there are fewer classes than model states (the
-    /// binding's state map then points at the classes).
+    /// Whenever there are fewer classes than model states (or with
+    /// `--quotient-map`): the table's encoder (and a binding's state map)
+    /// lead to the classes.
     #[default]
     Auto,
     /// Never: the table is indexed by model states.
@@ -113,6 +113,8 @@ pub struct EmittedTable {
     pub sizes: Option<(usize, usize)>,
     /// The name of the table's fail-safe action (as displayed).
     pub fail_safe: String,
+    /// The table's state encoder and the sizes of the forms considered.
+    pub encoder: crate::encoder::EncoderChoice,
 }
 
 /// Builds, encodes and signs the table of a synthesis, exactly as `shieldc
@@ -128,44 +130,32 @@ pub fn emit_table(
     let rows = quotient::table_rows(mdp, syn, |s, q| {
         full.product_mask[(s as usize) * dfa.num_states as usize + q as usize]
     });
+    // Fewer rows always means a smaller table: every state-sized array
+    // shrinks, and the encoder maps the same valuations to fewer distinct
+    // rows. The table's own encoder leads from the system's variables to
+    // the classes, so nothing outside the table is needed.
     let use_quotient = match req.quotient {
         QuotientMode::Off => false,
-        // Fewer rows always means a smaller table (every state-sized array
-        // shrinks, nothing grows); with a binding the gateway reaches the
-        // rows through the binding's state map, so nothing else changes.
-        QuotientMode::Auto => {
-            req.quotient_map || (req.binding.is_some() && rows.blocks < mdp.num_states)
-        }
+        QuotientMode::Auto => req.quotient_map || rows.blocks < mdp.num_states,
     };
-    // The table not written is encoded only to report the size difference
-    // (without binding or signature): the class-indexed one is small; the
-    // one by model states is built only when a binding chose the classes,
-    // and a binding bounds the model to 2^20 states.
-    let report_other =
-        !use_quotient && req.quotient == QuotientMode::Auto && rows.blocks < mdp.num_states;
-    let by_classes = if use_quotient || report_other {
-        Some(emit::build_body(mdp, dfa, syn, emit_opts, Some(&rows))?)
+    let (mut body, encoder, other_bytes) = if use_quotient {
+        let mut q = emit::build_body(mdp, dfa, syn, emit_opts, Some(&rows))?;
+        let encoder = emit::attach_encoder(&mut q, mdp, Some(&rows));
+        // The table by model states, with its own encoder, only for the
+        // size report (without binding or signature).
+        let mut full = full;
+        emit::attach_encoder(&mut full, mdp, None);
+        let full_bytes = emit::write_table(&full, 0)?.len();
+        (q, encoder, Some(full_bytes))
     } else {
-        None
+        let mut full = full;
+        let encoder = emit::attach_encoder(&mut full, mdp, None);
+        (full, encoder, None)
     };
-    let (mut body, other) = match by_classes {
-        Some(q) if use_quotient => (q, Some(full)),
-        Some(q) => (full, Some(q)),
-        None => (full, None),
-    };
-    let other_bytes = match &other {
-        Some(b) => Some(emit::write_table(b, 0)?.len()),
-        None => None,
-    };
-    drop(other);
-    // The written table's own unbound size: when it is the class-indexed
-    // one, encode it (small) before the binding is attached; otherwise it
-    // has no binding (a binding would have chosen the classes) and the
-    // final unsigned encoding below gives it, without encoding the large
-    // table twice.
+    // The class-indexed table's own unbound size, before a binding is attached.
     let unbound_classes = match other_bytes {
-        Some(_) if use_quotient => Some(emit::write_table(&body, 0)?.len()),
-        _ => None,
+        Some(_) => Some(emit::write_table(&body, 0)?.len()),
+        None => None,
     };
     if let Some(path) = req.binding {
         let target = crate::binding::BindingTarget::from_body(
@@ -183,7 +173,7 @@ pub fn emit_table(
         .action_names
         .get(body.fail_safe as usize)
         .map_or_else(|| "?".to_string(), |n| emit::display_action(n));
-    let mut sizes = other_bytes.zip(unbound_classes);
+    let sizes = other_bytes.zip(unbound_classes);
     let binding_text = match req.binding {
         Some(p) => std::fs::read_to_string(p).unwrap_or_default(),
         None => String::new(),
@@ -194,9 +184,6 @@ pub fn emit_table(
     );
     let fp = emit::fingerprint(req.model_bytes, req.formula, &options_text);
     let mut bytes = emit::write_table(&body, fp)?;
-    if let (Some(classes), false) = (other_bytes, use_quotient) {
-        sizes = Some((bytes.len(), classes));
-    }
     if let Some(key) = req.sign {
         let pair = crate::signing::read_secret(key)?;
         bytes = crate::signing::sign_table(&bytes, &pair)?;
@@ -207,5 +194,6 @@ pub fn emit_table(
         use_quotient,
         sizes,
         fail_safe,
+        encoder,
     })
 }

@@ -345,13 +345,22 @@ fn bad_tables_keys_and_selectors_are_refused_before_the_probe() {
 
 #[test]
 fn table_larger_than_a_slot_is_refused() {
-    // The 40 x 40 grid world's table (about 29 KiB) does not fit a 16 KiB slot.
+    // The 40 x 40 grid world's table indexed by model states (about 29 KiB)
+    // does not fit a 16 KiB slot.
     let table = scratch("grid40.bin");
     let model = repo().join("host-compiler/benches/models/grid.prism");
     let o = shieldc()
         .args(["compile", "--model"])
         .arg(&model)
-        .args(["--const", "N=40", "--formula", "G !\"bad\"", "-o"])
+        .args([
+            "--const",
+            "N=40",
+            "--formula",
+            "G !\"bad\"",
+            "--quotient",
+            "off",
+            "-o",
+        ])
         .arg(&table)
         .output()
         .unwrap();

@@ -452,6 +452,9 @@ fn inspect_refuses_an_initial_state_out_of_range() {
         &table,
         "--fail-safe",
         "stay",
+        // `--initial` names a table row; indexed by model states they are the 25 cells.
+        "--quotient",
+        "off",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let o = shieldc(&["inspect", &table, "--initial", "25"]);

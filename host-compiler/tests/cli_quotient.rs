@@ -1,7 +1,8 @@
-//! Quotient tables end to end: `shieldc compile` indexes a table with a CAN
-//! binding by row classes when that is smaller, and `shieldc check`
-//! certifies quotient tables through the map the system uses to find its
-//! row (`--binding` or `--quotient-map`), and rejects a wrong map.
+//! Quotient tables end to end: `shieldc compile` indexes every table by
+//! row classes when that is smaller, and `shieldc check` certifies quotient
+//! tables through the map the system uses to find its row (the table's own
+//! encoder by default, `--binding` or `--quotient-map`), and rejects a
+//! wrong map.
 
 mod cli_support;
 
@@ -73,15 +74,14 @@ fn binding_tables_are_indexed_by_classes_and_checked_through_the_binding() {
         args.extend_from_slice(extra);
         shieldc(&args)
     };
-    // Without the binding the rows cannot be found: bad input, with help.
-    let o = check(&small, &[]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("--binding"), "{}", text(&o));
-    // Through the binding: closed and maximal, for both tables.
+    // Through the table's own encoder and through the binding: closed and
+    // maximal, for both tables.
     for t in [&small, &full] {
-        let o = check(t, &["--binding", &binding]);
-        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-        assert!(text(&o).contains("maximally permissive"), "{}", text(&o));
+        for extra in [&[][..], &["--binding", &binding][..]] {
+            let o = check(t, extra);
+            assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", text(&o));
+            assert!(text(&o).contains("maximally permissive"), "{}", text(&o));
+        }
     }
 }
 
@@ -149,10 +149,100 @@ fn quotient_map_tables_are_checked_through_the_map_and_a_wrong_map_fails() {
     std::fs::write(&bad, short.to_string()).unwrap();
     let o = check(&bad);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    // Without a map: bad input that names the flag.
+    // Without a map: through the table's own encoder.
     let o = check_with(&[]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+}
+
+#[test]
+fn every_table_is_a_quotient_by_default_and_checked_through_its_encoder() {
+    let grid = repo("host-compiler/benches/models/grid.prism");
+    let table = tmp("grid-default.bin");
+    let full = tmp("grid-off.bin");
+    let compile = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "compile",
+            "--model",
+            &grid,
+            "--const",
+            "N=40",
+            "--formula",
+            "G !\"bad\"",
+            "-o",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        json(&shieldc(&args))
+    };
+    let auto = compile(&table, &[]);
+    let off = compile(&full, &["--quotient", "off"]);
+    assert_eq!(auto["quotient_used"], true, "{auto}");
+    assert_eq!(off["quotient_used"], false, "{off}");
+    assert!(
+        auto["bytes"].as_u64() < off["bytes"].as_u64(),
+        "{auto} {off}"
+    );
+    // Both encoder forms were sized; the chosen one is the smaller.
+    let (dense, diagram) = (
+        auto["encoder_dense_bytes"].as_u64().unwrap(),
+        auto["encoder_diagram_bytes"].as_u64().unwrap(),
+    );
+    assert_eq!(
+        auto["encoder_bytes"].as_u64(),
+        Some(dense.min(diagram)),
+        "{auto}"
+    );
+    let check = |t: &Path| {
+        shieldc(&[
+            "check",
+            t.to_str().unwrap(),
+            "--model",
+            &grid,
+            "--const",
+            "N=40",
+            "--formula",
+            "G !\"bad\"",
+            "--maximal",
+        ])
+    };
+    for t in [&table, &full] {
+        let o = check(t);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    }
+    // The table alone answers for a valuation, and knows its variables.
+    let inspect = json(&shieldc(&["inspect", table.to_str().unwrap(), "--json"]));
+    assert_eq!(inspect["encoder"]["variables"][0]["name"], "x", "{inspect}");
+    assert_eq!(inspect["encoder"]["variables"][1]["hi"], 39, "{inspect}");
+    let explain = |state: &str| {
+        json(&shieldc(&[
+            "explain",
+            "--table",
+            table.to_str().unwrap(),
+            "--state",
+            state,
+            "--action",
+            "east",
+            "--json",
+        ]))
+    };
+    // (5, 3) is lava: losing in every DFA state it was reached in.
+    let lava = explain("x=5,y=3");
+    assert!(lava["row"].is_u64(), "{lava}");
+    for q in lava["dfa_states"].as_array().unwrap() {
+        assert_eq!(q["allowed"].as_array().unwrap().len(), 0, "{lava}");
+    }
+    let outside = explain("x=40,y=0");
+    assert!(outside["row"].is_null(), "{outside}");
+    // A wrong variable name is bad input.
+    let o = shieldc(&[
+        "explain",
+        "--table",
+        table.to_str().unwrap(),
+        "--state",
+        "z=1",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("--quotient-map"), "{}", text(&o));
 }
 
 #[test]

@@ -62,7 +62,10 @@ fn compile_inspect_check_round_trip() {
     ] {
         assert!(v.get(key).is_some(), "inspect lacks `{key}`: {v}");
     }
-    assert_eq!(v["model_states"], 400);
+    // Indexed by classes by default: the encoder covers the 400 cells.
+    assert_eq!(v["encoder"]["valuations"], 400);
+    assert_eq!(v["rows"], v["model_states"]);
+    assert!(v["rows"].as_u64().unwrap() < 400);
     assert_eq!(v["initial_winning"], true);
     assert_eq!(v["actions"].as_array().unwrap().len(), 4);
     assert!(v["winning_states"].as_u64().unwrap() < 400);

@@ -46,6 +46,10 @@ pub enum TableError {
     /// A precomputed step record disagrees with the DFA, the letter classes
     /// and the product masks it is derived from.
     BadStep,
+    /// The state encoder is malformed: no variables or too many, a bad
+    /// range, an entry width other than 2 or 4, an array of the wrong size,
+    /// or a decision diagram whose levels do not increase along its edges.
+    BadEncoder,
     /// A signature was required but the table carries none.
     Unsigned,
     /// The signature does not verify with the given public key.
@@ -72,6 +76,7 @@ impl fmt::Display for TableError {
             TableError::BadFallback => f.write_str("invalid fallback table (decision rows)"),
             TableError::BadStep => f.write_str("a step record disagrees with the DFA and masks"),
             TableError::BadState => f.write_str("a bad DFA state allows actions"),
+            TableError::BadEncoder => f.write_str("the state encoder is malformed"),
             TableError::Unsigned => f.write_str("table is not signed"),
             TableError::BadSignature => f.write_str("table signature does not verify"),
         }

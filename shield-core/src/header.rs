@@ -3,7 +3,7 @@
 //! | offset | size | field |
 //! |-------:|-----:|-------|
 //! | 0  | 4 | magic `b"SHLD"` |
-//! | 4  | 2 | format version (`u16`, currently 2) |
+//! | 4  | 2 | format version (`u16`, currently 3) |
 //! | 6  | 2 | flags (`u16`, see [`flags`]) |
 //! | 8  | 4 | body length in bytes (`u32`) |
 //! | 12 | 4 | CRC-32 of the body (`u32`) |
@@ -21,7 +21,7 @@ use crate::TableError;
 /// The magic number at offset 0.
 pub const MAGIC: [u8; 4] = *b"SHLD";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
 /// The size of the header in bytes.
 pub const HEADER_LEN: usize = 32;
 /// The size of the Ed25519 signature trailer present when [`flags::SIGNED`] is set.

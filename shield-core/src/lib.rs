@@ -42,6 +42,7 @@ mod action;
 pub mod binding;
 mod bytes;
 pub mod crc32;
+pub mod encoder;
 mod error;
 pub mod header;
 mod shield;
@@ -52,6 +53,7 @@ pub mod table;
 pub mod writer;
 
 pub use action::{ActionId, ActionSet, MAX_ACTIONS};
+pub use encoder::{Encoder, EncoderMap};
 pub use error::TableError;
 pub use header::{Header, HEADER_LEN};
 pub use shield::{Decision, Mode, Shield, Verdict};

@@ -196,6 +196,29 @@ impl<'t, 'a> Shield<'t, 'a> {
         self.state = s;
     }
 
+    /// Advances the monitor from a valuation of the model's variables (one
+    /// value per variable of the table's encoder, in order): the row the
+    /// table's encoder gives it, then [`observe`](Shield::observe). A
+    /// valuation that is out of range or was not reachable at compile time
+    /// is observed as the lost row `S`: [`Verdict::OutOfModel`] until
+    /// [`reset`](Shield::reset). Constant time: the encoder runs the same
+    /// instructions for every valuation ([`crate::encoder`]).
+    ///
+    /// ```
+    /// # let bytes = shield_core::example_table();
+    /// # let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    /// let mut shield = shield_core::Shield::new(&table);
+    /// shield.observe_valuation(&[0]); // the example's variable `state` = 0
+    /// assert_eq!(shield.verdict(), shield_core::Verdict::Safe);
+    /// shield.observe_valuation(&[7]); // out of range
+    /// assert_eq!(shield.verdict(), shield_core::Verdict::OutOfModel);
+    /// ```
+    #[inline(never)]
+    pub fn observe_valuation(&mut self, values: &[i32]) {
+        let s = self.table.encode(values);
+        self.observe(s);
+    }
+
     /// The decision row of the current state.
     #[inline(always)]
     fn row(&self) -> &'a [u8; ROW_LEN] {

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::bytes::{u16_at, u32_at, u8_at};
 use crate::crc32::crc32;
+use crate::encoder::Encoder;
 use crate::header::{flags, Header};
 use crate::{ActionSet, TableError, MAX_ACTIONS};
 
@@ -44,7 +45,7 @@ pub(crate) static UNREACHABLE_ROW: [u8; ROW_LEN] = {
     row
 };
 
-/// The postcard-encoded body of a table, version 2.
+/// The postcard-encoded body of a table, version 3.
 ///
 /// Dimensions: `S = num_states` abstract states, `C = num_classes` letter
 /// classes, `Q = dfa_states`, `K = num_actions`, `M` = number of masks in the
@@ -106,6 +107,10 @@ pub struct Body<'a> {
     pub rows: &'a [u8],
     /// The action names, `K` of them.
     pub action_names: heapless::Vec<&'a str, MAX_ACTIONS>,
+    /// The state encoder (format 3): the model's variables and the map from
+    /// their valuations to rows (`0..S`), see [`crate::encoder`].
+    #[serde(borrow)]
+    pub encoder: Encoder<'a>,
     /// Optional quantitative section (flag [`flags::QUANT`]).
     pub quant: Option<Quant<'a>>,
     /// Optional agent section (flag [`flags::AGENT`]).
@@ -432,6 +437,8 @@ impl<'a> Table<'a> {
             }
         }
 
+        b.encoder.validate(self.s)?;
+
         if let Some(quant) = &b.quant {
             let n = sq.checked_mul(k).ok_or(TableError::BadDimensions)?;
             expect(quant.values, n, 2)?;
@@ -489,6 +496,34 @@ impl<'a> Table<'a> {
     pub(crate) fn row_mask(&self, r: usize) -> u32 {
         self.row_mask_id(r)
             .map_or(0, |id| u32_at(self.body.masks, id))
+    }
+
+    /// The state encoder: the model's variables and their map to rows.
+    pub fn encoder(&self) -> &Encoder<'a> {
+        &self.body.encoder
+    }
+
+    /// The row (abstract state, `< S`) of a valuation of the model's
+    /// variables (one value per variable of [`Table::encoder`], in order),
+    /// or `None` when it has the wrong length, a value out of its range, or
+    /// is not a reachable state of the model. Constant time: the same
+    /// instructions for every valuation (see [`crate::encoder`]).
+    ///
+    /// ```
+    /// # let bytes = shield_core::example_table();
+    /// let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    /// assert_eq!(table.row_of(&[1]), Some(1));
+    /// assert_eq!(table.row_of(&[2]), None);
+    /// ```
+    pub fn row_of(&self, values: &[i32]) -> Option<u32> {
+        let r = self.encode(values);
+        (r < self.s).then_some(r)
+    }
+
+    /// [`Table::row_of`] with `S` for no row: what the step path observes.
+    #[inline(always)]
+    pub(crate) fn encode(&self, values: &[i32]) -> u32 {
+        self.body.encoder.row(values, self.s)
     }
 
     /// Number of abstract states `S`.

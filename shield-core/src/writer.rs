@@ -9,6 +9,7 @@ use std::string::String;
 use std::vec;
 use std::vec::Vec;
 
+use crate::encoder::{Encoder, EncoderMap};
 use crate::header::{flags, Header, FORMAT_VERSION, HEADER_LEN};
 use crate::table::{AgentInfo, Body, Quant};
 use crate::{TableError, MAX_ACTIONS};
@@ -46,6 +47,110 @@ pub struct OwnedBody {
     pub agent: Option<(u32, u32, String)>,
     /// CAN binding section.
     pub binding: Option<Vec<u8>>,
+    /// The state encoder; `None`: one variable `state` over `0..S` whose
+    /// value is the row ([`EncoderMap::Identity`]).
+    pub encoder: Option<OwnedEncoder>,
+}
+
+/// An owned state encoder ([`Encoder`]), ready to be encoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OwnedEncoder {
+    /// Variable names and ranges `(name, lo, hi)`, most significant digit first.
+    pub variables: Vec<(String, i32, i32)>,
+    /// The map from valuations to rows.
+    pub map: OwnedEncoderMap,
+}
+
+/// The map of an [`OwnedEncoder`]; rows are `u32`, [`NO_ROW`] for none.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OwnedEncoderMap {
+    /// The mixed-radix index is the row.
+    Identity,
+    /// One row per valuation of the mixed-radix space.
+    Dense(Vec<u32>),
+    /// A decision diagram: the root and `(level, lo, hi)` per node
+    /// (terminals: level `L`, `lo` the row, `hi` 0).
+    Diagram {
+        /// The start node.
+        root: u32,
+        /// The nodes.
+        nodes: Vec<[u32; 3]>,
+    },
+}
+
+/// "No row" in an [`OwnedEncoderMap`] (written as all ones of the entry width).
+pub const NO_ROW: u32 = u32::MAX;
+
+impl OwnedEncoder {
+    /// The default encoder of a table of `rows` rows: variable `state`, identity.
+    pub fn identity(rows: u32) -> Self {
+        OwnedEncoder {
+            variables: vec![("state".into(), 0, rows.saturating_sub(1) as i32)],
+            map: OwnedEncoderMap::Identity,
+        }
+    }
+
+    /// The entry width (2 or 4 bytes) the map is written with: 2 when
+    /// every row, node index and level fits below `0xffff`.
+    pub fn width(&self) -> u8 {
+        let fits = |x: u32| x < 0xffff || x == NO_ROW;
+        let ok = match &self.map {
+            OwnedEncoderMap::Identity => true,
+            OwnedEncoderMap::Dense(e) => e.iter().all(|&r| fits(r)),
+            OwnedEncoderMap::Diagram { nodes, .. } => {
+                nodes.len() < 0xffff && nodes.iter().flatten().all(|&x| fits(x))
+            }
+        };
+        if ok {
+            2
+        } else {
+            4
+        }
+    }
+
+    /// Bytes of the encoded map array (entries or nodes), as written.
+    pub fn map_bytes(&self) -> usize {
+        let w = self.width() as usize;
+        match &self.map {
+            OwnedEncoderMap::Identity => 0,
+            OwnedEncoderMap::Dense(e) => e.len() * w,
+            OwnedEncoderMap::Diagram { nodes, .. } => nodes.len() * 3 * w,
+        }
+    }
+
+    /// The names and ranges arrays and the map array, in their final encoding.
+    fn arrays(&self) -> (String, Vec<u8>, Vec<u8>, u8) {
+        let mut names = String::new();
+        let mut ranges = Vec::new();
+        for (n, lo, hi) in &self.variables {
+            names.push_str(n);
+            names.push('\n');
+            ranges.extend_from_slice(&lo.to_le_bytes());
+            ranges.extend_from_slice(&hi.to_le_bytes());
+        }
+        let w = self.width();
+        let put = |out: &mut Vec<u8>, x: u32| {
+            let x = if x == NO_ROW {
+                crate::encoder::no_row(w)
+            } else {
+                x
+            };
+            if w == 2 {
+                out.extend_from_slice(&(x as u16).to_le_bytes());
+            } else {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+        };
+        let mut map = Vec::new();
+        match &self.map {
+            OwnedEncoderMap::Identity => {}
+            OwnedEncoderMap::Dense(e) => e.iter().for_each(|&r| put(&mut map, r)),
+            OwnedEncoderMap::Diagram { nodes, .. } => {
+                nodes.iter().flatten().for_each(|&x| put(&mut map, x))
+            }
+        }
+        (names, ranges, map, w)
+    }
 }
 
 /// What the header carries besides the body.
@@ -110,7 +215,28 @@ impl OwnedBody {
                 .push(n.as_str())
                 .map_err(|_| TableError::BadDimensions)?;
         }
+        let encoder = self
+            .encoder
+            .clone()
+            .unwrap_or_else(|| OwnedEncoder::identity(self.num_states));
+        let (enc_names, enc_ranges, enc_map, enc_width) = encoder.arrays();
         let body = Body {
+            encoder: Encoder {
+                names: &enc_names,
+                ranges: &enc_ranges,
+                map: match &encoder.map {
+                    OwnedEncoderMap::Identity => EncoderMap::Identity,
+                    OwnedEncoderMap::Dense(_) => EncoderMap::Dense {
+                        width: enc_width,
+                        entries: &enc_map,
+                    },
+                    OwnedEncoderMap::Diagram { root, .. } => EncoderMap::Diagram {
+                        width: enc_width,
+                        root: *root,
+                        nodes: &enc_map,
+                    },
+                },
+            },
             num_states: self.num_states,
             num_classes: self.num_classes,
             dfa_states: self.dfa_states,

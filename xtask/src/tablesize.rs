@@ -15,7 +15,7 @@ const PAGE: &str = "docs/benchmarks/table-size.md";
 
 /// One compiled case: a name and the `shieldc compile` arguments (relative
 /// to the repository root) before `-o`.
-const CASES: [(&str, &[&str]); 9] = [
+const CASES: [(&str, &[&str]); 11] = [
     (
         "seed four-state, `G !bad`",
         &["examples/seed/four_state.toml"],
@@ -30,9 +30,10 @@ const CASES: [(&str, &[&str]); 9] = [
     ),
     ("drone geofence (ε-shield)", &["examples/drone/shield.toml"]),
     (
-        "acc with CAN binding (row classes, the default)",
-        &["examples/acc/shield.toml"],
+        "drone geofence, `--quotient off`",
+        &["examples/drone/shield.toml", "--quotient", "off"],
     ),
+    ("acc with CAN binding", &["examples/acc/shield.toml"]),
     (
         "acc with CAN binding, `--quotient off`",
         &["examples/acc/shield.toml", "--quotient", "off"],
@@ -49,6 +50,19 @@ const CASES: [(&str, &[&str]); 9] = [
         ],
     ),
     (
+        "grid N=100, `--quotient off`",
+        &[
+            "--model",
+            "host-compiler/benches/models/grid.prism",
+            "--const",
+            "N=100",
+            "--formula",
+            "G !\"bad\"",
+            "--quotient",
+            "off",
+        ],
+    ),
+    (
         "grid N=1000, `G !\"bad\"`",
         &[
             "--model",
@@ -60,7 +74,7 @@ const CASES: [(&str, &[&str]); 9] = [
         ],
     ),
     (
-        "grid N=1000, `--quotient-map` (row classes)",
+        "grid N=1000, `--quotient off`",
         &[
             "--model",
             "host-compiler/benches/models/grid.prism",
@@ -68,14 +82,11 @@ const CASES: [(&str, &[&str]); 9] = [
             "N=1000",
             "--formula",
             "G !\"bad\"",
-            "--quotient-map",
-            MAP_PLACEHOLDER,
+            "--quotient",
+            "off",
         ],
     ),
 ];
-
-/// Stands for a file in the work directory (the state-to-class map).
-const MAP_PLACEHOLDER: &str = "@map";
 
 /// Builds a release `shieldc`, compiles every case and writes the page.
 pub fn run_cli() -> Result<(), String> {
@@ -90,13 +101,7 @@ pub fn run_cli() -> Result<(), String> {
         let out = work.join(format!("case{i}.bin"));
         let output = Command::new(&shieldc)
             .arg("compile")
-            .args(args.iter().map(|a| {
-                if *a == MAP_PLACEHOLDER {
-                    work.join(format!("case{i}-map.json")).into_os_string()
-                } else {
-                    a.into()
-                }
-            }))
+            .args(args.iter())
             .arg("-o")
             .arg(&out)
             .arg("--json")
@@ -127,9 +132,16 @@ pub fn run_cli() -> Result<(), String> {
         .ok();
         let binding = b.binding.map_or(0, <[u8]>::len);
         let quant = b.quant.as_ref().map_or(0, |x| x.values.len());
+        let enc = table.encoder();
+        let form = match enc.map {
+            shield_core::EncoderMap::Identity => "identity",
+            shield_core::EncoderMap::Dense { .. } => "dense",
+            shield_core::EncoderMap::Diagram { .. } => "diagram",
+        };
+        let encoder = enc.map_bytes() + enc.ranges.len() + enc.names.len();
         writeln!(
             parts,
-            "| {name} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {name} | {} | {} | {} | {} | {} | {} | {encoder} ({form}) | {} |",
             b.step.len(),
             b.rows.len(),
             b.product_mask.len(),
@@ -144,7 +156,8 @@ pub fn run_cli() -> Result<(), String> {
                 - b.state_class.len()
                 - b.dfa_bad.len()
                 - quant
-                - binding,
+                - binding
+                - encoder,
         )
         .ok();
     }
@@ -152,23 +165,26 @@ pub fn run_cli() -> Result<(), String> {
         "# Table size\n\n\
          Exact sizes of the tables `shieldc compile` writes (format version {}), \
          from `cargo xtask bench table-size` (also part of a plain `cargo xtask bench`). \
-         `S` model (abstract) states, `Q` DFA states, `M` masks in the dictionary; \
+         `S` table rows (model states, or their row classes: the default),  `Q` DFA states, `M` masks in the dictionary; \
          \"per product state\" divides by the reachable product states, \"per cell\" by `S × Q`.\n\n\
          | table | S | Q | reachable product states | M | bytes | bytes / product state | bytes / cell |\n\
          |---|---:|---:|---:|---:|---:|---:|---:|\n{rows}\n\
          Where the bytes go: `step` (the precomputed step, `4 (S+1)(Q+1)`), `rows` \
          (decision rows, `72 (M+3)`), `product_mask` (`2 S Q`, kept for tools and the \
          quantitative section), the DFA (`delta`, `state_class`, `dfa_bad`), the \
-         quantitative values, the CAN binding, and the rest (header, masks, orders, names, \
+         quantitative values, the CAN binding, the state encoder (its map, the \
+         variables' ranges and names; `identity`, `dense` or `diagram`, whichever is \
+         smallest, `docs/table-format.md`), and the rest (header, masks, orders, names, \
          postcard lengths).\n\n\
-         | table | step | rows | product_mask | DFA | quant | binding | rest |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|\n{parts}\n\
+         | table | step | rows | product_mask | DFA | quant | binding | encoder | rest |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|\n{parts}\n\
          The step array dominates large tables: it is the price of the 40-instruction \
          step (`docs/table-format.md`, \"Why this layout\"). Row classes of model \
-         states (`docs/shieldc.md`, \"Quotient\") shrink every state-sized array: with a \
-         CAN binding they are used by default (the binding's state map points at the \
-         classes, so the firmware needs no change); without one, `--quotient-map` uses \
-         them and writes the state-to-class map the system must then apply.\n",
+         states (`docs/shieldc.md`, \"Quotient\") shrink every state-sized array; \
+         they are the default whenever there are fewer classes than model states, \
+         since the table's own encoder leads from the system's variables to the \
+         classes (`Shield::observe_valuation`). `--quotient off` keeps the table \
+         by model states.\n",
         shield_core::header::FORMAT_VERSION
     );
     let path = root.join(PAGE);

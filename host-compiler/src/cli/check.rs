@@ -4,11 +4,13 @@
 //! allowed and, with `--maximal`, maximal permissiveness), 1 when it does
 //! not, 2 for bad input.
 //!
-//! A quotient table (rows are classes of model states) is checked through
-//! the map the system uses to find its row: `--quotient-map FILE` (written
-//! by `compile --quotient-map`) or `--binding FILE` (the CAN binding the
-//! table carries: each model state's valuation goes through the table's own
-//! state map, as on the gateway).
+//! Every table is checked through the map the system uses to find its row:
+//! by default the table's own state encoder (each model state's valuation
+//! goes through `Table::row_of`, the target's code, so a quotient table is
+//! certified together with its class indexing); `--quotient-map FILE`
+//! (written by `compile --quotient-map`) or `--binding FILE` (the CAN
+//! binding the table carries: each model state's valuation goes through
+//! the binding's state map, as on the gateway) instead.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -115,8 +117,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     })
 }
 
-/// The table row of every model state, when it is not the model state
-/// itself (see the module docs).
+/// The table row of every model state (see the module docs).
 fn table_state_map(args: &Args, table: &Table<'_>, mdp: &Mdp) -> miette::Result<Option<Vec<u32>>> {
     if let Some(path) = &args.quotient_map {
         let text = std::fs::read_to_string(path)
@@ -147,18 +148,9 @@ fn table_state_map(args: &Args, table: &Table<'_>, mdp: &Mdp) -> miette::Result<
         let binding = host_compiler::binding::load(path)?;
         return Ok(Some(table_states_of_model(&binding, &spec, valuations)?));
     }
-    if table.num_states() != mdp.num_states {
-        let help = if table.body().binding.is_some() {
-            "it carries a CAN binding: pass the binding file with --binding FILE"
-        } else {
-            "if it was compiled with --quotient-map FILE, pass that map with --quotient-map FILE"
-        };
-        return Err(miette::miette!(
-            help = help,
-            "the table has {} rows but the model {} states: it is indexed by quotient classes",
-            table.num_states(),
-            mdp.num_states
-        ));
-    }
-    Ok(None)
+    // Every table carries its encoder: each model state's valuation goes
+    // through it (the target's own `Table::row_of`) to its row.
+    let rows = host_compiler::encoder::rows_of_model(table, mdp)
+        .map_err(|e| miette!("cannot evaluate the table's state encoder on the model: {e}"))?;
+    Ok(Some(rows))
 }

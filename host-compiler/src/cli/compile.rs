@@ -108,8 +108,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub quotient_map: Option<PathBuf>,
     /// When to index the table by quotient classes of model states:
-    /// `auto` (default) with a CAN binding when it makes the table smaller,
-    /// or with `--quotient-map`; `off` never.
+    /// `auto` (default) whenever there are fewer classes than model states
+    /// (the table's encoder maps the variables to the classes); `off` never.
     #[arg(long, value_enum, value_name = "MODE")]
     pub quotient: Option<QuotientMode>,
     /// Also compute the bisimulation quotient of the product and report its
@@ -211,10 +211,10 @@ fn quotient_reason(
 ) -> &'static str {
     match mode {
         QuotientMode::Off => "quotient = off",
-        _ if map.is_some() => "--quotient-map: the system reports classes",
+        _ if map.is_some() => "--quotient-map: the map is written too",
         _ if rows.blocks >= mdp.num_states => "no two model states are alike",
-        _ if binding.is_some() => "the binding's state map points at the classes",
-        _ => "the system reports model states; --quotient-map FILE or a binding would use it",
+        _ if binding.is_some() => "the encoder and the binding's state map lead to the classes",
+        _ => "the table's encoder leads from the variables to the classes",
     }
 }
 
@@ -504,6 +504,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     )
     .map_err(Report::new)?;
     let fail_safe = FailSafeReport::of(&emitted.fail_safe, &emit_opts);
+    let emitted_encoder = emitted.encoder;
     let (bytes, rows, use_quotient) = (emitted.bytes, emitted.rows, emitted.use_quotient);
     let quotient_report = QuotientReport {
         blocks: rows.blocks,
@@ -548,6 +549,10 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         v["bisimulation_blocks"] = bis.as_ref().map(|b| b.blocks).into();
         v["fail_safe"] = fail_safe.name.clone().into();
         v["fail_safe_reason"] = fail_safe.why.into();
+        v["encoder_form"] = emitted_encoder.form().into();
+        v["encoder_bytes"] = emitted_encoder.encoder.map_bytes().into();
+        v["encoder_dense_bytes"] = emitted_encoder.dense_bytes.into();
+        v["encoder_diagram_bytes"] = emitted_encoder.diagram_bytes.into();
         println!("{v}");
     } else {
         print_summary(
@@ -563,6 +568,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             "fail-safe action         {} ({})",
             fail_safe.name, fail_safe.why
         );
+        print_encoder(&emitted_encoder);
         if written {
             println!("wrote {}", output.display());
         }
@@ -586,6 +592,27 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn print_encoder(e: &host_compiler::encoder::EncoderChoice) {
+    let size = |b: Option<usize>| b.map_or("not computed".to_string(), |b| format!("{b} B"));
+    let vars: Vec<String> = e
+        .encoder
+        .variables
+        .iter()
+        .map(|(n, lo, hi)| format!("{n} [{lo}..{hi}]"))
+        .collect();
+    println!(
+        "encoder                  {} ({} B; dense {}, diagram {}) over {}",
+        e.form(),
+        e.encoder.map_bytes(),
+        size(e.dense_bytes),
+        size(e.diagram_bytes),
+        vars.join(", ")
+    );
+    if let Some(note) = &e.note {
+        println!("                         {note}");
+    }
 }
 
 fn print_summary(

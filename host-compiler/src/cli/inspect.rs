@@ -67,8 +67,25 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             })
             .into()
     };
+    let enc = table.encoder();
+    let form = match enc.map {
+        shield_core::EncoderMap::Identity => "identity",
+        shield_core::EncoderMap::Dense { .. } => "dense",
+        shield_core::EncoderMap::Diagram { .. } => "diagram",
+    };
+    let variables: Vec<serde_json::Value> = enc
+        .variables()
+        .map(|(n, lo, hi)| serde_json::json!({"name": n, "lo": lo, "hi": hi}))
+        .collect();
     let h = table.header();
     let v = serde_json::json!({
+        "rows": s_n,
+        "encoder": {
+            "form": form,
+            "bytes": enc.map_bytes(),
+            "variables": variables,
+            "valuations": enc.valuations(),
+        },
         "format_version": h.version,
         "fingerprint": format!("{:016x}", h.fingerprint),
         "compiler_version": format!("{}.{}.{}", h.compiler_version.0, h.compiler_version.1, h.compiler_version.2),
@@ -93,7 +110,18 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     } else {
         println!("format version   {}", h.version);
         println!("fingerprint      {:016x}", h.fingerprint);
-        println!("model states     {s_n}");
+        println!("rows             {s_n} (model states or their classes)");
+        let vars: Vec<String> = enc
+            .variables()
+            .map(|(n, lo, hi)| format!("{n} [{lo}..{hi}]"))
+            .collect();
+        println!("variables        {}", vars.join(", "));
+        println!(
+            "encoder          {form}, {} B ({} valuations -> {s_n} rows)",
+            enc.map_bytes(),
+            enc.valuations()
+                .map_or("> 2^64".to_string(), |v| v.to_string())
+        );
         println!("DFA states       {q_n}");
         println!("product states   {product} (reachable at compile time)");
         println!("winning states   {winning}");

@@ -75,6 +75,11 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
                     ..Default::default()
                 };
                 let mdp = model::load(m, &options)?;
+                // The table's rows may be classes of model states: its own
+                // encoder says which row each model state has.
+                let rows = host_compiler::encoder::rows_of_model(&original, &mdp)
+                    .map_err(|e| miette!("cannot evaluate the table's state encoder: {e}"))?;
+                target.abstract_of = Some(rows);
                 target.valuations = mdp.valuations;
             }
             let section = binding::compile_binding(path, &target)?;

@@ -200,6 +200,7 @@ fn body(
         quant: None,
         agent: None,
         binding: None,
+        encoder: None,
     })
 }
 

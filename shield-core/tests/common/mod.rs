@@ -77,6 +77,7 @@ pub fn arb_body() -> impl Strategy<Value = OwnedBody> {
                     }),
                     agent: None,
                     binding: None,
+                    encoder: None,
                 }
             },
         )
