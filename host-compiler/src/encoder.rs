@@ -22,7 +22,7 @@ use rustc_hash::FxHashMap;
 use shield_core::encoder::digit_bits;
 use shield_core::writer::{OwnedEncoder, OwnedEncoderMap, NO_ROW};
 
-use crate::model::Mdp;
+use crate::model::{Mdp, Valuations};
 
 /// The largest dense map [`build`] computes, in entries.
 pub const MAX_DENSE_ENTRIES: u64 = 1 << 24;
@@ -44,6 +44,27 @@ pub struct EncoderChoice {
 }
 
 impl EncoderChoice {
+    /// One line for reports: the form, its size, the sizes of both forms
+    /// and the variables, e.g. `diagram (294 B; dense 800 B, diagram 294 B)
+    /// over x [0..19], y [0..19]`.
+    pub fn describe(&self) -> String {
+        let size = |b: Option<usize>| b.map_or("not computed".to_string(), |b| format!("{b} B"));
+        let vars: Vec<String> = self
+            .encoder
+            .variables
+            .iter()
+            .map(|(n, lo, hi)| format!("{n} [{lo}..{hi}]"))
+            .collect();
+        format!(
+            "{} ({} B; dense {}, diagram {}) over {}",
+            self.form(),
+            self.encoder.map_bytes(),
+            size(self.dense_bytes),
+            size(self.diagram_bytes),
+            vars.join(", ")
+        )
+    }
+
     /// The name of the chosen form.
     pub fn form(&self) -> &'static str {
         match self.encoder.map {
@@ -57,7 +78,13 @@ impl EncoderChoice {
 /// The encoder of a table whose row for model state `s` is `row[s]`
 /// (`row.len() == mdp.num_states`).
 pub fn build(mdp: &Mdp, row: &[u32]) -> EncoderChoice {
-    match model_variables(mdp, row) {
+    build_over(mdp.valuations.as_ref(), row)
+}
+
+/// The encoder of a table over `row.len()` states (of an MDP or a game)
+/// with these valuations, whose row for state `s` is `row[s]`.
+pub fn build_over(valuations: Option<&Valuations>, row: &[u32]) -> EncoderChoice {
+    match model_variables(valuations, row) {
         Ok((vars, values)) => build_from(vars, values, row, None),
         Err(note) => build_state_index(row, note),
     }
@@ -171,14 +198,17 @@ fn is_identity(row: &[u32]) -> bool {
 /// The model's variables with the ranges their values span, and the
 /// values; `Err` with the reason when the state index must be used.
 #[allow(clippy::type_complexity)]
-fn model_variables(mdp: &Mdp, row: &[u32]) -> Result<(Vec<(String, i32, i32)>, Vec<i32>), String> {
-    let Some(val) = &mdp.valuations else {
+fn model_variables(
+    valuations: Option<&Valuations>,
+    row: &[u32],
+) -> Result<(Vec<(String, i32, i32)>, Vec<i32>), String> {
+    let Some(val) = valuations else {
         return Err(
             "the model has no variable valuations: the one variable is the state index".into(),
         );
     };
     let v = val.names.len();
-    let n = mdp.num_states as usize;
+    let n = row.len();
     if v == 0 || val.values.len() != v * n || n == 0 {
         return Err(
             "the model's valuations are empty or ragged: the one variable is the state index"
@@ -214,17 +244,16 @@ fn model_variables(mdp: &Mdp, row: &[u32]) -> Result<(Vec<(String, i32, i32)>, V
     // Two states with one valuation but different rows cannot be told
     // apart from their variables.
     let mut seen: FxHashMap<&[i32], u32> = FxHashMap::default();
-    for s in 0..n {
-        let key = &val.values[s * v..(s + 1) * v];
+    for (key, &r_s) in val.values.chunks_exact(v).zip(row) {
         if let Some(&r) = seen.get(key) {
-            if r != row[s] {
+            if r != r_s {
                 return Err(format!(
                     "two model states share the valuation {key:?} but not their table row: \
                      the one variable is the state index"
                 ));
             }
         }
-        seen.insert(key, row[s]);
+        seen.insert(key, r_s);
     }
     Ok((vars, val.values.clone()))
 }
@@ -286,16 +315,22 @@ impl Diagram {
 /// over the one variable `state` that the model does not have reads the
 /// state index), flattened: `V` values per model state.
 pub fn valuations_for(encoder: &shield_core::Encoder<'_>, mdp: &Mdp) -> Result<Vec<i32>, String> {
+    valuations_over(encoder, mdp.valuations.as_ref(), mdp.num_states as usize)
+}
+
+/// [`valuations_for`] over `n` states (of an MDP or a game) with these
+/// valuations.
+pub fn valuations_over(
+    encoder: &shield_core::Encoder<'_>,
+    valuations: Option<&Valuations>,
+    n: usize,
+) -> Result<Vec<i32>, String> {
     let names: Vec<&str> = encoder.variables().map(|(n, _, _)| n).collect();
-    let n = mdp.num_states as usize;
-    let model_names: &[String] = mdp
-        .valuations
-        .as_ref()
-        .map_or(&[][..], |v| v.names.as_slice());
+    let model_names: &[String] = valuations.map_or(&[][..], |v| v.names.as_slice());
     if names == ["state"] && !model_names.iter().any(|m| m == "state") {
         return Ok((0..n as i32).collect());
     }
-    let val = mdp.valuations.as_ref().ok_or_else(|| {
+    let val = valuations.ok_or_else(|| {
         format!(
             "the table's encoder reads the variables {} but the model has no valuations",
             names.join(", ")
@@ -324,9 +359,19 @@ pub fn valuations_for(encoder: &shield_core::Encoder<'_>, mdp: &Mdp) -> Result<V
 /// code) gives every model state's valuation; `u32::MAX` where it gives
 /// none. What `shieldc check` certifies the table through.
 pub fn rows_of_model(table: &shield_core::Table<'_>, mdp: &Mdp) -> Result<Vec<u32>, String> {
-    let values = valuations_for(table.encoder(), mdp)?;
+    rows_of_states(table, mdp.valuations.as_ref(), mdp.num_states as usize)
+}
+
+/// [`rows_of_model`] over `n` states (of an MDP or a game) with these
+/// valuations.
+pub fn rows_of_states(
+    table: &shield_core::Table<'_>,
+    valuations: Option<&Valuations>,
+    n: usize,
+) -> Result<Vec<u32>, String> {
+    let values = valuations_over(table.encoder(), valuations, n)?;
     let v = table.encoder().num_variables();
-    Ok((0..mdp.num_states as usize)
+    Ok((0..n)
         .map(|s| {
             table
                 .row_of(&values[s * v..(s + 1) * v])

@@ -265,3 +265,40 @@ fn quotient_off_and_quotient_map_exclude_each_other() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
 }
+
+#[test]
+fn the_million_state_grid_compiles_to_a_certified_table_of_at_most_64_kib() {
+    // Issue 16: the 10^6-state grid (N = 1000) with its encoder included
+    // fits 64 KiB (the diagram over the coordinates' bits stays small for
+    // the grid's periodic labels), and `shieldc check` certifies it through
+    // that encoder.
+    let grid = repo("host-compiler/benches/models/grid.prism");
+    let table = tmp("grid-1000.bin");
+    let args = |cmd: &'static str| {
+        vec![
+            cmd.to_string(),
+            "--model".into(),
+            grid.clone(),
+            "--const".into(),
+            "N=1000".into(),
+            "--formula".into(),
+            "G !\"bad\"".into(),
+        ]
+    };
+    let mut compile = args("compile");
+    compile.extend(["-o".into(), table.to_str().unwrap().into(), "--json".into()]);
+    let compile: Vec<&str> = compile.iter().map(String::as_str).collect();
+    let summary = json(&shieldc(&compile));
+    let bytes = std::fs::read(&table).unwrap();
+    assert!(bytes.len() <= 64 * 1024, "{} bytes: {summary}", bytes.len());
+    assert_eq!(summary["quotient_used"], true, "{summary}");
+    assert_eq!(summary["model_states"], 1_000_000, "{summary}");
+    let t = shield_core::Table::from_bytes(&bytes).unwrap();
+    assert_eq!(t.encoder().valuations(), Some(1_000_000));
+    let mut check = args("check");
+    check.insert(1, table.to_str().unwrap().into());
+    let check: Vec<&str> = check.iter().map(String::as_str).collect();
+    let o = shieldc(&check);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("OK"), "{}", text(&o));
+}

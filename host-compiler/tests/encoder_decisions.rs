@@ -144,10 +144,17 @@ fn random_models_decide_alike_through_the_encoder() {
     );
 }
 
+/// An example: model file, formula file, constants.
+type Example = (
+    &'static str,
+    &'static str,
+    &'static [(&'static str, &'static str)],
+);
+
 #[test]
 fn examples_decide_alike_through_the_encoder() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
-    let cases: [(&str, &str, &[(&str, &str)]); 4] = [
+    let cases: [Example; 4] = [
         (
             "examples/seed/four_state.json",
             "examples/seed/four_state.ltl",

@@ -19,14 +19,23 @@ fn emitted(config: &PlatoonConfig) -> (Vec<platoon::CarShield>, Vec<Vec<u8>>) {
     (shields, bytes)
 }
 
+/// The table row of the local view `(v, v_front, d)`, through the table's
+/// own encoder (what a car's controller observes).
+fn row(table: &Table<'_>, v: i32, v_front: i32, d: i32) -> u32 {
+    table
+        .row_of(&[v, v_front, d])
+        .expect("every local view has a row")
+}
+
 /// What car `table` guarantees, read back from its table: per speed level,
-/// the union of its non-empty masks.
+/// the union of its non-empty masks over the local states of that level.
 fn guarantee_from_table(config: &PlatoonConfig, table: &Table<'_>) -> Vec<u32> {
     let mut g = vec![0u32; config.levels()];
-    for s in 0..table.num_states() {
+    for s in 0..config.local_states() {
+        let (v, vf, d) = config.local_state(s);
+        let r = row(table, v, vf, d);
         for q in 0..table.dfa_states() {
-            let (v, _, _) = config.local_state(s);
-            g[(v / 2) as usize] |= table.allowed_in(s, q).bits();
+            g[(v / 2) as usize] |= table.allowed_in(r, q).bits();
         }
     }
     g
@@ -61,7 +70,8 @@ fn per_car_tables_are_certified_and_the_chain_is_sound() {
                 .unwrap();
             assert!(report.region_cells > 1000, "car {i}: {report:?}");
             // The platoon's start is inside every car's region.
-            let cell = config.local_index(config.v0, config.v0, config.d0);
+            let cell = row(t, config.v0, config.v0, config.d0);
+            assert!(t.num_states() < 100, "car {i}: {} rows", t.num_states());
             let q = t.dfa_step(0, cell).unwrap();
             assert!(!t.allowed_in(cell, q).is_empty(), "car {i} cannot start");
         }
@@ -206,6 +216,7 @@ fn the_composition_is_safe_exhaustively_for_a_small_platoon() {
         v_max: 4,
         v0: 2,
         d0: 50,
+        ..PlatoonConfig::default()
     };
     let (_, bytes) = emitted(&config);
     let tables: Vec<Table<'_>> = bytes
@@ -242,7 +253,7 @@ fn the_composition_is_safe_exhaustively_for_a_small_platoon() {
     while let Some((lv, d)) = stack.pop() {
         visited += 1;
         let mask = |i: usize| {
-            let s = config.local_index(2 * lv[i] as i32, 2 * lv[i + 1] as i32, d[i]);
+            let s = row(&tables[i], 2 * lv[i] as i32, 2 * lv[i + 1] as i32, d[i]);
             tables[i]
                 .allowed_in(s, tables[i].dfa_step(0, s).unwrap())
                 .bits()
@@ -276,4 +287,61 @@ fn the_composition_is_safe_exhaustively_for_a_small_platoon() {
     }
     println!("{visited} reachable global states checked");
     assert!(visited > 10_000, "{visited}");
+}
+
+#[test]
+fn class_tables_decide_like_local_state_tables_fit_16_kib_and_are_certified() {
+    use host_compiler::pipeline::QuotientMode;
+    let config = PlatoonConfig::default();
+    let (shields, bytes) = emitted(&config);
+    let (_, full_bytes) = emitted(&PlatoonConfig {
+        quotient: QuotientMode::Off,
+        ..config
+    });
+    let dfa = host_compiler::multi::spec::invariant_dfa(&[platoon::BAD_LABEL.into()]).unwrap();
+    for (i, (sh, (b, fb))) in shields
+        .iter()
+        .zip(bytes.iter().zip(&full_bytes))
+        .enumerate()
+    {
+        assert!(b.len() <= 16 * 1024, "car {i}: {} bytes", b.len());
+        let (t, full) = (
+            Table::from_bytes(b).unwrap(),
+            Table::from_bytes(fb).unwrap(),
+        );
+        assert_eq!(full.num_states(), config.local_states());
+        assert!(t.num_states() < full.num_states());
+        for s in 0..config.local_states() {
+            let (v, vf, d) = config.local_state(s);
+            let r = row(&t, v, vf, d);
+            assert_eq!(full.row_of(&[v, vf, d]), Some(s), "car {i}: identity rows");
+            for q in 0..t.dfa_states() {
+                assert_eq!(
+                    t.allowed_in(r, q).bits(),
+                    full.allowed_in(s, q).bits(),
+                    "car {i}: local state {s} (row {r}) q{q}"
+                );
+            }
+        }
+        // Out of the local view's ranges: no row.
+        assert_eq!(t.row_of(&[config.v_max + 2, 0, 10]), None);
+        assert_eq!(t.row_of(&[0, 0, -1]), None);
+        let c = Coalition::new(&sh.game, vec![0]).unwrap();
+        check_decentralised(&sh.game, &dfa, &c, &[&t])
+            .unwrap()
+            .unwrap();
+        // The certificate reads the class table through its encoder: a table
+        // that allows every action in every winning row is refused.
+        let mut loose = sh.body.clone();
+        for m in loose.masks.iter_mut().skip(2) {
+            *m = 0b111;
+        }
+        let loose = loose.to_bytes(Provenance::default()).unwrap();
+        let loose = Table::from_bytes(&loose).unwrap();
+        let verdict = check_decentralised(&sh.game, &dfa, &c, &[&loose]).unwrap();
+        assert!(
+            verdict.is_err(),
+            "car {i}: a table allowing everything passed"
+        );
+    }
 }

@@ -12,8 +12,8 @@ caught gives -10 and ends the episode.
 Observation: `[px, py, gx, gy, fx, fy]` (1-based cells). Action `i` is the
 move named `action_names[i]`; pass a table's `action_names` so that env
 actions are table actions. `PacmanLabel(model)` maps an observation to the
-model state index (the table's abstract state): the model's valuations
-`(px, py, gx, gy)`.
+values of the model's variables `(px, py, gx, gy)`, which the shield
+observes through its table's state encoder.
 """
 
 from __future__ import annotations
@@ -87,14 +87,12 @@ class MiniPacmanEnv(gym.Env):
 
 
 class PacmanLabel:
-    """Observation -> model state index, from the model's valuations
-    `(px, py, gx, gy)` (picklable, for vector envs)."""
+    """Observation -> the values of the model's variables in the order the
+    table's encoder reads them (the model's declaration order, a subset of
+    `(px, py, gx, gy)`); picklable, for vector envs."""
 
     def __init__(self, model):
-        names = model.variables
-        cols = [names.index(v) for v in ("px", "py", "gx", "gy")]
-        vals = model.valuations[:, cols]
-        self.index = {tuple(int(x) for x in row): i for i, row in enumerate(vals)}
+        self.order = [("px", "py", "gx", "gy").index(v) for v in model.variables]
 
-    def __call__(self, obs) -> int:
-        return self.index.get(tuple(int(x) for x in obs[:4]), -1)
+    def __call__(self, obs) -> list:
+        return [int(obs[i]) for i in self.order]

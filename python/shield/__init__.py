@@ -7,7 +7,7 @@ loads, and every decision comes from the same Rust step
 >>> import shield
 >>> table = shield.compile("examples/minipacman/minipacman.prism", "G !ghost")
 >>> s = shield.Shield(table)
->>> s.observe(0)
+>>> s.observe_valuation([1, 1, 5, 5])   # px, py, gx, gy (table.variables)
 >>> s.allowed()            # numpy bool mask over the table's actions
 >>> s.filter(3)            # (action, intervened, verdict)
 

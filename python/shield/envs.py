@@ -1,8 +1,9 @@
 """A Gymnasium environment that simulates a model (``shield.Model``).
 
 ``ModelEnv(model, action_names)`` samples the model's own transition
-probabilities: the observation is the model state index (the abstract
-state of a table compiled from the model without quotient), action ``i``
+probabilities: the observation is the model state index, and
+``env.valuation(state)`` its values of the model's variables (what a
+shield observes: ``PostShield(env, table, env.valuation)``), action ``i``
 is the model action called ``action_names[i]`` (pass a table's
 ``action_names`` so that env actions are table actions). An action that is
 not enabled in the current state leaves the state unchanged (no model
@@ -46,12 +47,24 @@ class ModelEnv(gym.Env):
         self._bad = np.zeros(n, dtype=bool)
         for label in bad_labels:
             self._bad |= model.label(label)
+        # The valuation of every state: the model's variables, or the one
+        # variable `state` (the index) when the model has none.
+        vals = model.valuations
+        self._valuations = vals if vals is not None and vals.shape[1] > 0 else None
         self._initial = list(model.initial)
         self.max_steps = max_steps
         self.observation_space = gym.spaces.Discrete(n)
         self.action_space = gym.spaces.Discrete(len(self.action_names))
         self.state = self._initial[0]
         self._steps = 0
+
+    def valuation(self, state) -> list:
+        """The values of the model's variables in model state ``state``
+        (``[state]`` for a model without variables)."""
+        state = int(np.asarray(state).item())
+        if self._valuations is None:
+            return [state]
+        return [int(x) for x in self._valuations[state]]
 
     def _choice(self, state: int, action: int):
         lo, hi = self._state_choices[state], self._state_choices[state + 1]

@@ -10,10 +10,16 @@
 
 Both wrap an environment with a ``Discrete(num_actions)`` action space
 whose action ``i`` is the table's action ``i`` (``table.action_names``).
-``label_fn(obs)`` maps an observation to the table's abstract state (the
-model state index); ``None`` means the observation *is* that index. To
-label from the environment's state instead, close over it (a module-level
-function or ``functools.partial`` keeps the wrapper picklable).
+``label_fn(obs)`` maps an observation to the values of the table's state
+variables (``table.variables``, in that order; a scalar for a table with
+one variable), which the shield observes through the table's own state
+encoder (``Shield.observe_valuation``), exactly as on the target; ``None``
+means the observation *is* that valuation. A model without variables (DRN,
+JSON) has the one variable ``state``, the model state index. For
+:class:`shield.envs.ModelEnv`, whose observation is the model state index,
+pass ``label_fn=env.valuation``. To label from the environment's state
+instead, close over it (a module-level function or ``functools.partial``
+keeps the wrapper picklable).
 
 The wrappers pickle (``Table`` pickles as its bytes), so they run in
 ``gymnasium.vector.AsyncVectorEnv`` workers and distributed env runners. A
@@ -29,10 +35,11 @@ import numpy as np
 from ._native import Shield, Table
 
 
-def _state_of(label_fn, obs) -> int:
-    if label_fn is None:
-        return int(np.asarray(obs).item())
-    return int(label_fn(obs))
+def valuation_of(label_fn, obs) -> list:
+    """The valuation ``label_fn`` gives for ``obs`` (``obs`` itself when
+    ``label_fn`` is None), as a flat list of ints."""
+    value = obs if label_fn is None else label_fn(obs)
+    return [int(x) for x in np.asarray(value).ravel()]
 
 
 class _ShieldWrapper(gym.Wrapper):
@@ -55,7 +62,7 @@ class _ShieldWrapper(gym.Wrapper):
         self.shield = Shield(table)
 
     def _observe(self, obs, info: dict) -> dict:
-        self.shield.observe(_state_of(self.label_fn, obs))
+        self.shield.observe_valuation(valuation_of(self.label_fn, obs))
         info = dict(info)
         info["action_mask"] = self.shield.allowed().astype(np.int8)
         info["shield_verdict"] = self.shield.verdict()

@@ -17,8 +17,11 @@
 
 Agent ``i``'s action ``j`` is its table's action ``j`` (decentralised) or
 its ``j``-th action name in the joint names (centralised). ``label_fn(obs)``
-maps the dict of observations to the game state index (the tables'
-abstract state); ``None`` uses the first agent's observation. A step where
+maps the dict of observations to the values of the tables' state variables
+(``Table.variables``: the game's variables, or the one variable ``state``,
+the game state index, for a JSON game), which every shield observes through
+its table's encoder; ``None`` uses the first agent's observation as that
+valuation. A step where
 an agent has left the game keeps the others shielded.
 """
 
@@ -72,16 +75,17 @@ class ParallelShield(BaseParallelWrapper):
         else:
             self.shields = {a: Shield(t) for a, t in self.tables.items()}
 
-    def _state(self, observations) -> int:
+    def _valuation(self, observations) -> list:
         if self.label_fn is not None:
-            return int(self.label_fn(observations))
-        first = next(iter(observations.values()))
-        return int(np.asarray(first).item())
+            value = self.label_fn(observations)
+        else:
+            value = next(iter(observations.values()))
+        return [int(x) for x in np.asarray(value).ravel()]
 
     def _observe(self, observations, infos):
-        s = self._state(observations)
+        values = self._valuation(observations)
         for sh in self.shields.values():
-            sh.observe(s)
+            sh.observe_valuation(values)
         infos = {a: dict(infos.get(a, {})) for a in observations}
         if self.centralised:
             joint = self.shields[None].allowed()

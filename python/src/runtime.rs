@@ -40,6 +40,19 @@ fn state_of(s: i64) -> u32 {
     u32::try_from(s).unwrap_or(u32::MAX)
 }
 
+/// Python integers as a valuation. A value outside `i32` is outside every
+/// variable's range, so the whole valuation has no row: it becomes the
+/// empty slice, which no encoder accepts (every encoder has at least one
+/// variable), and the shield is out of model exactly as for any other
+/// valuation without a row.
+pub(crate) fn valuation_of(values: &[i64]) -> Vec<i32> {
+    values
+        .iter()
+        .map(|&v| i32::try_from(v).ok())
+        .collect::<Option<Vec<i32>>>()
+        .unwrap_or_default()
+}
+
 /// A Python integer as a proposal: values that are not a `u32` are not
 /// actions, like any proposal `>= K` (refused, replaced).
 fn proposal_of(a: i64) -> u32 {
@@ -149,6 +162,17 @@ impl PyShield {
     fn observe(&mut self, state: i64) {
         let s = state_of(state);
         self.cell.with_dependent_mut(|_, sh| sh.observe(s));
+    }
+
+    /// The system entered the state with these values of the table's
+    /// variables (`Table.variables` order), e.g. `observe_valuation([x, y])`:
+    /// the table's own state encoder finds its row, as on the target. A
+    /// valuation out of range, not reachable when the table was compiled, or
+    /// of the wrong length makes the shield out of model until `reset()`.
+    fn observe_valuation(&mut self, values: Vec<i64>) {
+        let values = valuation_of(&values);
+        self.cell
+            .with_dependent_mut(|_, sh| sh.observe_valuation(&values));
     }
 
     /// The allowed actions now, a bool array of length `num_actions`

@@ -142,6 +142,26 @@ impl PyTable {
         Some((a.agent, a.num_agents, a.name.to_string()))
     }
 
+    /// The state variables the table's encoder reads, in order, as
+    /// `(name, lo, hi)` (one variable `state` over `0..S-1` for a model
+    /// without variables).
+    #[getter]
+    fn variables(&self) -> Vec<(String, i32, i32)> {
+        self.table()
+            .encoder()
+            .variables()
+            .map(|(n, lo, hi)| (n.to_string(), lo, hi))
+            .collect()
+    }
+
+    /// The table row of a valuation of `variables` (what
+    /// `Shield.observe_valuation` observes), or None when the valuation is
+    /// out of range, of the wrong length or not a reachable state.
+    fn row_of(&self, values: Vec<i64>) -> Option<u32> {
+        self.table()
+            .row_of(&crate::runtime::valuation_of(&values))
+    }
+
     /// Whether the table stores per-action safety values.
     #[getter]
     fn has_values(&self) -> bool {

@@ -41,7 +41,18 @@ def test_same_bytes_as_shieldc(name, toml, example_tables, tmp_path):
 def test_model_text_and_path_give_the_same_table():
     from_path = shield.compile(FOUR_STATE, "G !bad", fallback=["stay", "go"])
     from_text = shield.compile(FOUR_STATE.read_text(), "G !bad", fallback=["stay", "go"])
-    assert from_path.num_states == 4 and from_path.action_names == ["stay", "go"]
+    # Three row classes of the four states (the default), reached through the
+    # table's encoder over the one variable `state` (a JSON model has no
+    # variables).
+    assert from_path.num_states == 3 and from_path.action_names == ["stay", "go"]
+    assert from_path.variables == [("state", 0, 3)]
+    rows = [from_path.row_of([s]) for s in range(4)]
+    assert sorted(set(rows)) == [0, 1, 2], rows
+    assert from_path.row_of([4]) is None and from_path.row_of([-1]) is None
+    assert from_path.row_of([2**40]) is None and from_path.row_of([0, 0]) is None
+    by_states = shield.compile(FOUR_STATE, "G !bad", fallback=["stay", "go"], quotient="off")
+    assert by_states.num_states == 4
+    assert [by_states.row_of([s]) for s in range(4)] == [0, 1, 2, 3]
     # Same decisions; the bytes differ only where the source name is
     # fingerprinted (they fingerprint the same model bytes here).
     assert from_path.to_bytes() == from_text.to_bytes()
@@ -115,7 +126,9 @@ def test_unsafe_initial_state_warns_or_raises():
 def test_consts_are_passed(tmp_path):
     small = shield.compile(REPO / "examples/minipacman/minipacman.prism", "G !ghost")
     model = shield.load_model(REPO / "examples/minipacman/minipacman.prism")
-    assert small.num_states == model.num_states == 441
+    assert model.num_states == 441
+    assert small.num_states < 441  # row classes, the default
+    assert [v[0] for v in small.variables] == ["px", "py", "gx", "gy"]
     assert model.variables == ["px", "py", "gx", "gy"]
     assert model.valuations.shape == (441, 4)
     assert model.label("ghost").sum() == 21

@@ -54,7 +54,8 @@ def test_wrappers_pass_check_env(pacman):
     four = shield.compile(REPO / "examples/seed/four_state.json", "G !bad")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        check_env(PostShield(ModelEnv(model, four.action_names, ["bad"]), four), skip_render_check=True)
+        menv = ModelEnv(model, four.action_names, ["bad"])
+        check_env(PostShield(menv, four, menv.valuation), skip_render_check=True)
 
 
 def test_pre_shield_reports_the_mask(pacman):
@@ -62,14 +63,14 @@ def test_pre_shield_reports_the_mask(pacman):
     env = make_pacman(table, label)
     obs, info = env.reset(seed=0)
     ref = shield.Shield(table)
-    ref.observe(label(obs))
+    ref.observe_valuation(label(obs))
     assert info["action_mask"].tolist() == ref.allowed().tolist()
     assert env.action_masks().tolist() == ref.allowed().tolist()
     assert info["shield_verdict"] == "safe"
     for _ in range(50):
         allowed = np.flatnonzero(env.action_masks())
         obs, _, term, trunc, info = env.step(int(allowed[0]))
-        ref.observe(label(obs))
+        ref.observe_valuation(label(obs))
         assert info["action_mask"].tolist() == ref.allowed().tolist()
         assert info["shield_unsafe_action"] is False
         if term or trunc:
@@ -141,7 +142,9 @@ def test_vector_env_of_four_shielded_envs(pacman, vector):
 
 def _violations_in_random_steps(env, table, steps, seed, bad_labels_of_state):
     """Runs `steps` shielded random steps; returns (label hits, DFA bad
-    prefixes) seen by monitors that do not run shield-core."""
+    prefixes) seen by monitors that do not run shield-core. `table` is the
+    monitor's table, indexed by model states (`quotient="off"`): it reads
+    the env's observation, the model state index, without any encoder."""
     rng = np.random.default_rng(seed)
     monitor = PurePythonShield(table)
     obs, info = env.reset(seed=seed)
@@ -172,12 +175,17 @@ def test_100k_shielded_random_steps_never_violate(name, toml):
             table = shield.compile(**spec)
         except RuntimeWarning as w:
             pytest.skip(f"SKIP: {name}: the qualitative shield has no safe initial state ({w})")
+    by_states = shield.compile(**{**spec, "quotient": "off"})
+    assert by_states.num_states == shield.load_model(spec["model"], consts=spec.get("consts")).num_states
     model = shield.load_model(spec["model"], consts=spec.get("consts"))
     bad = np.zeros(model.num_states, dtype=bool)
     for label in BAD_LABELS[name]:
         bad |= model.label(label)
-    env = PostShield(ModelEnv(model, table.action_names, BAD_LABELS[name]), table)
-    hits, dfa_bad = _violations_in_random_steps(env, table, 100_000, 11, bad)
+    # The shield runs the default table (rows are classes of model states,
+    # reached through its encoder from the state's valuation).
+    menv = ModelEnv(model, table.action_names, BAD_LABELS[name])
+    env = PostShield(menv, table, menv.valuation)
+    hits, dfa_bad = _violations_in_random_steps(env, by_states, 100_000, 11, bad)
     assert (hits, dfa_bad) == (0, 0), name
     if name == "minipacman":
         assert env.interventions > 0
@@ -186,7 +194,7 @@ def test_100k_shielded_random_steps_never_violate(name, toml):
 def test_unshielded_random_steps_do_violate():
     """The monitors of the test above can fail: without the shield the same
     walk on MiniPacman is caught."""
-    table = shield.compile(PACMAN_MODEL, "G !ghost")
+    table = shield.compile(PACMAN_MODEL, "G !ghost", quotient="off")
     model = shield.load_model(PACMAN_MODEL)
     monitor_only = shield.compile(PACMAN_MODEL, "G !ghost")
     env = ModelEnv(model, table.action_names, ["ghost"])
@@ -196,7 +204,7 @@ def test_unshielded_random_steps_do_violate():
             return self.env.step(action)
 
     hits, dfa_bad = _violations_in_random_steps(
-        Unshielded(env, monitor_only), table, 5_000, 12, model.label("ghost")
+        Unshielded(env, monitor_only, env.valuation), table, 5_000, 12, model.label("ghost")
     )
     assert hits > 0 and dfa_bad > 0
 

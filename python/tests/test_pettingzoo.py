@@ -57,7 +57,7 @@ def test_decentralised_masks_are_each_agents_table(multi_tables):
     obs, infos = env.reset(seed=0)
     for a in ("A", "B"):
         ref = shield.Shield(agents[a])
-        ref.observe(obs[a])
+        ref.observe_valuation([obs[a]])
         assert infos[a]["action_mask"].tolist() == ref.allowed().tolist()
     # The safe rectangle in `approach` is {L} x {L} (examples/coordination).
     assert infos["A"]["action_mask"].tolist() == [True, False]

@@ -88,6 +88,25 @@ const CASES: [(&str, &[&str]); 11] = [
     ),
 ];
 
+/// Large published models from `../shared/data/prism` (QComp benchmark
+/// set, not in the repository): compiled when present, listed as skipped
+/// otherwise. `(name, model path under ../shared/data/prism, constants,
+/// formula)`.
+const SHARED_CASES: [(&str, &str, &str, &str); 2] = [
+    (
+        "firewire (true, delay 3, deadline 800; 1.89·10^6 states), `G (\"done\" \\| \"t<deadline\")`",
+        "firewire/firewire.true.prism",
+        "delay=3,deadline=800",
+        "G (\"done\" | \"t<deadline\")",
+    ),
+    (
+        "csma 3-4 (1.46·10^6 states), `G !\"collision_max_backoff\"`",
+        "csma/csma.3-4.prism",
+        "",
+        "G !\"collision_max_backoff\"",
+    ),
+];
+
 /// Builds a release `shieldc`, compiles every case and writes the page.
 pub fn run_cli() -> Result<(), String> {
     let shieldc = crate::bench::release_shieldc()?;
@@ -97,8 +116,29 @@ pub fn run_cli() -> Result<(), String> {
     std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
     let mut rows = String::new();
     let mut parts = String::new();
-    for (i, (name, args)) in CASES.iter().enumerate() {
+    let shared = root.join("../shared/data/prism");
+    let mut cases: Vec<(String, Vec<String>)> = CASES
+        .iter()
+        .map(|(n, a)| (n.to_string(), a.iter().map(|x| x.to_string()).collect()))
+        .collect();
+    let mut skipped = Vec::new();
+    for (name, model, consts, formula) in SHARED_CASES {
+        let path = shared.join(model);
+        if !path.exists() {
+            println!("SKIP: table-size {name}: {} is absent", path.display());
+            skipped.push(name);
+            continue;
+        }
+        let mut args = vec!["--model".to_string(), path.to_string_lossy().into_owned()];
+        if !consts.is_empty() {
+            args.extend(["--const".to_string(), consts.to_string()]);
+        }
+        args.extend(["--formula".to_string(), formula.to_string()]);
+        cases.push((name.to_string(), args));
+    }
+    for (i, (name, args)) in cases.iter().enumerate() {
         let out = work.join(format!("case{i}.bin"));
+        let _ = std::fs::remove_file(&out);
         let output = Command::new(&shieldc)
             .arg("compile")
             .args(args.iter())
@@ -108,12 +148,20 @@ pub fn run_cli() -> Result<(), String> {
             .current_dir(&root)
             .output()
             .map_err(|e| format!("could not start {}: {e}", shieldc.display()))?;
-        if !output.status.success() {
+        // Exit code 1: the table was written, but its initial state is not
+        // safe (the shield emits the fail-safe action from the start).
+        let unsafe_start = output.status.code() == Some(1) && out.exists();
+        if !output.status.success() && !unsafe_start {
             return Err(format!(
                 "shieldc compile {args:?} failed:\n{}",
                 String::from_utf8_lossy(&output.stderr)
             ));
         }
+        let name = if unsafe_start {
+            format!("{name} (initial state not safe)")
+        } else {
+            name.clone()
+        };
         let json = String::from_utf8_lossy(&output.stdout);
         let product = number(&json, "product_states").unwrap_or(0);
         let bytes = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -161,6 +209,15 @@ pub fn run_cli() -> Result<(), String> {
         )
         .ok();
     }
+    let multi = multi_rows(&shieldc, &root, &work)?;
+    let skipped = if skipped.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "Skipped (their models in `../shared/data/prism` were absent): {}.\n\n",
+            skipped.join("; ")
+        )
+    };
     let page = format!(
         "# Table size\n\n\
          Exact sizes of the tables `shieldc compile` writes (format version {}), \
@@ -168,7 +225,7 @@ pub fn run_cli() -> Result<(), String> {
          `S` table rows (model states, or their row classes: the default),  `Q` DFA states, `M` masks in the dictionary; \
          \"per product state\" divides by the reachable product states, \"per cell\" by `S × Q`.\n\n\
          | table | S | Q | reachable product states | M | bytes | bytes / product state | bytes / cell |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|\n{rows}\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|\n{rows}\n{skipped}\
          Where the bytes go: `step` (the precomputed step, `4 (S+1)(Q+1)`), `rows` \
          (decision rows, `72 (M+3)`), `product_mask` (`2 S Q`, kept for tools and the \
          quantitative section), the DFA (`delta`, `state_class`, `dfa_bad`), the \
@@ -184,13 +241,99 @@ pub fn run_cli() -> Result<(), String> {
          they are the default whenever there are fewer classes than model states, \
          since the table's own encoder leads from the system's variables to the \
          classes (`Shield::observe_valuation`). `--quotient off` keeps the table \
-         by model states.\n",
+         by model states.\n\n\
+         ## Multi-agent tables\n\n\
+         Per-agent tables of `shieldc multi platoon` (the 4-car platoon, one table \
+         per follower over its local view `v, v_front, d`) and of `shieldc multi \
+         compile` on `examples/platoon/model/pair.prism`, indexed by row classes of \
+         local states (the default) and with `--quotient off`.\n\n\
+         | table | bytes | rows |\n|---|---:|---:|\n{multi}",
         shield_core::header::FORMAT_VERSION
     );
     let path = root.join(PAGE);
     std::fs::write(&path, page).map_err(|e| format!("{}: {e}", path.display()))?;
     println!("table-size: wrote {PAGE}");
     Ok(())
+}
+
+/// The rows of the multi-agent section: every table the two commands write.
+fn multi_rows(
+    shieldc: &std::path::Path,
+    root: &std::path::Path,
+    work: &std::path::Path,
+) -> Result<String, String> {
+    let mut out = String::new();
+    let runs: [(&str, &[&str]); 4] = [
+        ("platoon (4 cars)", &["multi", "platoon", "--cars", "4"]),
+        (
+            "platoon (4 cars), `--quotient off`",
+            &["multi", "platoon", "--cars", "4", "--quotient", "off"],
+        ),
+        (
+            "pair.prism, coalition `follower`",
+            &[
+                "multi",
+                "compile",
+                "examples/platoon/model/pair.prism",
+                "--coalition",
+                "follower",
+                "--avoid",
+                "gap_bad",
+            ],
+        ),
+        (
+            "pair.prism, coalition `follower`, `--quotient off`",
+            &[
+                "multi",
+                "compile",
+                "examples/platoon/model/pair.prism",
+                "--coalition",
+                "follower",
+                "--avoid",
+                "gap_bad",
+                "--quotient",
+                "off",
+            ],
+        ),
+    ];
+    for (i, (name, args)) in runs.iter().enumerate() {
+        let dir = work.join(format!("multi{i}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        let output = Command::new(shieldc)
+            .args(args.iter())
+            .arg("-o")
+            .arg(&dir)
+            .current_dir(root)
+            .output()
+            .map_err(|e| format!("could not start {}: {e}", shieldc.display()))?;
+        if !output.status.success() {
+            return Err(format!(
+                "shieldc {args:?} failed:\n{}",
+                String::from_utf8_lossy(&output.stderr)
+            ));
+        }
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .map_err(|e| format!("{}: {e}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        files.sort();
+        for f in files {
+            let bytes = std::fs::read(&f).map_err(|e| format!("{}: {e}", f.display()))?;
+            let table = shield_core::Table::from_bytes(&bytes)
+                .map_err(|e| format!("{}: the table does not load: {e}", f.display()))?;
+            let file = f
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            writeln!(
+                out,
+                "| {name}: `{file}` | {} | {} |",
+                bytes.len(),
+                table.num_states()
+            )
+            .ok();
+        }
+    }
+    Ok(out)
 }
 
 /// The unsigned integer after `"key":` in flat JSON.

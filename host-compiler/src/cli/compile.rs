@@ -595,21 +595,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
 }
 
 fn print_encoder(e: &host_compiler::encoder::EncoderChoice) {
-    let size = |b: Option<usize>| b.map_or("not computed".to_string(), |b| format!("{b} B"));
-    let vars: Vec<String> = e
-        .encoder
-        .variables
-        .iter()
-        .map(|(n, lo, hi)| format!("{n} [{lo}..{hi}]"))
-        .collect();
-    println!(
-        "encoder                  {} ({} B; dense {}, diagram {}) over {}",
-        e.form(),
-        e.encoder.map_bytes(),
-        size(e.dense_bytes),
-        size(e.diagram_bytes),
-        vars.join(", ")
-    );
+    println!("encoder                  {}", e.describe());
     if let Some(note) = &e.note {
         println!("                         {note}");
     }

@@ -13,8 +13,11 @@ use host_compiler::ltl::{self, Dfa};
 use host_compiler::multi::certificate::{check_centralised, check_decentralised};
 use host_compiler::multi::platoon::{self, Leader, PlatoonConfig};
 use host_compiler::multi::spec::invariant_dfa;
-use host_compiler::multi::tables::{agent_bodies, centralised_body, TableOptions};
+use host_compiler::multi::tables::{
+    agent_bodies, centralised_body, index_by_classes, Indexing, TableOptions,
+};
 use host_compiler::multi::{self, Coalition, Game};
+use host_compiler::pipeline::QuotientMode;
 
 use super::model_options::StateLimit;
 
@@ -70,6 +73,11 @@ struct CompileArgs {
     /// Fail-safe actions, `agent=action` pairs (default: each agent's first action).
     #[arg(long, value_delimiter = ',')]
     fail_safe: Vec<String>,
+    /// When to index the tables by row classes of game states: `auto`
+    /// (default) whenever there are fewer classes than states (each table's
+    /// encoder maps the game's variables to the classes); `off` never.
+    #[arg(long, value_enum, default_value_t = QuotientMode::Auto)]
+    quotient: QuotientMode,
 }
 
 #[derive(Debug, clap::Args)]
@@ -104,6 +112,10 @@ struct PlatoonArgs {
     /// The leader's behaviour in the simulation.
     #[arg(long, value_enum, default_value_t = LeaderArg::Adversarial)]
     leader: LeaderArg,
+    /// When to index the tables by row classes of local states: `auto`
+    /// (default) or `off` (by local states).
+    #[arg(long, value_enum, default_value_t = QuotientMode::Auto)]
+    quotient: QuotientMode,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -177,7 +189,7 @@ fn compile(a: CompileArgs) -> miette::Result<ExitCode> {
             .insert(agent.to_string(), action.to_string());
     }
     std::fs::create_dir_all(&a.output).into_diagnostic()?;
-    let bodies = agent_bodies(
+    let mut bodies = agent_bodies(
         &l.game,
         &l.dfa,
         &syn.product,
@@ -185,6 +197,8 @@ fn compile(a: CompileArgs) -> miette::Result<ExitCode> {
         &syn.decentralised,
         &options,
     )?;
+    let indexing = index_by_classes(&l.game, &mut bodies, a.quotient)?;
+    print_indexing(&indexing, l.game.num_states, "game states");
     for (k, body) in bodies.iter().enumerate() {
         let name = &l.game.agents[l.coalition.agents[k]].name;
         let bytes = emit::write_table(body, l.fingerprint)?;
@@ -193,7 +207,7 @@ fn compile(a: CompileArgs) -> miette::Result<ExitCode> {
         println!("wrote {} ({} bytes)", path.display(), bytes.len());
     }
     if a.centralised {
-        let body = centralised_body(
+        let mut body = centralised_body(
             &l.game,
             &l.dfa,
             &syn.product,
@@ -201,6 +215,12 @@ fn compile(a: CompileArgs) -> miette::Result<ExitCode> {
             &syn.region,
             &options,
         )?;
+        let indexing = index_by_classes(&l.game, std::slice::from_mut(&mut body), a.quotient)?;
+        print_indexing(
+            &indexing,
+            l.game.num_states,
+            "game states (coalition table)",
+        );
         let bytes = emit::write_table(&body, l.fingerprint)?;
         let path = a.output.join("coalition.shield");
         write(&path, &bytes)?;
@@ -223,6 +243,19 @@ fn compile(a: CompileArgs) -> miette::Result<ExitCode> {
     } else {
         println!("no safe initial state: the coalition cannot guarantee the specification");
         Ok(ExitCode::from(1))
+    }
+}
+
+/// How the tables are indexed and the encoder they carry.
+fn print_indexing(ix: &Indexing, states: u32, what: &str) {
+    if ix.by_classes {
+        println!("rows: {} classes of {states} {what}", ix.rows);
+    } else {
+        println!("rows: the {states} {what}");
+    }
+    println!("encoder: {}", ix.encoder.describe());
+    if let Some(note) = &ix.encoder.note {
+        println!("         {note}");
     }
 }
 
@@ -292,6 +325,7 @@ fn platoon_cmd(a: PlatoonArgs) -> miette::Result<ExitCode> {
     let config = PlatoonConfig {
         cars: a.cars,
         v_max: a.v_max,
+        quotient: a.quotient,
         ..PlatoonConfig::default()
     };
     let shields = platoon::compile(&config)?;
@@ -306,11 +340,13 @@ fn platoon_cmd(a: PlatoonArgs) -> miette::Result<ExitCode> {
         .collect::<Result<_, _>>()?;
     for (s, b) in shields.iter().zip(&bytes) {
         println!(
-            "car{}: {} local states, {} winning, table {} bytes",
+            "car{}: {} local states, {} winning, {} table rows, table {} bytes (encoder {})",
             s.car,
             s.game.num_states,
             s.synthesis.region.num_winning(),
-            b.len()
+            s.indexing.rows,
+            b.len(),
+            s.indexing.encoder.describe()
         );
     }
     if let Some(dir) = &a.output {

@@ -37,31 +37,39 @@ pub struct CertificateReport {
 #[diagnostic(code(shieldc::multi::certificate))]
 pub struct CertificateError(pub String);
 
-fn structural(game: &Game, tables: &[&Table<'_>]) -> Result<(u32, u32), MultiError> {
+/// Checks that the tables share their rows and DFA and returns the row of
+/// every game state, read through the tables' own state encoder (from the
+/// game's valuations; the state index when the game has none), as a
+/// controller observing the game's variables would get it.
+fn structural(game: &Game, tables: &[&Table<'_>]) -> Result<Vec<u32>, MultiError> {
     let first = tables
         .first()
         .ok_or_else(|| MultiError::Table("no table given".into()))?;
-    let (q_n, s_n) = (first.dfa_states(), first.num_states());
-    if s_n != game.num_states {
+    let q_n = first.dfa_states();
+    let n = game.num_states as usize;
+    let row = crate::encoder::rows_of_states(first, game.valuations.as_ref(), n)
+        .map_err(MultiError::Table)?;
+    if let Some(s) = row.iter().position(|&r| r >= first.num_states()) {
         return Err(MultiError::Table(format!(
-            "the table has {s_n} states but the game has {}",
-            game.num_states
+            "the table's state encoder gives no row for state {}",
+            game.state_name(s as u32)
         )));
     }
     for t in tables {
         let b = t.body();
-        if t.num_states() != s_n
+        if t.num_states() != first.num_states()
             || t.dfa_states() != q_n
             || b.state_class != first.body().state_class
             || b.delta != first.body().delta
             || b.dfa_initial != first.body().dfa_initial
+            || b.encoder != first.body().encoder
         {
             return Err(MultiError::Table(
-                "the tables do not share the same states and DFA".into(),
+                "the tables do not share the same rows, state encoder and DFA".into(),
             ));
         }
     }
-    Ok((s_n, q_n))
+    Ok(row)
 }
 
 /// Checks that the table's monitor recognises the specification's bad
@@ -70,7 +78,12 @@ fn structural(game: &Game, tables: &[&Table<'_>]) -> Result<(u32, u32), MultiErr
 /// reading the labels of game states, which must agree on badness. Without
 /// this a table with a wrong (say, never-bad) monitor would pass the
 /// region check vacuously.
-pub fn check_monitor(game: &Game, table: &Table<'_>, spec: &Dfa) -> Result<(), CertificateError> {
+pub fn check_monitor(
+    game: &Game,
+    table: &Table<'_>,
+    row: &[u32],
+    spec: &Dfa,
+) -> Result<(), CertificateError> {
     let classes = super::spec::state_classes(game, spec)
         .map_err(|e| CertificateError(format!("the specification does not fit the game: {e}")))?;
     let c_n = spec.num_classes as usize;
@@ -81,7 +94,7 @@ pub fn check_monitor(game: &Game, table: &Table<'_>, spec: &Dfa) -> Result<(), C
     seen[start.0 as usize * spec.num_states as usize + start.1 as usize] = true;
     while let Some((qt, qs)) = queue.pop_front() {
         for s in 0..game.num_states {
-            let nt = table.dfa_step(qt, s).unwrap_or(0);
+            let nt = table.dfa_step(qt, row[s as usize]).unwrap_or(0);
             let ns = spec.delta[qs as usize * c_n + classes[s as usize] as usize];
             if table.is_bad(nt) != spec.bad[ns as usize] {
                 return Err(CertificateError(format!(
@@ -100,16 +113,19 @@ pub fn check_monitor(game: &Game, table: &Table<'_>, spec: &Dfa) -> Result<(), C
     Ok(())
 }
 
-/// Walks the region: `allowed(s, q)` gives the coalition tuples the tables
-/// allow in cell `(s, q)` (`None` = not in the region), and every joint
-/// action they permit must keep the support in the region.
+/// Walks the region: `allowed(r, q)` gives the coalition tuples the tables
+/// allow in row `r` and DFA state `q` (`None` = not in the region), and
+/// every joint action they permit in a game state of that row must keep the
+/// support in the region. `row[s]` is game state `s`'s row.
 fn check_region(
     game: &Game,
     coalition: &Coalition,
     table: &Table<'_>,
+    row: &[u32],
     allowed: &dyn Fn(u32, u32) -> Result<Option<Vec<Vec<u8>>>, CertificateError>,
 ) -> Result<CertificateReport, CertificateError> {
-    let (s_n, q_n) = (table.num_states(), table.dfa_states());
+    let (s_n, q_n) = (game.num_states, table.dfa_states());
+    let allowed = |s: u32, q: u32| allowed(row[s as usize], q);
     let q0 = table.body().dfa_initial;
     let mut report = CertificateReport {
         region_cells: 0,
@@ -117,7 +133,7 @@ fn check_region(
         transitions: 0,
     };
     for &s0 in &game.initial {
-        let q = table.dfa_step(q0, s0).unwrap_or(0);
+        let q = table.dfa_step(q0, row[s0 as usize]).unwrap_or(0);
         if allowed(s0, q)?.is_none() {
             return Err(CertificateError(format!(
                 "initial state {} is not in the shielded region",
@@ -172,7 +188,7 @@ fn check_region(
                     for t in game.transitions(c) {
                         report.transitions += 1;
                         let s2 = game.succ[t];
-                        let q2 = table.dfa_step(q, s2).unwrap_or(0);
+                        let q2 = table.dfa_step(q, row[s2 as usize]).unwrap_or(0);
                         if allowed(s2, q2)?.is_none() {
                             return Err(CertificateError(format!(
                                 "in state {} (q{q}) the allowed joint action ({}) may lead to \
@@ -220,7 +236,7 @@ pub fn check_decentralised(
             coalition.agents.len()
         )));
     }
-    structural(game, tables)?;
+    let row = structural(game, tables)?;
     for (k, (&i, t)) in coalition.agents.iter().zip(tables).enumerate() {
         if t.num_actions() as usize != game.agents[i].actions.len() {
             return Err(MultiError::Table(format!(
@@ -239,24 +255,23 @@ pub fn check_decentralised(
             }
         }
     }
-    let allowed = |s: u32, q: u32| -> Result<Option<Vec<Vec<u8>>>, CertificateError> {
-        let masks: Vec<u32> = tables.iter().map(|t| t.allowed_in(s, q).bits()).collect();
+    let allowed = |r: u32, q: u32| -> Result<Option<Vec<Vec<u8>>>, CertificateError> {
+        let masks: Vec<u32> = tables.iter().map(|t| t.allowed_in(r, q).bits()).collect();
         let nonempty = masks.iter().filter(|&&m| m != 0).count();
         if nonempty == 0 {
             return Ok(None);
         }
         if nonempty != masks.len() {
             return Err(CertificateError(format!(
-                "in state {} (q{q}) some agents have actions and others none",
-                game.state_name(s)
+                "in table row {r} (q{q}) some agents have actions and others none"
             )));
         }
         Ok(Some(joint_actions(&masks)))
     };
-    if let Err(e) = check_monitor(game, tables[0], spec) {
+    if let Err(e) = check_monitor(game, tables[0], &row, spec) {
         return Ok(Err(e));
     }
-    Ok(check_region(game, coalition, tables[0], &allowed))
+    Ok(check_region(game, coalition, tables[0], &row, &allowed))
 }
 
 /// Checks a centralised table whose actions are coalition tuple codes,
@@ -267,7 +282,7 @@ pub fn check_centralised(
     coalition: &Coalition,
     table: &Table<'_>,
 ) -> Result<Result<CertificateReport, CertificateError>, MultiError> {
-    structural(game, &[table])?;
+    let row = structural(game, &[table])?;
     if table.num_actions() as u64 != coalition.num_codes(game) {
         return Err(MultiError::Table(format!(
             "the table has {} actions but the coalition has {} joint actions",
@@ -279,8 +294,8 @@ pub fn check_centralised(
         let m = table.allowed_in(s, q).bits();
         Ok((m != 0).then(|| bits(m).map(|c| coalition.decode(game, c as u32)).collect()))
     };
-    if let Err(e) = check_monitor(game, table, spec) {
+    if let Err(e) = check_monitor(game, table, &row, spec) {
         return Ok(Err(e));
     }
-    Ok(check_region(game, coalition, table, &allowed))
+    Ok(check_region(game, coalition, table, &row, &allowed))
 }

@@ -1143,6 +1143,18 @@ fn build(text: &str, max_states: usize) -> Result<Game, Fail> {
     }
     b.initial(vec![0]);
     b.state_names(states.iter().map(|st| show_state(&var_names, st)).collect());
+    // The variables a table's encoder reads; a game whose values leave
+    // `i32` keeps only the state index.
+    let values: Option<Vec<i32>> = states
+        .iter()
+        .flat_map(|st| st.iter().map(|&x| i32::try_from(x).ok()))
+        .collect();
+    if let Some(values) = values {
+        b.valuations(crate::model::Valuations {
+            names: var_names.iter().map(|(n, _, _)| n.clone()).collect(),
+            values,
+        });
+    }
     b.finish().map_err(|e| (e.to_string(), 0, 0))
 }
 

@@ -54,6 +54,9 @@ pub struct Game {
     pub labels: Vec<Label>,
     /// Optional human-readable state names (for diagnostics).
     pub state_names: Option<Vec<String>>,
+    /// The state variables' values, when the game has variables (PRISM-games
+    /// models, the platoon's local view): what a table's state encoder reads.
+    pub valuations: Option<crate::model::Valuations>,
 }
 
 impl Game {
@@ -289,6 +292,7 @@ impl GameBuilder {
                 prob: Vec::new(),
                 labels: Vec::new(),
                 state_names: None,
+                valuations: None,
             },
         }
     }
@@ -340,6 +344,11 @@ impl GameBuilder {
     /// Sets readable state names.
     pub fn state_names(&mut self, names: Vec<String>) {
         self.game.state_names = Some(names);
+    }
+
+    /// Sets the state variables' values (`names.len()` values per state).
+    pub fn valuations(&mut self, valuations: crate::model::Valuations) {
+        self.game.valuations = Some(valuations);
     }
 
     /// The finished game, validated.

@@ -41,8 +41,9 @@ use shield_core::{Shield, Table};
 use super::coalition::Coalition;
 use super::game::{Agent, Game, GameBuilder};
 use super::spec::invariant_dfa;
-use super::tables::{agent_bodies, TableOptions};
+use super::tables::{agent_bodies, index_by_classes, Indexing, TableOptions};
 use super::{synthesize, MultiError, MultiSynthesis};
+use crate::pipeline::QuotientMode;
 
 /// The accelerations, in m/s², by action index.
 pub const ACCELS: [i32; 3] = [-2, 0, 2];
@@ -52,6 +53,10 @@ pub const ACTION_NAMES: [&str; 3] = ["dec", "keep", "acc"];
 pub const D_MAX: i32 = 200;
 /// The label of the violating local states.
 pub const BAD_LABEL: &str = "gap_bad";
+/// The variables of a follower's local view, in the order its table's
+/// encoder reads them (`Shield::observe_valuation(&[v, v_front, d])`): its
+/// speed, its front car's speed (m/s) and the gap (m).
+pub const VIEW_VARIABLES: [&str; 3] = ["v", "v_front", "d"];
 
 /// Platoon dimensions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,6 +69,9 @@ pub struct PlatoonConfig {
     pub v0: i32,
     /// Initial gap between consecutive cars, m (`0 < d0 < 200`).
     pub d0: i32,
+    /// Whether the tables are indexed by row classes of local states (the
+    /// default, `auto`) or by local states (`off`).
+    pub quotient: QuotientMode,
 }
 
 impl Default for PlatoonConfig {
@@ -73,6 +81,7 @@ impl Default for PlatoonConfig {
             v_max: 20,
             v0: 10,
             d0: 50,
+            quotient: QuotientMode::Auto,
         }
     }
 }
@@ -179,6 +188,17 @@ pub fn local_game(
         let d = s % (D_MAX as u32 + 1);
         d == 0 || d == D_MAX as u32
     });
+    // A table's encoder reads the local view: own speed, the front car's
+    // speed, the gap.
+    b.valuations(crate::model::Valuations {
+        names: VIEW_VARIABLES.iter().map(|n| n.to_string()).collect(),
+        values: (0..n)
+            .flat_map(|idx| {
+                let (v, vf, d) = config.local_state(idx);
+                [v, vf, d]
+            })
+            .collect(),
+    });
     // The platoon starts with equal speeds and gaps; the product explores
     // every local state reachable from there under any behaviour.
     b.initial(vec![config.local_index(config.v0, config.v0, config.d0)]);
@@ -196,8 +216,11 @@ pub struct CarShield {
     pub assumption: Vec<u32>,
     /// The synthesis result.
     pub synthesis: MultiSynthesis,
-    /// The table body (agent section: car index, number of followers, name).
+    /// The table body (agent section: car index, number of followers, name),
+    /// with the state encoder of the local view ([`VIEW_VARIABLES`]).
     pub body: OwnedBody,
+    /// How the table is indexed (rows, encoder).
+    pub indexing: Indexing,
 }
 
 impl CarShield {
@@ -246,12 +269,14 @@ pub fn compile(config: &PlatoonConfig) -> Result<Vec<CarShield>, MultiError> {
         body.agent = Some((i as u32, followers as u32, car_name(i)));
         // Braking is the fail-safe of a car.
         body.fail_safe = 0;
+        let indexing = index_by_classes(&game, std::slice::from_mut(&mut body), config.quotient)?;
         let shield = CarShield {
             car: i,
             game,
             assumption: assumption.clone(),
             synthesis,
             body,
+            indexing,
         };
         assumption = shield.guarantee(config);
         shields.push(shield);
@@ -340,7 +365,8 @@ pub fn simulate(
         for i in 0..followers {
             actions[i] = match shields.get_mut(i) {
                 Some(sh) => {
-                    sh.observe(config.local_index(v[i], v[i + 1], d[i]));
+                    // The table's encoder maps the local view to its row.
+                    sh.observe_valuation(&[v[i], v[i + 1], d[i].clamp(0, D_MAX)]);
                     let allowed = sh.allowed();
                     if allowed.is_empty() {
                         report.shield_empty += 1;

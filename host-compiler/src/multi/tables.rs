@@ -264,3 +264,92 @@ pub fn agent_bodies(
         })
         .collect()
 }
+
+/// How [`index_by_classes`] laid out a coalition's tables.
+#[derive(Debug, Clone)]
+pub struct Indexing {
+    /// The row (class) of every game state; `row[s] == s` when the tables
+    /// stay indexed by game states.
+    pub row: Vec<u32>,
+    /// Number of rows of the tables.
+    pub rows: u32,
+    /// Whether the tables are indexed by classes.
+    pub by_classes: bool,
+    /// The state encoder every table carries, and the forms considered.
+    pub encoder: crate::encoder::EncoderChoice,
+}
+
+/// Indexes the tables of one coalition (all over the game's states and one
+/// DFA) by row classes when that is smaller, and gives each the state
+/// encoder from the game's variables to its rows.
+///
+/// Two game states share a row when they have the same label class and, in
+/// every table, the same mask in every DFA state (unreachable cells
+/// included), so every table decides them alike. The classes are common to
+/// all the tables: the certificate check walks one region through all of
+/// them, and a controller observes the same valuation in each.
+pub fn index_by_classes(
+    game: &Game,
+    bodies: &mut [OwnedBody],
+    mode: crate::pipeline::QuotientMode,
+) -> Result<Indexing, MultiError> {
+    let first = bodies
+        .first()
+        .ok_or_else(|| MultiError::Malformed("no table to index".into()))?;
+    let n = game.num_states as usize;
+    let q_n = first.dfa_states as usize;
+    if bodies
+        .iter()
+        .any(|b| b.num_states as usize != n || b.product_mask.len() != n * q_n)
+    {
+        return Err(MultiError::Malformed(
+            "the tables are not laid out over the game's states".into(),
+        ));
+    }
+    let mut ids: rustc_hash::FxHashMap<Vec<u16>, u32> = Default::default();
+    let mut key = Vec::with_capacity(1 + bodies.len() * q_n);
+    let mut representative = Vec::new();
+    let classes: Vec<u32> = (0..n)
+        .map(|s| {
+            key.clear();
+            key.push(first.state_class[s]);
+            for b in bodies.iter() {
+                key.extend_from_slice(&b.product_mask[s * q_n..(s + 1) * q_n]);
+            }
+            if let Some(&c) = ids.get(&key) {
+                return c;
+            }
+            let c = ids.len() as u32;
+            ids.insert(key.clone(), c);
+            representative.push(s);
+            c
+        })
+        .collect();
+    let rows = ids.len() as u32;
+    let by_classes = mode == crate::pipeline::QuotientMode::Auto && (rows as usize) < n;
+    let row: Vec<u32> = if by_classes {
+        classes
+    } else {
+        (0..n as u32).collect()
+    };
+    if by_classes {
+        for b in bodies.iter_mut() {
+            b.num_states = rows;
+            b.state_class = representative.iter().map(|&s| b.state_class[s]).collect();
+            b.product_mask = representative
+                .iter()
+                .flat_map(|&s| b.product_mask[s * q_n..(s + 1) * q_n].to_vec())
+                .collect();
+        }
+    }
+    let encoder = crate::encoder::build_over(game.valuations.as_ref(), &row);
+    for b in bodies.iter_mut() {
+        b.encoder = Some(encoder.encoder.clone());
+    }
+    Ok(Indexing {
+        rows: if by_classes { rows } else { n as u32 },
+        row,
+        by_classes,
+        encoder,
+    })
+}
