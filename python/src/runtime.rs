@@ -53,6 +53,45 @@ pub(crate) fn valuation_of(values: &[i64]) -> Vec<i32> {
         .unwrap_or_default()
 }
 
+/// A valuation given from Python: a sequence of integers in the order of
+/// the table's variables, or a dict `{name: value}` naming every variable
+/// once (a missing or unknown name is a `ValueError`: the caller's mistake,
+/// not a state of the system).
+pub(crate) fn valuation_arg(
+    table: &shield_core::Table<'_>,
+    values: &Bound<'_, PyAny>,
+) -> PyResult<Vec<i32>> {
+    let Ok(dict) = values.cast::<pyo3::types::PyDict>() else {
+        let seq: Vec<i64> = values.extract()?;
+        return Ok(valuation_of(&seq));
+    };
+    let names: Vec<&str> = table.encoder().variables().map(|(n, _, _)| n).collect();
+    let mut out = Vec::with_capacity(names.len());
+    for name in &names {
+        let Some(v) = dict.get_item(name)? else {
+            return Err(PyValueError::new_err(format!(
+                "the valuation has no value for `{name}` (the table's variables: {})",
+                names.join(", ")
+            )));
+        };
+        out.push(v.extract::<i64>()?);
+    }
+    if dict.len() != names.len() {
+        let unknown: Vec<String> = dict
+            .keys()
+            .iter()
+            .filter_map(|k| k.extract::<String>().ok())
+            .filter(|k| !names.contains(&k.as_str()))
+            .collect();
+        return Err(PyValueError::new_err(format!(
+            "the valuation names variables the table does not have: {} (its variables: {})",
+            unknown.join(", "),
+            names.join(", ")
+        )));
+    }
+    Ok(valuation_of(&out))
+}
+
 /// A Python integer as a proposal: values that are not a `u32` are not
 /// actions, like any proposal `>= K` (refused, replaced).
 fn proposal_of(a: i64) -> u32 {
@@ -169,10 +208,11 @@ impl PyShield {
     /// the table's own state encoder finds its row, as on the target. A
     /// valuation out of range, not reachable when the table was compiled, or
     /// of the wrong length makes the shield out of model until `reset()`.
-    fn observe_valuation(&mut self, values: Vec<i64>) {
-        let values = valuation_of(&values);
+    fn observe_valuation(&mut self, values: &Bound<'_, PyAny>) -> PyResult<()> {
+        let values = valuation_arg(self.core().table(), values)?;
         self.cell
             .with_dependent_mut(|_, sh| sh.observe_valuation(&values));
+        Ok(())
     }
 
     /// The allowed actions now, a bool array of length `num_actions`

@@ -154,12 +154,13 @@ impl PyTable {
             .collect()
     }
 
-    /// The table row of a valuation of `variables` (what
-    /// `Shield.observe_valuation` observes), or None when the valuation is
-    /// out of range, of the wrong length or not a reachable state.
-    fn row_of(&self, values: Vec<i64>) -> Option<u32> {
-        self.table()
-            .row_of(&crate::runtime::valuation_of(&values))
+    /// The table row of a valuation of `variables` (a sequence in their
+    /// order or a dict by name; what `Shield.observe_valuation` observes),
+    /// or None when the valuation is out of range, of the wrong length or
+    /// not a reachable state.
+    fn row_of(&self, values: &Bound<'_, PyAny>) -> PyResult<Option<u32>> {
+        let values = crate::runtime::valuation_arg(self.table(), values)?;
+        Ok(self.table().row_of(&values))
     }
 
     /// Whether the table stores per-action safety values.

@@ -42,10 +42,9 @@ def test_model_text_and_path_give_the_same_table():
     from_path = shield.compile(FOUR_STATE, "G !bad", fallback=["stay", "go"])
     from_text = shield.compile(FOUR_STATE.read_text(), "G !bad", fallback=["stay", "go"])
     # Three row classes of the four states (the default), reached through the
-    # table's encoder over the one variable `state` (a JSON model has no
-    # variables).
+    # table's encoder over the model's one variable `x`.
     assert from_path.num_states == 3 and from_path.action_names == ["stay", "go"]
-    assert from_path.variables == [("state", 0, 3)]
+    assert from_path.variables == [("x", 0, 3)]
     rows = [from_path.row_of([s]) for s in range(4)]
     assert sorted(set(rows)) == [0, 1, 2], rows
     assert from_path.row_of([4]) is None and from_path.row_of([-1]) is None
@@ -132,3 +131,29 @@ def test_consts_are_passed(tmp_path):
     assert model.variables == ["px", "py", "gx", "gy"]
     assert model.valuations.shape == (441, 4)
     assert model.label("ghost").sum() == 21
+
+
+def test_observe_valuation_by_sequence_and_dict_decides_like_model_states():
+    path = REPO / "examples/minipacman/minipacman.prism"
+    table = shield.compile(path, "G !ghost")
+    by_states = shield.compile(path, "G !ghost", quotient="off")
+    model = shield.load_model(path)
+    names = [v[0] for v in table.variables]
+    assert names == list(model.variables)
+    assert table.num_states < by_states.num_states == model.num_states
+    for s in range(model.num_states):
+        values = [int(x) for x in model.valuations[s]]
+        seq, by_name, ref = shield.Shield(table), shield.Shield(table), shield.Shield(by_states)
+        seq.observe_valuation(values)
+        by_name.observe_valuation(dict(zip(names, values)))
+        ref.observe(s)
+        assert seq.allowed().tolist() == by_name.allowed().tolist() == ref.allowed().tolist(), s
+        assert seq.verdict() == by_name.verdict() == ref.verdict(), s
+        assert table.row_of(values) == table.row_of(dict(zip(names, values))) is not None
+    outside = shield.Shield(table)
+    outside.observe_valuation([0, 1, 5, 5])  # px = 0 is out of range
+    assert outside.verdict() == "out-of-model" and not outside.allowed().any()
+    with pytest.raises(ValueError, match="no value for `gy`"):
+        shield.Shield(table).observe_valuation({"px": 1, "py": 1, "gx": 5})
+    with pytest.raises(ValueError, match="does not have: z"):
+        shield.Shield(table).observe_valuation({"px": 1, "py": 1, "gx": 5, "gy": 5, "z": 0})
