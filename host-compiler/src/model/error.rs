@@ -241,6 +241,31 @@ pub enum ModelError {
         help: String,
     },
 
+    /// One state has more choices (synchronised command combinations) or
+    /// one choice more successors than the explorer builds
+    /// ([`crate::model::prism::explore::MAX_CHOICES_PER_STATE`]).
+    #[error("state {state} has {count} {what}, more than the {limit} a state may have")]
+    #[diagnostic(
+        code(model::too_many_choices),
+        help("synchronising commands multiply: each combination of one enabled command per module is a choice, and each combination of one update per command a successor; merge commands or split the action")
+    )]
+    TooManyChoices {
+        /// `"choices for action `a`"` or `"successors in one choice"`.
+        what: String,
+        /// How many there would be.
+        count: u128,
+        /// The limit.
+        limit: u64,
+        /// The state (valuation).
+        state: String,
+        /// The file.
+        #[source_code]
+        src: Source,
+        /// The model.
+        #[label("exploring this model")]
+        span: SourceSpan,
+    },
+
     /// The model exceeds the 32-bit indices of the representation.
     #[error("the model is too large: more than 2^32 - 1 {what}")]
     #[diagnostic(code(model::too_large))]
@@ -266,7 +291,8 @@ impl ModelError {
             | ModelError::Evaluation { src, span, .. }
             | ModelError::BadProbability { src, span, .. }
             | ModelError::Deadlock { src, span, .. }
-            | ModelError::TooManyStates { src, span, .. } => (src, span),
+            | ModelError::TooManyStates { src, span, .. }
+            | ModelError::TooManyChoices { src, span, .. } => (src, span),
             _ => return None,
         };
         let text: &str = src.inner();

@@ -156,6 +156,15 @@ pub fn compile(
     c.program()
 }
 
+/// At most this many nodes in one expression once the formulas it names
+/// are substituted. Formulas are expanded by copying, so a chain of
+/// formulas that each use the previous one twice doubles the size at every
+/// step (`formula g1 = g0 + g0; formula g2 = g1 + g1; …`): 24 steps make one
+/// guard of 1.7·10^7 nodes, which would take minutes and gigabytes to build
+/// and evaluate. Past this budget the model is refused (exit 2) with the
+/// expression's span.
+pub const MAX_EXPANDED_NODES: u64 = 1 << 20;
+
 /// Expression compiler state.
 pub(crate) struct Compiler<'a> {
     file: Option<&'a ModelFile>,
@@ -166,6 +175,13 @@ pub(crate) struct Compiler<'a> {
     evaluating: Vec<String>,
     pub(crate) formulas: HashMap<String, Expr>,
     expanding: Vec<String>,
+    /// Nesting depth of [`Compiler::expr`] calls (0: outside an expression).
+    expr_depth: u32,
+    /// Nodes of the current top-level expression visited so far, formulas
+    /// expanded ([`MAX_EXPANDED_NODES`]).
+    expr_nodes: u64,
+    /// The span of the current top-level expression.
+    expr_root: Span,
     /// Variables in scope (name → index), with their refs.
     pub(crate) var_index: HashMap<String, u32>,
     pub(crate) var_refs: Vec<(VarRef, bool)>,
@@ -190,6 +206,9 @@ impl<'a> Compiler<'a> {
                 .map(|f| (f.name.name.clone(), f.body.clone()))
                 .collect(),
             expanding: Vec::new(),
+            expr_depth: 0,
+            expr_nodes: 0,
+            expr_root: Span::default(),
             var_index: HashMap::new(),
             var_refs: Vec::new(),
         }
@@ -206,6 +225,9 @@ impl<'a> Compiler<'a> {
             evaluating: Vec::new(),
             formulas: prog.formulas.clone(),
             expanding: Vec::new(),
+            expr_depth: 0,
+            expr_nodes: 0,
+            expr_root: Span::default(),
             var_index: prog
                 .vars
                 .iter()
@@ -404,6 +426,33 @@ impl<'a> Compiler<'a> {
     }
 
     fn expr(&mut self, e: &Expr) -> Result<Typed, ModelError> {
+        if self.expr_depth == 0 {
+            self.expr_nodes = 0;
+            self.expr_root = e.span;
+        }
+        self.expr_nodes += 1;
+        if self.expr_nodes > MAX_EXPANDED_NODES {
+            let via = self
+                .expanding
+                .first()
+                .map_or(String::new(), |f| format!(" (through formula `{f}`)"));
+            return Err(self.err_invalid(
+                format!(
+                    "this expression expands to more than {MAX_EXPANDED_NODES} nodes once its \
+                     formulas are substituted{via}: formulas are copied where they are used, \
+                     and a formula that uses another one twice doubles its size"
+                ),
+                self.expr_root,
+            ));
+        }
+        self.expr_depth += 1;
+        let typed = self.expr_node(e);
+        self.expr_depth -= 1;
+        typed
+    }
+
+    /// [`Compiler::expr`] without the size budget.
+    fn expr_node(&mut self, e: &Expr) -> Result<Typed, ModelError> {
         match &e.kind {
             ExprKind::Int(i) => Ok(Typed::I(IExpr::Const(*i))),
             ExprKind::Double(d) => Ok(Typed::D(DExpr::Const(*d))),

@@ -863,7 +863,24 @@ fn annotate(
     }
 }
 
+/// At most this many choices per state, and successors per choice, before
+/// they are enumerated. Synchronising commands multiply: six modules of ten
+/// commands on one action make 10^6 choices in every state, which would
+/// fill gigabytes before `--max-states` could trip.
+pub const MAX_CHOICES_PER_STATE: u64 = 100_000;
+
 impl Explorer<'_> {
+    fn too_many_choices(&self, what: String, count: u128) -> ModelError {
+        ModelError::TooManyChoices {
+            what,
+            count,
+            limit: MAX_CHOICES_PER_STATE,
+            state: state_string(self.prog, &self.cur),
+            src: self.prog.src.clone(),
+            span: self.prog.type_span.source_span(),
+        }
+    }
+
     fn too_many(&self) -> ModelError {
         ModelError::TooManyStates {
             limit: self.limit,
@@ -1089,7 +1106,17 @@ impl Explorer<'_> {
                 }
                 continue;
             }
-            // Every combination of one enabled command per module.
+            // Every combination of one enabled command per module: refused
+            // before it is enumerated when there are too many.
+            let combinations = self.sc.enabled[..m]
+                .iter()
+                .fold(1u128, |n, e| n.saturating_mul(e.len() as u128));
+            if combinations > MAX_CHOICES_PER_STATE as u128 {
+                let name = self.prog.actions.get(a).map_or("?", String::as_str);
+                return Err(
+                    self.too_many_choices(format!("choices for action `{name}`"), combinations)
+                );
+            }
             let mut odo = std::mem::take(&mut self.sc.odo);
             odo.clear();
             odo.resize(m, 0);
@@ -1183,6 +1210,13 @@ impl Explorer<'_> {
 
         // Every combination of one update per command.
         let m = sc.selected.len();
+        let combinations = sc.cmd_updates[..=m]
+            .windows(2)
+            .fold(1u128, |n, w| n.saturating_mul((w[1] - w[0]) as u128));
+        if combinations > MAX_CHOICES_PER_STATE as u128 {
+            return Err(self.too_many_choices("successors in one choice".into(), combinations));
+        }
+        let sc = &mut self.sc;
         sc.odo.clear();
         sc.odo.extend_from_slice(&sc.cmd_updates[..m]);
         let mut trans = std::mem::take(&mut sc.trans);

@@ -1,0 +1,124 @@
+//! Budgets that bound what a hostile model can make `shieldc` build (issue
+//! 24): formula expansion and synchronised choices end with exit 2 and a
+//! span within seconds, before memory grows. The models are generated here
+//! (the same shapes as `../shared/repro/fd24.prism` and `sync6x10.prism`,
+//! which are run too when present).
+
+mod cli_support;
+
+use std::time::{Duration, Instant};
+
+use cli_support::{shieldc, tmp};
+
+/// Stdout and stderr as one line of words, without the report's frame
+/// characters (diagnostics wrap at the terminal width).
+fn text(o: &std::process::Output) -> String {
+    cli_support::text(o)
+        .split_whitespace()
+        .filter(|w| !matches!(*w, "│" | "·" | "|"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+const SUITE: &str = "model_budgets";
+
+/// `formula g{i+1} = g{i} + g{i};` `depth` times: the guard `g{depth} > 0`
+/// expands to `2^depth` leaves.
+fn doubling_formulas(depth: u32) -> String {
+    let mut m = format!(
+        "mdp\nmodule m\n x : [0..3] init 0;\n [up] g{depth} > 0 -> (x'=1);\n [st] true -> true;\nendmodule\nformula g0 = x;\n"
+    );
+    for i in 0..depth {
+        m.push_str(&format!("formula g{} = g{i} + g{i};\n", i + 1));
+    }
+    m
+}
+
+/// `modules` modules, each with `commands` commands on one action `a`:
+/// `commands^modules` synchronised choices in every state.
+fn synchronising(modules: u32, commands: u32) -> String {
+    let mut m = String::from("mdp\n");
+    for k in 0..modules {
+        m.push_str(&format!("module m{k}\n y{k} : [0..1] init 0;\n"));
+        for _ in 0..commands {
+            m.push_str(&format!(" [a] true -> 0.5:(y{k}'=0) + 0.5:(y{k}'=1);\n"));
+        }
+        m.push_str("endmodule\n");
+    }
+    m
+}
+
+/// Compiles `model` and returns (exit code, text, seconds).
+fn compile(model: &std::path::Path, formula: &str) -> (Option<i32>, String, Duration) {
+    let out = tmp(SUITE, "t.bin");
+    let t = Instant::now();
+    let o = shieldc(&[
+        "compile",
+        "--model",
+        model.to_str().unwrap(),
+        "--formula",
+        formula,
+        "--max-states",
+        "1000",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    (o.status.code(), text(&o), t.elapsed())
+}
+
+fn write(name: &str, text: &str) -> std::path::PathBuf {
+    let p = tmp(SUITE, name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_formula_that_doubles_24_times_is_refused_at_once_with_its_span() {
+    let (code, all, took) = compile(&write("fd24.prism", &doubling_formulas(24)), "G !\"x=1\"");
+    assert_eq!(code, Some(2), "{all}");
+    assert!(
+        all.contains("nodes once its formulas are substituted"),
+        "{all}"
+    );
+    assert!(all.contains("g24 > 0"), "the span shows the guard: {all}");
+    // A guard, not a benchmark: unbounded, this took 35 s and 4.7 GB.
+    assert!(took < Duration::from_secs(10), "took {took:?}");
+    // Below the budget the same shape compiles: 2^12 leaves are fine.
+    let (code, all, _) = compile(&write("fd12.prism", &doubling_formulas(12)), "G !\"x=1\"");
+    assert!(matches!(code, Some(0 | 1)), "{all}");
+}
+
+#[test]
+fn six_modules_of_ten_synchronising_commands_are_refused_before_enumeration() {
+    let (code, all, took) = compile(
+        &write("sync6x10.prism", &synchronising(6, 10)),
+        "G !\"y0=1\"",
+    );
+    assert_eq!(code, Some(2), "{all}");
+    assert!(all.contains("1000000 choices for action `a`"), "{all}");
+    assert!(took < Duration::from_secs(10), "took {took:?}");
+    // 3 modules of 10: 1000 choices per state, built as before.
+    let (code, all, _) = compile(
+        &write("sync3x10.prism", &synchronising(3, 10)),
+        "G !\"y0=1\"",
+    );
+    assert!(matches!(code, Some(0 | 1)), "{all}");
+}
+
+#[test]
+fn the_shared_reproducers_end_with_exit_2() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/repro");
+    for (file, formula) in [
+        ("fd24.prism", "G !\"x=1\""),
+        ("sync6x10.prism", "G !\"y0=1\""),
+    ] {
+        let path = dir.join(file);
+        if !path.exists() {
+            println!("SKIP: {} is absent", path.display());
+            continue;
+        }
+        let (code, all, took) = compile(&path, formula);
+        assert_eq!(code, Some(2), "{file}: {all}");
+        assert!(took < Duration::from_secs(10), "{file} took {took:?}");
+    }
+}
