@@ -25,7 +25,8 @@ tasks:
   cross   build shield-core for thumbv6m/7m/7em/8m
   qemu    on-target tests under QEMU (Cortex-M4F and M3)
   python  build the Python wheel into target/python-venv and run its pytest suite
-  fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...]
+  fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...];
+          fuzz --write-seeds rewrites the generated table loader seeds
   bench   run the criterion benchmarks and write docs/benchmarks.md: bench [BENCH...]
   bench-page  rewrite docs/benchmarks.md from the last results, without running
   demo    compile the bundled example shield and run it over its CAN trace

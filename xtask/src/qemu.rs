@@ -12,7 +12,11 @@
 //!    did and reproduced every result;
 //! 4. runs `step-count` under an instruction trace and checks that every
 //!    call of `Shield::observe` and of `Shield::filter` executes the same
-//!    number of instructions (constant time), printing the counts;
+//!    number of instructions (constant time), printing the counts; then
+//!    the same for `Shield::observe_valuation` + `filter` on tables of
+//!    every encoder form (`step-count-valuation`, [`valuations`]), whose
+//!    decisions through the encoder step 3 also compares with the tables
+//!    by model states for random models and the examples;
 //! 5. prints the firmware's flash and RAM footprint;
 //! 6. runs the gateway (built with a test public key) on the simulated CAN
 //!    bus: the end-to-end trace, A/B slot selection (a torn newer slot, a
@@ -33,8 +37,9 @@
 pub(crate) mod elf;
 pub(crate) mod gateway;
 mod script;
-mod tables;
+pub(crate) mod tables;
 mod trace;
+pub(crate) mod valuations;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -80,6 +85,8 @@ pub const SLOT_B_ADDR: u32 = 0x0004_0000;
 const SCRIPT_ADDR: u32 = 0x0005_0000;
 /// Length of the `SCRIPT` region.
 const SCRIPT_LEN: usize = 256 * 1024;
+/// The most records a script in the `SCRIPT` region can have.
+const MAX_SCRIPT_RECORDS: usize = (SCRIPT_LEN - 8) / 12;
 /// The most instructions `observe` + `filter` may take on Cortex-M4 (issue
 /// 2); table format 2 takes 40 (docs/benchmarks/runtime.md attributes every
 /// instruction). Exceeding it fails the test.
@@ -99,7 +106,9 @@ pub fn run() -> Result<(), String> {
     ensure_qemu()?;
     let work = toolchain::firmware_target_dir().join("qemu-work");
     std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
-    let cases = cases()?;
+    let mut cases = cases()?;
+    let encoder_cases = valuations::cases(&work, MAX_SCRIPT_RECORDS)?;
+    cases.extend(encoder_cases.check);
     // The gateway is built with the test public key: its tables must be
     // signed (gateway tests).
     let keys = gateway::TestKeys::new();
@@ -130,6 +139,12 @@ pub fn run() -> Result<(), String> {
             outcomes.push(Outcome {
                 name: format!("step-count: {}", case.name),
                 result: run_step_count(board, &dir, case),
+            });
+        }
+        for case in &encoder_cases.count {
+            outcomes.push(Outcome {
+                name: format!("step-count-valuation: {}", case.name),
+                result: valuations::run_step_count(board, &dir, case),
             });
         }
         outcomes.push(Outcome {
@@ -304,7 +319,7 @@ fn cases() -> Result<Vec<Case>, String> {
             false,
         ),
     ];
-    let max_steps = (SCRIPT_LEN - 8) / 12;
+    let max_steps = MAX_SCRIPT_RECORDS;
     let mut cases = Vec::new();
     let mut valid = vec![(
         "example (2 states, stay/go)".to_string(),

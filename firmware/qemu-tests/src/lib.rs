@@ -45,6 +45,14 @@ pub enum Op {
     SetMode,
     /// `Shield::allowed_at_least(arg as u16)`; `expect` = the mask bits.
     AllowedAtLeast,
+    /// Appends `arg as i32` to the pending valuation ([`Valuation`]);
+    /// `expect` unused.
+    Value,
+    /// `Shield::observe_valuation` on the pending values, then clears them;
+    /// `arg` = how many values were pushed (a check of the script: another
+    /// number is a mismatch). The slice may be shorter or longer than the
+    /// table's variables. `expect` = [`observe_code`] after the call.
+    ObserveValuation,
 }
 
 impl Op {
@@ -57,6 +65,8 @@ impl Op {
             4 => Op::Allowed,
             5 => Op::SetMode,
             6 => Op::AllowedAtLeast,
+            7 => Op::Value,
+            8 => Op::ObserveValuation,
             _ => return None,
         })
     }
@@ -128,6 +138,56 @@ impl<'a> Script<'a> {
                 expect: word(8),
             })
         })
+    }
+}
+
+/// The values pushed by [`Op::Value`] records since the last
+/// [`Op::ObserveValuation`].
+pub struct Valuation {
+    values: [i32; Valuation::CAPACITY],
+    len: usize,
+}
+
+impl Valuation {
+    /// The most values a script may push: one more than a table can have
+    /// variables, so that a slice one too long can be passed.
+    pub const CAPACITY: usize = shield_core::encoder::MAX_ENCODER_VARIABLES + 1;
+
+    /// No values.
+    pub const fn new() -> Self {
+        Valuation {
+            values: [0; Valuation::CAPACITY],
+            len: 0,
+        }
+    }
+
+    /// Appends `x`; `false` (and nothing stored) when full.
+    pub fn push(&mut self, x: i32) -> bool {
+        match self.values.get_mut(self.len) {
+            Some(slot) => {
+                *slot = x;
+                self.len += 1;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The values pushed, when there are `n` of them (`None` otherwise),
+    /// and clears them.
+    pub fn take(&mut self, n: usize) -> Option<&[i32]> {
+        let len = core::mem::take(&mut self.len);
+        if len == n {
+            self.values.get(..len)
+        } else {
+            None
+        }
+    }
+}
+
+impl Default for Valuation {
+    fn default() -> Self {
+        Self::new()
     }
 }
 

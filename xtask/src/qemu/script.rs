@@ -12,13 +12,17 @@ const MAGIC: &[u8; 4] = b"SCRP";
 
 /// Operation codes of `qemu_tests::Op`.
 #[derive(Debug, Clone, Copy)]
-enum Op {
+pub enum Op {
     Reset = 1,
     Observe = 2,
     Filter = 3,
     Allowed = 4,
     SetMode = 5,
     AllowedAtLeast = 6,
+    /// One value of the valuation the next `ObserveValuation` passes.
+    Value = 7,
+    /// `observe_valuation` of the values pushed; `arg` = their number.
+    ObserveValuation = 8,
 }
 
 fn verdict_code(v: Verdict) -> u32 {
@@ -29,29 +33,69 @@ fn verdict_code(v: Verdict) -> u32 {
     }
 }
 
-fn observe_code(shield: &Shield<'_, '_>) -> u32 {
+/// What the target checks after an `observe` or `observe_valuation`.
+pub fn observe_code(shield: &Shield<'_, '_>) -> u32 {
     verdict_code(shield.verdict())
         | (shield.bad_prefix_seen() as u32) << 8
         | shield.dfa_state() << 16
 }
 
-fn decision_code(d: &Decision) -> u32 {
+/// What the target checks after a `filter`.
+pub fn decision_code(d: &Decision) -> u32 {
     d.action as u32 | (d.intervened as u32) << 8 | verdict_code(d.verdict()) << 16
+}
+
+/// The records of a script, with their expected results given by the
+/// caller (for scripts whose expectations come from another table than
+/// the one the target runs, `qemu::valuations`).
+#[derive(Debug, Default)]
+pub struct Records {
+    bytes: Vec<u8>,
+    n: u32,
+}
+
+impl Records {
+    /// Appends one record.
+    pub fn push(&mut self, op: Op, arg: u32, expect: u32) {
+        self.bytes.extend_from_slice(&[op as u8, 0, 0, 0]);
+        self.bytes.extend_from_slice(&arg.to_le_bytes());
+        self.bytes.extend_from_slice(&expect.to_le_bytes());
+        self.n += 1;
+    }
+
+    /// Appends an `observe_valuation` of `values` expecting `expect`: one
+    /// `Value` record per value, then the call.
+    pub fn observe_valuation(&mut self, values: &[i32], expect: u32) {
+        for &x in values {
+            self.push(Op::Value, x as u32, 0);
+        }
+        self.push(Op::ObserveValuation, values.len() as u32, expect);
+    }
+
+    /// The number of records so far.
+    pub fn len(&self) -> usize {
+        self.n as usize
+    }
+
+    /// The script bytes and the number of records.
+    pub fn finish(self) -> (Vec<u8>, u32) {
+        let mut out = Vec::with_capacity(8 + self.bytes.len());
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&self.n.to_le_bytes());
+        out.extend_from_slice(&self.bytes);
+        (out, self.n)
+    }
 }
 
 /// A script under construction, driving a host shield alongside.
 struct Builder<'t, 'a> {
     shield: Shield<'t, 'a>,
-    bytes: Vec<u8>,
-    n: u32,
+    records: Records,
 }
 
 impl<'t, 'a> Builder<'t, 'a> {
     fn push(&mut self, op: Op, arg: u32, expect: u32) {
-        self.bytes.extend_from_slice(&[op as u8, 0, 0, 0]);
-        self.bytes.extend_from_slice(&arg.to_le_bytes());
-        self.bytes.extend_from_slice(&expect.to_le_bytes());
-        self.n += 1;
+        self.records.push(op, arg, expect);
     }
 
     fn reset(&mut self) {
@@ -90,11 +134,7 @@ impl<'t, 'a> Builder<'t, 'a> {
     }
 
     fn finish(self) -> (Vec<u8>, u32) {
-        let mut out = Vec::with_capacity(8 + self.bytes.len());
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&self.n.to_le_bytes());
-        out.extend_from_slice(&self.bytes);
-        (out, self.n)
+        self.records.finish()
     }
 }
 
@@ -111,8 +151,7 @@ pub fn build(table: &Table<'_>, seed: u64, max_steps: usize) -> (Vec<u8>, u32) {
     let proposals: Vec<u32> = (0..k).chain([k, k + 1, u32::MAX]).collect();
     let mut b = Builder {
         shield: Shield::new(table),
-        bytes: Vec::new(),
-        n: 0,
+        records: Records::default(),
     };
     // Fresh shield: out of model until the first observation.
     b.allowed();
@@ -143,7 +182,7 @@ pub fn build(table: &Table<'_>, seed: u64, max_steps: usize) -> (Vec<u8>, u32) {
         }
     } else {
         b.reset();
-        while (b.n as usize) + 8 < max_steps {
+        while b.records.len() + 8 < max_steps {
             match rng.below(100) {
                 0 => b.reset(),
                 1 => b.mode(rng.below(2) == 1),

@@ -2,8 +2,14 @@
 //! `shield_core::writer`: valid tables of several shapes (pseudo-random but
 //! reproducible) and corrupted images with the loader error each must get.
 
+use std::collections::HashMap;
+
+use shield_core::encoder::digit_bits;
 use shield_core::header::{Header, HEADER_LEN};
-use shield_core::writer::{default_fallback_order, OwnedBody, Provenance};
+use shield_core::writer::{
+    default_fallback_order, OwnedBody, OwnedEncoder, OwnedEncoderMap, Provenance, NO_ROW,
+};
+use shield_core::{Encoder, EncoderMap, Table};
 
 /// A reproducible pseudo-random generator (SplitMix64): the tests need
 /// varied tables, never different ones from run to run.
@@ -51,8 +57,19 @@ pub struct Shape {
     pub quant: bool,
 }
 
-/// A random valid table of `shape`, as bytes ready for flash.
+/// A random valid table of `shape`, as bytes ready for flash (the default
+/// encoder: one variable `state` whose value is the row).
 pub fn generate(shape: Shape, seed: u64) -> Result<Vec<u8>, String> {
+    generate_with_encoder(shape, seed, None)
+}
+
+/// [`generate`] with the state encoder `encoder` (its rows must be below
+/// `shape.states`).
+pub fn generate_with_encoder(
+    shape: Shape,
+    seed: u64,
+    encoder: Option<OwnedEncoder>,
+) -> Result<Vec<u8>, String> {
     let mut rng = Rng::new(seed);
     let Shape {
         states: s,
@@ -127,6 +144,7 @@ pub fn generate(shape: Shape, seed: u64) -> Result<Vec<u8>, String> {
         fallback_order,
         action_names: (0..k).map(|a| format!("a{a}")).collect(),
         quant,
+        encoder,
         ..Default::default()
     };
     body.to_bytes(Provenance {
@@ -134,6 +152,138 @@ pub fn generate(shape: Shape, seed: u64) -> Result<Vec<u8>, String> {
         compiler_version: (0, 1, 0),
     })
     .map_err(|e| format!("generated table {shape:?} rejected by the writer: {e}"))
+}
+
+/// An ordered decision diagram over the key bits of the variables
+/// `ranges` (`shield_core::encoder`: each digit `x - lo` in `bits(hi - lo)`
+/// bits, the first variable most significant) mapping each valuation to
+/// `row(values)` ([`NO_ROW`] for none). Tests that would not change the
+/// answer are left out, so paths have different lengths and the runtime's
+/// padding to `L` steps is exercised. Builds the full tree of the `2^L`
+/// keys: for small spaces only.
+pub fn diagram(ranges: &[(i32, i32)], row: impl Fn(&[i32]) -> u32) -> OwnedEncoderMap {
+    let bits: Vec<u32> = ranges
+        .iter()
+        .map(|&(lo, hi)| digit_bits((hi as i64 - lo as i64 + 1) as u32))
+        .collect();
+    let l: u32 = bits.iter().sum();
+    // The row of key `key`: NO_ROW when a digit is past its radix (the
+    // runtime never forms such a key: out-of-range digits are cleared).
+    let row_of_key = |key: u64| {
+        let mut rest = l;
+        let mut values = Vec::with_capacity(ranges.len());
+        for (&(lo, hi), &b) in ranges.iter().zip(&bits) {
+            rest -= b;
+            let digit = ((key >> rest) & ((1u64 << b) - 1)) as i64;
+            if digit > hi as i64 - lo as i64 {
+                return NO_ROW;
+            }
+            values.push((lo as i64 + digit) as i32);
+        }
+        row(&values)
+    };
+    struct Build<'f> {
+        l: u32,
+        row_of_key: &'f dyn Fn(u64) -> u32,
+        nodes: Vec<[u32; 3]>,
+        unique: HashMap<[u32; 3], u32>,
+    }
+    impl Build<'_> {
+        fn node(&mut self, n: [u32; 3]) -> u32 {
+            if let Some(&id) = self.unique.get(&n) {
+                return id;
+            }
+            let id = self.nodes.len() as u32;
+            self.nodes.push(n);
+            self.unique.insert(n, id);
+            id
+        }
+        /// The node for the keys starting with the `level` bits `prefix`.
+        fn build(&mut self, level: u32, prefix: u64) -> u32 {
+            if level == self.l {
+                let r = (self.row_of_key)(prefix);
+                return self.node([self.l, r, 0]);
+            }
+            let lo = self.build(level + 1, prefix << 1);
+            let hi = self.build(level + 1, prefix << 1 | 1);
+            if lo == hi {
+                lo
+            } else {
+                self.node([level, lo, hi])
+            }
+        }
+    }
+    let mut b = Build {
+        l,
+        row_of_key: &row_of_key,
+        nodes: Vec::new(),
+        unique: HashMap::new(),
+    };
+    let root = b.build(0, 0);
+    OwnedEncoderMap::Diagram {
+        root,
+        nodes: b.nodes,
+    }
+}
+
+/// `table` with its encoder's map re-written with 4-byte entries (same
+/// rows, nodes and levels). The writer picks 2 bytes whenever everything
+/// fits below `0xffff`, which every table that fits a 64 KiB slot does;
+/// this exercises the loader's and the runtime's 4-byte path all the same.
+pub fn widen_encoder(table: &[u8]) -> Result<Vec<u8>, String> {
+    let t = Table::from_bytes(table).map_err(|e| e.to_string())?;
+    let body = t.body();
+    let widen = |narrow: &[u8]| -> Vec<u8> {
+        narrow
+            .chunks_exact(2)
+            .flat_map(|c| {
+                let x = u16::from_le_bytes([c[0], c[1]]);
+                let wide = if x == 0xffff { u32::MAX } else { x as u32 };
+                wide.to_le_bytes()
+            })
+            .collect()
+    };
+    let wide;
+    let map = match &body.encoder.map {
+        EncoderMap::Dense { width: 2, entries } => {
+            wide = widen(entries);
+            EncoderMap::Dense {
+                width: 4,
+                entries: &wide,
+            }
+        }
+        EncoderMap::Diagram {
+            width: 2,
+            root,
+            nodes,
+        } => {
+            wide = widen(nodes);
+            EncoderMap::Diagram {
+                width: 4,
+                root: *root,
+                nodes: &wide,
+            }
+        }
+        other => return Err(format!("no 2-byte map to widen: {other:?}")),
+    };
+    let header = t.header();
+    let widened = shield_core::Body {
+        encoder: Encoder {
+            map,
+            ..body.encoder.clone()
+        },
+        ..body.clone()
+    };
+    let bytes = shield_core::writer::encode(
+        &widened,
+        Provenance {
+            fingerprint: header.fingerprint,
+            compiler_version: header.compiler_version,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    Table::from_bytes(&bytes).map_err(|e| format!("widened table rejected: {e}"))?;
+    Ok(bytes)
 }
 
 /// Rewrites the header of `table` (CRC recomputed) with `edit`.

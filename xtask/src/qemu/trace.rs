@@ -59,6 +59,38 @@ pub fn count_calls(log: &str, fns: &[Range]) -> Calls {
     calls
 }
 
+/// Counts the instructions of every call of the functions `fns` made from
+/// the function `home`, callees included: a call starts at a function's
+/// entry address and lasts until execution is back in `home` (which must
+/// not be one of `fns`). So a function that calls others (`observe_valuation`
+/// calls `observe` and the encoder's helpers) is counted with everything
+/// it executes, which [`count_calls`] would split into pieces.
+pub fn count_calls_from(log: &str, fns: &[Range], home: Range) -> Calls {
+    let mut calls = Calls {
+        counts: vec![Vec::new(); fns.len()],
+    };
+    let mut current: Option<(usize, u64)> = None;
+    for pc in log.lines().filter_map(pc_of) {
+        if home.contains(pc) {
+            if let Some((g, n)) = current.take() {
+                calls.counts[g].push(n);
+            }
+            continue;
+        }
+        match (fns.iter().position(|r| r.start == pc), current) {
+            // A measured function entered from within a measured call (a
+            // recursive or nested call): part of the call in progress.
+            (_, Some((g, n))) => current = Some((g, n + 1)),
+            (Some(f), None) => current = Some((f, 1)),
+            (None, None) => {}
+        }
+    }
+    if let Some((g, n)) = current {
+        calls.counts[g].push(n);
+    }
+    calls
+}
+
 /// The distinct values of `counts`, sorted.
 pub fn distinct(counts: &[u64]) -> Vec<u64> {
     let mut v = counts.to_vec();
@@ -99,5 +131,34 @@ mod tests {
         assert_eq!(calls.counts[0], vec![3, 2]);
         assert_eq!(calls.counts[1], vec![2]);
         assert_eq!(distinct(&[3, 2, 3]), vec![2, 3]);
+    }
+
+    #[test]
+    fn counts_calls_with_their_callees_until_back_home() {
+        let home = Range {
+            start: 0x50,
+            end: 0x80,
+        };
+        let f = Range {
+            start: 0x100,
+            end: 0x110,
+        };
+        let g = Range {
+            start: 0x200,
+            end: 0x204,
+        };
+        let line = |pc: u64| format!("Trace 0: 0x1 [00000000/{pc:08x}/00000110/ff200000] x\n");
+        let mut log = String::new();
+        // f calls g (0x200, 0x202) and a helper outside both (0x300),
+        // returns home; then g alone; then code outside everything.
+        for pc in [
+            0x50, 0x100, 0x102, 0x200, 0x202, 0x104, 0x300, 0x106, 0x54, 0x200, 0x202, 0x58, 0x300,
+            0x5c,
+        ] {
+            log.push_str(&line(pc));
+        }
+        let calls = count_calls_from(&log, &[f, g], home);
+        assert_eq!(calls.counts[0], vec![7]);
+        assert_eq!(calls.counts[1], vec![2]);
     }
 }

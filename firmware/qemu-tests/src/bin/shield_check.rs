@@ -1,5 +1,6 @@
 //! Replays a host-generated script against the table in the slot A region
-//! and checks every result against the host's.
+//! and checks every result against the host's (`observe` by abstract state
+//! and `observe_valuation` by the values of the model's variables alike).
 //!
 //! Output (semihosting, one line each): `board: ...`, `load: Ok(...)` or
 //! `load: Err(...)` (compared by the host with its own loader's result),
@@ -9,7 +10,7 @@
 #![no_main]
 
 use cortex_m_rt::entry;
-use qemu_tests::{decision_code, observe_code, Op, Record, Script};
+use qemu_tests::{decision_code, observe_code, Op, Record, Script, Valuation};
 use semihosting::println;
 use shield_boards::regions;
 use shield_core::{Mode, Shield, Table};
@@ -43,6 +44,7 @@ fn main() -> ! {
         }
     };
     let mut shield = Shield::new(&table);
+    let mut valuation = Valuation::new();
     let mut mismatches = 0u32;
     for (i, record) in script.records().enumerate() {
         let record = match record {
@@ -53,22 +55,36 @@ fn main() -> ! {
                 continue;
             }
         };
-        let got = run_step(&mut shield, &record);
-        if got != record.expect {
-            mismatches += 1;
-            println!(
-                "mismatch step {}: {:?}({}) got {:#x}, host says {:#x}",
-                i, record.op, record.arg, got, record.expect
-            );
+        match run_step(&mut shield, &mut valuation, &record) {
+            Ok(got) if got == record.expect => {}
+            Ok(got) => {
+                mismatches += 1;
+                println!(
+                    "mismatch step {}: {:?}({}) got {:#x}, host says {:#x}",
+                    i, record.op, record.arg, got, record.expect
+                );
+            }
+            Err(why) => {
+                mismatches += 1;
+                println!(
+                    "mismatch step {}: {:?}({}): {}",
+                    i, record.op, record.arg, why
+                );
+            }
         }
     }
     println!("checked {} steps, {} mismatches", script.len(), mismatches);
     shield_boards::mps2::exit(if mismatches == 0 { 0 } else { 1 })
 }
 
-/// Executes one step and returns the value the host recorded for it.
-fn run_step(shield: &mut Shield<'_, '_>, r: &Record) -> u32 {
-    match r.op {
+/// Executes one step and returns the value the host recorded for it, or
+/// why the step could not be run as the script says.
+fn run_step(
+    shield: &mut Shield<'_, '_>,
+    valuation: &mut Valuation,
+    r: &Record,
+) -> Result<u32, &'static str> {
+    Ok(match r.op {
         Op::Reset => {
             shield.reset();
             r.expect
@@ -92,5 +108,22 @@ fn run_step(shield: &mut Shield<'_, '_>, r: &Record) -> u32 {
             r.expect
         }
         Op::AllowedAtLeast => shield.allowed_at_least(r.arg as u16).bits(),
-    }
+        Op::Value => {
+            if !valuation.push(r.arg as i32) {
+                return Err("more values than a valuation can hold");
+            }
+            r.expect
+        }
+        Op::ObserveValuation => {
+            let values = valuation
+                .take(r.arg as usize)
+                .ok_or("the number of values pushed differs from the record's")?;
+            shield.observe_valuation(values);
+            observe_code(
+                shield.verdict(),
+                shield.bad_prefix_seen(),
+                shield.dfa_state(),
+            )
+        }
+    })
 }
