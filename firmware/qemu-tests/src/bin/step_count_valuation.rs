@@ -2,8 +2,8 @@
 //! host-generated script (`qemu_tests` format) that observes valuations of
 //! the table's variables — every reachable one, in-range ones that map to
 //! no row, values below and above each range (`i32::MIN`, `i32::MAX`
-//! among them) and slices of the wrong length — each followed by `filter`
-//! of every proposal, and checks every result against the host's (so the
+//! among them) and slices of the wrong length — with `filter` calls in
+//! between, and checks every result against the host's (so the
 //! valuations without a row give `OutOfModel` on the target too).
 //!
 //! `cargo xtask qemu` runs it with QEMU's one-instruction-per-block
