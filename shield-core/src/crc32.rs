@@ -3,20 +3,22 @@
 //! Ethernet. `crc32(b"123456789") == 0xCBF43926`.
 //!
 //! On the target it is hand-written, because it is ten lines and is only
-//! used at load time; the 1 KiB table is built at compile time. With the
-//! `std` feature (the host compiler and tools, which check tables of many
-//! megabytes) it is `crc32fast`, which computes the same function with the
-//! CPU's carry-less multiply where there is one; a test checks that both
-//! agree.
+//! used at load time: four bits at a time from a 16-entry table (64 bytes,
+//! built at compile time). The byte-wise form's 1 KiB table would be twice
+//! as fast but costs 960 bytes of the gateway's 32 KiB flash budget, for a
+//! checksum computed once per boot. With the `std` feature (the host
+//! compiler and tools, which check tables of many megabytes) it is
+//! `crc32fast`, which computes the same function with the CPU's carry-less
+//! multiply where there is one; a test checks that both agree.
 
 #[cfg_attr(feature = "std", allow(dead_code))] // kept for the agreement test
-const TABLE: [u32; 256] = {
-    let mut t = [0u32; 256];
+const TABLE: [u32; 16] = {
+    let mut t = [0u32; 16];
     let mut i = 0;
-    while i < 256 {
+    while i < 16 {
         let mut c = i as u32;
         let mut k = 0;
-        while k < 8 {
+        while k < 4 {
             c = if c & 1 == 1 {
                 0xEDB8_8320 ^ (c >> 1)
             } else {
@@ -42,16 +44,19 @@ pub fn crc32(data: &[u8]) -> u32 {
     }
     #[cfg(not(feature = "std"))]
     {
-        bytewise(data)
+        nibblewise(data)
     }
 }
 
-/// The byte-wise table implementation (the one the target runs).
+/// The nibble-wise table implementation (the one the target runs): the
+/// low nibble of each byte first, as the reflected CRC processes bits.
 #[cfg_attr(feature = "std", allow(dead_code))] // kept for the agreement test
-fn bytewise(data: &[u8]) -> u32 {
+fn nibblewise(data: &[u8]) -> u32 {
     let mut c = 0xFFFF_FFFFu32;
     for &b in data {
-        c = TABLE[((c ^ b as u32) & 0xFF) as usize] ^ (c >> 8);
+        c ^= b as u32;
+        c = TABLE[(c & 0xF) as usize] ^ (c >> 4);
+        c = TABLE[(c & 0xF) as usize] ^ (c >> 4);
     }
     !c
 }
@@ -62,7 +67,7 @@ mod tests {
 
     #[test]
     fn crc32fast_and_the_target_implementation_agree() {
-        assert_eq!(bytewise(b"123456789"), 0xCBF4_3926);
+        assert_eq!(nibblewise(b"123456789"), 0xCBF4_3926);
         // Lengths around the SIMD block sizes, over a pseudo-random stream.
         let mut x = 0x9E37_79B9u32;
         let data: std::vec::Vec<u8> = (0..5000)
@@ -74,7 +79,11 @@ mod tests {
             })
             .collect();
         for len in (0..200).chain([255, 256, 257, 1023, 1024, 4099, 5000]) {
-            assert_eq!(crc32(&data[..len]), bytewise(&data[..len]), "length {len}");
+            assert_eq!(
+                crc32(&data[..len]),
+                nibblewise(&data[..len]),
+                "length {len}"
+            );
         }
     }
 }
