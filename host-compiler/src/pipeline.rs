@@ -21,8 +21,8 @@ use crate::synth::{quotient, QuantOptions, Synthesis, Threshold};
 #[serde(rename_all = "kebab-case")]
 pub enum QuotientMode {
     /// Whenever there are fewer classes than model states (or with
-    /// `--quotient-map`): the table's encoder (and a binding's state map)
-    /// lead to the classes.
+    /// `--quotient-map`): the table's encoder leads from the variables
+    /// (a binding's too) to the classes.
     #[default]
     Auto,
     /// Never: the table is indexed by model states.
@@ -158,11 +158,8 @@ pub fn emit_table(
         None => None,
     };
     if let Some(path) = req.binding {
-        let target = crate::binding::BindingTarget::from_body(
-            &body,
-            mdp.valuations.clone(),
-            use_quotient.then(|| rows.block.clone()),
-        );
+        // The encoder is attached: the binding's variables must be its own.
+        let target = crate::binding::BindingTarget::from_body(&body, encoder.note.clone());
         let section = crate::binding::compile_binding(path, &target)?;
         crate::binding::attach_to_body(&mut body, section);
     }

@@ -4,8 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use host_compiler::binding::{self, BindingFileError, BindingTarget};
-use host_compiler::model::Valuations;
-use shield_core::binding::{BindingSpec, ChecksumKind, Frame, Gateway, Source, NO_STATE};
+use shield_core::binding::{BindingSpec, ChecksumKind, Frame, Gateway, Source};
 use shield_core::Table;
 
 fn dbc_dir() -> Option<PathBuf> {
@@ -48,12 +47,22 @@ thresholds = [-0.5, 0.5]
 send = { brake = -1.5, coast = 0.0, accel = 1.0 }
 "#;
 
+/// Actions brake, coast, accel; the encoder's one variable `speed` in 0..=2.
 fn target3() -> BindingTarget {
     BindingTarget {
         action_names: vec!["brake".into(), "coast".into(), "accel".into()],
-        num_states: 3,
+        variables: vec![("speed".into(), 0, 2)],
         ..Default::default()
     }
+}
+
+/// The values the gateway computes for `signals` (first `n` variables).
+fn values_of(spec: &BindingSpec<'_>, signals: &[i64]) -> Vec<i32> {
+    let mut raw = [0i64; shield_core::binding::MAX_SIGNALS];
+    raw[..signals.len()].copy_from_slice(signals);
+    let mut values = [0i32; shield_core::binding::MAX_VARIABLES];
+    shield_core::binding::variable_values(spec, &raw, &mut values);
+    values[..spec.variables.len()].to_vec()
 }
 
 fn compile(text: &str, target: &BindingTarget, dir: &Path) -> Result<Vec<u8>, BindingFileError> {
@@ -120,8 +129,7 @@ fn attach_binding_reencodes_a_table_and_the_gateway_runs_it() {
     // A binding for another action set is refused when attaching.
     let other = BindingTarget {
         action_names: vec!["a".into(), "b".into()],
-        num_states: 3,
-        ..Default::default()
+        ..target3()
     };
     let two = compile(
         &SPEED_BINDING
@@ -139,62 +147,78 @@ fn attach_binding_reencodes_a_table_and_the_gateway_runs_it() {
 }
 
 #[test]
-fn valuations_build_a_state_map() {
+fn the_binding_variables_are_the_encoders_in_its_order() {
     let Some(dir) = dbc_dir() else { return };
-    // Model states 0..4 with variables (phase, speed); abstract state = model state.
-    let val = Valuations {
-        names: vec!["phase".into(), "speed".into()],
-        values: vec![0, 2, 0, 0, 0, 1, 1, 0],
-    };
-    let target = BindingTarget {
-        num_states: 4,
-        valuations: Some(val.clone()),
-        ..target3()
-    };
-    // `speed` alone cannot tell states 1 and 3 apart (phase differs).
-    let err = compile(SPEED_BINDING, &target, &dir).unwrap_err();
-    assert!(
-        err.message().contains("cannot tell them apart"),
-        "{}",
-        err.message()
-    );
-    assert!(format!("{:?}", miette::Report::new(err)).contains("phase"));
-    // A quotient that merges 1 and 3 makes it fine.
-    let target = BindingTarget {
-        num_states: 3,
-        valuations: Some(val),
-        abstract_of: Some(vec![2, 0, 1, 0]),
-        ..target3()
-    };
-    let bytes = compile(SPEED_BINDING, &target, &dir).unwrap();
-    let spec = BindingSpec::from_bytes(&bytes).unwrap();
-    let map: Vec<u32> = spec
-        .state_map
-        .chunks(4)
-        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    assert_eq!(map, vec![0, 1, 2]);
-    // Bind both variables: 2 * 3 valuations, two of which are no model state.
     let two_vars = SPEED_BINDING.replace(
         "[[variable]]\nname = \"speed\"",
         "[[variable]]\nname = \"phase\"\nrange = [0, 1]\nsignal = \"GEAR_PACKET.GEAR\"\nthresholds = [1.0]\n\n[[variable]]\nname = \"speed\"",
     );
+    // The file binds (phase, speed); the encoder's order is (speed, phase):
+    // the compiled variables follow the encoder.
     let target = BindingTarget {
-        num_states: 4,
-        valuations: Some(Valuations {
-            names: vec!["phase".into(), "speed".into()],
-            values: vec![0, 2, 0, 0, 0, 1, 1, 0],
-        }),
+        variables: vec![("speed".into(), 0, 2), ("phase".into(), 0, 1)],
         ..target3()
     };
     let bytes = compile(&two_vars, &target, &dir).unwrap();
     let spec = BindingSpec::from_bytes(&bytes).unwrap();
-    let map: Vec<u32> = spec
-        .state_map
-        .chunks(4)
-        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    assert_eq!(map, vec![1, 2, 0, 3, NO_STATE, NO_STATE]);
+    assert_eq!(
+        spec.variables.iter().map(|v| (v.lo, v.hi)).collect::<Vec<_>>(),
+        vec![(0, 2), (0, 1)]
+    );
+    // SPEED raw 6000 (60 km/h: value 2); the gear signal is read raw.
+    let speed = spec.variables[0].source;
+    let phase = spec.variables[1].source;
+    let (Source::Bins { signal: s_speed, .. }, Source::Bins { signal: s_phase, .. }) = (speed, phase)
+    else {
+        panic!("both variables read bins")
+    };
+    let mut raw = [0i64; 2];
+    raw[s_speed as usize] = 6000;
+    raw[s_phase as usize] = 0;
+    assert_eq!(values_of(&spec, &raw), vec![2, 0]);
+    // An encoder variable the file does not bind: refused, naming it.
+    let target = BindingTarget {
+        variables: vec![("speed".into(), 0, 2), ("gear".into(), 0, 1)],
+        ..target3()
+    };
+    let err = compile(SPEED_BINDING, &target, &dir).unwrap_err();
+    assert!(
+        err.message().contains("does not bind the table's variable `gear`"),
+        "{}",
+        err.message()
+    );
+    assert!(format!("{:?}", miette::Report::new(err)).contains("speed, gear"));
+    // A bound variable the encoder does not have: refused at its name,
+    // with the encoder's note (a model without valuations).
+    let target = BindingTarget {
+        variables: vec![("state".into(), 0, 2)],
+        variables_note: Some("the model has no variable valuations".into()),
+        ..target3()
+    };
+    expect_error(
+        SPEED_BINDING,
+        &target,
+        "has no variable `speed`",
+        Some("speed"),
+    );
+    // The encoder's range (the model's reachable values) must lie inside
+    // the binding's: speed 0..=3 in the model, bins only for 0..=2.
+    let target = BindingTarget {
+        variables: vec![("speed".into(), 0, 3)],
+        ..target3()
+    };
+    expect_error(
+        SPEED_BINDING,
+        &target,
+        "spans [0, 3] in the table's state encoder",
+        Some("[0, 2]"),
+    );
+    // A narrower encoder range is fine: value 2 is then no model state.
+    let target = BindingTarget {
+        variables: vec![("speed".into(), 0, 1)],
+        ..target3()
+    };
+    compile(SPEED_BINDING, &target, &dir).unwrap();
 }
 
 #[test]
@@ -228,7 +252,7 @@ thresholds = [-0.5, 0.5]
 send = { brake = -1.5, coast = 0.0, accel = 1.0 }
 "#;
     let target = BindingTarget {
-        num_states: 40,
+        variables: vec![("x".into(), 0, 9), ("y".into(), 0, 3)],
         ..target3()
     };
     let bytes = compile(text, &target, &dir).unwrap();
@@ -241,8 +265,6 @@ send = { brake = -1.5, coast = 0.0, accel = 1.0 }
         Source::Affine { map: 0, row: 1 }
     ));
     // LONG_DIST 15|15@0+ (0.01): 37.5 m = raw 3750; LAT_DIST 31|11@0- (0.04): -1.2 m = raw -30.
-    let mut values = [0i64; shield_core::binding::MAX_SIGNALS];
-    let mut digits = [0u32; shield_core::binding::MAX_VARIABLES];
     for (long, lat, x, y) in [
         (3750, -30, 3, 1),
         (0, 0, 0, 2),
@@ -250,11 +272,11 @@ send = { brake = -1.5, coast = 0.0, accel = 1.0 }
         (1999, -100, 1, 0),
         (2000, -25, 2, 1),
     ] {
-        values[0] = long;
-        values[1] = lat;
-        let idx = shield_core::binding::abstract_index(&spec, &values, &mut digits);
-        assert_eq!((digits[0], digits[1]), (x, y), "long {long} lat {lat}");
-        assert_eq!(idx, x * 4 + y);
+        assert_eq!(
+            values_of(&spec, &[long, lat]),
+            vec![x, y],
+            "long {long} lat {lat}"
+        );
     }
 }
 
@@ -371,33 +393,21 @@ fn diagnostics_point_at_the_problem() {
         "needs a DBC file",
         Some("SPEED"),
     );
-    // More valuations than the table has states, without a model to map them.
-    let t4 = BindingTarget {
-        num_states: 4,
-        ..target3()
-    };
-    expect_error(SPEED_BINDING, &t4, "3 valuations but the table has 4", None);
-    // The model does not have the variable.
+    // The encoder has no variable of that name.
     let tv = BindingTarget {
-        valuations: Some(Valuations {
-            names: vec!["v".into()],
-            values: vec![0, 1, 2],
-        }),
+        variables: vec![("v".into(), 0, 2)],
         ..target3()
     };
     expect_error(SPEED_BINDING, &tv, "no variable `speed`", Some("speed"));
     // A model value outside the declared range.
     let tv = BindingTarget {
-        valuations: Some(Valuations {
-            names: vec!["speed".into()],
-            values: vec![0, 1, 5],
-        }),
+        variables: vec![("speed".into(), 0, 5)],
         ..target3()
     };
     expect_error(
         SPEED_BINDING,
         &tv,
-        "speed = 5, outside the range",
+        "spans [0, 5] in the table's state encoder",
         Some("[0, 2]"),
     );
 }
@@ -436,7 +446,11 @@ actions = ["accel", "coast", "brake"]
 thresholds = [-1.0, 1.0]
 send = { brake = 2.0, coast = 0.0, accel = -2.0 }
 "#;
-    let bytes = compile(text, &target3(), Path::new(".")).unwrap();
+    let target = BindingTarget {
+        variables: vec![("v".into(), 0, 2)],
+        ..target3()
+    };
+    let bytes = compile(text, &target, Path::new(".")).unwrap();
     let spec = BindingSpec::from_bytes(&bytes).unwrap();
     assert!(matches!(
         spec.variables[0].source,
@@ -447,8 +461,6 @@ send = { brake = 2.0, coast = 0.0, accel = -2.0 }
     ));
     let cs = spec.messages[0].checksum.unwrap();
     assert_eq!((cs.kind, cs.init), (ChecksumKind::Xor, 0x5A));
-    let mut values = [0i64; shield_core::binding::MAX_SIGNALS];
-    let mut digits = [0u32; shield_core::binding::MAX_VARIABLES];
     // physical = -0.5 * raw: raw 40 → -20 (bin 0), 20 → -10 (bin 1), 0 → 0, -19 → 9.5, -20 → 10 (bin 2).
     for (raw, bin) in [
         (40, 0),
@@ -459,12 +471,7 @@ send = { brake = 2.0, coast = 0.0, accel = -2.0 }
         (-20, 2),
         (-128, 2),
     ] {
-        values[0] = raw;
-        assert_eq!(
-            shield_core::binding::abstract_index(&spec, &values, &mut digits),
-            bin,
-            "raw {raw}"
-        );
+        assert_eq!(values_of(&spec, &[raw]), vec![bin], "raw {raw}");
     }
     // The representatives: brake 2.0 → raw -4, accel -2.0 → raw 4.
     let send: Vec<i64> = spec

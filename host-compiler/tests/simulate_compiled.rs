@@ -1,5 +1,6 @@
-//! `shieldc compile` → binding with the model's valuations → `shieldc
-//! simulate`, on a PRISM model of a car's speed and the Toyota 2017 DBC.
+//! `shieldc compile` → binding whose variable feeds the table's own state
+//! encoder → `shieldc simulate`, on a PRISM model of a car's speed and the
+//! Toyota 2017 DBC.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -7,7 +8,6 @@ use std::process::Command;
 use host_compiler::binding::simulate::simulate;
 use host_compiler::binding::{self, BindingTarget};
 use host_compiler::candump::{self, LogEntry};
-use host_compiler::model::{self, LoadOptions};
 use shield_core::binding::{ByteOrder, ChecksumKind, ChecksumSpec, Event, Frame, Layout};
 use shield_core::{Mode, Table, Verdict};
 
@@ -133,8 +133,6 @@ send = {{ brake = -1.5, coast = 0.0, accel = 1.0 }}
         .arg(&table_path)
         .arg("--binding")
         .arg(&binding_path)
-        .arg("--model")
-        .arg(&model_path)
         .arg("--trace")
         .arg(&trace_path)
         .arg("--out")
@@ -148,13 +146,12 @@ send = {{ brake = -1.5, coast = 0.0, accel = 1.0 }}
         String::from_utf8_lossy(&out.stderr)
     );
 
-    // The same through the library: valuations from the model.
+    // The same through the library: the table's encoder has the model's
+    // variable `speed`, which the binding binds.
     let bytes = std::fs::read(&table_path).unwrap();
     let table = Table::from_bytes(&bytes).unwrap();
-    let mut target = BindingTarget::from_table(&table);
-    target.valuations = model::load(&model_path, &LoadOptions::default())
-        .unwrap()
-        .valuations;
+    let target = BindingTarget::from_table(&table);
+    assert_eq!(target.variables, vec![("speed".to_string(), 0, 2)]);
     let section = binding::compile_binding(&binding_path, &target).unwrap();
     let attached = binding::attach_binding(&bytes, &section).unwrap();
     let with = Table::from_bytes(&attached).unwrap();

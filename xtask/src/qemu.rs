@@ -749,7 +749,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             trace: gateway::unknown_state_trace(&binding)?,
             boot: (OUT_OF_MODEL, NONE, 1, 1),
             faults: vec![NONE, UNKNOWN_STATE],
-            log: s(&["unknown state (index 1)"]),
+            log: s(&["unknown state (valuation not in the model)"]),
             fail_safe_at: vec![3, 4],
         },
         GatewayCase {

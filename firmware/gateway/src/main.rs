@@ -315,8 +315,8 @@ fn decide(
                             c.action
                         ),
                         Fault::UnknownState => warn!(
-                            "unknown state (index {=u32}): shield out of model, fail-safe {=u8}",
-                            c.index, c.action
+                            "unknown state (valuation not in the model): shield out of model, fail-safe {=u8}",
+                            c.action
                         ),
                         Fault::OutsideWinningRegion => {
                             warn!("outside the winning region: fail-safe {=u8}", c.action)

@@ -3,8 +3,10 @@
 //! Everything physical is resolved here, on the host: DBC signal names
 //! become layouts, physical thresholds become raw thresholds, DBC factors
 //! and offsets are folded into fixed-point affine maps, representative
-//! command values become raw values, and the model's valuations become the
-//! state map. The target then works on raw integers only.
+//! command values become raw values, and the binding's variables are
+//! checked against the table's state encoder (same names) and put in the
+//! encoder's order, so that the gateway's values feed the encoder directly.
+//! The target then works on raw integers only.
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -16,8 +18,8 @@ use nalgebra::{DMatrix, DVector};
 use shield_core::binding::{
     AffineSpec, BindingSpec, ByteOrder, ChecksumKind, ChecksumSpec, CommandSpec, CounterMode,
     CounterSpec, Layout, MessageSpec, SignalSpec, Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC,
-    BINDING_VERSION, MAX_AFFINE_MAPS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS, MAX_VALUATIONS,
-    MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    BINDING_VERSION, MAX_AFFINE_MAPS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES,
+    OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 use toml::Spanned;
 
@@ -26,26 +28,23 @@ use super::error::BindingFileError;
 use super::file::{
     BindingFile, FieldDecl, FieldSignal, OnRecovery, SignalRef, UnknownFrames, VariableDecl,
 };
-use crate::model::Valuations;
-use shield_core::writer::OwnedBody;
+use shield_core::writer::{OwnedBody, OwnedEncoder};
 
-/// What a binding is compiled against: the table's actions and abstract
-/// states.
+/// What a binding is compiled against: the table's actions and the
+/// variables of its state encoder.
 #[derive(Debug, Clone, Default)]
 pub struct BindingTarget {
     /// The table's action names, in table order.
     pub action_names: Vec<String>,
-    /// The table's number of abstract states.
-    pub num_states: u32,
-    /// The valuation of every model state (PRISM variables, or the JSON
-    /// model's state variables). With it, the binding's variables are looked
-    /// up by name and a state map from valuations to table states is built;
-    /// without it, the mixed-radix index is the table's abstract state.
-    pub valuations: Option<Valuations>,
-    /// The table's abstract state of each model state, when the table's
-    /// states are blocks of a partition (`synth::quotient::Partition::block`);
-    /// `None`: abstract state = model state.
-    pub abstract_of: Option<Vec<u32>>,
+    /// The variables of the table's state encoder, `(name, lo, hi)` in the
+    /// encoder's order. The binding must bind exactly these (by name); its
+    /// compiled variables are put in this order, so that the gateway's
+    /// values go straight into the encoder (`Table::row_of`).
+    pub variables: Vec<(String, i32, i32)>,
+    /// Why the encoder's variables are not the model's, when they are not
+    /// (the encoder's note, e.g. a model without valuations has the one
+    /// variable `state`): shown with a variable mismatch.
+    pub variables_note: Option<String>,
     /// Which actions the shield can ever emit (allowed somewhere, or the
     /// fail-safe); `send` may omit the others (such as PRISM's unlabelled
     /// action when no state has it). `None`: every action needs a value.
@@ -53,15 +52,19 @@ pub struct BindingTarget {
 }
 
 impl BindingTarget {
-    /// The target for an existing table (no valuations).
+    /// The target for an existing table: its actions and its encoder's
+    /// variables.
     pub fn from_table(table: &shield_core::Table<'_>) -> Self {
         BindingTarget {
             action_names: (0..table.num_actions() as u8)
                 .map(|a| table.action_name(a).unwrap_or("").to_owned())
                 .collect(),
-            num_states: table.num_states(),
-            valuations: None,
-            abstract_of: None,
+            variables: table
+                .encoder()
+                .variables()
+                .map(|(n, lo, hi)| (n.to_owned(), lo, hi))
+                .collect(),
+            variables_note: None,
             emittable: Some(emittable(
                 table
                     .body()
@@ -75,17 +78,17 @@ impl BindingTarget {
     }
 
     /// The target for a body being built by `shieldc compile`, before its
-    /// binding is attached (`valuations`/`abstract_of` as for the fields).
-    pub fn from_body(
-        body: &OwnedBody,
-        valuations: Option<Valuations>,
-        abstract_of: Option<Vec<u32>>,
-    ) -> Self {
+    /// binding is attached (its encoder already is; `note`: why the
+    /// encoder's variables are what they are, if not the model's).
+    pub fn from_body(body: &OwnedBody, note: Option<String>) -> Self {
+        let encoder = body
+            .encoder
+            .clone()
+            .unwrap_or_else(|| OwnedEncoder::identity(body.num_states));
         BindingTarget {
             action_names: body.action_names.clone(),
-            num_states: body.num_states,
-            valuations,
-            abstract_of,
+            variables: encoder.variables,
+            variables_note: note,
             emittable: Some(emittable(
                 body.masks.iter().copied(),
                 body.fail_safe,
@@ -202,13 +205,11 @@ impl LoadedBinding {
             command_thresholds,
             bin_action,
             send,
-            state_map,
         } = spec_parts;
         let le_i64 = |v: &[i64]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
         let thresholds = le_i64(&thresholds);
         let command_thresholds = le_i64(&command_thresholds);
         let send = le_i64(&send);
-        let state_map: Vec<u8> = state_map.iter().flat_map(|x| x.to_le_bytes()).collect();
         let spec = BindingSpec {
             version: BINDING_VERSION,
             options,
@@ -230,9 +231,8 @@ impl LoadedBinding {
                     .map_err(|_| self.capacity("command bins", 32))?,
                 send: &send,
             },
-            state_map: &state_map,
         };
-        spec.validate_for(target.num_states, target.action_names.len() as u32)
+        spec.validate_for(target.variables.len(), target.action_names.len() as u32)
             .map_err(BindingFileError::Section)?;
         let bytes =
             postcard::to_stdvec(&spec).map_err(|e| BindingFileError::Table(e.to_string()))?;
@@ -263,7 +263,6 @@ struct Parts {
     command_thresholds: Vec<i64>,
     bin_action: Vec<u8>,
     send: Vec<i64>,
-    state_map: Vec<u32>,
 }
 
 fn span<T>(s: &Spanned<T>) -> Option<Range<usize>> {
@@ -899,20 +898,7 @@ impl<'b> Compiler<'b> {
         if thresholds.len() > MAX_THRESHOLDS {
             return Err(self.b.capacity("thresholds", MAX_THRESHOLDS));
         }
-        let product = variables.iter().try_fold(1u64, |n, v| {
-            n.checked_mul((v.hi as i64 - v.lo as i64 + 1) as u64)
-                .filter(|&p| p <= MAX_VALUATIONS as u64)
-        });
-        let Some(product) = product else {
-            return Err(self.err(
-                None,
-                format!("the variables have more than {MAX_VALUATIONS} valuations"),
-                "",
-                Some("use fewer bins or smaller ranges".into()),
-            ));
-        };
-
-        let state_map = self.state_map(target, &variables, product as u32)?;
+        let variables = self.in_encoder_order(target, variables)?;
         let command = self.command(target)?;
         Ok(Parts {
             options,
@@ -927,7 +913,6 @@ impl<'b> Compiler<'b> {
             command_thresholds: command.3,
             bin_action: command.4,
             send: command.5,
-            state_map,
         })
     }
 
@@ -1045,87 +1030,74 @@ impl<'b> Compiler<'b> {
         }
     }
 
-    /// The state map (see the module docs of `shield_core::binding`).
-    fn state_map(
+    /// The binding's variables (`variables[i]` compiled from the file's
+    /// `[[variable]]` `i`) in the order of the table's state encoder.
+    ///
+    /// The binding must bind exactly the encoder's variables, by name: each
+    /// missing or unknown one is refused, naming it. Each encoder range
+    /// must lie inside the binding's range (the encoder's ranges are those
+    /// the model's reachable states span), otherwise some model states
+    /// could never be observed; a binding range wider than the encoder's is
+    /// fine (values outside it are no model state: `OutOfModel`).
+    fn in_encoder_order(
         &self,
         target: &BindingTarget,
-        variables: &[VariableSpec],
-        product: u32,
-    ) -> Result<Vec<u32>, BindingFileError> {
+        variables: Vec<VariableSpec>,
+    ) -> Result<Vec<VariableSpec>, BindingFileError> {
         let decls = &self.b.file.variable;
-        let Some(val) = &target.valuations else {
-            if product != target.num_states {
-                return Err(self.err(None, format!("the variables have {product} valuations but the table has {} abstract states", target.num_states), "", Some("without the model's valuations the abstract state must be the mixed-radix index of the variables; pass the model so that shieldc can map valuations to states".into())));
+        let names: Vec<&str> = target.variables.iter().map(|v| v.0.as_str()).collect();
+        let help = || {
+            let mut h = format!(
+                "the table's state encoder has the variables {}; bind each of them once",
+                names.join(", ")
+            );
+            if let Some(note) = &target.variables_note {
+                h.push_str(&format!(" ({note})"));
             }
-            return Ok(Vec::new());
+            h
         };
-        let n = val.names.len();
-        let models = val.values.len().checked_div(n).unwrap_or(0);
-        if n == 0 || val.values.len() != n * models {
-            return Err(BindingFileError::Table(
-                "the model's valuations are empty or ragged".into(),
-            ));
-        }
-        if let Some(a) = &target.abstract_of {
-            if a.len() != models || a.iter().any(|&b| b >= target.num_states) {
-                return Err(BindingFileError::Table(format!("the model-to-table state map does not fit {models} model states and {} table states", target.num_states)));
-            }
-        } else if models != target.num_states as usize {
-            return Err(BindingFileError::Table(format!(
-                "the model's valuations cover {models} states, the table has {}",
-                target.num_states
-            )));
-        }
-        let mut cols = Vec::new();
         for d in decls {
-            let Some(c) = val.names.iter().position(|x| x == d.name.get_ref()) else {
+            if !names.contains(&d.name.get_ref().as_str()) {
                 return Err(self.err(
                     span(&d.name),
-                    format!("the model has no variable `{}`", d.name.get_ref()),
-                    "unknown variable",
-                    Some(format!(
-                        "the model's variables are: {}",
-                        val.names.join(", ")
-                    )),
+                    format!(
+                        "the table's state encoder has no variable `{}`",
+                        d.name.get_ref()
+                    ),
+                    "not an encoder variable",
+                    Some(help()),
+                ));
+            }
+        }
+        let mut ordered = Vec::with_capacity(target.variables.len());
+        for (name, lo, hi) in &target.variables {
+            let Some(i) = decls.iter().position(|d| d.name.get_ref() == name) else {
+                return Err(self.err(
+                    None,
+                    format!("the binding does not bind the table's variable `{name}`"),
+                    "",
+                    Some(help()),
                 ));
             };
-            cols.push(c);
-        }
-        let mut map = vec![NO_STATE; product as usize];
-        // The model state that first claimed each valuation (for messages).
-        let mut owner = vec![u32::MAX; product as usize];
-        for s in 0..models {
-            let row = &val.values[s * n..(s + 1) * n];
-            let index = super::states::valuation_index(variables, &cols, row).map_err(|j| {
-                let (v, d) = (&variables[j], &decls[j]);
-                self.err(
-                    span(&d.range),
+            let v = variables[i];
+            if *lo < v.lo || *hi > v.hi {
+                return Err(self.err(
+                    span(&decls[i].range),
                     format!(
-                        "model state {s} has {} = {}, outside the range [{}, {}]",
-                        d.name.get_ref(),
-                        row[cols[j]],
-                        v.lo,
-                        v.hi
+                        "variable `{name}` spans [{lo}, {hi}] in the table's state encoder (the \
+                         model's reachable states) but the binding's range is [{}, {}]",
+                        v.lo, v.hi
                     ),
                     "range declared here",
-                    None,
-                )
-            })?;
-            let abs = target.abstract_of.as_ref().map_or(s as u32, |a| a[s]);
-            let slot = &mut map[index as usize];
-            if *slot != NO_STATE && *slot != abs {
-                let other = owner[index as usize] as usize;
-                let orow = &val.values[other * n..(other + 1) * n];
-                let differ: Vec<&str> = (0..n)
-                    .filter(|&i| row[i] != orow[i])
-                    .map(|i| val.names[i].as_str())
-                    .collect();
-                return Err(self.err(None, format!("model states {other} and {s} agree on every bound variable but the shield treats them differently, so the binding cannot tell them apart"), "", Some(format!("bind the variable(s) where they differ: {}", differ.join(", ")))));
+                    Some(format!(
+                        "widen the range to cover [{lo}, {hi}], or the gateway could never \
+                         report those states"
+                    )),
+                ));
             }
-            *slot = abs;
-            owner[index as usize] = s as u32;
+            ordered.push(v);
         }
-        Ok(map)
+        Ok(ordered)
     }
 
     #[allow(clippy::type_complexity)]

@@ -9,8 +9,9 @@
 //! goes through `Table::row_of`, the target's code, so a quotient table is
 //! certified together with its class indexing); `--quotient-map FILE`
 //! (written by `compile --quotient-map`) or `--binding FILE` (the CAN
-//! binding the table carries: each model state's valuation goes through
-//! the binding's state map, as on the gateway) instead.
+//! binding the table carries: each model state's values of the bound
+//! variables, in the encoder's order, go through the table's encoder, as
+//! on the gateway) instead.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -42,9 +43,9 @@ pub struct Args {
     #[arg(long, value_name = "FILE", conflicts_with = "binding")]
     pub quotient_map: Option<PathBuf>,
     /// Find each model state's table row through the table's CAN binding,
-    /// compiled from this binding file (needed for a quotient table with a
-    /// binding; for any table with a binding it also certifies its state
-    /// map).
+    /// compiled from this binding file: the bound variables' values, in
+    /// the encoder's order, through the table's encoder, as the gateway
+    /// does (certifies that the binding's variables and ranges fit).
     #[arg(long, value_name = "FILE")]
     pub binding: Option<PathBuf>,
     /// Print the report as JSON.
@@ -146,7 +147,9 @@ fn table_state_map(args: &Args, table: &Table<'_>, mdp: &Mdp) -> miette::Result<
             miette!("the model has no variable valuations to evaluate the binding on")
         })?;
         let binding = host_compiler::binding::load(path)?;
-        return Ok(Some(table_states_of_model(&binding, &spec, valuations)?));
+        return Ok(Some(table_states_of_model(
+            &binding, table, &spec, valuations,
+        )?));
     }
     // Every table carries its encoder: each model state's valuation goes
     // through it (the target's own `Table::row_of`) to its row.

@@ -213,7 +213,9 @@ fn quotient_reason(
         QuotientMode::Off => "quotient = off",
         _ if map.is_some() => "--quotient-map: the map is written too",
         _ if rows.blocks >= mdp.num_states => "no two model states are alike",
-        _ if binding.is_some() => "the encoder and the binding's state map lead to the classes",
+        _ if binding.is_some() => {
+            "the table's encoder leads from the binding's variables to the classes"
+        }
         _ => "the table's encoder leads from the variables to the classes",
     }
 }

@@ -187,7 +187,7 @@ fn binding_summary(table: &Table<'_>) -> String {
                 .map(|m| format!("0x{:x}", m.key & 0x1fff_ffff))
                 .collect();
             format!(
-                "{} message(s) ({}), {} signal(s), {} variable(s), {} valuations in its state map, command in message {}",
+                "{} message(s) ({}), {} signal(s), {} variable(s) ({} valuations) into the encoder, command in message {}",
                 spec.messages.len(),
                 ids.join(", "),
                 spec.signals.len(),

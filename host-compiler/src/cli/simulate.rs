@@ -9,7 +9,6 @@ use miette::{miette, IntoDiagnostic, WrapErr};
 use host_compiler::binding::simulate::simulate;
 use host_compiler::binding::{self, BindingTarget};
 use host_compiler::candump;
-use host_compiler::model::{self, LoadOptions};
 use shield_core::binding::Event;
 use shield_core::{Mode, Table, Verdict};
 
@@ -18,18 +17,12 @@ use shield_core::{Mode, Table, Verdict};
 pub struct Args {
     /// The shield table.
     pub table: PathBuf,
-    /// A binding file to use instead of the table's own binding section.
+    /// A binding file to use instead of the table's own binding section. It
+    /// must bind the variables of the table's state encoder (by name); the
+    /// gateway's values then go through the table's own encoder, as on the
+    /// firmware, so no model is needed.
     #[arg(long)]
     pub binding: Option<PathBuf>,
-    /// The model the table was compiled from: maps the binding's variables
-    /// to the model's states by name (needed with `--binding` when the
-    /// table's abstract states are model states rather than the binding's
-    /// valuations).
-    #[arg(long, requires = "binding")]
-    pub model: Option<PathBuf>,
-    /// Values of undefined model constants, `N=2,K=4`.
-    #[arg(long = "const", value_name = "NAME=VALUE,...", requires = "model")]
-    pub consts: Vec<String>,
     /// The candump log to replay.
     #[arg(long)]
     pub trace: PathBuf,
@@ -61,27 +54,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         Table::from_bytes(&bytes).map_err(|e| miette!("{}: {e}", args.table.display()))?;
     let with_binding = match &args.binding {
         Some(path) => {
-            let mut target = BindingTarget::from_table(&original);
-            if let Some(m) = &args.model {
-                let mut consts = Vec::new();
-                for c in args.consts.iter().flat_map(|c| c.split(',')) {
-                    let (n, v) = c
-                        .split_once('=')
-                        .ok_or_else(|| miette!("`--const {c}` is not NAME=VALUE"))?;
-                    consts.push((n.trim().to_owned(), v.trim().to_owned()));
-                }
-                let options = LoadOptions {
-                    consts,
-                    ..Default::default()
-                };
-                let mdp = model::load(m, &options)?;
-                // The table's rows may be classes of model states: its own
-                // encoder says which row each model state has.
-                let rows = host_compiler::encoder::rows_of_model(&original, &mdp)
-                    .map_err(|e| miette!("cannot evaluate the table's state encoder: {e}"))?;
-                target.abstract_of = Some(rows);
-                target.valuations = mdp.valuations;
-            }
+            let target = BindingTarget::from_table(&original);
             let section = binding::compile_binding(path, &target)?;
             Some(binding::attach_binding(&bytes, &section)?)
         }

@@ -255,7 +255,6 @@ impl<'a> BindingSpec<'a> {
                 bin_action: heapless::Vec::new(),
                 send: &[],
             },
-            state_map: &[],
         }
     }
 
@@ -280,7 +279,6 @@ impl<'a> BindingSpec<'a> {
         c.thresholds = r.bytes()?;
         read_vec(&mut r, &mut c.bin_action, Reader::u8)?;
         c.send = r.bytes()?;
-        self.state_map = r.bytes()?;
         if !r.bytes.is_empty() {
             return Err(BAD);
         }
@@ -451,7 +449,6 @@ mod tests {
                 bin_action: heapless::Vec::from_slice(&p.6 .3).unwrap(),
                 send: &blob[blob.len() / 2..],
             },
-            state_map: &blob[..blob.len() / 4],
         };
         postcard::to_stdvec(&spec).unwrap()
     }

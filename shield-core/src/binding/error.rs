@@ -26,9 +26,9 @@ pub enum BindingError {
     /// An index stored in the binding is out of range (message, signal,
     /// threshold, affine map, action, table state).
     IndexOutOfRange,
-    /// Without a state map, the number of abstract valuations must equal
-    /// the table's number of abstract states.
-    StateCountMismatch,
+    /// The binding has not as many variables as the table's state encoder
+    /// (the binding's variables feed the encoder, in its order).
+    VariableMismatch,
     /// An affine map could overflow 64-bit arithmetic for some raw input.
     AffineOverflow,
 }
@@ -43,8 +43,8 @@ impl fmt::Display for BindingError {
             BindingError::BadLayout => "a signal does not fit its message",
             BindingError::BadDimensions => "binding dimensions are inconsistent",
             BindingError::IndexOutOfRange => "an index in the binding is out of range",
-            BindingError::StateCountMismatch => {
-                "the binding's valuations do not match the table's abstract states"
+            BindingError::VariableMismatch => {
+                "the binding's variables are not the table encoder's variables"
             }
             BindingError::AffineOverflow => "an affine map can overflow",
         };

@@ -4,7 +4,7 @@ use std::vec;
 use std::vec::Vec;
 
 use super::*;
-use crate::writer::{OwnedBody, Provenance};
+use crate::writer::{OwnedBody, OwnedEncoder, OwnedEncoderMap, Provenance};
 
 fn le_i64(v: &[i64]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
@@ -80,7 +80,6 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
             bin_action,
             send: &send,
         },
-        state_map: &[],
     };
     let binding = postcard::to_stdvec(&spec).expect("the example binding encodes");
     // DFA of `G !fast`: q0 --fast--> q1 (bad sink). Class 0 = {}, 1 = {fast}.
@@ -99,6 +98,12 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
         fallback_order: vec![vec![0, 1, 2], vec![1, 0, 2], vec![2, 1, 0]],
         action_names: vec!["brake".into(), "coast".into(), "accel".into()],
         binding: Some(binding.clone()),
+        // The binding's one variable `speed` feeds the table's encoder:
+        // value `v` is row `v`.
+        encoder: Some(OwnedEncoder {
+            variables: vec![("speed".into(), 0, 2)],
+            map: OwnedEncoderMap::Identity,
+        }),
         ..Default::default()
     };
     let table = body

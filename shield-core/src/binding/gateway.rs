@@ -4,7 +4,7 @@ use super::frame::Frame;
 use super::spec::{
     i64_at, BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
-use super::state::{abstract_index, bin_of, table_state};
+use super::state::{bin_of, variable_values};
 use super::{BindingError, MAX_SIGNALS, MAX_VARIABLES};
 use crate::{ActionId, Mode, Shield, Table, Verdict};
 
@@ -58,10 +58,13 @@ pub struct CommandEvent {
     pub verdict: Verdict,
     /// Whether every observed signal was fresh.
     pub fresh: bool,
-    /// The mixed-radix index of the valuation (meaningful when `fresh`).
-    pub index: u32,
-    /// The table's abstract state observed ([`NO_STATE`] when stale or not
-    /// a model state).
+    /// The values of the variables, in the order of the table's state
+    /// encoder (meaningful when `fresh`; entries past the binding's
+    /// variables are 0).
+    pub values: [i32; MAX_VARIABLES],
+    /// The table's row (abstract state) observed: the encoder's row of
+    /// `values`, or [`NO_STATE`] when a signal is stale or the valuation is
+    /// no row of the table (not a reachable model state).
     pub state: u32,
 }
 
@@ -272,13 +275,17 @@ impl<'t, 'a> Gateway<'t, 'a> {
         self.started |= self.seen & all_seen == all_seen;
         let fresh = self.all_fresh(now_us);
 
-        let mut digits = [0u32; MAX_VARIABLES];
-        let index = abstract_index(&self.spec, &self.values, &mut digits);
-        let state = if fresh {
-            table_state(&self.spec, index)
-        } else {
-            NO_STATE
-        };
+        // The one path from signals to the table: the variables' values,
+        // then the table's own encoder (constant time, `crate::encoder`),
+        // which gives `S` for a valuation that is no row. The binding has
+        // exactly the encoder's variables (checked at load).
+        let mut values = [0i32; MAX_VARIABLES];
+        variable_values(&self.spec, &self.values, &mut values);
+        let table = self.shield.table();
+        let n = self.spec.variables.len();
+        let row = table.encode(values.get(..n).unwrap_or(&values));
+        let known = (fresh & (row < table.num_states())) as u32;
+        let state = crate::bytes::select(known, row, NO_STATE);
         if self.started {
             if fresh && self.stale_episode && self.spec.options & OPT_RESET_ON_RECOVERY != 0 {
                 self.shield.reset();
@@ -346,7 +353,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
                 rewritten,
                 verdict,
                 fresh,
-                index,
+                values,
                 state,
             }),
         }

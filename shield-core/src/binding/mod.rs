@@ -4,15 +4,17 @@
 //!
 //! # Contract with the table
 //!
-//! The binding lists the model's variables in order, each with its range
-//! `lo..=hi`. A valuation's *abstract index* is its mixed-radix number, the
-//! first variable the most significant digit:
-//! `index = (((v0 - lo0) * r1 + (v1 - lo1)) * r2 + ...)` with
-//! `r_i = hi_i - lo_i + 1`. The table's abstract state observed is
-//! `state_map[index]` (built by `shieldc` from the model's valuations; a
-//! valuation that is no state of the model maps to [`NO_STATE`], which the
-//! shield reports as out of model), or `index` itself when the binding has
-//! no state map (then the table must have exactly `Π r_i` states).
+//! The binding lists the variables of the table's state encoder
+//! ([`crate::encoder`]), in the encoder's order (the host compiler checks
+//! the names and reorders the binding file's variables), each with the
+//! range `lo..=hi` its bins or affine map produce. On every command frame
+//! the gateway computes each variable's value (`lo + digit`) from the
+//! latest signals and the table's encoder maps the valuation to the row
+//! the shield observes (`Table::row_of`): the same path as
+//! [`Shield::observe_valuation`](crate::Shield::observe_valuation), so the
+//! firmware has one path from variables to rows. A valuation that is no
+//! row (outside the encoder's ranges or not a reachable model state) is
+//! reported as [`NO_STATE`] and the shield as out of model.
 //!
 //! # Values
 //!
@@ -26,8 +28,8 @@
 //!
 //! [`MAX_MESSAGES`] messages, [`MAX_SIGNALS`] observed signals,
 //! [`MAX_VARIABLES`] variables, [`MAX_AFFINE_MAPS`] affine maps of
-//! [`AFFINE_DIM`] inputs and outputs, [`MAX_THRESHOLDS`] thresholds,
-//! [`MAX_VALUATIONS`] valuations, 32 actions.
+//! [`AFFINE_DIM`] inputs and outputs, [`MAX_THRESHOLDS`] thresholds, 32
+//! actions.
 
 mod checksum;
 mod decode;
@@ -53,7 +55,6 @@ pub use layout::{ByteOrder, Layout};
 pub use spec::{
     AffineSpec, BindingSpec, CommandSpec, CounterMode, CounterSpec, MessageSpec, SignalSpec,
     Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS, MAX_MESSAGES,
-    MAX_SIGNALS, MAX_THRESHOLDS, MAX_VALUATIONS, MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN,
-    OPT_RESET_ON_RECOVERY,
+    MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
-pub use state::{abstract_index, table_state};
+pub use state::variable_values;

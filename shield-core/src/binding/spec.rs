@@ -6,8 +6,8 @@
 //! table with [`BindingSpec::validate`], once, so that the gateway's step
 //! path never reads out of range. Fixed-size descriptors are decoded into
 //! `heapless` vectors (RAM, bounded by the capacities below); the arrays
-//! whose size depends on the model (thresholds, representative values, the
-//! state map) stay borrowed from the table bytes (flash). The decoder
+//! whose size depends on the model (thresholds, representative values) stay
+//! borrowed from the table bytes (flash). The decoder
 //! (`decode.rs`) writes straight into an existing spec, so decoding needs
 //! no second copy of it on the stack.
 
@@ -19,13 +19,18 @@ use super::BindingError;
 use crate::{Table, MAX_ACTIONS};
 
 /// Version of the binding section format.
-pub const BINDING_VERSION: u8 = 1;
+///
+/// Version 2: the binding has no state map of its own; its variables are
+/// the table's state encoder's variables, in the encoder's order, and the
+/// gateway finds the row through the encoder (`Table::row_of`).
+pub const BINDING_VERSION: u8 = 2;
 
 /// At most this many distinct CAN messages (identifiers) in a binding.
 pub const MAX_MESSAGES: usize = 16;
 /// At most this many observed signals.
 pub const MAX_SIGNALS: usize = 16;
-/// At most this many model variables (digits of the abstract state index).
+/// At most this many model variables (the gateway computes one value per
+/// variable of the table's state encoder).
 pub const MAX_VARIABLES: usize = 8;
 /// At most this many affine maps.
 pub const MAX_AFFINE_MAPS: usize = 2;
@@ -34,13 +39,13 @@ pub const MAX_AFFINE_MAPS: usize = 2;
 pub const AFFINE_DIM: usize = 4;
 /// At most this many thresholds over all variables.
 pub const MAX_THRESHOLDS: usize = 1024;
-/// At most this many abstract valuations (entries of the state map).
-pub const MAX_VALUATIONS: u32 = 1 << 20;
 /// Fractional bits of the fixed-point affine maps: a weight `w` is stored
 /// as `round(w * 2^AFFINE_FRAC)`, and `floor` is an arithmetic shift.
 pub const AFFINE_FRAC: u32 = 32;
-/// A state map entry meaning "this valuation is not a state of the model":
-/// the shield is told an out-of-range state and reports `OutOfModel`.
+/// The state a [`CommandEvent`](super::CommandEvent) reports when the
+/// valuation is no row of the table (not a reachable model state) or a
+/// signal is stale: the shield is told an out-of-range state and reports
+/// `OutOfModel`.
 pub const NO_STATE: u32 = u32::MAX;
 
 /// Option bit: frames of unknown identifiers are forwarded (otherwise dropped).
@@ -62,8 +67,10 @@ pub struct BindingSpec<'a> {
     pub messages: heapless::Vec<MessageSpec, MAX_MESSAGES>,
     /// The observed signals.
     pub signals: heapless::Vec<SignalSpec, MAX_SIGNALS>,
-    /// The model variables in index order: the first is the most significant
-    /// digit of the mixed-radix abstract index.
+    /// The model variables in the order of the table's state encoder (the
+    /// host compiler reorders the binding file's variables to it): the
+    /// gateway computes one value per variable and the encoder maps the
+    /// valuation to the table's row.
     pub variables: heapless::Vec<VariableSpec, MAX_VARIABLES>,
     /// The affine maps used by [`Source::Affine`] variables.
     pub affine: heapless::Vec<AffineSpec, MAX_AFFINE_MAPS>,
@@ -73,11 +80,6 @@ pub struct BindingSpec<'a> {
     pub thresholds: &'a [u8],
     /// The command (actuator) signal.
     pub command: CommandSpec<'a>,
-    /// `u32` little endian, one per abstract valuation (mixed-radix index):
-    /// the table's abstract state, or [`NO_STATE`]. Empty: the mixed-radix
-    /// index is the table's abstract state.
-    #[serde(borrow)]
-    pub state_map: &'a [u8],
 }
 
 /// A CAN message the binding knows.
@@ -135,7 +137,9 @@ pub struct SignalSpec {
 pub struct VariableSpec {
     /// The smallest value of the variable.
     pub lo: i32,
-    /// The largest value; the radix of the digit is `hi - lo + 1`.
+    /// The largest value (`hi - lo` bins). The table's encoder may have a
+    /// different range for the variable: a value outside the encoder's
+    /// range is no model state (`OutOfModel`).
     pub hi: i32,
     /// How the value is computed.
     pub source: Source,
@@ -234,7 +238,8 @@ impl<'a> BindingSpec<'a> {
         (v.hi as i64 - v.lo as i64 + 1) as u32
     }
 
-    /// The number of abstract valuations (product of the radices).
+    /// The number of valuations the binding can produce (product of the
+    /// ranges, saturating).
     pub fn num_valuations(&self) -> u32 {
         self.variables
             .iter()
@@ -243,13 +248,13 @@ impl<'a> BindingSpec<'a> {
 
     /// Checks every invariant the gateway relies on, against `table`.
     pub fn validate(&self, table: &Table<'_>) -> Result<(), BindingError> {
-        self.validate_for(table.num_states(), table.num_actions())
+        self.validate_for(table.encoder().num_variables(), table.num_actions())
     }
 
-    /// [`validate`](BindingSpec::validate) for a table of `num_states`
-    /// abstract states and `num_actions` actions (the host compiler checks a
-    /// binding before the table exists).
-    pub fn validate_for(&self, num_states: u32, num_actions: u32) -> Result<(), BindingError> {
+    /// [`validate`](BindingSpec::validate) for a table whose state encoder
+    /// has `num_variables` variables and `num_actions` actions (the host
+    /// compiler checks a binding before the table exists).
+    pub fn validate_for(&self, num_variables: usize, num_actions: u32) -> Result<(), BindingError> {
         use BindingError as E;
         let nmsg = self.messages.len();
         for (i, m) in self.messages.iter().enumerate() {
@@ -289,13 +294,16 @@ impl<'a> BindingSpec<'a> {
         if self.variables.is_empty() {
             return Err(E::BadDimensions);
         }
-        let mut product: u64 = 1;
+        if self.variables.len() != num_variables {
+            return Err(E::VariableMismatch);
+        }
         for v in &self.variables {
-            if v.hi < v.lo {
+            // Radices up to 2^31 (as the encoder's) keep every digit in a
+            // `u32` and `lo + digit` in an `i32`.
+            if v.hi < v.lo || v.hi as i64 - v.lo as i64 >= 1 << 31 {
                 return Err(E::BadDimensions);
             }
             let radix = Self::radix(v) as u64;
-            product = product.saturating_mul(radix);
             match v.source {
                 Source::Bins { signal, first, .. } => {
                     if signal as usize >= self.signals.len() {
@@ -311,9 +319,6 @@ impl<'a> BindingSpec<'a> {
                     }
                 }
             }
-        }
-        if product > MAX_VALUATIONS as u64 {
-            return Err(E::BadDimensions);
         }
         for m in &self.affine {
             let n = m.num_inputs as usize;
@@ -351,21 +356,6 @@ impl<'a> BindingSpec<'a> {
                     return Err(E::AffineOverflow);
                 }
             }
-        }
-        if !self.state_map.is_empty() {
-            if self.state_map.len() as u64 != product * 4 {
-                return Err(E::BadDimensions);
-            }
-            let s = num_states;
-            let ok = self.state_map.chunks_exact(4).all(|c| {
-                let v = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-                v < s || v == NO_STATE
-            });
-            if !ok {
-                return Err(E::IndexOutOfRange);
-            }
-        } else if product != num_states as u64 {
-            return Err(E::StateCountMismatch);
         }
 
         let c = &self.command;

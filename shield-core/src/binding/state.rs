@@ -1,19 +1,16 @@
-//! From raw signal values to the table's abstract state, in constant time.
+//! From raw signal values to the values of the model's variables, in
+//! constant time; the table's state encoder then maps them to a row
+//! (`Table::row_of`, constant time as well).
 //!
-//! For a given binding, [`abstract_index`] and [`table_state`] execute the
-//! same instruction sequence whatever the signal values: every loop runs
-//! over table dimensions (variables, thresholds, affine rows), comparisons
-//! become 0/1 integers, and choices are bit-masks. The only data-dependent
-//! memory access is the state-map read, whose address but not timing
-//! depends on the data on the cache-less Cortex-M parts we target.
+//! For a given binding, [`variable_values`] executes the same instruction
+//! sequence whatever the signal values: every loop runs over table
+//! dimensions (variables, thresholds, affine rows), comparisons become 0/1
+//! integers, and choices are bit-masks.
 
 use nalgebra::{SMatrix, SVector};
 
-use super::spec::{
-    i64_at, BindingSpec, Source, AFFINE_DIM, AFFINE_FRAC, MAX_AFFINE_MAPS, NO_STATE,
-};
-use super::MAX_SIGNALS;
-use crate::bytes::u32_at;
+use super::spec::{i64_at, BindingSpec, Source, AFFINE_DIM, AFFINE_FRAC, MAX_AFFINE_MAPS};
+use super::{MAX_SIGNALS, MAX_VARIABLES};
 
 /// Branch-free `a` if `c` else `b` on `i64`.
 #[inline(always)]
@@ -66,20 +63,19 @@ fn affine_outputs(
     out
 }
 
-/// The digits of the valuation (one per variable, `value - lo`), written
-/// into `digits`; returns the mixed-radix index, the first variable the
-/// most significant digit.
+/// The value of every variable (`lo + digit`, in the binding's order, which
+/// is the table encoder's), written into `values[..V]`; the entries past
+/// the binding's variables are left as they are.
 ///
 /// Not inlined, so that its instruction count can be measured on its own
 /// (the firmware's step-count check).
 #[inline(never)]
-pub fn abstract_index(
+pub fn variable_values(
     spec: &BindingSpec<'_>,
-    values: &[i64; MAX_SIGNALS],
-    digits: &mut [u32; super::MAX_VARIABLES],
-) -> u32 {
-    let y = affine_outputs(spec, values);
-    let mut index = 0u32;
+    signals: &[i64; MAX_SIGNALS],
+    values: &mut [i32; MAX_VARIABLES],
+) {
+    let y = affine_outputs(spec, signals);
     for (i, v) in spec.variables.iter().enumerate() {
         let radix = BindingSpec::radix(v);
         let digit = match v.source {
@@ -88,7 +84,7 @@ pub fn abstract_index(
                 first,
                 descending,
             } => {
-                let raw = values[signal as usize % MAX_SIGNALS];
+                let raw = signals[signal as usize % MAX_SIGNALS];
                 bin_of(
                     raw,
                     spec.thresholds,
@@ -107,24 +103,10 @@ pub fn abstract_index(
                 (clamped - lo) as u32
             }
         };
-        digits[i] = digit;
-        index = index.wrapping_mul(radix).wrapping_add(digit);
-    }
-    index
-}
-
-/// The table's abstract state of mixed-radix index `index`: the state map's
-/// entry, or `index` itself when the binding has no map. [`NO_STATE`] for a
-/// valuation that is not a model state.
-#[inline(always)]
-pub fn table_state(spec: &BindingSpec<'_>, index: u32) -> u32 {
-    if spec.state_map.is_empty() {
-        index
-    } else {
-        // A map exists: its size is the number of valuations (checked at
-        // load) and `index` is below it by construction of the digits.
-        let v = u32_at(spec.state_map, index as usize);
-        let present = (index as usize) < spec.state_map.len() / 4;
-        crate::bytes::select(present as u32, v, NO_STATE)
+        // `digit <= hi - lo` (bins: at most `hi - lo` thresholds passed;
+        // affine: clamped), so the value is in `lo..=hi`.
+        if let Some(x) = values.get_mut(i) {
+            *x = v.lo.wrapping_add(digit as i32);
+        }
     }
 }

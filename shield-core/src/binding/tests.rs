@@ -276,7 +276,7 @@ fn gateway_keeps_safe_proposals_bit_identical() {
         (2, 2, false, false)
     );
     assert_eq!(c.verdict, Verdict::Safe);
-    assert_eq!((c.index, c.state), (0, 0));
+    assert_eq!((c.values, c.state), ([0; MAX_VARIABLES], 0));
     assert_eq!(out.frame, Some(cmd));
 }
 
@@ -395,11 +395,13 @@ fn validation_refuses_inconsistent_bindings() {
     let table = Table::from_bytes(&bytes).unwrap();
     let good = BindingSpec::from_bytes(&binding).unwrap();
     let mut s = good.clone();
-    s.variables[0].hi = 3; // 4 valuations, 3 states, no map
-    assert!(matches!(
-        s.validate(&table),
-        Err(BindingError::StateCountMismatch) | Err(BindingError::IndexOutOfRange)
-    ));
+    // A second variable: the table's encoder has one.
+    let extra = s.variables[0];
+    let _ = s.variables.push(extra);
+    assert_eq!(s.validate(&table), Err(BindingError::VariableMismatch));
+    let mut s = good.clone();
+    s.variables[0].hi = 3; // a fourth bin needs a third threshold
+    assert_eq!(s.validate(&table), Err(BindingError::IndexOutOfRange));
     let mut s = good.clone();
     s.command.bin_action[0] = 9;
     assert_eq!(s.validate(&table), Err(BindingError::IndexOutOfRange));
@@ -434,8 +436,8 @@ fn affine_map_floors_and_clamps() {
     });
     s.variables[0].source = Source::Affine { map: 0, row: 0 };
     s.validate(&table).unwrap();
-    let mut values = [0i64; MAX_SIGNALS];
-    let mut digits = [0u32; MAX_VARIABLES];
+    let mut signals = [0i64; MAX_SIGNALS];
+    let mut values = [0i32; MAX_VARIABLES];
     for (raw, want) in [
         (0, 0),
         (1000, 0),
@@ -445,8 +447,9 @@ fn affine_map_floors_and_clamps() {
         (5000, 2),
         (65535, 2),
     ] {
-        values[0] = raw;
-        assert_eq!(abstract_index(&s, &values, &mut digits), want, "raw {raw}");
+        signals[0] = raw;
+        variable_values(&s, &signals, &mut values);
+        assert_eq!(values[0], want, "raw {raw}");
     }
     // Overflowing weights are refused.
     s.affine[0].weights[0][0] = i64::MAX / 2;
@@ -503,4 +506,42 @@ fn short_command_frames_are_rebuilt_at_full_length() {
     // Remote frames with the command's id are forwarded untouched.
     let r = Frame::remote(835, false, 8).unwrap();
     assert_eq!(gw.process(&r, 2_000).frame, Some(r));
+}
+
+#[test]
+fn the_gateway_finds_rows_through_the_tables_encoder() {
+    // The example table with its encoder's map replaced by the dense map
+    // [0, no row, 2]: speed value 1 (20..50 km/h) is no state of the model.
+    let (bytes, _) = example();
+    let base = Table::from_bytes(&bytes).unwrap();
+    let entries: Vec<u8> = [0u32, crate::encoder::no_row(4), 2]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let mut body = base.body().clone();
+    body.encoder.map = crate::EncoderMap::Dense {
+        width: 4,
+        entries: &entries,
+    };
+    let reencoded = crate::writer::encode(&body, crate::writer::Provenance::default()).unwrap();
+    let table = Table::from_bytes(&reencoded).unwrap();
+    let mut gw = Gateway::new(&table).unwrap();
+    gw.process(&speed_frame(1000), 0);
+    let c = command(&gw.process(&cmd_frame(0), 1_000));
+    assert_eq!((c.values[0], c.state, c.verdict), (0, 0, Verdict::Safe));
+    assert_eq!(Some(c.state), table.row_of(&c.values[..1]));
+    // 30 km/h: value 1, which the encoder maps to no row.
+    gw.process(&speed_frame(3000), 2_000);
+    let c = command(&gw.process(&cmd_frame(0), 3_000));
+    assert_eq!((c.values[0], c.state), (1, NO_STATE));
+    assert_eq!((c.action, c.verdict), (0, Verdict::OutOfModel));
+    assert_eq!(table.row_of(&[1]), None);
+    // A binding with more variables than the encoder is refused at load.
+    let mut spec = gw.binding().clone();
+    let extra = spec.variables[0];
+    let _ = spec.variables.push(extra);
+    assert_eq!(
+        Gateway::with_binding(&table, spec).err(),
+        Some(BindingError::VariableMismatch)
+    );
 }

@@ -25,7 +25,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ed25519_compact::{KeyPair, Seed};
-use shield_core::binding::{BindingSpec, Event, Frame, Gateway, Layout, NO_STATE};
+use shield_core::binding::{BindingSpec, Event, Frame, Gateway, Layout};
 use shield_core::slot::{self, SlotError, SlotId};
 use shield_core::{slcan, Table, TableError};
 
@@ -201,33 +201,37 @@ const STALE_PAUSE_MS: u64 = 3_000;
 /// The example table of `shield_core::binding::example` with every signal
 /// timeout set to [`TEST_TIMEOUT_US`]: (table, binding section).
 pub fn test_table() -> Result<(Vec<u8>, Vec<u8>), String> {
-    test_table_with(&[])
+    test_table_with(None)
 }
 
-/// The test table whose speed valuation 1 (20..50 km/h) is no state of the
-/// model: its binding has the state map `[0, NO_STATE, 2]`, so a medium
-/// speed makes the shield out of model (the unknown-state fault).
+/// The test table whose speed value 1 (20..50 km/h) is no state of the
+/// model: its state encoder is the dense map `[0, no row, 2]` (the table's
+/// own encoder, which the binding's values feed), so a medium speed makes
+/// the shield out of model (the unknown-state fault).
 pub fn unknown_state_table() -> Result<Vec<u8>, String> {
-    let map: Vec<u8> = [0u32, NO_STATE, 2]
+    let entries: Vec<u8> = [0u32, shield_core::encoder::no_row(4), 2]
         .iter()
         .flat_map(|v| v.to_le_bytes())
         .collect();
-    Ok(test_table_with(&map)?.0)
+    Ok(test_table_with(Some(&entries))?.0)
 }
 
-/// [`test_table`] with the binding's state map set to `state_map`.
-fn test_table_with(state_map: &[u8]) -> Result<(Vec<u8>, Vec<u8>), String> {
+/// [`test_table`] with its encoder's map replaced by the dense map
+/// `entries` (4-byte entries), if given.
+fn test_table_with(entries: Option<&[u8]>) -> Result<(Vec<u8>, Vec<u8>), String> {
     let (table, binding) = shield_core::binding::example();
     let mut spec = BindingSpec::from_bytes(&binding).map_err(|e| e.to_string())?;
     for s in spec.signals.iter_mut() {
         s.timeout_us = TEST_TIMEOUT_US;
     }
-    spec.state_map = state_map;
     let binding = postcard::to_stdvec(&spec).map_err(|e| e.to_string())?;
     let bytes = {
         let parsed = Table::from_bytes(&table).map_err(|e| e.to_string())?;
         let mut body = parsed.body().clone();
         body.binding = Some(&binding);
+        if let Some(entries) = entries {
+            body.encoder.map = shield_core::EncoderMap::Dense { width: 4, entries };
+        }
         let header = parsed.header();
         shield_core::writer::encode(
             &body,
