@@ -214,17 +214,16 @@ fn model_variables(mdp: &Mdp, row: &[u32]) -> Result<(Vec<(String, i32, i32)>, V
     // Two states with one valuation but different rows cannot be told
     // apart from their variables.
     let mut seen: FxHashMap<&[i32], u32> = FxHashMap::default();
-    for s in 0..n {
-        let key = &val.values[s * v..(s + 1) * v];
+    for (key, &r_s) in val.values.chunks_exact(v).zip(row).take(n) {
         if let Some(&r) = seen.get(key) {
-            if r != row[s] {
+            if r != r_s {
                 return Err(format!(
                     "two model states share the valuation {key:?} but not their table row: \
                      the one variable is the state index"
                 ));
             }
         }
-        seen.insert(key, row[s]);
+        seen.insert(key, r_s);
     }
     Ok((vars, val.values.clone()))
 }

@@ -162,13 +162,23 @@ fn the_binding_variables_are_the_encoders_in_its_order() {
     let bytes = compile(&two_vars, &target, &dir).unwrap();
     let spec = BindingSpec::from_bytes(&bytes).unwrap();
     assert_eq!(
-        spec.variables.iter().map(|v| (v.lo, v.hi)).collect::<Vec<_>>(),
+        spec.variables
+            .iter()
+            .map(|v| (v.lo, v.hi))
+            .collect::<Vec<_>>(),
         vec![(0, 2), (0, 1)]
     );
     // SPEED raw 6000 (60 km/h: value 2); the gear signal is read raw.
     let speed = spec.variables[0].source;
     let phase = spec.variables[1].source;
-    let (Source::Bins { signal: s_speed, .. }, Source::Bins { signal: s_phase, .. }) = (speed, phase)
+    let (
+        Source::Bins {
+            signal: s_speed, ..
+        },
+        Source::Bins {
+            signal: s_phase, ..
+        },
+    ) = (speed, phase)
     else {
         panic!("both variables read bins")
     };
@@ -183,7 +193,8 @@ fn the_binding_variables_are_the_encoders_in_its_order() {
     };
     let err = compile(SPEED_BINDING, &target, &dir).unwrap_err();
     assert!(
-        err.message().contains("does not bind the table's variable `gear`"),
+        err.message()
+            .contains("does not bind the table's variable `gear`"),
         "{}",
         err.message()
     );

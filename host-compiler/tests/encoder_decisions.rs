@@ -144,10 +144,13 @@ fn random_models_decide_alike_through_the_encoder() {
     );
 }
 
+/// An example: model path, formula file, constants.
+type Example<'a> = (&'a str, &'a str, &'a [(&'a str, &'a str)]);
+
 #[test]
 fn examples_decide_alike_through_the_encoder() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
-    let cases: [(&str, &str, &[(&str, &str)]); 4] = [
+    let cases: [Example<'_>; 4] = [
         (
             "examples/seed/four_state.json",
             "examples/seed/four_state.ltl",
