@@ -252,8 +252,8 @@ pub enum ModelError {
     TooManyChoices {
         /// `"choices for action `a`"` or `"successors in one choice"`.
         what: String,
-        /// How many there would be.
-        count: u128,
+        /// How many there would be (saturated at `u64::MAX`).
+        count: u64,
         /// The limit.
         limit: u64,
         /// The state (valuation).

@@ -873,7 +873,7 @@ impl Explorer<'_> {
     fn too_many_choices(&self, what: String, count: u128) -> ModelError {
         ModelError::TooManyChoices {
             what,
-            count,
+            count: u64::try_from(count).unwrap_or(u64::MAX),
             limit: MAX_CHOICES_PER_STATE,
             state: state_string(self.prog, &self.cur),
             src: self.prog.src.clone(),
