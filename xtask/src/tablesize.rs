@@ -214,7 +214,7 @@ pub fn run_cli() -> Result<(), String> {
         String::new()
     } else {
         format!(
-            "Skipped (their models in `../shared/data/prism` were absent): {}.\n\n",
+            "Skipped (their models, from the shared development data, were absent): {}.\n\n",
             skipped.join("; ")
         )
     };
