@@ -9,19 +9,7 @@ mod cli_support;
 
 use std::time::{Duration, Instant};
 
-use cli_support::{repo, shieldc, tmp};
-
-/// Stdout and stderr with every run of whitespace as one space, without
-/// the report's frame characters and with words split at a hyphen joined
-/// again (the diagnostics wrap their text at the terminal width).
-fn text(o: &std::process::Output) -> String {
-    cli_support::text(o)
-        .split_whitespace()
-        .filter(|w| !matches!(*w, "│" | "·" | "|"))
-        .collect::<Vec<_>>()
-        .join(" ")
-        .replace("- ", "-")
-}
+use cli_support::{repo, shieldc, tmp, words as text};
 
 const SUITE: &str = "cli_guards";
 

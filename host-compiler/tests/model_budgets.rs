@@ -8,17 +8,7 @@ mod cli_support;
 
 use std::time::{Duration, Instant};
 
-use cli_support::{shieldc, tmp};
-
-/// Stdout and stderr as one line of words, without the report's frame
-/// characters (diagnostics wrap at the terminal width).
-fn text(o: &std::process::Output) -> String {
-    cli_support::text(o)
-        .split_whitespace()
-        .filter(|w| !matches!(*w, "│" | "·" | "|"))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
+use cli_support::{shieldc, tmp, words as text};
 
 const SUITE: &str = "model_budgets";
 

@@ -263,12 +263,8 @@ fn multi_rows(
     work: &std::path::Path,
 ) -> Result<String, String> {
     let mut out = String::new();
-    let runs: [(&str, &[&str]); 4] = [
+    let bases: [(&str, &[&str]); 2] = [
         ("platoon (4 cars)", &["multi", "platoon", "--cars", "4"]),
-        (
-            "platoon (4 cars), `--quotient off`",
-            &["multi", "platoon", "--cars", "4", "--quotient", "off"],
-        ),
         (
             "pair.prism, coalition `follower`",
             &[
@@ -281,22 +277,18 @@ fn multi_rows(
                 "gap_bad",
             ],
         ),
-        (
-            "pair.prism, coalition `follower`, `--quotient off`",
-            &[
-                "multi",
-                "compile",
-                "examples/platoon/model/pair.prism",
-                "--coalition",
-                "follower",
-                "--avoid",
-                "gap_bad",
-                "--quotient",
-                "off",
-            ],
-        ),
     ];
-    for (i, (name, args)) in runs.iter().enumerate() {
+    // Each run by classes (the default) and with `--quotient off`.
+    let runs = bases.iter().flat_map(|&(name, args)| {
+        [
+            (name.to_string(), args.to_vec()),
+            (
+                format!("{name}, `--quotient off`"),
+                [args, &["--quotient", "off"][..]].concat(),
+            ),
+        ]
+    });
+    for (i, (name, args)) in runs.enumerate() {
         let dir = work.join(format!("multi{i}"));
         let _ = std::fs::remove_dir_all(&dir);
         let output = Command::new(shieldc)

@@ -23,6 +23,18 @@ pub fn text(o: &Output) -> String {
     )
 }
 
+/// [`text`] as one line of words: every run of whitespace one space, the
+/// report's frame characters dropped and words split at a hyphen joined
+/// again (diagnostics wrap their text at the terminal width).
+pub fn words(o: &Output) -> String {
+    text(o)
+        .split_whitespace()
+        .filter(|w| !matches!(*w, "│" | "·" | "|"))
+        .collect::<Vec<_>>()
+        .join(" ")
+        .replace("- ", "-")
+}
+
 /// A path `name` in a temporary directory of this test process (`suite`
 /// keeps the test crates apart).
 pub fn tmp(suite: &str, name: &str) -> PathBuf {

@@ -1210,11 +1210,16 @@ impl Explorer<'_> {
 
         // Every combination of one update per command.
         let m = sc.selected.len();
-        let combinations = sc.cmd_updates[..=m]
-            .windows(2)
-            .fold(1u128, |n, w| n.saturating_mul((w[1] - w[0]) as u128));
-        if combinations > MAX_CHOICES_PER_STATE as u128 {
-            return Err(self.too_many_choices("successors in one choice".into(), combinations));
+        // One command has as many successors as its text has updates; only
+        // synchronised commands multiply, so only they are counted (off
+        // the single-module hot path).
+        if m > 1 {
+            let combinations = sc.cmd_updates[..=m]
+                .windows(2)
+                .fold(1u128, |n, w| n.saturating_mul((w[1] - w[0]) as u128));
+            if combinations > MAX_CHOICES_PER_STATE as u128 {
+                return Err(self.too_many_choices("successors in one choice".into(), combinations));
+            }
         }
         let sc = &mut self.sc;
         sc.odo.clear();
