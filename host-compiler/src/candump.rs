@@ -150,6 +150,26 @@ pub fn parse(name: &str, text: &str) -> Result<Vec<LogEntry>, CandumpError> {
             continue;
         }
         match parse_line(line) {
+            // Time stamps may repeat but never go back: the gateway's
+            // staleness rule measures message age against them, and a log
+            // whose clock jumps back would replay old signals as fresh.
+            Ok(e) if out.last().is_some_and(|p: &LogEntry| e.time_us < p.time_us) => {
+                let prev = out.last().map_or(0, |p: &LogEntry| p.time_us);
+                let col = line.len() - trimmed.len();
+                return Err(CandumpError {
+                    line: i + 1,
+                    message: format!(
+                        "time stamp goes back: {}.{:06} s after {}.{:06} s (a log's time stamps \
+                         must not decrease)",
+                        e.time_us / 1_000_000,
+                        e.time_us % 1_000_000,
+                        prev / 1_000_000,
+                        prev % 1_000_000
+                    ),
+                    src: Some(Arc::new(NamedSource::new(name, text.to_owned()))),
+                    span: Some((start + col, trimmed.find(')').map_or(1, |p| p + 1)).into()),
+                });
+            }
             Ok(e) => out.push(e),
             Err((col, message)) => {
                 return Err(CandumpError {

@@ -15,6 +15,7 @@ pub mod flash;
 pub mod ltl;
 pub mod model;
 pub mod multi;
+pub mod names;
 pub mod pipeline;
 pub mod propositions;
 pub mod signing;

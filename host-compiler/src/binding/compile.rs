@@ -234,6 +234,9 @@ impl LoadedBinding {
         };
         spec.validate_for(target.variables.len(), target.action_names.len() as u32)
             .map_err(BindingFileError::Section)?;
+        // The checks in `command` refuse aliasing with a span; the
+        // certificate re-proves it on the section as the gateway reads it.
+        super::certify::certify_command(&spec, target)?;
         let bytes =
             postcard::to_stdvec(&spec).map_err(|e| BindingFileError::Table(e.to_string()))?;
         Ok(bytes)
@@ -1125,7 +1128,23 @@ impl<'b> Compiler<'b> {
             ));
         }
         let mut bin_action = Vec::new();
-        for a in actions {
+        for (i, a) in actions.iter().enumerate() {
+            if actions[..i].iter().any(|b| b.get_ref() == a.get_ref()) {
+                return Err(self.err(
+                    span(a),
+                    format!(
+                        "action `{}` names a second bin of the command signal",
+                        a.get_ref()
+                    ),
+                    "named again here",
+                    Some(
+                        "each action owns one bin: merge the two bins (drop the threshold \
+                         between them), or a value sent for another action may be read as this \
+                         one and pass unblocked"
+                            .into(),
+                    ),
+                ));
+            }
             let Some(id) = target.action_names.iter().position(|n| n == a.get_ref()) else {
                 return Err(self.err(
                     span(a),
@@ -1225,7 +1244,22 @@ impl<'b> Compiler<'b> {
                 .filter(|(_, &a)| a as usize == id)
                 .map(|(b, _)| b)
                 .collect();
-            if !bins_of_action.is_empty() && !bins_of_action.contains(&bin) {
+            if bins_of_action.is_empty() {
+                return Err(self.err(
+                    span(&c.actions),
+                    format!(
+                        "the shield may emit `{name}`, but no bin of the command signal is \
+                         `{name}`: the value sent for it ({x}) is read as `{}`",
+                        target.action_names[bin_action[bin] as usize]
+                    ),
+                    "no bin for this action",
+                    Some(format!(
+                        "give `{name}` its own bin in `actions`, or the shield could never \
+                         block a `{name}` command"
+                    )),
+                ));
+            }
+            if !bins_of_action.contains(&bin) {
                 return Err(self.err(span(v), format!("the value sent for `{name}` ({x}) is classified as `{}`", target.action_names[bin_action[bin] as usize]), "here", Some("a representative value must lie in its own action's bin, or the next frame would be read as another action".into())));
             }
             send.push(raw);

@@ -6,9 +6,12 @@
 //! * [`compile_binding`]: a binding file compiled into the table's binding
 //!   section (`shield_core::binding::BindingSpec`, postcard).
 //! * [`attach_binding`] / [`attach_to_body`]: that section put into a table.
+//! * [`certify`]: proof that every command the shield emits reads back as
+//!   itself through the gateway's decoder (compile and `shieldc check`).
 //! * [`states`]: the table state a compiled binding reports for each model
 //!   state (for `shieldc check --binding`).
 
+pub mod certify;
 pub mod compile;
 pub mod dbc;
 pub mod error;

@@ -1,8 +1,11 @@
 //! `shieldc check`: re-verify a table against its model and formula.
 //!
 //! Exit code 0 when the table certifies safety (closure, initial state
-//! allowed and, with `--maximal`, maximal permissiveness), 1 when it does
-//! not, 2 for bad input.
+//! allowed and, with `--maximal`, maximal permissiveness) and, for a table
+//! with a CAN binding, the binding's command certificate holds (every
+//! action the shield emits reads back as itself through the gateway's
+//! decoder, `host_compiler::binding::certify`); 1 when either does not; 2
+//! for bad input.
 //!
 //! Every table is checked through the map the system uses to find its row:
 //! by default the table's own state encoder (each model state's valuation
@@ -19,7 +22,9 @@ use std::process::ExitCode;
 use miette::{miette, IntoDiagnostic, Report, WrapErr};
 use shield_core::Table;
 
+use host_compiler::binding::certify::{certify_command, CommandCertificate};
 use host_compiler::binding::states::table_states_of_model;
+use host_compiler::binding::BindingTarget;
 use host_compiler::model::Mdp;
 use host_compiler::synth::check::check_mapped;
 use host_compiler::synth::quotient::QuotientMap;
@@ -75,10 +80,22 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         map.as_deref(),
     )
     .map_err(Report::new)?;
+    let command = certify_binding_command(&table)?;
+    let ok = report.ok() && command.as_ref().is_none_or(|c| c.is_ok());
     let file_index = |s: u32| loaded.mdp.file_index.as_ref().map_or(s, |f| f[s as usize]);
     if args.json {
         let mut v = serde_json::to_value(&report).into_diagnostic()?;
-        v["ok"] = report.ok().into();
+        if let Some(c) = &command {
+            v["binding_command"] = match c {
+                Ok(cert) => serde_json::json!({
+                    "ok": true,
+                    "bins": cert.bins,
+                    "actions": cert.actions.iter().map(|r| serde_json::json!({"action": r.action, "raw": r.raw})).collect::<Vec<_>>(),
+                }),
+                Err(why) => serde_json::json!({ "ok": false, "error": why }),
+            };
+        }
+        v["ok"] = ok.into();
         println!("{v}");
     } else {
         println!(
@@ -98,20 +115,36 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         if report.violation_count > report.violations.len() as u64 {
             println!("... {} violations in all", report.violation_count);
         }
-        if report.ok() {
+        match &command {
+            Some(Ok(cert)) => println!(
+                "binding command  {} emitted action(s) read back as themselves ({} bins, one action each)",
+                cert.actions.len(),
+                cert.bins
+            ),
+            Some(Err(why)) => println!("binding command  FAILED: {why}"),
+            None => {}
+        }
+        if ok {
             println!(
-                "OK: the table is closed{}",
+                "OK: the table is closed{}{}",
                 if args.maximal {
                     " and maximally permissive"
                 } else {
                     ""
+                },
+                if command.is_some() {
+                    "; its binding reads every emitted command back as itself"
+                } else {
+                    ""
                 }
             );
-        } else {
+        } else if !report.ok() {
             println!("FAILED: {} violation(s)", report.violation_count);
+        } else {
+            println!("FAILED: the binding's command decoding does not certify");
         }
     }
-    Ok(if report.ok() {
+    Ok(if ok {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
@@ -156,4 +189,21 @@ fn table_state_map(args: &Args, table: &Table<'_>, mdp: &Mdp) -> miette::Result<
     let rows = host_compiler::encoder::rows_of_model(table, mdp)
         .map_err(|e| miette!("cannot evaluate the table's state encoder on the model: {e}"))?;
     Ok(Some(rows))
+}
+
+/// The command certificate of the table's binding section, when it has
+/// one (`host_compiler::binding::certify`): `Err` holds why it fails.
+/// A binding section that does not decode is bad input (exit 2).
+fn certify_binding_command(
+    table: &Table<'_>,
+) -> miette::Result<Option<Result<CommandCertificate, String>>> {
+    let Some(section) = table.body().binding else {
+        return Ok(None);
+    };
+    let spec = shield_core::binding::BindingSpec::from_bytes(section)
+        .map_err(|e| miette!("the table's binding section is invalid: {e}"))?;
+    let target = BindingTarget::from_table(table);
+    Ok(Some(
+        certify_command(&spec, &target).map_err(|e| e.to_string()),
+    ))
 }

@@ -448,6 +448,9 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     if qargs.risk.is_some() && qargs.relative.is_some() {
         return Err(miette!("`risk` and `relative` exclude each other"));
     }
+    for warning in no_op_warnings(&qargs, &args.fallback, &cfg.fallback) {
+        eprintln!("warning: {warning}");
+    }
     let runtime_values = args.runtime_threshold || cfg.runtime_threshold;
     let emit_opts = EmitOptions {
         fail_safe: args.fail_safe.clone().or(cfg.fail_safe.clone()),
@@ -681,4 +684,39 @@ fn print_summary(
         ms(t.quant),
         ms(emit_time)
     );
+}
+
+/// Warnings for options that are accepted but change nothing, so that a
+/// user who meant something else hears of it: `--risk 1` and
+/// `--relative 0` allow every action (every value is at least 0), and a
+/// `--fallback` action named twice has no second place in the order.
+fn no_op_warnings(q: &QuantArgs, args_fallback: &[String], cfg_fallback: &[String]) -> Vec<String> {
+    let mut out = Vec::new();
+    if q.risk == Some(1.0) {
+        out.push(
+            "--risk 1 allows every action: an action is allowed when its safety value is at \
+             least 1 - risk = 0, which every value is"
+                .to_string(),
+        );
+    }
+    if q.relative == Some(0.0) {
+        out.push(
+            "--relative 0 allows every action: an action is allowed when its safety value is \
+             at least 0 times the best, which every value is"
+                .to_string(),
+        );
+    }
+    let fallback = if args_fallback.is_empty() {
+        cfg_fallback
+    } else {
+        args_fallback
+    };
+    for (i, a) in fallback.iter().enumerate() {
+        if fallback[..i].contains(a) {
+            out.push(format!(
+                "--fallback names `{a}` twice; only its first place in the order counts"
+            ));
+        }
+    }
+    out
 }

@@ -1,5 +1,6 @@
 //! `shieldc inspect`: what a table holds.
 
+use host_compiler::names::display;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -113,7 +114,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         println!("rows             {s_n} (model states or their classes)");
         let vars: Vec<String> = enc
             .variables()
-            .map(|(n, lo, hi)| format!("{n} [{lo}..{hi}]"))
+            .map(|(n, lo, hi)| format!("{} [{lo}..{hi}]", display(n)))
             .collect();
         println!("variables        {}", vars.join(", "));
         println!(
@@ -126,10 +127,14 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         println!("product states   {product} (reachable at compile time)");
         println!("winning states   {winning}");
         println!("winning pairs    {pairs}");
-        println!("actions          {}", b.action_names.join(", "));
+        // Names come from whatever tool wrote the table: a control
+        // character or an ANSI escape is shown escaped, never sent to the
+        // terminal (`host_compiler::names`).
+        let actions: Vec<_> = b.action_names.iter().map(|a| display(a)).collect();
+        println!("actions          {}", actions.join(", "));
         println!(
             "fail-safe        {}",
-            table.action_name(table.fail_safe()).unwrap_or("?")
+            display(table.action_name(table.fail_safe()).unwrap_or("?"))
         );
         println!("masks            {}", b.masks.len() / 4);
         println!("bytes            {}", bytes.len());

@@ -188,6 +188,8 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     };
     let mut state: Option<u32> = None;
     let mut state_span = (0usize, 0usize);
+    // The first state line that gives the reserved label "deadlock".
+    let mut deadlock_line: Option<(usize, usize)> = None;
     let mut choice: Option<OpenChoice> = None;
     let mut deadlocks = Vec::new();
     fn close_choice(
@@ -328,6 +330,12 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
                     (&rest[..end], &rest[end..])
                 };
+                if let Some(why) = crate::names::refusal("label name", name) {
+                    return Err(r.syntax(why, to, t.len()));
+                }
+                if name == "deadlock" && deadlock_line.is_none() {
+                    deadlock_line = Some((to, t.len()));
+                }
                 add_label(name, id, &mut labels);
                 rest = after.trim_start();
             }
@@ -345,6 +353,9 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             let a = match action_index.get(name) {
                 Some(&a) => a,
                 None => {
+                    if let Some(why) = crate::names::refusal("action name", name) {
+                        return Err(r.syntax(why, to, t.len()));
+                    }
                     mdp.action_names.push(name.to_string());
                     let a = mdp.action_names.len() as u32 - 1;
                     action_index.insert(name.to_string(), a);
@@ -426,6 +437,33 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     }
     if dtmc && mdp.state_choices.windows(2).any(|w| w[1] - w[0] > 1) {
         return Err(r.syntax("a DTMC state has more than one action", text.len(), 0));
+    }
+    // "deadlock" is reserved: it means "had no choice and got a self-loop
+    // from --fix-deadlocks". Storm writes it in its exports with that
+    // meaning, so a file may give it, but only on states that are such a
+    // self-loop (one choice, one successor: the state itself); on any
+    // other state the label would make `G !deadlock` mean something else.
+    if let (Some(&k), Some((at, len))) = (label_index.get("deadlock"), deadlock_line) {
+        let not_fixed = (0..n).find(|&s| {
+            labels[k].contains(s) && {
+                let cs = mdp.choices(s);
+                !(cs.len() == 1 && {
+                    let ts = mdp.transitions(cs.start);
+                    ts.len() == 1 && mdp.succ[ts.start] == s
+                })
+            }
+        });
+        if let Some(s) = not_fixed {
+            return Err(r.syntax(
+                format!(
+                    "label \"deadlock\" is reserved for states whose only choice is a \
+                     self-loop (a fixed deadlock, as Storm exports it), but state {s} has it \
+                     and is not one; rename the label"
+                ),
+                at,
+                len,
+            ));
+        }
     }
     for name in ["init", "deadlock"] {
         if !label_index.contains_key(name) {

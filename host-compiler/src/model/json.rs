@@ -94,7 +94,11 @@ impl Parser<'_> {
         let v = match c {
             b'{' => {
                 self.pos += 1;
-                let mut fields = Vec::new();
+                let mut fields: Vec<(String, J)> = Vec::new();
+                // Keys seen so far, hashed once an object is large enough
+                // for a linear scan to matter (an adversarial object of
+                // 10^5 keys must not take 10^10 comparisons).
+                let mut seen = std::collections::HashSet::new();
                 self.ws();
                 if self.b.get(self.pos) == Some(&b'}') {
                     self.pos += 1;
@@ -105,6 +109,25 @@ impl Parser<'_> {
                         let V::Str(k) = self.value(depth + 1)?.v else {
                             return Err(self.err("expected a string key", ks, self.pos));
                         };
+                        // Duplicate keys are refused: JSON leaves their
+                        // meaning open and readers disagree (jq and Python
+                        // keep the last value), so a reviewer could read
+                        // another model than the one compiled.
+                        let duplicate = if fields.len() < 16 {
+                            fields.iter().any(|(x, _)| *x == k)
+                        } else {
+                            if seen.is_empty() {
+                                seen.extend(fields.iter().map(|(x, _)| x.clone()));
+                            }
+                            !seen.insert(k.clone())
+                        };
+                        if duplicate {
+                            return Err(self.err(
+                                format!("duplicate key \"{k}\" in this object"),
+                                ks,
+                                self.pos,
+                            ));
+                        }
                         self.ws();
                         if self.b.get(self.pos) != Some(&b':') {
                             return Err(self.err("expected `:`", self.pos, self.pos + 1));
@@ -358,7 +381,12 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     V::Str(s) if names.contains(s) => {
                         return Err(cx.err(format!("action `{s}` is listed twice in `actions`"), a))
                     }
-                    V::Str(s) => names.push(s.clone()),
+                    V::Str(s) => {
+                        if let Some(why) = crate::names::refusal("action name", s) {
+                            return Err(cx.err(why, a));
+                        }
+                        names.push(s.clone())
+                    }
                     _ => return Err(cx.err("action names must be strings", a)),
                 }
             }
@@ -484,6 +512,9 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             return Err(cx.err("`labels` must be an object of state lists", j));
         };
         for (name, states) in ls {
+            if let Some(why) = crate::names::refusal("label name", name) {
+                return Err(cx.err(why, states));
+            }
             let bits = set(states, "a label's states")?;
             match name.as_str() {
                 "init" => init_label = Some((bits, states)),
@@ -541,7 +572,12 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             let mut names = Vec::new();
             for v in cx.arr(vj, "`variables`")? {
                 match &v.v {
-                    V::Str(s) => names.push(s.clone()),
+                    V::Str(s) => {
+                        if let Some(why) = crate::names::refusal("variable name", s) {
+                            return Err(cx.err(why, v));
+                        }
+                        names.push(s.clone())
+                    }
                     _ => return Err(cx.err("variable names must be strings", v)),
                 }
             }

@@ -129,6 +129,10 @@ pub fn parse(name: &str, text: &str) -> Result<Game, MultiError> {
             span: SourceSpan::from((offset.min(text.len()), 0)),
         }))
     };
+    serde_json::from_str::<NoDuplicateKeys>(text).map_err(|e| {
+        let offset = line_col_offset(text, e.line(), e.column());
+        err(format!("invalid game file: {e}"), offset)
+    })?;
     let file: File = serde_json::from_str(text).map_err(|e| {
         let offset = line_col_offset(text, e.line(), e.column());
         err(format!("invalid game file: {e}"), offset)
@@ -422,5 +426,65 @@ mod tests {
             Err(MultiError::Json(j)) => assert_eq!(j.span.offset(), 15),
             other => panic!("expected a JSON error, got {other:?}"),
         }
+    }
+}
+
+/// A JSON document walked only to refuse duplicate keys in any object.
+///
+/// JSON leaves the meaning of a repeated key open and readers disagree
+/// (serde keeps the last value in a map but refuses it in a struct; jq
+/// and Python keep the last), so a reviewer could read another game than
+/// the one compiled. serde_json reports the error at the key's line and
+/// column.
+struct NoDuplicateKeys;
+
+impl<'de> serde::Deserialize<'de> for NoDuplicateKeys {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(NoDuplicateKeys)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for NoDuplicateKeys {
+    type Value = NoDuplicateKeys;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        let mut keys = std::collections::HashSet::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if !keys.insert(key.clone()) {
+                return Err(serde::de::Error::custom(format_args!(
+                    "duplicate key \"{key}\" in an object"
+                )));
+            }
+            map.next_value::<NoDuplicateKeys>()?;
+        }
+        Ok(NoDuplicateKeys)
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        while seq.next_element::<NoDuplicateKeys>()?.is_some() {}
+        Ok(NoDuplicateKeys)
+    }
+
+    fn visit_bool<E>(self, _: bool) -> Result<Self::Value, E> {
+        Ok(NoDuplicateKeys)
+    }
+    fn visit_i64<E>(self, _: i64) -> Result<Self::Value, E> {
+        Ok(NoDuplicateKeys)
+    }
+    fn visit_u64<E>(self, _: u64) -> Result<Self::Value, E> {
+        Ok(NoDuplicateKeys)
+    }
+    fn visit_f64<E>(self, _: f64) -> Result<Self::Value, E> {
+        Ok(NoDuplicateKeys)
+    }
+    fn visit_str<E>(self, _: &str) -> Result<Self::Value, E> {
+        Ok(NoDuplicateKeys)
+    }
+    fn visit_unit<E>(self) -> Result<Self::Value, E> {
+        Ok(NoDuplicateKeys)
     }
 }

@@ -1,10 +1,8 @@
 //! The CAN gateway: frames in, (possibly rewritten) frames out.
 
 use super::frame::Frame;
-use super::spec::{
-    i64_at, BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
-};
-use super::state::{bin_of, variable_values};
+use super::spec::{BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY};
+use super::state::variable_values;
 use super::{BindingError, MAX_SIGNALS, MAX_VARIABLES};
 use crate::{ActionId, Mode, Shield, Table, Verdict};
 
@@ -298,11 +296,8 @@ impl<'t, 'a> Gateway<'t, 'a> {
 
         let c = &self.spec.command;
         let k = self.shield.table().num_actions();
-        let raw = c.layout.decode(frame.padded());
-        let bins = c.bin_action.len();
-        let bin = bin_of(raw, c.thresholds, 0, bins - 1, c.descending) as usize;
         let proposed = if accepted {
-            c.bin_action.get(bin).copied().unwrap_or(k as u8)
+            c.classify(frame.padded()).unwrap_or(k as u8)
         } else {
             k as u8
         };
@@ -319,7 +314,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
         let own_counter = msg.counter.filter(|c| c.mode == CounterMode::Own);
         let rewrite = decision.intervened || own_counter.is_some();
         if decision.intervened {
-            let send = i64_at(c.send, decision.action as usize) as u64;
+            let send = c.send_raw(decision.action as u8);
             c.layout.insert(&mut data, send);
         }
         if let Some(counter) = own_counter {

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::checksum::ChecksumSpec;
 use super::layout::Layout;
+use super::state;
 use super::BindingError;
 use crate::{Table, MAX_ACTIONS};
 
@@ -207,6 +208,48 @@ pub struct CommandSpec<'a> {
     /// the command signal when the shield emits that action.
     #[serde(borrow)]
     pub send: &'a [u8],
+}
+
+impl CommandSpec<'_> {
+    /// The table action that the command signal in `data` proposes: the
+    /// signal's raw value, its bin among the thresholds, and that bin's
+    /// action; `None` when the bin has no action (a spec that
+    /// [`BindingSpec::validate`] refused). This is the gateway's own
+    /// classification, so the host certifies bindings with it
+    /// (`shieldc check`: every action's sent value reads back as itself).
+    ///
+    /// ```
+    /// # let (bytes, _) = shield_core::binding::example();
+    /// let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    /// let section = table.body().binding.unwrap();
+    /// let spec = shield_core::binding::BindingSpec::from_bytes(section).unwrap();
+    /// let c = &spec.command;
+    /// for a in 0..table.num_actions() as u8 {
+    ///     let mut data = [0u8; 8];
+    ///     c.layout.insert(&mut data, c.send_raw(a));
+    ///     assert_eq!(c.classify(&data), Some(a));
+    /// }
+    /// ```
+    #[inline(always)]
+    pub fn classify(&self, data: &[u8; 8]) -> Option<u8> {
+        let raw = self.layout.decode(data);
+        let bins = self.bin_action.len();
+        let bin = state::bin_of(
+            raw,
+            self.thresholds,
+            0,
+            bins.saturating_sub(1),
+            self.descending,
+        );
+        self.bin_action.get(bin as usize).copied()
+    }
+
+    /// The raw value the gateway writes into the command signal when the
+    /// shield emits `action` (0 for an action the spec has no entry for).
+    #[inline(always)]
+    pub fn send_raw(&self, action: u8) -> u64 {
+        i64_at(self.send, action as usize) as u64
+    }
 }
 
 /// Entry `i` of an `i64` little-endian array (0 out of range; the loader

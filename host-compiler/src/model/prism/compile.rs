@@ -150,6 +150,18 @@ pub fn compile(
     src: Source,
     consts: &[(String, String)],
 ) -> Result<Program, ModelError> {
+    if file.modules.is_empty() {
+        // An empty file would otherwise be one state without choices, and
+        // with `--fix-deadlocks` a "model" that compiles to a shield of
+        // nothing.
+        return Err(ModelError::Invalid {
+            message: "the model has no module: a PRISM model needs at least one \
+                      `module … endmodule`"
+                .into(),
+            src,
+            span: file.type_span.source_span(),
+        });
+    }
     let mut c = Compiler::new(file, src);
     c.set_command_line_constants(consts)?;
     c.check_unique_names()?;
