@@ -407,28 +407,6 @@ fn build_game(file: File) -> Result<Game, String> {
     b.finish().map_err(|e| e.to_string())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn missing_joint_action_is_reported() {
-        let text = r#"{"agents":[{"name":"A","actions":["x","y"]}],"initial":[0],
-            "states":[{"id":0,"transitions":[{"joint":["x"],"to":0}]}]}"#;
-        let e = parse("t.json", text).unwrap_err().to_string();
-        assert!(e.contains("(y) has no transition"), "{e}");
-    }
-
-    #[test]
-    fn syntax_error_points_into_the_file() {
-        let text = "{\n  \"agents\": [,]\n}";
-        match parse("t.json", text) {
-            Err(MultiError::Json(j)) => assert_eq!(j.span.offset(), 15),
-            other => panic!("expected a JSON error, got {other:?}"),
-        }
-    }
-}
-
 /// A JSON document walked only to refuse duplicate keys in any object.
 ///
 /// JSON leaves the meaning of a repeated key open and readers disagree
@@ -486,5 +464,27 @@ impl<'de> serde::de::Visitor<'de> for NoDuplicateKeys {
     }
     fn visit_unit<E>(self) -> Result<Self::Value, E> {
         Ok(NoDuplicateKeys)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_joint_action_is_reported() {
+        let text = r#"{"agents":[{"name":"A","actions":["x","y"]}],"initial":[0],
+            "states":[{"id":0,"transitions":[{"joint":["x"],"to":0}]}]}"#;
+        let e = parse("t.json", text).unwrap_err().to_string();
+        assert!(e.contains("(y) has no transition"), "{e}");
+    }
+
+    #[test]
+    fn syntax_error_points_into_the_file() {
+        let text = "{\n  \"agents\": [,]\n}";
+        match parse("t.json", text) {
+            Err(MultiError::Json(j)) => assert_eq!(j.span.offset(), 15),
+            other => panic!("expected a JSON error, got {other:?}"),
+        }
     }
 }

@@ -314,7 +314,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
         let own_counter = msg.counter.filter(|c| c.mode == CounterMode::Own);
         let rewrite = decision.intervened || own_counter.is_some();
         if decision.intervened {
-            let send = c.send_raw(decision.action as u8);
+            let send = c.send_raw(decision.action);
             c.layout.insert(&mut data, send);
         }
         if let Some(counter) = own_counter {
