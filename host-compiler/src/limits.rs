@@ -19,12 +19,26 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering};
 
-/// The limit in bytes; `usize::MAX` means none.
+/// The limit the allocator checks now, in bytes; `usize::MAX` means none.
+/// It is [`GLOBAL`], or lower while the formula's DFA is built
+/// ([`FORMULA_BUDGET`]).
 static LIMIT: AtomicUsize = AtomicUsize::new(usize::MAX);
+/// The `--max-memory` limit in bytes; `usize::MAX` means none.
+static GLOBAL: AtomicUsize = AtomicUsize::new(usize::MAX);
+/// The `--ltl-memory` budget: bytes the DFA construction may add to the
+/// heap in use when it starts; `usize::MAX` means none.
+static FORMULA_BUDGET: AtomicUsize = AtomicUsize::new(usize::MAX);
 /// Live heap bytes.
 static IN_USE: AtomicUsize = AtomicUsize::new(0);
 /// Set once the limit tripped: from then on allocations pass unchecked.
 static TRIPPED: AtomicBool = AtomicBool::new(false);
+/// Heap size at which the resident set is read next ([`check_resident`]).
+static NEXT_RSS_CHECK: AtomicUsize = AtomicUsize::new(RSS_CHECK_STEP);
+/// Set while [`check_resident`] runs, so that it never re-enters itself.
+static CHECKING_RSS: AtomicBool = AtomicBool::new(false);
+/// The resident set is read whenever the live heap has grown by this much
+/// since the last reading.
+const RSS_CHECK_STEP: usize = 16 << 20;
 /// The current [`Phase`], as its discriminant.
 static PHASE: AtomicU8 = AtomicU8::new(Phase::Startup as u8);
 
@@ -65,14 +79,33 @@ impl Phase {
     }
 }
 
-/// Records the phase that a tripped limit reports.
+/// Records the phase that a tripped limit reports. Entering
+/// [`Phase::Formula`] arms the formula budget ([`set_formula_budget`]) on
+/// top of the heap in use at that moment (the model already read); any
+/// other phase restores the `--max-memory` limit.
 pub fn set_phase(phase: Phase) {
     PHASE.store(phase as u8, Ordering::Relaxed);
+    let global = GLOBAL.load(Ordering::Relaxed);
+    let limit = if phase == Phase::Formula {
+        let budget = FORMULA_BUDGET.load(Ordering::Relaxed);
+        global.min(IN_USE.load(Ordering::Relaxed).saturating_add(budget))
+    } else {
+        global
+    };
+    LIMIT.store(limit, Ordering::Relaxed);
 }
 
 /// Sets the heap limit in bytes (`None`: no limit).
 pub fn set_limit(bytes: Option<usize>) {
+    GLOBAL.store(bytes.unwrap_or(usize::MAX), Ordering::Relaxed);
     LIMIT.store(bytes.unwrap_or(usize::MAX), Ordering::Relaxed);
+}
+
+/// Sets the heap the DFA construction may add (`--ltl-memory`; `None`: only
+/// `--max-memory` applies). Takes effect at the next
+/// `set_phase(Phase::Formula)`.
+pub fn set_formula_budget(bytes: Option<usize>) {
+    FORMULA_BUDGET.store(bytes.unwrap_or(usize::MAX), Ordering::Relaxed);
 }
 
 /// The global allocator of `shieldc`: the system allocator with a byte
@@ -87,8 +120,12 @@ impl CountingAlloc {
         let now = IN_USE
             .fetch_add(size, Ordering::Relaxed)
             .saturating_add(size);
-        if now > LIMIT.load(Ordering::Relaxed) && !TRIPPED.swap(true, Ordering::Relaxed) {
+        let limit = LIMIT.load(Ordering::Relaxed);
+        if now > limit && !TRIPPED.swap(true, Ordering::Relaxed) {
             exceeded(size, now - size);
+        }
+        if now >= NEXT_RSS_CHECK.load(Ordering::Relaxed) {
+            check_resident(now, limit);
         }
     }
 
@@ -149,6 +186,56 @@ unsafe impl GlobalAlloc for CountingAlloc {
     }
 }
 
+/// Reads the resident set size and trips the limit when it is over it.
+///
+/// The counted heap is not all the memory a process holds: the allocator's
+/// own bookkeeping and fragmentation, the binary and the stacks come on
+/// top (resident memory ran 1.2 times the counted heap in the review's
+/// measurements). The OOM killer and a cgroup judge resident memory, so
+/// the limit applies to it too, read from `/proc/self/status` (`VmRSS`)
+/// whenever the heap has grown by [`RSS_CHECK_STEP`]: between two readings
+/// the resident set can pass the limit by about that step. The reading
+/// uses a stack buffer; `File::open` converts a short path on the stack, so
+/// it does not allocate either (and a re-entry is refused by a flag).
+#[cold]
+fn check_resident(now: usize, limit: usize) {
+    use std::io::Read as _;
+    if CHECKING_RSS.swap(true, Ordering::Relaxed) {
+        return;
+    }
+    NEXT_RSS_CHECK.store(now.saturating_add(RSS_CHECK_STEP), Ordering::Relaxed);
+    let mut buf = [0u8; 4096];
+    let mut len = 0;
+    if let Ok(mut f) = std::fs::File::open("/proc/self/status") {
+        while len < buf.len() {
+            match f.read(&mut buf[len..]) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => len += n,
+            }
+        }
+    }
+    let rss = resident_bytes(&buf[..len]);
+    CHECKING_RSS.store(false, Ordering::Relaxed);
+    if let Some(rss) = rss {
+        if rss > limit && !TRIPPED.swap(true, Ordering::Relaxed) {
+            exceeded_resident(rss, now);
+        }
+    }
+}
+
+/// `VmRSS` of a `/proc/self/status` text, in bytes.
+fn resident_bytes(status: &[u8]) -> Option<usize> {
+    let text = std::str::from_utf8(status).ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kib: usize = line["VmRSS:".len()..]
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    kib.checked_mul(1024)
+}
+
 /// A fixed buffer that `write!` fills without allocating (truncating).
 struct StackText {
     buf: [u8; 512],
@@ -176,15 +263,58 @@ fn exceeded(request: usize, in_use: usize) -> ! {
         buf: [0; 512],
         len: 0,
     };
+    let formula_budget = phase == Phase::Formula && limit < GLOBAL.load(Ordering::Relaxed);
+    let _ = if formula_budget {
+        write!(
+            text,
+            "Error: limits::ltl_memory\n\n  x the formula's memory budget of {} (--ltl-memory) was exceeded while {}\n  | (an allocation of {} with {} in use, {} of it before the construction began)\n  help: raise it with `--ltl-memory SIZE` (e.g. `--ltl-memory 8GiB`) or lift it with `--ltl-memory off`; formulas with many nested `X` over many propositions can have automata exponential in their number\n",
+            Size(FORMULA_BUDGET.load(Ordering::Relaxed)),
+            phase.describe(),
+            Size(request),
+            Size(in_use),
+            Size(limit.saturating_sub(FORMULA_BUDGET.load(Ordering::Relaxed))),
+        )
+    } else {
+        write!(
+            text,
+            "Error: limits::max_memory\n\n  x memory limit of {} exceeded while {}\n  | (an allocation of {} with {} already in use)\n  help: raise it with `--max-memory SIZE` (e.g. `--max-memory 8GiB`) or lift it with `--max-memory off`; large models also need `--max-states`\n",
+            Size(limit),
+            phase.describe(),
+            Size(request),
+            Size(in_use),
+        )
+    };
+    // One unbuffered write to the file descriptor: no allocation.
+    let _ = std::io::stderr().write_all(&text.buf[..text.len]);
+    std::process::exit(2)
+}
+
+/// Prints the diagnostic of a resident set over the limit and exits with
+/// code 2.
+#[cold]
+fn exceeded_resident(rss: usize, heap: usize) -> ! {
+    let limit = LIMIT.load(Ordering::Relaxed);
+    let phase = Phase::ALL
+        .get(PHASE.load(Ordering::Relaxed) as usize)
+        .copied()
+        .unwrap_or(Phase::Startup);
+    let mut text = StackText {
+        buf: [0; 512],
+        len: 0,
+    };
+    let flag = if phase == Phase::Formula && limit < GLOBAL.load(Ordering::Relaxed) {
+        "--ltl-memory"
+    } else {
+        "--max-memory"
+    };
     let _ = write!(
         text,
-        "Error: limits::max_memory\n\n  x memory limit of {} exceeded while {}\n  | (an allocation of {} with {} already in use)\n  help: raise it with `--max-memory SIZE` (e.g. `--max-memory 8GiB`) or lift it with `--max-memory off`; large models also need `--max-states`\n",
+        "Error: limits::max_memory\n\n  x memory limit of {} exceeded while {}\n  | (resident memory {} against {flag}, of it {} live heap; the rest is the allocator's overhead, the binary and the stacks)\n  help: raise it with `{flag} SIZE` or lift it with `{flag} off`\n",
         Size(limit),
         phase.describe(),
-        Size(request),
-        Size(in_use),
+        Size(rss),
+        Size(heap),
     );
-    // One unbuffered write to the file descriptor: no allocation.
     let _ = std::io::stderr().write_all(&text.buf[..text.len]);
     std::process::exit(2)
 }
@@ -217,8 +347,11 @@ impl std::fmt::Display for Size {
 pub enum MemoryLimit {
     /// No limit.
     Off,
-    /// Three quarters of the physical memory (`MemTotal` of
-    /// `/proc/meminfo`); no limit where that is unknown.
+    /// Three quarters of the memory available to the process: the
+    /// smaller of the physical memory (`MemTotal` of `/proc/meminfo`) and
+    /// the memory limit of its cgroup and the cgroup's ancestors (v1
+    /// `memory.limit_in_bytes`, v2 `memory.max`); no limit where neither
+    /// is known.
     Auto,
     /// This many bytes.
     Bytes(usize),
@@ -274,9 +407,78 @@ impl MemoryLimit {
         match self {
             MemoryLimit::Off => None,
             MemoryLimit::Bytes(b) => Some(b),
-            MemoryLimit::Auto => physical_memory().map(|m| m / 4 * 3),
+            MemoryLimit::Auto => available_memory().map(|m| m / 4 * 3),
         }
     }
+}
+
+/// The memory available to this process: the smaller of the physical
+/// memory and the cgroup limit ([`cgroup_limit`]).
+pub fn available_memory() -> Option<usize> {
+    match (physical_memory(), cgroup_limit()) {
+        (Some(p), Some(c)) => Some(p.min(c)),
+        (p, c) => p.or(c),
+    }
+}
+
+/// The tightest memory limit of the cgroups this process is in, over the
+/// cgroup and all its ancestors (a limit on a parent binds the children),
+/// for cgroup v1 (`memory` controller, `memory.limit_in_bytes`) and v2
+/// (`memory.max`). Values of 2^62 bytes and more, and `max`, mean no
+/// limit. `None` when no limit is found (no cgroup file system, or none
+/// set).
+pub fn cgroup_limit() -> Option<usize> {
+    let text = std::fs::read_to_string("/proc/self/cgroup").ok()?;
+    let mut best: Option<usize> = None;
+    for line in text.lines() {
+        // `hierarchy-id:controllers:path`; v2 has id 0 and no controllers.
+        let mut parts = line.splitn(3, ':');
+        let (Some(_), Some(controllers), Some(path)) = (parts.next(), parts.next(), parts.next())
+        else {
+            continue;
+        };
+        let candidates: &[(&str, &str)] = if controllers.is_empty() {
+            &[
+                ("/sys/fs/cgroup", "memory.max"),
+                ("/sys/fs/cgroup/unified", "memory.max"),
+            ]
+        } else if controllers.split(',').any(|c| c == "memory") {
+            &[("/sys/fs/cgroup/memory", "memory.limit_in_bytes")]
+        } else {
+            continue;
+        };
+        for (root, file) in candidates {
+            // The cgroup itself and each ancestor up to the mount's root
+            // (in a cgroup namespace the path may not exist under the
+            // mount: the root's own file is then the nearest limit).
+            let mut dir = path.trim_end_matches('/').to_string();
+            loop {
+                let f = format!("{root}{dir}/{file}");
+                if let Some(limit) = read_limit(&f) {
+                    best = Some(best.map_or(limit, |b| b.min(limit)));
+                }
+                match dir.rfind('/') {
+                    Some(i) => dir.truncate(i),
+                    None => break,
+                }
+                if dir.is_empty() {
+                    if let Some(limit) = read_limit(&format!("{root}/{file}")) {
+                        best = Some(best.map_or(limit, |b| b.min(limit)));
+                    }
+                    break;
+                }
+            }
+        }
+    }
+    best
+}
+
+/// A cgroup memory limit file: bytes, or `None` for `max`, an unlimited
+/// value (≥ 2^62) or an unreadable file.
+fn read_limit(path: &str) -> Option<usize> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: u64 = text.trim().parse().ok()?;
+    (v < 1 << 62).then_some(v as usize)
 }
 
 /// `MemTotal` of `/proc/meminfo`, in bytes.
@@ -319,6 +521,16 @@ mod tests {
         assert_eq!(Size(4 << 30).to_string(), "4.0 GiB");
         assert_eq!(Size(1536).to_string(), "1.5 KiB");
         assert_eq!(Size(12).to_string(), "12 bytes");
+    }
+
+    #[test]
+    fn resident_set_is_read_from_proc_status() {
+        let status = b"Name:\tshieldc\nVmPeak:\t  20000 kB\nVmRSS:\t   1234 kB\nThreads:\t1\n";
+        assert_eq!(resident_bytes(status), Some(1234 * 1024));
+        assert_eq!(resident_bytes(b"Name:\tx\n"), None);
+        // This process has a resident set.
+        let own = std::fs::read("/proc/self/status").unwrap();
+        assert!(resident_bytes(&own).is_some_and(|b| b > 0));
     }
 
     #[test]

@@ -112,3 +112,81 @@ fn the_shared_reproducers_end_with_exit_2() {
         assert!(took < Duration::from_secs(10), "{file} took {took:?}");
     }
 }
+
+/// A value that decays by a factor 1 − 10^-6 per step: a finite-horizon
+/// iteration changes it for about 7·10^8 steps.
+const DECAY: &str = "mdp
+module m
+  x : [0..1] init 0;
+  [go] x=0 -> 0.999999:(x'=0) + 0.000001:(x'=1);
+  [stay] x=1 -> (x'=1);
+endmodule
+label \"bad\" = x=1;
+";
+
+/// A chain that reaches `bad` in three steps: every value is final after
+/// three steps of a finite-horizon iteration.
+const CHAIN: &str = "mdp
+module m
+  x : [0..3] init 0;
+  [go] x<3 -> 0.5:(x'=x+1) + 0.5:(x'=0);
+  [stop] x<3 -> (x'=x);
+  [stay] x=3 -> (x'=3);
+endmodule
+label \"bad\" = x=3;
+";
+
+fn solve(model: &std::path::Path, horizon: &str, extra: &[&str]) -> (Option<i32>, String, String) {
+    let dump = tmp(SUITE, &format!("dump-{horizon}.jsonl"));
+    let mut args = vec![
+        "solve",
+        "--model",
+        model.to_str().unwrap(),
+        "--formula",
+        "G !bad",
+        "--horizon",
+        horizon,
+        "--risk",
+        "0.1",
+        "--dump",
+        dump.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = shieldc(&args);
+    let dumped = std::fs::read_to_string(&dump).unwrap_or_default();
+    (o.status.code(), text(&o), dumped)
+}
+
+#[test]
+fn a_horizon_past_its_work_budget_stops_with_exit_2_and_an_estimate() {
+    let model = write("decay.prism", DECAY);
+    let t = Instant::now();
+    let (code, out, _) = solve(&model, "1000000", &["--horizon-budget", "100000"]);
+    assert_eq!(code, Some(2), "{out}");
+    assert!(out.contains("shieldc::horizon_budget"), "{out}");
+    assert!(
+        out.contains("the finite-horizon iteration stopped after")
+            && out.contains("of 1000000 steps"),
+        "{out}"
+    );
+    assert!(out.contains("they would take about"), "{out}");
+    assert!(t.elapsed() < Duration::from_secs(10));
+}
+
+#[test]
+fn a_horizon_whose_values_stop_changing_ends_early_with_the_same_values() {
+    let model = write("chain.prism", CHAIN);
+    let (code, out, short) = solve(&model, "50", &[]);
+    assert_eq!(code, Some(0), "{out}");
+    // 4·10^9 steps would be far past the default budget; the values are
+    // final after a few steps, so the iteration stops there.
+    let t = Instant::now();
+    let (code, out, long) = solve(&model, "4000000000", &[]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    assert!(!short.is_empty());
+    assert_eq!(
+        short, long,
+        "the values of 50 steps and of 4·10^9 steps differ"
+    );
+}

@@ -45,11 +45,20 @@ pub struct LtlArgs {
     /// `ltl::work_limit`.
     #[arg(long, value_name = "N", default_value_t = ltl::DEFAULT_MAX_WORK)]
     pub ltl_budget: u64,
+    /// Heap the DFA construction may use on top of what is in use when it
+    /// starts: a size such as `2GiB`, or `off` (then only `--max-memory`
+    /// applies); past it the formula is rejected with `limits::ltl_memory`
+    /// (exit code 2).
+    #[arg(long, value_name = "SIZE", default_value = "2GiB")]
+    pub ltl_memory: crate::limits::MemoryLimit,
 }
 
 impl LtlArgs {
-    /// The construction options these flags select.
+    /// The construction options these flags select. Also sets the
+    /// formula's heap budget (`--ltl-memory`), which the allocator applies
+    /// while the phase is `Formula`.
     pub fn options(&self) -> ltl::CompileOptions {
+        crate::limits::set_formula_budget(self.ltl_memory.bytes());
         ltl::CompileOptions {
             max_work: self.ltl_budget,
             ..ltl::CompileOptions::default()
@@ -74,6 +83,11 @@ pub struct QuantArgs {
     /// Precision (absolute) of interval iteration.
     #[arg(long, value_name = "P")]
     pub precision: Option<f64>,
+    /// Most work units of a `--horizon` iteration (steps times the states a
+    /// step updates and their transitions; default 2·10^9, about 14 s); the iteration
+    /// stops early by itself once its values stop changing.
+    #[arg(long, value_name = "N")]
+    pub horizon_budget: Option<u64>,
 }
 
 /// Arguments of `shieldc compile`.
@@ -401,7 +415,12 @@ pub fn load_inputs_with(
 
 /// Turns the probabilistic flags into engine options.
 pub fn quant_options(q: &QuantArgs, force: bool) -> Option<QuantOptions> {
-    pipeline::quant_options(q.risk, q.relative, q.horizon, q.precision, force)
+    pipeline::quant_options(q.risk, q.relative, q.horizon, q.precision, force).map(|mut o| {
+        if let Some(budget) = q.horizon_budget {
+            o.max_horizon_work = budget;
+        }
+        o
+    })
 }
 
 fn ms(d: Duration) -> String {
@@ -444,6 +463,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         }),
         horizon: args.quant.horizon.or(cfg.horizon),
         precision: args.quant.precision.or(cfg.precision),
+        horizon_budget: args.quant.horizon_budget,
     };
     if qargs.risk.is_some() && qargs.relative.is_some() {
         return Err(miette!("`risk` and `relative` exclude each other"));

@@ -101,6 +101,14 @@ pub enum SynthError {
         help("a coarser --precision may be reachable; the computed bounds were not written")
     )]
     NotConverged(String),
+    /// A finite-horizon iteration whose values still change would need more
+    /// transition updates than `QuantOptions::max_horizon_work` allows.
+    #[error("{0}")]
+    #[diagnostic(
+        code(shieldc::horizon_budget),
+        help("a shorter --horizon, or a larger --horizon-budget; the iteration stops early by itself once the values stop changing")
+    )]
+    HorizonBudget(String),
 }
 
 /// Observes long phases (for progress bars). All methods default to no-ops.

@@ -91,7 +91,18 @@ pub struct QuantOptions {
     pub precision: f64,
     /// Give up (with an error) after this many sweeps.
     pub max_sweeps: u64,
+    /// Most work units of a finite-horizon iteration (steps times the states
+    /// a step updates and their transitions) before it gives up
+    /// with [`SynthError::HorizonBudget`]; see [`DEFAULT_MAX_HORIZON_WORK`].
+    pub max_horizon_work: u64,
 }
+
+/// The default of [`QuantOptions::max_horizon_work`]: 2·10^9 work units
+/// (one per state a step updates and one per transition of it, ten per
+/// step), about 14 s at the 1.4–1.5·10^8 units per second measured on the
+/// project's machine; the rates
+/// measured on the project's machine are in `docs/reliability.md`.
+pub const DEFAULT_MAX_HORIZON_WORK: u64 = 2_000_000_000;
 
 impl Default for QuantOptions {
     fn default() -> Self {
@@ -100,6 +111,7 @@ impl Default for QuantOptions {
             horizon: None,
             precision: 1e-6,
             max_sweeps: 1_000_000,
+            max_horizon_work: DEFAULT_MAX_HORIZON_WORK,
         }
     }
 }
@@ -636,7 +648,31 @@ pub fn compute(
                 lo[p] = if product.bad[p] { 0.0 } else { 1.0 };
             }
             let mut next = lo.clone();
-            for _ in 1..h {
+            // Work of one step: one unit per state it updates and one per
+            // transition of those states, plus 10 for the step itself (its
+            // fixed cost, about 70 ns, measured on a two-state model).
+            let per_step: u64 = 10
+                + (0..n)
+                    .filter(|&p| !product.bad[p] && !winning.winning[p])
+                    .map(|p| 1 + (product.trans_start[p + 1] - product.trans_start[p]) as u64)
+                    .sum::<u64>();
+            let started = std::time::Instant::now();
+            for step in 1..h {
+                if (step as u64).saturating_mul(per_step) > options.max_horizon_work {
+                    let remaining = ((h - step) as u64).saturating_mul(per_step);
+                    // The time estimate is this run's own rate so far.
+                    let rate =
+                        (step as u64 * per_step) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                    return Err(SynthError::HorizonBudget(format!(
+                        "the finite-horizon iteration stopped after {step} of {h} steps: its \
+                         values still change, and the remaining steps need about {remaining} \
+                         work units ({per_step} per step: a state and its transitions), past \
+                         the budget of {}; at this run's rate of {rate:.2e} units per second \
+                         they would take about {:.0} s",
+                        options.max_horizon_work,
+                        remaining as f64 / rate
+                    )));
+                }
                 for p in 0..n {
                     if product.bad[p] || winning.winning[p] {
                         continue;
@@ -647,6 +683,17 @@ pub fn compute(
                 std::mem::swap(&mut lo, &mut next);
                 sweeps += 1;
                 progress.update(sweeps);
+                // A step is a fixed function of the previous values: once
+                // a step changes no value (bit for bit), every later step
+                // gives the same values again, so stopping here gives
+                // exactly the values of all `h` steps.
+                if lo
+                    .iter()
+                    .zip(&next)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+                {
+                    break;
+                }
             }
             hi.clone_from(&lo);
             progress.finish();
