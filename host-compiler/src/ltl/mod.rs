@@ -58,11 +58,12 @@ pub struct CompileOptions {
     pub max_work: u64,
 }
 
-/// The default of [`CompileOptions::max_work`]: roughly a minute of
-/// construction on one core (about 10^7 units per second), over 20 times
-/// what the largest benchmark formula needs (see `docs/formula-language.md`,
-/// "Limits").
-pub const DEFAULT_MAX_WORK: u64 = 500_000_000;
+/// The default of [`CompileOptions::max_work`]: 2.5·10^8 units, over 10
+/// times what the largest benchmark formula needs. A unit's cost depends on
+/// the formula: 5·10^6 to 1.5·10^7 units per second were measured on one
+/// core of the project's machine, so the default stops a construction after
+/// 17 to 50 s (see `docs/formula-language.md`, "Limits").
+pub const DEFAULT_MAX_WORK: u64 = 250_000_000;
 
 impl Default for CompileOptions {
     fn default() -> Self {
