@@ -26,12 +26,18 @@
 //! unlabelled choices and becomes `""`; numeric action names (Storm's
 //! choice indices when it had no choice labels) are kept as names.
 //! Probabilities may be decimals or fractions `p/q`.
+//!
+//! Interval MDPs (`@value_type: interval`, as Storm writes them) give a
+//! transition as `target : [lo, hi]`; a point value in such a file is the
+//! interval `[p, p]`. The rules for interval choices are in
+//! [`crate::model::interval`].
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
 use crate::model::distribution;
 use crate::model::error::{source, ModelError, Source};
+use crate::model::interval::{self, Patches};
 use crate::model::mdp::{Label, Mdp};
 use crate::model::LoadOptions;
 
@@ -58,6 +64,9 @@ struct OpenChoice {
     start: usize,
     len: usize,
     state: u32,
+    /// `(target, lo, hi)` once the choice has an interval (its point
+    /// transitions moved here as `[p, p]`); `None` for an exact choice.
+    intervals: Option<Vec<(u32, f64, f64)>>,
 }
 
 /// Reads a DRN model from text; `name` names the file in diagnostics.
@@ -104,9 +113,9 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 }
             }
         } else if let Some(vt) = t.strip_prefix("@value_type:") {
-            if vt.trim() != "double" {
+            if !matches!(vt.trim(), "double" | "interval") {
                 return Err(r.syntax(
-                    format!("value type {} is not supported (only double)", vt.trim()),
+                    format!("value type {} is not supported (only double and interval)", vt.trim()),
                     o,
                     line.len(),
                 ));
@@ -190,11 +199,36 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     let mut state_span = (0usize, 0usize);
     let mut choice: Option<OpenChoice> = None;
     let mut deadlocks = Vec::new();
+    let mut patches: Patches = Vec::new();
     fn close_choice(
         r: &Reader,
         mdp: &mut Mdp,
         c: &mut Option<OpenChoice>,
+        patches: &mut Patches,
     ) -> Result<(), ModelError> {
+        if let Some(OpenChoice {
+            start,
+            len,
+            state,
+            intervals: Some(t),
+        }) = c.take_if(|ch| ch.intervals.is_some())
+        {
+            let checked =
+                interval::check_choice(t).map_err(|message| ModelError::BadProbability {
+                    message,
+                    state: state.to_string(),
+                    src: r.src.clone(),
+                    span: (start, len).into(),
+                })?;
+            interval::push_choice(mdp, checked, patches);
+            if mdp.succ.len() > u32::MAX as usize {
+                return Err(ModelError::TooLarge {
+                    what: "transitions",
+                });
+            }
+            mdp.choice_trans.push(mdp.succ.len() as u32);
+            return Ok(());
+        }
         if let Some(ch) = c.take() {
             let range = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize..mdp.succ.len();
             let sum: f64 = mdp.prob.range(range.clone()).sum();
@@ -266,7 +300,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         let lead = line.len() - line.trim_start().len();
         let to = o + lead;
         if let Some(rest) = t.strip_prefix("state ") {
-            close_choice(&r, &mut mdp, &mut choice)?;
+            close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
             close_state(
                 &r,
                 &mut mdp,
@@ -332,7 +366,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 rest = after.trim_start();
             }
         } else if let Some(rest) = t.strip_prefix("action ") {
-            close_choice(&r, &mut mdp, &mut choice)?;
+            close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
             let Some(s) = state else {
                 return Err(r.syntax("action before the first state", to, t.len()));
             };
@@ -359,6 +393,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 start: to,
                 len: t.len(),
                 state: s,
+                intervals: None,
             });
         } else if let Some((target, value)) = t.split_once(':') {
             let Some(ch) = &mut choice else {
@@ -376,6 +411,35 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     t.len(),
                 ));
             }
+            if value.trim_start().starts_with('[') {
+                let (lo, hi) = interval::parse_interval(value, parse_prob).ok_or_else(|| {
+                    r.syntax("expected an interval [lo, hi] of probabilities", to, t.len())
+                })?;
+                if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi && hi <= 1.0) {
+                    return Err(ModelError::BadProbability {
+                        message: format!("interval [{lo}, {hi}] is not within 0 ≤ lo ≤ hi ≤ 1"),
+                        state: ch.state.to_string(),
+                        src: r.src.clone(),
+                        span: (to, t.len()).into(),
+                    });
+                }
+                let list = match &mut ch.intervals {
+                    Some(list) => list,
+                    None => {
+                        // The choice's point transitions so far become
+                        // point intervals.
+                        let first = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize;
+                        let moved = (first..mdp.succ.len())
+                            .map(|k| (mdp.succ[k], mdp.prob[k], mdp.prob[k]))
+                            .collect();
+                        mdp.succ.truncate(first);
+                        mdp.prob.truncate(first);
+                        ch.intervals.insert(moved)
+                    }
+                };
+                list.push((target, lo, hi));
+                continue;
+            }
             let p = parse_prob(value.trim())
                 .ok_or_else(|| r.syntax("expected a probability (decimal or p/q)", to, t.len()))?;
             if !(p >= 0.0 && p.is_finite()) {
@@ -386,7 +450,9 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     span: (to, t.len()).into(),
                 });
             }
-            if p > 0.0 {
+            if let Some(list) = &mut ch.intervals {
+                list.push((target, p, p));
+            } else if p > 0.0 {
                 mdp.succ.push(target);
                 mdp.prob.push(p);
             }
@@ -394,7 +460,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             return Err(r.syntax(format!("unexpected line `{t}`"), to, t.len()));
         }
     }
-    close_choice(&r, &mut mdp, &mut choice)?;
+    close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
     close_state(
         &r,
         &mut mdp,
@@ -451,6 +517,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         return Err(r.syntax("no state has the label init", text.len(), 0));
     }
     mdp.labels = labels;
+    interval::assemble(&mut mdp, patches);
     Ok(mdp)
 }
 
@@ -471,7 +538,15 @@ fn parse_prob(s: &str) -> Option<f64> {
 /// gives the same `f64`s.
 pub fn write(mdp: &Mdp) -> String {
     let mut out = String::new();
-    out.push_str("// Exported by shieldc\n@type: MDP\n@value_type: double\n@parameters\n\n@reward_models\n\n");
+    let value_type = if mdp.intervals.is_some() {
+        "interval"
+    } else {
+        "double"
+    };
+    let _ = write!(
+        out,
+        "// Exported by shieldc\n@type: MDP\n@value_type: {value_type}\n@parameters\n\n@reward_models\n\n"
+    );
     let _ = writeln!(
         out,
         "@nr_states\n{}\n@nr_choices\n{}\n@model",
@@ -505,7 +580,18 @@ pub fn write(mdp: &Mdp) -> String {
                 if name.is_empty() { NO_LABEL } else { name }
             );
             for t in mdp.transitions(c) {
-                let _ = writeln!(out, "\t\t{} : {:?}", mdp.succ[t], mdp.prob[t]);
+                match &mdp.intervals {
+                    Some(iv) => {
+                        let _ = writeln!(
+                            out,
+                            "\t\t{} : [{:?}, {:?}]",
+                            mdp.succ[t], iv.lo[t], iv.hi[t]
+                        );
+                    }
+                    None => {
+                        let _ = writeln!(out, "\t\t{} : {:?}", mdp.succ[t], mdp.prob[t]);
+                    }
+                }
             }
         }
     }

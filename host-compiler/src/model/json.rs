@@ -22,6 +22,9 @@
 //! action, the entry is a list of distributions instead. `states` defaults
 //! to the length of `transitions`, `actions` to `["0", "1", ...]`;
 //! `variables`/`valuations` are optional. State indices are kept as given.
+//! An interval MDP gives a transition as `[successor, [lo, hi]]` (see
+//! [`crate::model::interval`]); pairs with a plain probability are the
+//! point interval `[p, p]`.
 //! The full specification is in `docs/model-formats.md`.
 //!
 //! The reader is a small JSON parser of its own that keeps byte spans, so
@@ -31,6 +34,7 @@ use std::fmt::Write as _;
 
 use crate::model::distribution;
 use crate::model::error::{source, ModelError, Source};
+use crate::model::interval::{self, Patches};
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::LoadOptions;
 
@@ -377,6 +381,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     };
     let words = (n as usize).div_ceil(64);
     let mut deadlocks = Vec::new();
+    let mut patches: Patches = Vec::new();
     for (s, t) in trans.iter().enumerate() {
         let s = s as u32;
         for (a, entry) in cx.arr(t, "a state's entry")?.iter().enumerate() {
@@ -396,7 +401,30 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             for d in dists {
                 let mut pairs: Vec<(u32, f64)> = Vec::new();
                 let mut sum = 0.0;
-                for pair in cx.arr(d, "a distribution")? {
+                let items = cx.arr(d, "a distribution")?;
+                if items.iter().any(|pair| {
+                    matches!(&pair.v, V::Arr(pv) if pv.len() == 2 && matches!(pv[1].v, V::Arr(_)))
+                }) {
+                    let t = interval_pairs(&cx, items, n, s)?;
+                    let checked = interval::check_choice(t).map_err(|message| {
+                        ModelError::BadProbability {
+                            message: format!("action `{}`: {message}", mdp.action_names[a]),
+                            state: s.to_string(),
+                            src: cx.src.clone(),
+                            span: (d.start, d.end - d.start).into(),
+                        }
+                    })?;
+                    interval::push_choice(&mut mdp, checked, &mut patches);
+                    if mdp.succ.len() > u32::MAX as usize {
+                        return Err(ModelError::TooLarge {
+                            what: "transitions",
+                        });
+                    }
+                    mdp.choice_action.push(a as u32);
+                    mdp.choice_trans.push(mdp.succ.len() as u32);
+                    continue;
+                }
+                for pair in items {
                     let pv = cx.arr(pair, "a transition")?;
                     if pv.len() != 2 {
                         return Err(cx.err("a transition must be [successor, probability]", pair));
@@ -579,7 +607,48 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             return Err(cx.err("`variables` and `valuations` must be given together", j));
         }
     }
+    interval::assemble(&mut mdp, patches);
     Ok(mdp)
+}
+
+/// The transitions of an interval distribution: `[successor, [lo, hi]]` or
+/// `[successor, p]` (the point interval), each bound checked with the
+/// span of its pair.
+fn interval_pairs(
+    cx: &Ctx,
+    items: &[J],
+    n: u64,
+    state: u32,
+) -> Result<Vec<(u32, f64, f64)>, ModelError> {
+    let mut t = Vec::with_capacity(items.len());
+    for pair in items {
+        let pv = cx.arr(pair, "a transition")?;
+        if pv.len() != 2 {
+            return Err(cx.err(
+                "a transition must be [successor, probability] or [successor, [lo, hi]]",
+                pair,
+            ));
+        }
+        let succ = cx.index(&pv[0], n, "successor")?;
+        let (lo, hi) = match &pv[1].v {
+            V::Num(p) => (*p, *p),
+            V::Arr(b) => match b.as_slice() {
+                [J { v: V::Num(lo), .. }, J { v: V::Num(hi), .. }] => (*lo, *hi),
+                _ => return Err(cx.err("an interval must be [lo, hi] of two numbers", &pv[1])),
+            },
+            _ => return Err(cx.err("a probability must be a number or [lo, hi]", &pv[1])),
+        };
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi && hi <= 1.0) {
+            return Err(ModelError::BadProbability {
+                message: format!("interval [{lo}, {hi}] is not within 0 ≤ lo ≤ hi ≤ 1"),
+                state: state.to_string(),
+                src: cx.src.clone(),
+                span: (pv[1].start, pv[1].end - pv[1].start).into(),
+            });
+        }
+        t.push((succ, lo, hi));
+    }
+    Ok(t)
 }
 
 /// Writes `mdp` in the JSON format; reading it back gives an equal `Mdp`
@@ -613,7 +682,10 @@ pub fn write(mdp: &Mdp) -> String {
         for c in mdp.choices(s) {
             let d: Vec<String> = mdp
                 .transitions(c)
-                .map(|t| format!("[{}, {:?}]", mdp.succ[t], mdp.prob[t]))
+                .map(|t| match &mdp.intervals {
+                    Some(iv) => format!("[{}, [{:?}, {:?}]]", mdp.succ[t], iv.lo[t], iv.hi[t]),
+                    None => format!("[{}, {:?}]", mdp.succ[t], mdp.prob[t]),
+                })
                 .collect();
             if let Some(slot) = per_action.get_mut(mdp.choice_action[c] as usize) {
                 slot.push(format!("[{}]", d.join(", ")));

@@ -1,7 +1,7 @@
 //! The one in-memory representation of a labelled MDP: compressed sparse
 //! rows, states → choices → successors.
 
-use super::Probabilities;
+use super::{Intervals, Probabilities};
 
 /// A labelled MDP.
 ///
@@ -36,6 +36,11 @@ pub struct Mdp {
     /// The file's own index of each state (DRN, JSON), when it differs from
     /// the internal index.
     pub file_index: Option<Vec<u32>>,
+    /// Probability intervals per transition, for an interval MDP (`None`
+    /// for an exact MDP, and for an interval file whose intervals are all
+    /// points). `prob` then holds a nominal distribution inside them; see
+    /// [`super::interval`].
+    pub intervals: Option<Intervals>,
 }
 
 /// A named set of states.
@@ -89,6 +94,11 @@ impl Mdp {
     /// The transition range of choice `c`.
     pub fn transitions(&self, c: usize) -> std::ops::Range<usize> {
         self.choice_trans[c] as usize..self.choice_trans[c + 1] as usize
+    }
+
+    /// Whether the model has probability intervals (robust synthesis).
+    pub fn is_interval(&self) -> bool {
+        self.intervals.is_some()
     }
 
     /// The label called `name`.

@@ -10,12 +10,14 @@
 pub mod distribution;
 pub mod drn;
 pub mod error;
+pub mod interval;
 pub mod json;
 pub mod mdp;
 pub mod prism;
 pub mod probs;
 
 pub use error::ModelError;
+pub use interval::Intervals;
 pub use mdp::{Label, Mdp, Valuations};
 pub use probs::{ProbView, Probabilities};
 
