@@ -68,7 +68,7 @@ use super::super::product::{first_trans, Product};
 use super::group_values_by;
 
 /// No component (state outside the candidate set).
-const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = u32::MAX;
 
 /// The first tolerance for "optimal w.r.t. `hi`" (rounding of the sums).
 pub(super) const FIRST_TOLERANCE: f64 = 1e-12;
@@ -269,19 +269,19 @@ impl Deflation {
 
 /// Iterative Tarjan over a CSR graph restricted to the states of one block
 /// each (an edge counts only within its source's block).
-struct Tarjan {
+pub(super) struct Tarjan {
     index: Vec<u32>,
     low: Vec<u32>,
     on_stack: Vec<bool>,
     /// Component of each visited state.
-    comp: Vec<u32>,
+    pub(super) comp: Vec<u32>,
     stack: Vec<u32>,
     /// Call stack: (state, next edge position).
     calls: Vec<(u32, u32)>,
 }
 
 impl Tarjan {
-    fn new(n: usize) -> Self {
+    pub(super) fn new(n: usize) -> Self {
         Tarjan {
             index: vec![NONE; n],
             low: vec![0; n],
@@ -295,7 +295,7 @@ impl Tarjan {
     /// Numbers the strongly connected components of the graph on `nodes`
     /// (edges `adj[adj_range[p].0..adj_range[p].1]`, kept only when both
     /// ends are in the same `block`) from 0; returns their number.
-    fn run(
+    pub(super) fn run(
         &mut self,
         nodes: &[u32],
         adj_range: &[(u32, u32)],

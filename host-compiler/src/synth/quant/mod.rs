@@ -51,10 +51,19 @@
 //!
 //! Both decisions use the lower bound of the action and the upper bound of
 //! the comparison value, so an imprecise solution can only block more.
+//!
+//! # Interval MDPs
+//!
+//! A model with probability intervals ([`Mdp::intervals`]) is solved by
+//! the submodule `robust`: nature picks the worst distribution within the
+//! intervals at every step, with its own interval iteration and
+//! deflation; the per-group values, rounding margins, quantisation and
+//! thresholds below are shared. Exact models never enter it.
 
 // Loops run over product-state ids that index several parallel arrays.
 #![allow(clippy::needless_range_loop)]
 mod deflate;
+mod robust;
 mod zero;
 
 use crate::model::{Mdp, ProbView};
@@ -548,6 +557,26 @@ pub fn compute(
             "the horizon must be at least 1".into(),
         ));
     }
+    if let Some(iv) = &mdp.intervals {
+        let r = robust::Robust {
+            mdp,
+            iv,
+            groups,
+            product,
+        };
+        let b = robust::iterate(r, winning, options, progress)?;
+        let mut scratch = Vec::new();
+        let counts = (b.sweeps, b.deflations, 0);
+        return Ok(finish(
+            groups,
+            product,
+            winning,
+            options,
+            (b.lo, b.hi),
+            counts,
+            |p, x, out| r.group_values(p, x, out, &mut scratch),
+        ));
+    }
     let n = product.num_states() as usize;
     let mut lo = vec![0.0f64; n];
     let mut hi = vec![0.0f64; n];
@@ -555,7 +584,6 @@ pub fn compute(
     let mut deflations = 0u64;
     let mut parallel_sweeps = 0u64;
     let mut buf = Vec::new();
-    let mut buf2 = Vec::new();
 
     match options.horizon {
         None => {
@@ -653,6 +681,32 @@ pub fn compute(
         }
     }
 
+    Ok(finish(
+        groups,
+        product,
+        winning,
+        options,
+        (lo, hi),
+        (sweeps, deflations, parallel_sweeps),
+        |p, x, out| group_values(mdp, groups, product, p, x, out),
+    ))
+}
+
+/// The per-group bounds, state bounds and thresholded masks from the final
+/// state bounds `(lo, hi)`; `values(p, x, out)` writes the group values of
+/// product state `p` under state values `x` (exact or robust). `counts`:
+/// sweeps, deflations and parallel sweeps.
+fn finish(
+    groups: &ActionGroups,
+    product: &Product,
+    winning: &Winning,
+    options: &QuantOptions,
+    (lo, hi): (Vec<f64>, Vec<f64>),
+    (sweeps, deflations, parallel_sweeps): (u64, u64, u64),
+    mut values: impl FnMut(usize, &[f64], &mut Vec<f64>),
+) -> QuantResult {
+    let n = product.num_states() as usize;
+    let (mut buf, mut buf2) = (Vec::new(), Vec::new());
     // Per-group values from the final state values.
     let mut group_start = Vec::with_capacity(n + 1);
     group_start.push(0u32);
@@ -661,8 +715,8 @@ pub fn compute(
     for p in 0..n {
         if !product.bad[p] {
             let s = product.model_state[p];
-            group_values(mdp, groups, product, p, &lo, &mut buf);
-            group_values(mdp, groups, product, p, &hi, &mut buf2);
+            values(p, &lo, &mut buf);
+            values(p, &hi, &mut buf2);
             for (i, g) in groups.of_state(s).enumerate() {
                 let a = groups.group_action[g];
                 if winning.winning[p] && winning.allowed[p] & (1 << a) != 0 {
@@ -705,7 +759,7 @@ pub fn compute(
                 .collect(),
         ),
     };
-    Ok(QuantResult {
+    QuantResult {
         group_start,
         lo: glo,
         hi: ghi,
@@ -717,7 +771,7 @@ pub fn compute(
         deflations,
         parallel_sweeps,
         max_gap,
-    })
+    }
 }
 
 /// The allowed mask of one state from its groups' bounds.
