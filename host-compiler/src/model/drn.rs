@@ -27,7 +27,8 @@
 //! choice indices when it had no choice labels) are kept as names.
 //! Probabilities may be decimals or fractions `p/q`.
 //!
-//! Interval MDPs (`@value_type: interval`, as Storm writes them) give a
+//! Interval MDPs (`@value_type: double-interval`, as Storm reads and
+//! writes them; `interval` is accepted too) give a
 //! transition as `target : [lo, hi]`; a point value in such a file is the
 //! interval `[p, p]`. The rules for interval choices are in
 //! [`crate::model::interval`].
@@ -113,9 +114,12 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 }
             }
         } else if let Some(vt) = t.strip_prefix("@value_type:") {
-            if !matches!(vt.trim(), "double" | "interval") {
+            if !matches!(vt.trim(), "double" | "interval" | "double-interval") {
                 return Err(r.syntax(
-                    format!("value type {} is not supported (only double and interval)", vt.trim()),
+                    format!(
+                        "value type {} is not supported (only double and double-interval)",
+                        vt.trim()
+                    ),
                     o,
                     line.len(),
                 ));
@@ -413,7 +417,11 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             }
             if value.trim_start().starts_with('[') {
                 let (lo, hi) = interval::parse_interval(value, parse_prob).ok_or_else(|| {
-                    r.syntax("expected an interval [lo, hi] of probabilities", to, t.len())
+                    r.syntax(
+                        "expected an interval [lo, hi] of probabilities",
+                        to,
+                        t.len(),
+                    )
                 })?;
                 if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi && hi <= 1.0) {
                     return Err(ModelError::BadProbability {
@@ -539,7 +547,7 @@ fn parse_prob(s: &str) -> Option<f64> {
 pub fn write(mdp: &Mdp) -> String {
     let mut out = String::new();
     let value_type = if mdp.intervals.is_some() {
-        "interval"
+        "double-interval"
     } else {
         "double"
     };

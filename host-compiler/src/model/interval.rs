@@ -61,7 +61,9 @@ pub fn check_choice(mut t: Vec<(u32, f64, f64)>) -> Result<Choice, String> {
         let mut p: Vec<(u32, f64)> = t.iter().map(|x| (x.0, x.1)).collect();
         let sum: f64 = p.iter().map(|x| x.1).sum();
         if p.is_empty() || !distribution::sums_to_one(sum) {
-            return Err(format!("the probabilities of this choice sum to {sum}, not 1"));
+            return Err(format!(
+                "the probabilities of this choice sum to {sum}, not 1"
+            ));
         }
         distribution::merge_and_renormalise(&mut p);
         return Ok(Choice::Exact(p));
@@ -104,8 +106,12 @@ pub fn check_choice(mut t: Vec<(u32, f64, f64)>) -> Result<Choice, String> {
     let tightened: Vec<(u32, f64, f64)> = merged
         .iter()
         .map(|&(s, lo, hi)| {
-            let lo2 = lo.max(1.0 - (sum_hi - hi));
-            let hi2 = hi.min(1.0 - (sum_lo - lo));
+            // Only a tightening beyond rounding moves a bound (a bound off
+            // by an ulp from its attainable value is the same set).
+            let tight_lo = 1.0 - (sum_hi - hi);
+            let tight_hi = 1.0 - (sum_lo - lo);
+            let lo2 = if tight_lo > lo + 1e-12 { tight_lo } else { lo };
+            let hi2 = if tight_hi < hi - 1e-12 { tight_hi } else { hi };
             (s, lo2.clamp(0.0, 1.0), hi2.clamp(lo2.clamp(0.0, 1.0), 1.0))
         })
         .collect();

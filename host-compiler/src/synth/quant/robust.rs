@@ -374,8 +374,7 @@ impl Deflation {
                     sorted.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
                     self.scratch.clear();
                     self.scratch.extend(sorted.iter().map(|x| (x.0, x.1, x.2)));
-                    let exit = if !self.stays(r, p, c) || sorted.len() > EXACT_EXIT_MAX_SUCCESSORS
-                    {
+                    let exit = if !self.stays(r, p, c) || sorted.len() > EXACT_EXIT_MAX_SUCCESSORS {
                         Some(worst_expectation(&mut self.scratch))
                     } else {
                         outside.clear();
