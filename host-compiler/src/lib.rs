@@ -11,6 +11,7 @@ pub mod candump;
 pub mod emit;
 pub mod encoder;
 pub mod fingerprint;
+pub mod learn;
 pub mod flash;
 pub mod ltl;
 pub mod model;

@@ -40,6 +40,8 @@ enum Command {
     Monitor(cli::monitor::Args),
     /// Explore a model and print its size.
     Explore(cli::explore::Args),
+    /// Learn an interval MDP from a skeleton model and traces.
+    Learn(cli::learn::Args),
     /// Run a table over a CAN log on the host.
     Simulate(cli::simulate::Args),
     /// Write a table to a microcontroller's table region with probe-rs.
@@ -80,6 +82,7 @@ fn main() -> ExitCode {
         Command::Explain(a) => cli::explain::run(a),
         Command::Monitor(a) => cli::monitor::run(a),
         Command::Explore(a) => cli::explore::run(a),
+        Command::Learn(a) => cli::learn::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Flash(a) => cli::flash::run(a),
         Command::Render(a) => cli::render::run(a),

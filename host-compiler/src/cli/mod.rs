@@ -9,6 +9,7 @@ pub mod explore;
 pub mod flash;
 pub mod inspect;
 pub mod keygen;
+pub mod learn;
 pub mod model_options;
 pub mod monitor;
 pub mod multi;
