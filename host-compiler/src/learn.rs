@@ -213,7 +213,10 @@ impl StateIndex {
     }
 
     /// The state with the valuation `vars` (every variable given).
-    pub fn by_valuation(&self, vars: &serde_json::Map<String, serde_json::Value>) -> Result<u32, String> {
+    pub fn by_valuation(
+        &self,
+        vars: &serde_json::Map<String, serde_json::Value>,
+    ) -> Result<u32, String> {
         if self.names.is_empty() {
             return Err("the skeleton has no variables; give state numbers".into());
         }
