@@ -119,7 +119,7 @@ fn point_intervals_give_the_exact_tables_of_the_examples() {
 
 #[test]
 fn point_intervals_give_the_exact_tables_of_random_models() {
-    let mut rng = Rng(0x9a11_0f_be11);
+    let mut rng = Rng(0x009a_110f_be11);
     let dfa = host_compiler::ltl::compile("G !\"bad\"").unwrap();
     for i in 0..30 {
         let n = 3 + rng.below(12) as u32;

@@ -15,6 +15,9 @@
 //!
 //! Prints `SKIP:` and passes when Python or stormpy is missing.
 
+// Product-state ids index several parallel arrays.
+#![allow(clippy::needless_range_loop)]
+
 mod synth_support;
 use synth_support::Rng;
 
