@@ -247,7 +247,7 @@ mod tests {
     fn the_radius_shrinks_with_data_and_grows_with_confidence() {
         assert!(radius(100, 10, 0.01) > radius(1000, 10, 0.01));
         assert!(radius(100, 10, 0.001) > radius(100, 10, 0.01));
-        // n = 100, K = 10, α = 0.01: ln(2·10·100·101/0.01)/200 = 0.0767.
-        assert!((radius(100, 10, 0.01) - 0.27699).abs() < 1e-4);
+        // n = 100, K = 10, α = 0.01: sqrt(ln(2·10·100·101/0.01)/200).
+        assert!((radius(100, 10, 0.01) - 0.290010).abs() < 1e-6);
     }
 }
