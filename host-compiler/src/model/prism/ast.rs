@@ -230,11 +230,14 @@ pub struct Assign {
     pub span: Span,
 }
 
-/// `prob : assignments` (probability 1 when omitted).
+/// `prob : assignments` (probability 1 when omitted), or Storm's interval
+/// update `[lo, hi] : assignments`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Update {
-    /// The probability expression.
+    /// The probability expression (the lower bound `lo` of an interval).
     pub prob: Option<Expr>,
+    /// The upper bound `hi` of an interval update (then `prob` is `lo`).
+    pub upper: Option<Expr>,
     /// The assignments (empty for `true`).
     pub assigns: Vec<Assign>,
     /// The whole update.

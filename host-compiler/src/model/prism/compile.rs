@@ -60,11 +60,13 @@ pub struct CAssign {
     pub span: Span,
 }
 
-/// A compiled update `prob : assignments`.
+/// A compiled update `prob : assignments` or `[lo, hi] : assignments`.
 #[derive(Debug, Clone)]
 pub struct CUpdate {
-    /// Its probability.
+    /// Its probability (the lower bound of an interval update).
     pub prob: DExpr,
+    /// The upper bound of an interval update.
+    pub upper: Option<DExpr>,
     /// Its assignments.
     pub assigns: Vec<CAssign>,
 }
@@ -851,6 +853,19 @@ impl<'a> Compiler<'a> {
                         }
                         None => DExpr::Const(1.0),
                     };
+                    let upper = match &u.upper {
+                        Some(p) => {
+                            if file.model_type != ModelType::Mdp {
+                                return Err(self.err_invalid(
+                                    "interval probabilities need an `mdp` model (robust synthesis is for interval MDPs)",
+                                    u.span,
+                                ));
+                            }
+                            let t = self.expr(p)?;
+                            Some(self.as_d(t, p.span, "a probability bound")?)
+                        }
+                        None => None,
+                    };
                     let mut assigns = Vec::with_capacity(u.assigns.len());
                     let mut written = HashSet::new();
                     for a in &u.assigns {
@@ -915,7 +930,11 @@ impl<'a> Compiler<'a> {
                             span: a.span,
                         });
                     }
-                    updates.push(CUpdate { prob, assigns });
+                    updates.push(CUpdate {
+                        prob,
+                        upper,
+                        assigns,
+                    });
                 }
                 let ci = commands.len() as u32;
                 commands.push(CCommand {
@@ -1064,6 +1083,9 @@ impl<'a> Compiler<'a> {
                         fix(&mut c.guard)?;
                         for u in &mut c.updates {
                             if let Some(p) = &mut u.prob {
+                                fix(p)?;
+                            }
+                            if let Some(p) = &mut u.upper {
                                 fix(p)?;
                             }
                             for a in &mut u.assigns {

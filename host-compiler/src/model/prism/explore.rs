@@ -16,6 +16,7 @@ use super::expr::{EvalError, Packed, Unpacked};
 use super::kernel::{AssignKernel, Guard};
 use crate::model::distribution;
 use crate::model::error::ModelError;
+use crate::model::interval::{self, Choice, Patches};
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::probs::Interned;
 use crate::model::{ExploreProgress, LoadOptions, ProgressHook};
@@ -594,6 +595,11 @@ struct Explorer<'p> {
     unlabelled: Vec<GuardIndex>,
     /// Per action, per participating module.
     sync: Vec<Vec<GuardIndex>>,
+    /// Per command: whether it has interval updates (`[lo, hi] : ...`).
+    interval_cmds: Vec<bool>,
+    /// The bounds of the interval choices appended so far
+    /// ([`interval::assemble`] turns them into `mdp.intervals`).
+    patches: Patches,
 }
 
 /// Explores `prog` from its initial states.
@@ -650,8 +656,15 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
             Some(ps.iter().map(|&p| mdp.prob.intern(p)).collect())
         })
         .collect();
+    let interval_cmds = prog
+        .commands
+        .iter()
+        .map(|c| c.updates.iter().any(|u| u.upper.is_some()))
+        .collect();
     let mut ex = Explorer {
         prog,
+        interval_cmds,
+        patches: Patches::new(),
         store,
         flat,
         cur_slot: 0,
@@ -724,8 +737,14 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         }
     }
     let n = ex.store.len;
-    let Explorer { store, mut mdp, .. } = ex;
+    let Explorer {
+        store,
+        mut mdp,
+        patches,
+        ..
+    } = ex;
     mdp.num_states = n;
+    interval::assemble(&mut mdp, patches);
     let words = (n as usize).div_ceil(64);
     let mut init = Label {
         name: "init".into(),
@@ -1154,6 +1173,14 @@ impl Explorer<'_> {
                 return self.single_choice(action, c, dtmc_choices);
             }
         }
+        if let Some(&ic) = self
+            .sc
+            .selected
+            .iter()
+            .find(|&&c| self.interval_cmds[c as usize])
+        {
+            return self.interval_choice(action, ic);
+        }
         let prog = self.prog;
         let sc = &mut self.sc;
         sc.probs.clear();
@@ -1264,6 +1291,166 @@ impl Explorer<'_> {
         }
         let result = self.finish_choice(action, &mut trans, dtmc_choices);
         self.sc.trans = trans;
+        result
+    }
+
+    /// [`Self::choice`] for a choice with the interval command `ic` among
+    /// `self.sc.selected`: one interval choice of the model, whose bounds go
+    /// to `self.patches`.
+    ///
+    /// Which products are representable. Alone, the interval command's
+    /// set of distributions `{p : lo ≤ p ≤ hi, Σ p = 1}` over its updates
+    /// is an interval choice; updates reaching the same state are merged
+    /// by adding their bounds, which is exact (any mass in the summed
+    /// bounds splits back into the updates' own bounds). Synchronised with
+    /// commands of exact probabilities `q` (over their joint updates
+    /// `j`), the choice's set is `{p ⊗ q}`. When `q` is a point mass
+    /// (every other command has one update of positive probability), the
+    /// set is `p` itself moved to the joint successors: exact. Otherwise
+    /// the box `lo_i q_j ≤ P_ij ≤ hi_i q_j` that intervals could express is
+    /// strictly larger (with `lo = 0`, `hi = 1` and `q = (½, ½)` it holds
+    /// `P_11 = P_22 = ½`, which is no product), so the model is refused
+    /// rather than silently made more pessimistic; two interval commands
+    /// in one product are refused for the same reason.
+    fn interval_choice(&mut self, action: u32, ic: u32) -> Result<(), ModelError> {
+        let prog = self.prog;
+        let cannot = |c: u32, message: String| ModelError::Invalid {
+            message: format!("cannot represent this synchronisation as an interval MDP: {message}"),
+            src: prog.src.clone(),
+            span: prog.commands[c as usize].span.source_span(),
+        };
+        let selected = std::mem::take(&mut self.sc.selected);
+        let result = (|| {
+            // The single update of positive probability of each exact command.
+            let mut fixed: Vec<(u32, usize)> = Vec::with_capacity(selected.len());
+            for &c in &selected {
+                if c == ic {
+                    continue;
+                }
+                if self.interval_cmds[c as usize] {
+                    return Err(cannot(
+                        c,
+                        "two synchronising commands have interval probabilities, and the \
+                         product of two interval distributions is not an interval distribution"
+                            .into(),
+                    ));
+                }
+                let cmd = &prog.commands[c as usize];
+                let view = Packed(&self.cur);
+                let mut sum = 0.0;
+                let mut positive = Vec::new();
+                for (k, u) in cmd.updates.iter().enumerate() {
+                    let p = u
+                        .prob
+                        .eval(&view)
+                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?;
+                    if !(p >= 0.0 && p.is_finite()) {
+                        return Err(ModelError::BadProbability {
+                            message: format!("an update of this command has probability {p}"),
+                            state: state_string(prog, &self.cur),
+                            src: prog.src.clone(),
+                            span: cmd.span.source_span(),
+                        });
+                    }
+                    sum += p;
+                    if p > 0.0 {
+                        positive.push(k);
+                    }
+                }
+                if !distribution::sums_to_one(sum) {
+                    return Err(ModelError::BadProbability {
+                        message: format!("the probabilities of this command sum to {sum}, not 1"),
+                        state: state_string(prog, &self.cur),
+                        src: prog.src.clone(),
+                        span: cmd.span.source_span(),
+                    });
+                }
+                match positive[..] {
+                    [k] => fixed.push((c, k)),
+                    _ => {
+                        return Err(cannot(
+                            c,
+                            format!(
+                                "in state {} this command has {} updates of positive probability \
+                                 and synchronises with a command with interval probabilities; \
+                                 the product of its distribution with an interval distribution \
+                                 is not an interval distribution",
+                                state_string(prog, &self.cur),
+                                positive.len()
+                            ),
+                        ))
+                    }
+                }
+            }
+            let cmd = &prog.commands[ic as usize];
+            let mut t: Vec<(u32, f64, f64)> = Vec::with_capacity(cmd.updates.len());
+            for (k, u) in cmd.updates.iter().enumerate() {
+                let view = Packed(&self.cur);
+                let eval = |e: &super::expr::DExpr| {
+                    e.eval(&view)
+                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))
+                };
+                let lo = eval(&u.prob)?;
+                let hi = match &u.upper {
+                    Some(h) => eval(h)?,
+                    None => lo,
+                };
+                if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi && hi <= 1.0) {
+                    return Err(ModelError::BadProbability {
+                        message: format!(
+                            "update {} of this command has the interval [{lo}, {hi}], not within \
+                             0 ≤ lo ≤ hi ≤ 1",
+                            k + 1
+                        ),
+                        state: state_string(prog, &self.cur),
+                        src: prog.src.clone(),
+                        span: cmd.span.source_span(),
+                    });
+                }
+                if hi == 0.0 {
+                    continue;
+                }
+                self.next.copy_from_slice(&self.cur);
+                for &(c, ku) in fixed.iter().chain(std::iter::once(&(ic, k))) {
+                    for a in self.flat[c as usize].update(ku) {
+                        let x = a.value(prog, &self.cur)?;
+                        let w = &mut self.next[a.word as usize];
+                        *w = (*w & !(a.mask << a.shift)) | (((x - a.low) as u64) << a.shift);
+                    }
+                }
+                let Ok(succ) = lookup(&mut self.store, &mut self.recent, &self.next, self.limit)
+                else {
+                    return Err(self.too_many());
+                };
+                t.push((succ, lo, hi));
+            }
+            let checked =
+                interval::check_choice(t).map_err(|message| ModelError::BadProbability {
+                    message,
+                    state: state_string(prog, &self.cur),
+                    src: prog.src.clone(),
+                    span: cmd.span.source_span(),
+                })?;
+            match checked {
+                Choice::Exact(mut trans) => self.push_choice(action, &mut trans),
+                Choice::Interval(t) => {
+                    let mdp = &mut self.mdp;
+                    if mdp.succ.len() + t.len() > u32::MAX as usize {
+                        return Err(ModelError::TooLarge {
+                            what: "transitions",
+                        });
+                    }
+                    if mdp.choice_action.len() >= u32::MAX as usize - 1 {
+                        return Err(ModelError::TooLarge { what: "choices" });
+                    }
+                    interval::push_choice(mdp, Choice::Interval(t), &mut self.patches);
+                    mdp.choice_action.push(action);
+                    mdp.choice_trans.push(mdp.succ.len() as u32);
+                    Ok(())
+                }
+            }
+        })();
+        self.sc.selected = selected;
         result
     }
 
@@ -1486,6 +1673,11 @@ fn is_simple(prog: &Program) -> bool {
 /// their evaluation and their checks); `None` otherwise.
 fn constant_probabilities(cmd: &super::compile::CCommand) -> Option<Box<[f64]>> {
     use super::expr::DExpr;
+    // Interval commands take `Explorer::interval_choice`, which checks
+    // their bounds per state.
+    if cmd.updates.iter().any(|u| u.upper.is_some()) {
+        return None;
+    }
     let ps: Vec<f64> = cmd
         .updates
         .iter()

@@ -455,12 +455,21 @@ impl Parser {
 
     fn update(&mut self) -> Result<Update, ParseError> {
         let start = self.span();
-        let prob = if self.at_assignments() {
-            None
+        let (prob, upper) = if self.at_assignments() {
+            (None, None)
+        } else if self.eat_punct("[") {
+            // Storm's interval update `[lo, hi] : ...` (no expression
+            // starts with `[`, so this is not ambiguous).
+            let lo = self.expr()?;
+            self.expect_punct(",")?;
+            let hi = self.expr()?;
+            self.expect_punct("]")?;
+            self.expect_punct(":")?;
+            (Some(lo), Some(hi))
         } else {
             let p = self.expr()?;
             self.expect_punct(":")?;
-            Some(p)
+            (Some(p), None)
         };
         let mut assigns = Vec::new();
         if !self.eat_kw("true") {
@@ -488,6 +497,7 @@ impl Parser {
         }
         Ok(Update {
             prob,
+            upper,
             assigns,
             span: start.to(self.prev_span()),
         })
