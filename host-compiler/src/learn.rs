@@ -6,21 +6,30 @@
 //! successor `t`, the learned interval of `t` is
 //!
 //! ```text
-//! [max(0, k_t/n − r(n)), min(1, k_t/n + r(n))],
-//! r(n) = sqrt(ln(2 K n (n + 1) / α) / (2 n)),
+//! CP(n, k_t, α_n / 2),   α_n = α / (K n (n + 1)),
 //! ```
 //!
-//! where `K` is the number of (state, action, successor) triples of the
-//! skeleton and `α = 1 − confidence`; a choice never visited gets `[0, 1]`
-//! on each of its possible successors, and impossible successors (not in
-//! the skeleton) get nothing. This is Hoeffding's inequality, made uniform
-//! over the number of visits (a union bound over `n` with weights
-//! `1/(n(n+1))`, which sum to 1) and simultaneous over all triples (a
-//! union bound over `K`): with probability at least `confidence`, every
-//! true transition probability lies in its interval, however the visits
-//! were scheduled (the successors of the visits of one choice are i.i.d.
-//! draws by the Markov property; the uniformity over `n` makes a random,
-//! data-dependent number of visits harmless). See `docs/guarantees.md`.
+//! the Clopper–Pearson interval of `k_t` successes in `n` trials with
+//! `α_n / 2` in each tail ([`binomial::clopper_pearson`]), where `K` is the
+//! number of (state, action, successor) triples of the skeleton and
+//! `α = 1 − confidence`; a choice never visited gets `[0, 1]` on each of
+//! its possible successors, and impossible successors (not in the
+//! skeleton) get nothing. The exact binomial tails make it uniform over
+//! the number of visits (a union bound over `n` with weights `1/(n(n+1))`,
+//! which sum to 1) and simultaneous over all triples (a union bound over
+//! `K`): with probability at least `confidence`, every true transition
+//! probability lies in its interval, however the visits were scheduled
+//! (the successors of the visits of one choice are i.i.d. draws by the
+//! Markov property, consumed in order from one infinite i.i.d. sequence
+//! per choice; the uniformity over `n` makes a random, data-dependent
+//! number of visits harmless). Clopper–Pearson rather than Hoeffding
+//! because its width follows the variance `p(1 − p)`: for the small and
+//! near-1 probabilities of abstract models it is several times narrower
+//! at the same confidence. [`hoeffding_radius`] is kept for the
+//! comparison in `docs/guarantees.md`.
+
+pub mod binomial;
+pub mod experiment;
 
 use std::collections::HashMap;
 
@@ -124,11 +133,20 @@ impl Counts {
     }
 }
 
-/// The Hoeffding radius `r(n)` of the module docs for `triples` triples
-/// and `alpha = 1 − confidence`.
-pub fn radius(n: u64, triples: u64, alpha: f64) -> f64 {
+/// The Hoeffding radius `r(n) = sqrt(ln(2 K n (n + 1) / α) / (2 n))` with
+/// the same union bounds, for `K = triples` and `alpha = 1 − confidence`
+/// (what the intervals would be with Hoeffding's inequality instead of
+/// Clopper–Pearson; for comparison).
+pub fn hoeffding_radius(n: u64, triples: u64, alpha: f64) -> f64 {
     let n = n as f64;
     ((2.0 * triples as f64 * n * (n + 1.0) / alpha).ln() / (2.0 * n)).sqrt()
+}
+
+/// The per-tail error of one triple's interval after `n` visits:
+/// `α / (2 K n (n + 1))` (see the module docs).
+pub fn tail(n: u64, triples: u64, alpha: f64) -> f64 {
+    let n = n as f64;
+    alpha / (2.0 * triples as f64 * n * (n + 1.0))
 }
 
 /// The interval MDP learned from `counts` on `skeleton` with the given
@@ -157,12 +175,13 @@ pub fn learn(skeleton: &Mdp, counts: &Counts, confidence: f64) -> Result<Mdp, Le
                 if n == 0 {
                     return (s, 0.0, 1.0);
                 }
-                let p = counts.trans[t] as f64 / n as f64;
-                let r = radius(n, triples, alpha);
-                (s, (p - r).max(0.0), (p + r).min(1.0))
+                let (lo, hi) =
+                    binomial::clopper_pearson(n, counts.trans[t], tail(n, triples, alpha));
+                (s, lo, hi)
             })
             .collect();
-        // The empirical distribution lies inside, so Σ lo ≤ 1 ≤ Σ hi.
+        // The empirical distribution lies inside every Clopper–Pearson
+        // interval (lo ≤ k/n ≤ hi), so Σ lo ≤ 1 ≤ Σ hi.
         let checked = interval::check_choice(t).map_err(LearnError::Intervals)?;
         interval::push_choice(&mut m, checked, &mut patches);
         m.choice_trans.push(m.succ.len() as u32);
@@ -245,9 +264,18 @@ mod tests {
 
     #[test]
     fn the_radius_shrinks_with_data_and_grows_with_confidence() {
-        assert!(radius(100, 10, 0.01) > radius(1000, 10, 0.01));
-        assert!(radius(100, 10, 0.001) > radius(100, 10, 0.01));
+        assert!(hoeffding_radius(100, 10, 0.01) > hoeffding_radius(1000, 10, 0.01));
+        assert!(hoeffding_radius(100, 10, 0.001) > hoeffding_radius(100, 10, 0.01));
         // n = 100, K = 10, α = 0.01: sqrt(ln(2·10·100·101/0.01)/200).
-        assert!((radius(100, 10, 0.01) - 0.290010).abs() < 1e-6);
+        assert!((hoeffding_radius(100, 10, 0.01) - 0.290010).abs() < 1e-6);
+    }
+
+    #[test]
+    fn clopper_pearson_is_narrower_than_hoeffding_away_from_one_half() {
+        let (n, k) = (1000, 50);
+        let (lo, hi) = binomial::clopper_pearson(n, k, tail(n, 100, 0.01));
+        let r = hoeffding_radius(n, 100, 0.01);
+        assert!(lo <= 0.05 && 0.05 <= hi);
+        assert!(hi - lo < r, "CP width {} vs Hoeffding {}", hi - lo, 2.0 * r);
     }
 }
