@@ -12,6 +12,7 @@ pub mod emit;
 pub mod encoder;
 pub mod fingerprint;
 pub mod flash;
+pub mod learn;
 pub mod ltl;
 pub mod model;
 pub mod multi;
