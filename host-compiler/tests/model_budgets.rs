@@ -38,7 +38,8 @@ fn synchronising(modules: u32, commands: u32) -> String {
     m
 }
 
-/// Compiles `model` and returns (exit code, text, seconds).
+/// Compiles `model` under a 1 GiB memory limit and returns (exit code,
+/// text, seconds); fails when the limit is what stopped it.
 fn compile(model: &std::path::Path, formula: &str) -> (Option<i32>, String, Duration) {
     let out = tmp(SUITE, "t.bin");
     let t = Instant::now();
@@ -50,10 +51,16 @@ fn compile(model: &std::path::Path, formula: &str) -> (Option<i32>, String, Dura
         formula,
         "--max-states",
         "1000",
+        // Under 1 GB: past it the run would end with `limits::max_memory`,
+        // which every caller rules out.
+        "--max-memory",
+        "1GiB",
         "-o",
         out.to_str().unwrap(),
     ]);
-    (o.status.code(), text(&o), t.elapsed())
+    let all = text(&o);
+    assert!(!all.contains("limits::max_memory"), "over 1 GiB: {all}");
+    (o.status.code(), all, t.elapsed())
 }
 
 fn write(name: &str, text: &str) -> std::path::PathBuf {
