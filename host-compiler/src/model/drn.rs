@@ -60,6 +60,73 @@ impl Reader<'_> {
     }
 }
 
+/// The file's lines with their byte offsets (line ends removed): the header
+/// lines up to `@model` are kept for look-ahead, the model's lines are
+/// handed out one by one and not stored.
+struct Lines<'a> {
+    rest: std::str::SplitInclusive<'a, char>,
+    offset: usize,
+    header: Vec<(usize, &'a str)>,
+}
+
+impl<'a> Lines<'a> {
+    /// Header line `i`, read on demand.
+    fn header_line(&mut self, i: usize) -> Option<(usize, &'a str)> {
+        while self.header.len() <= i {
+            let line = self.next_line()?;
+            self.header.push(line);
+        }
+        self.header.get(i).copied()
+    }
+
+    /// The next line not yet read.
+    fn next_line(&mut self) -> Option<(usize, &'a str)> {
+        let line = self.rest.next()?;
+        let at = self.offset;
+        self.offset += line.len();
+        Some((at, line.trim_end_matches(['\n', '\r'])))
+    }
+}
+
+/// `TARGET : P` with a plain decimal `P` (no fraction, no interval):
+/// `(target, p)`, or `None` for any other line (the general path reads or
+/// refuses it).
+#[inline]
+fn simple_transition(t: &[u8]) -> Option<(u32, f64)> {
+    let mut i = 0;
+    let mut target: u64 = 0;
+    while let Some(&d) = t.get(i).filter(|d| d.is_ascii_digit()) {
+        target = target * 10 + u64::from(d - b'0');
+        if target > u64::from(u32::MAX) {
+            return None;
+        }
+        i += 1;
+    }
+    if i == 0 {
+        return None;
+    }
+    while t.get(i) == Some(&b' ') {
+        i += 1;
+    }
+    if t.get(i) != Some(&b':') {
+        return None;
+    }
+    i += 1;
+    while t.get(i) == Some(&b' ') {
+        i += 1;
+    }
+    let value = t.get(i..)?;
+    if value.is_empty()
+        || value.iter().any(|&b| {
+            !(b.is_ascii_digit() || b == b'.' || b == b'e' || b == b'E' || b == b'-' || b == b'+')
+        })
+    {
+        return None;
+    }
+    let p: f64 = std::str::from_utf8(value).ok()?.parse().ok()?;
+    Some((target as u32, p))
+}
+
 /// A choice being read: its span for diagnostics.
 struct OpenChoice {
     start: usize,
@@ -76,26 +143,30 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         text,
         src: source(name, text),
     };
-    let mut lines = Vec::new();
-    let mut offset = 0usize;
-    for line in text.split_inclusive('\n') {
-        lines.push((offset, line.trim_end_matches(['\n', '\r'])));
-        offset += line.len();
-    }
+    let mut lines = Lines {
+        rest: text.split_inclusive('\n'),
+        offset: 0,
+        header: Vec::new(),
+    };
     let mut i = 0;
     let mut nr_states: Option<u64> = None;
     let mut nr_choices: Option<u64> = None;
     let mut dtmc = false;
     let mut model_start = None;
-    let next_value = |i: &mut usize, what: &str, at: usize| -> Result<(usize, &str), ModelError> {
+    fn next_value<'t>(
+        r: &Reader<'_>,
+        lines: &mut Lines<'t>,
+        i: &mut usize,
+        what: &str,
+        at: usize,
+    ) -> Result<(usize, &'t str), ModelError> {
         *i += 1;
-        match lines.get(*i) {
-            Some(&(o, l)) => Ok((o, l)),
+        match lines.header_line(*i) {
+            Some((o, l)) => Ok((o, l)),
             None => Err(r.syntax(format!("missing value after {what}"), at, 1)),
         }
-    };
-    while i < lines.len() {
-        let (o, line) = lines[i];
+    }
+    while let Some((o, line)) = lines.header_line(i) {
         let t = line.trim();
         if t.is_empty() || t.starts_with("//") {
             i += 1;
@@ -125,14 +196,14 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 ));
             }
         } else if t == "@parameters" {
-            let (po, p) = next_value(&mut i, "@parameters", o)?;
+            let (po, p) = next_value(&r, &mut lines, &mut i, "@parameters", o)?;
             if !p.trim().is_empty() {
                 return Err(r.syntax("parametric models are not supported", po, p.len()));
             }
         } else if t == "@reward_models" {
-            next_value(&mut i, "@reward_models", o)?;
+            next_value(&r, &mut lines, &mut i, "@reward_models", o)?;
         } else if t == "@nr_states" || t == "@nr_choices" {
-            let (vo, v) = next_value(&mut i, t, o)?;
+            let (vo, v) = next_value(&r, &mut lines, &mut i, t, o)?;
             let n: u64 = v
                 .trim()
                 .parse()
@@ -172,7 +243,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             return Err(ModelError::TooManyStates {
                 limit,
                 src: r.src.clone(),
-                span: (lines[model_start - 1].0, 6).into(),
+                span: (lines.header[model_start - 1].0, 6).into(),
                 help: super::error::too_many_states_help(None),
             });
         }
@@ -238,6 +309,18 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         if let Some(ch) = c.take() {
             let range = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize..mdp.succ.len();
             let sum: f64 = mdp.prob.range(range.clone()).sum();
+            // Successors strictly increasing and a sum of exactly 1 (as
+            // Storm writes them): merging and rescaling would change
+            // nothing, so they are kept as read.
+            if sum == 1.0 && mdp.succ[range.clone()].windows(2).all(|w| w[0] < w[1]) {
+                if mdp.succ.len() > u32::MAX as usize {
+                    return Err(ModelError::TooLarge {
+                        what: "transitions",
+                    });
+                }
+                mdp.choice_trans.push(mdp.succ.len() as u32);
+                return Ok(());
+            }
             if range.is_empty() || !distribution::sums_to_one(sum) {
                 return Err(ModelError::BadProbability {
                     message: format!("the probabilities of this choice sum to {sum}, not 1"),
@@ -298,13 +381,30 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         }
         Ok(())
     }
-    for &(o, line) in &lines[model_start..] {
+    // The header stopped at the `@model` line: the model's lines follow.
+    debug_assert_eq!(lines.header.len(), model_start);
+    while let Some((o, line)) = lines.next_line() {
         let t = line.trim();
         if t.is_empty() || t.starts_with("//") {
             continue;
         }
         let lead = line.len() - line.trim_start().len();
         let to = o + lead;
+        // The common line, `TARGET : PROBABILITY` with a decimal, first:
+        // anything else (a fraction, an interval, a bad value) takes the
+        // general path below with its diagnostics.
+        if let (Some(ch), Some((target, p))) = (&mut choice, simple_transition(t.as_bytes())) {
+            if target < n && p >= 0.0 && p.is_finite() {
+                ch.len = o + line.len() - ch.start;
+                if let Some(list) = &mut ch.intervals {
+                    list.push((target, p, p));
+                } else if p > 0.0 {
+                    mdp.succ.push(target);
+                    mdp.prob.push(p);
+                }
+                continue;
+            }
+        }
         if let Some(rest) = t.strip_prefix("state ") {
             close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
             close_state(
