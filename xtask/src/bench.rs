@@ -32,6 +32,12 @@ const BENCHES: [(&str, &str); 5] = [
 /// The pseudo-benchmark that writes the exact table sizes.
 const TABLE_SIZE: &str = "table-size";
 
+/// The pseudo-benchmark that runs the drone learning experiment
+/// (`host-compiler/examples/learning.rs`, release mode), which writes
+/// `docs/benchmarks/learning.md` and `docs/learning.svg`. Run only when
+/// named.
+const LEARN: &str = "learn";
+
 /// The pseudo-benchmark that runs the comparison script.
 const COMPARE: &str = "compare";
 
@@ -46,7 +52,8 @@ const COMPARE_RUNS: &str = "5";
 
 /// Runs the benchmarks (all, or those named; `table-size` writes the exact
 /// table sizes, `compare` is the comparison against Storm and
-/// MASA-Safe-RL) and regenerates the page.
+/// MASA-Safe-RL, `learn` the drone learning experiment, only when named)
+/// and regenerates the page.
 pub fn run_cli(args: &[String]) -> Result<(), String> {
     let chosen: Vec<&str> = if args.is_empty() {
         BENCHES
@@ -60,12 +67,20 @@ pub fn run_cli(args: &[String]) -> Result<(), String> {
     for bench in &chosen {
         match *bench {
             COMPARE => compare()?,
+            LEARN => run(cargo().args([
+                "run",
+                "--release",
+                "-p",
+                "host-compiler",
+                "--example",
+                "learning",
+            ]))?,
             TABLE_SIZE => crate::tablesize::run_cli()?,
             name => {
                 let Some((package, _)) = BENCHES.iter().find(|(_, b)| *b == name) else {
                     let known: Vec<&str> = BENCHES.iter().map(|(_, b)| *b).collect();
                     return Err(format!(
-                        "unknown benchmark `{name}`; known: {}, {TABLE_SIZE}, {COMPARE}",
+                        "unknown benchmark `{name}`; known: {}, {TABLE_SIZE}, {COMPARE}, {LEARN}",
                         known.join(", ")
                     ));
                 };
