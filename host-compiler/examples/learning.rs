@@ -75,20 +75,24 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
     );
     let _ = writeln!(
         s,
-        "| trace steps | mean interval width | truth inside | allowed pairs | start value | bound `1 − value` | flights | violating | rate |"
+        "| trace steps | mean interval width | truth inside | allowed pairs | start value | bound `1 − value` | flights | mean flight steps | violating | rate |"
     );
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let _ = writeln!(
+        s,
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
     for r in rows {
         let run = match &r.run {
             Some(run) => format!(
-                "{:.4} | {:.4} | {} | {} | {:.4}",
+                "{:.4} | {:.4} | {} | {:.1} | {} | {:.4}",
                 run.value,
                 1.0 - run.value,
                 run.flights,
+                run.steps as f64 / run.flights.max(1) as f64,
                 run.violations,
                 run.violations as f64 / run.flights as f64
             ),
-            None => "— | — | — | — | —".into(),
+            None => "— | — | — | — | — | —".into(),
         };
         let _ = writeln!(
             s,
@@ -99,9 +103,29 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
             r.allowed_pairs
         );
     }
+    let above: Vec<String> = rows
+        .iter()
+        .filter(|r| {
+            r.run
+                .as_ref()
+                .is_some_and(|x| x.violations as f64 / x.flights.max(1) as f64 > 1.0 - x.value)
+        })
+        .map(|r| r.trace_steps.to_string())
+        .collect();
+    let verdict = if above.is_empty() {
+        "Every measured rate is at most its bound `1 − value`.".to_string()
+    } else {
+        format!(
+            "Rates above `1 − value` (trace steps): {}.",
+            above.join(", ")
+        )
+    };
     let _ = writeln!(
         s,
-        "\nA row without a run: the learned shield allows only states of `W`, the qualitative \
+        "\n{verdict} A start other than the initial state is \
+         the learned shield's first allowed state outside `W`; its flights can be short (mean \
+         flight steps), so those rows test little beyond the bound itself; the rows that start \
+         in the initial state are the flights of the whole mission.\n\nA row without a run: the learned shield allows only states of `W`, the qualitative \
          winning region of the interval model (every successor with `hi > 0` counted as \
          possible, hence sure-safe for the true model too), so there is no violation to \
          measure. Truncated flights (cut at {} steps): {}.\n",
