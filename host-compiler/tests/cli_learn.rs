@@ -5,6 +5,7 @@
 
 mod cli_support;
 
+use host_compiler::learn;
 use host_compiler::model::{self, LoadOptions};
 
 const SKELETON: &str = "@type: MDP
@@ -76,8 +77,9 @@ fn learn_writes_an_interval_model_that_solve_reads() {
     assert_eq!(summary["visited_choices"], 2);
     let m = model::load(std::path::Path::new(&out), &LoadOptions::default()).unwrap();
     let iv = m.intervals.as_ref().expect("intervals");
-    // K = 5 triples, α = 0.05, n = 600.
-    let r = ((2.0f64 * 5.0 * 600.0 * 601.0 / 0.05).ln() / 1200.0).sqrt();
+    // K = 5 triples, α = 0.05, n = 600: Clopper–Pearson with α/(2 K n(n+1))
+    // per tail, never wider than Hoeffding with the same union bounds.
+    let r = learn::hoeffding_radius(600, 5, 0.05);
     for (t, p) in [
         (0usize, 400.0 / 600.0),
         (1, 20.0 / 600.0),
@@ -86,7 +88,11 @@ fn learn_writes_an_interval_model_that_solve_reads() {
         assert!(iv.lo[t] <= p && p <= iv.hi[t]);
         assert!((iv.hi[t] - iv.lo[t]) <= 2.0 * r + 1e-12);
     }
-    assert!(iv.lo[1] == 0.0 && (iv.hi[1] - (20.0 / 600.0 + r)).abs() < 1e-12);
+    let (lo, hi) = learn::binomial::clopper_pearson(600, 20, learn::tail(600, 5, 0.05));
+    assert!(lo > 0.0, "20 of 600 rules out 0 at this confidence");
+    assert!((iv.lo[1] - lo).abs() < 1e-12 && (iv.hi[1] - hi).abs() < 1e-12);
+    // Near 0 the exact tails are much narrower than Hoeffding.
+    assert!(iv.hi[1] - iv.lo[1] < r);
     let dump = path("dump.jsonl");
     let o = cli_support::shieldc(&[
         "solve",
