@@ -3,16 +3,18 @@
 //! `cargo run --release -p host-compiler --example learning`, written to
 //! `docs/benchmarks/learning.md`).
 //!
-//! Traces of 10^3, 10^4 and 10^5 steps of the exploring pilot of
+//! Traces of 10^3, 10^4, 10^5 and 10^6 steps of the exploring pilot of
 //! [`host_compiler::learn::experiment`] are turned into interval MDPs
 //! (Clopper–Pearson, confidence 0.99) and an ε-shield (ε = 0.2) is
 //! synthesised on each. Checked: the learned intervals contain the true
 //! probabilities and narrow with data; more data gives a more permissive
 //! shield (allowed pairs never decrease, and strictly grow from 10^3 to
-//! 10^5); each shield, run 2·10^4 steps on the *true* model from its start
-//! state by the pilot its guarantee is about, violates in at most its bound
-//! `1 − value` (≤ ε) plus `1 − confidence` of the flights, plus four
-//! binomial standard deviations.
+//! 10^5 and again to 10^6); each shield, run 2·10^4 steps on the *true*
+//! model from its start state by the pilot its guarantee is about,
+//! violates in at most its bound `1 − value` (≤ ε) plus `1 − confidence`
+//! of the flights, plus four binomial standard deviations. The 10^6-step
+//! shield's flights are long (several steps on average) and some violate:
+//! the bound is tested where it is not trivially met.
 
 use host_compiler::learn::experiment::{self, Rng};
 use host_compiler::model::{self, LoadOptions};
@@ -32,7 +34,7 @@ fn more_drone_data_gives_a_more_permissive_shield_within_its_guarantee() {
         &dfa,
         EPS,
         CONFIDENCE,
-        &[1_000, 10_000, 100_000],
+        &[1_000, 10_000, 100_000, 1_000_000],
         20_000,
         &mut rng,
     )

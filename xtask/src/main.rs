@@ -27,7 +27,8 @@ tasks:
   python  build the Python wheel into target/python-venv and run its pytest suite
   fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...];
           fuzz --write-seeds rewrites the generated table loader seeds
-  bench   run the criterion benchmarks and write docs/benchmarks.md: bench [BENCH...]
+  bench   run the criterion benchmarks and write docs/benchmarks.md: bench [BENCH...];
+          bench learn runs the drone learning experiment (docs/benchmarks/learning.md)
   bench-page  rewrite docs/benchmarks.md from the last results, without running
   demo    compile the bundled example shield and run it over its CAN trace
           (on the host, then the gateway firmware under QEMU when present)
