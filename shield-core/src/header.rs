@@ -37,8 +37,11 @@ pub mod flags {
     pub const BINDING: u16 = 1 << 2;
     /// A 64-byte Ed25519 signature over header and body follows the body.
     pub const SIGNED: u16 = 1 << 3;
+    /// The body ends with the 12-byte security section (security version,
+    /// key id, product id; [`crate::security`]) after its postcard encoding.
+    pub const SECURITY: u16 = 1 << 4;
     /// Every flag bit this version defines.
-    pub const KNOWN: u16 = QUANT | AGENT | BINDING | SIGNED;
+    pub const KNOWN: u16 = QUANT | AGENT | BINDING | SIGNED | SECURITY;
 }
 
 /// The decoded header of a table.

@@ -45,6 +45,7 @@ pub mod crc32;
 pub mod encoder;
 mod error;
 pub mod header;
+pub mod security;
 mod shield;
 pub mod slcan;
 pub mod slot;
@@ -56,6 +57,7 @@ pub use action::{ActionId, ActionSet, MAX_ACTIONS};
 pub use encoder::{Encoder, EncoderMap};
 pub use error::TableError;
 pub use header::{Header, HEADER_LEN};
+pub use security::Security;
 pub use shield::{Decision, Mode, Shield, Verdict};
 pub use table::{
     AgentInfo, Body, Quant, Table, MASK_LOSING, MASK_UNKNOWN, MAX_DFA_STATES, MAX_MASKS,

@@ -166,6 +166,30 @@ pub fn load(region: &[u8]) -> Result<(SlotHeader, Table<'_>), SlotError> {
     Ok((header, table))
 }
 
+/// [`load`], refusing a table whose signed security version is below
+/// `floor` (the highest security version the device has accepted, which
+/// the application persists): such a slot is
+/// `SlotError::Table(TableError::RolledBack { .. })`.
+///
+/// ```
+/// use shield_core::slot::{self, SlotError};
+/// use shield_core::{security::Security, TableError};
+/// # let plain = shield_core::example_table();
+/// let v1 = shield_core::writer::with_security(&plain, Security { version: 1, ..Default::default() })?;
+/// let image = slot::image(9, &v1);
+/// assert!(slot::load_at_least(&image, 1).is_ok());
+/// assert_eq!(
+///     slot::load_at_least(&image, 2).unwrap_err(),
+///     SlotError::Table(TableError::RolledBack { version: 1, floor: 2 })
+/// );
+/// # Ok::<(), TableError>(())
+/// ```
+pub fn load_at_least(region: &[u8], floor: u32) -> Result<(SlotHeader, Table<'_>), SlotError> {
+    let (header, table) = load(region)?;
+    table.check_floor(floor)?;
+    Ok((header, table))
+}
+
 /// One of the two table slots.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -186,18 +210,25 @@ impl SlotId {
     }
 }
 
-/// Picks the slot to boot from: the valid one with the highest sequence; on
-/// equal sequences slot A. `None` when neither slot is valid.
+/// Picks the slot to boot from: of the valid ones, the one with the
+/// higher **signed** security version ([`Table::security_version`]); among
+/// equal security versions the higher sequence; on a complete tie slot A.
+/// `None` when neither slot is valid.
 ///
-/// Sequences are compared as plain `u32` (no wrap-around): at one update a
-/// minute they last for eight thousand years.
+/// The sequence is not signed (anyone who can write a slot header can set
+/// it), so it only orders the releases of one security version: a genuine
+/// older table under a higher sequence, even `u32::MAX`, loses to a table
+/// of a higher security version. Pass slots loaded with [`load_at_least`]
+/// to refuse tables below the device's floor as well. Sequences are
+/// compared as plain `u32` (no wrap-around): at one update a minute they
+/// last for eight thousand years.
 pub fn choose<'a>(
     a: Result<(SlotHeader, Table<'a>), SlotError>,
     b: Result<(SlotHeader, Table<'a>), SlotError>,
 ) -> Option<(SlotId, SlotHeader, Table<'a>)> {
     match (a, b) {
         (Ok((ha, ta)), Ok((hb, tb))) => {
-            if hb.sequence > ha.sequence {
+            if (tb.security_version(), hb.sequence) > (ta.security_version(), ha.sequence) {
                 Some((SlotId::B, hb, tb))
             } else {
                 Some((SlotId::A, ha, ta))

@@ -12,6 +12,7 @@ use crate::bytes::{u16_at, u32_at, u8_at};
 use crate::crc32::crc32;
 use crate::encoder::Encoder;
 use crate::header::{flags, Header};
+use crate::security::{Security, SECURITY_LEN};
 use crate::{ActionSet, TableError, MAX_ACTIONS};
 
 /// Mask id of a product state the table knows nothing about (not reachable
@@ -231,6 +232,8 @@ pub struct Table<'a> {
     /// `rows` as rows, both modes.
     pub(crate) rows: &'a [[u8; ROW_LEN]],
     pub(crate) signature: Option<&'a [u8]>,
+    /// The security section (flag [`flags::SECURITY`]).
+    pub(crate) security: Option<Security>,
     /// Header and body: what a signature covers.
     pub(crate) signed: &'a [u8],
 }
@@ -278,9 +281,15 @@ impl<'a> Table<'a> {
         }
         let (body, rest): (Body<'a>, &[u8]) =
             postcard::take_from_bytes(body_bytes).map_err(|_| TableError::Malformed)?;
-        if !rest.is_empty() {
-            return Err(TableError::Malformed);
-        }
+        // The security section is fixed-width after the postcard encoding
+        // (so that tables without it stay byte-identical): exactly
+        // SECURITY_LEN bytes with the flag, none without.
+        let security = match (header.flags & flags::SECURITY != 0, rest.len()) {
+            (false, 0) => None,
+            (true, SECURITY_LEN) => Security::parse(rest),
+            (true, 0) => return Err(TableError::SectionMismatch),
+            _ => return Err(TableError::Malformed),
+        };
         let signature = if header.flags & flags::SIGNED != 0 {
             Some(&bytes[body_end..])
         } else {
@@ -297,6 +306,7 @@ impl<'a> Table<'a> {
             header,
             body,
             signature,
+            security,
             signed: &bytes[..body_end],
         };
         table.validate()?;
@@ -591,6 +601,46 @@ impl<'a> Table<'a> {
         u8_at(self.body.dfa_bad, q as usize) == 1
     }
 
+    /// The security section, when the table has one (flag
+    /// [`flags::SECURITY`]).
+    pub fn security(&self) -> Option<Security> {
+        self.security
+    }
+
+    /// The signed security version: the section's, 0 without a section.
+    pub fn security_version(&self) -> u32 {
+        self.security.map_or(0, |s| s.version)
+    }
+
+    /// Refuses a table whose security version is below `floor`, the
+    /// highest security version the device has accepted (which the
+    /// application persists and passes in; 0 accepts every table).
+    ///
+    /// ```
+    /// # let bytes = shield_core::example_table();
+    /// let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    /// assert_eq!(table.check_floor(0), Ok(()));
+    /// assert!(table.check_floor(1).is_err()); // no section: version 0
+    /// ```
+    pub fn check_floor(&self, floor: u32) -> Result<(), TableError> {
+        let version = self.security_version();
+        if version < floor {
+            Err(TableError::RolledBack { version, floor })
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Refuses a table for another product: one whose product id is
+    /// neither `product_id` (the device's) nor 0 (any product).
+    pub fn check_product(&self, product_id: u32) -> Result<(), TableError> {
+        match self.security.map_or(0, |s| s.product_id) {
+            0 => Ok(()),
+            p if p == product_id => Ok(()),
+            p => Err(TableError::WrongProduct(p)),
+        }
+    }
+
     /// The signature trailer, when the table is signed.
     pub fn signature(&self) -> Option<&'a [u8]> {
         self.signature
@@ -613,6 +663,31 @@ impl<'a> Table<'a> {
     pub fn verify_signature(&self, public_key: &[u8; 32]) -> Result<(), TableError> {
         let sig = self.signature.ok_or(TableError::Unsigned)?;
         ed25519::verify(public_key, self.signed, sig)
+    }
+
+    /// Checks the signature with the trusted key the table names: the key
+    /// of `keys` whose [`key_id`](crate::security::key_id) is the
+    /// section's key id, or the first key for a table without a security
+    /// section (tables from before key ids). A key id that no key has is
+    /// [`TableError::UnknownKey`] (also for any table when `keys` is
+    /// empty); then [`Table::verify_signature`] with the selected key.
+    ///
+    /// ```
+    /// # let bytes = shield_core::example_table();
+    /// let table = shield_core::Table::from_bytes(&bytes).unwrap();
+    /// let keys = [[0u8; 32]];
+    /// assert_eq!(table.verify_signature_by_id(&keys), Err(shield_core::TableError::Unsigned));
+    /// ```
+    #[cfg(feature = "signature")]
+    pub fn verify_signature_by_id(&self, keys: &[[u8; 32]]) -> Result<(), TableError> {
+        let key = match self.security {
+            Some(s) => keys
+                .iter()
+                .find(|k| crate::security::key_id(k) == s.key_id)
+                .ok_or(TableError::UnknownKey(s.key_id))?,
+            None => keys.first().ok_or(TableError::UnknownKey(0))?,
+        };
+        self.verify_signature(key)
     }
 
     /// Loads a table and requires a valid signature by `public_key`.

@@ -353,6 +353,44 @@ pub fn signing_payload(table: &[u8]) -> Result<Vec<u8>, TableError> {
     Ok(out)
 }
 
+/// `table` with the security section `security` ([`crate::security`]):
+/// flag [`flags::SECURITY`] set, the section appended to the body (an
+/// existing one replaced), body length and CRCs recomputed. A signature is
+/// dropped (the signed bytes change): sign the result.
+///
+/// ```
+/// use shield_core::{security::Security, Table};
+/// let plain = shield_core::example_table();
+/// let s = Security { version: 3, key_id: 0, product_id: 0 };
+/// let v3 = shield_core::writer::with_security(&plain, s)?;
+/// assert_eq!(Table::from_bytes(&v3)?.security(), Some(s));
+/// assert_eq!(v3.len(), plain.len() + shield_core::security::SECURITY_LEN);
+/// # Ok::<(), shield_core::TableError>(())
+/// ```
+pub fn with_security(
+    table: &[u8],
+    security: crate::security::Security,
+) -> Result<Vec<u8>, TableError> {
+    let loaded = crate::Table::from_bytes(table)?;
+    let mut header = *loaded.header();
+    let mut body = table
+        .get(HEADER_LEN..HEADER_LEN + header.body_len as usize)
+        .ok_or(TableError::Truncated)?
+        .to_vec();
+    if loaded.security().is_some() {
+        body.truncate(body.len().saturating_sub(crate::security::SECURITY_LEN));
+    }
+    body.extend_from_slice(&security.to_bytes());
+    header.flags = (header.flags | flags::SECURITY) & !flags::SIGNED;
+    header.body_len = u32::try_from(body.len()).map_err(|_| TableError::BadDimensions)?;
+    header.body_crc = crate::crc32::crc32(&body);
+    let mut out = Vec::with_capacity(HEADER_LEN + body.len());
+    out.extend_from_slice(&header.to_bytes());
+    out.extend_from_slice(&body);
+    crate::Table::from_bytes(&out)?;
+    Ok(out)
+}
+
 /// The documentation example: the tutorial's four-state winning-region
 /// example reduced to two abstract states, actions `stay` and `go`.
 pub(crate) fn example() -> Vec<u8> {
