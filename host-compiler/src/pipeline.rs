@@ -97,6 +97,10 @@ pub struct TableRequest<'r> {
     pub binding: Option<&'r Path>,
     /// A secret key to sign the table with.
     pub sign: Option<&'r Path>,
+    /// The security section (`--security-version`, `--product-id`); its
+    /// key id is filled in by the signing. `None`: no section, the table
+    /// is byte-identical to one from before the section existed.
+    pub security: Option<shield_core::Security>,
 }
 
 /// A written table and what `shieldc compile` reports about it.
@@ -181,6 +185,10 @@ pub fn emit_table(
     );
     let fp = emit::fingerprint(req.model_bytes, req.formula, &options_text);
     let mut bytes = emit::write_table(&body, fp)?;
+    if let Some(security) = req.security {
+        bytes = shield_core::writer::with_security(&bytes, security)
+            .map_err(crate::signing::SigningError::Table)?;
+    }
     if let Some(key) = req.sign {
         let pair = crate::signing::read_secret(key)?;
         bytes = crate::signing::sign_table(&bytes, &pair)?;

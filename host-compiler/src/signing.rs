@@ -110,11 +110,61 @@ pub fn read_public(path: &Path) -> Result<[u8; 32], SigningError> {
     })
 }
 
+/// A key id ([`shield_core::security::key_id`]) as `shieldc` prints it:
+/// 8 hex digits.
+pub fn key_id_text(id: u32) -> String {
+    format!("{id:08x}")
+}
+
+/// A security section as JSON: `{"version", "key_id", "product_id"}`
+/// (key id as 8 hex digits, `null` while unsigned; product id `null` for
+/// any product).
+pub fn security_json(s: &shield_core::Security) -> serde_json::Value {
+    serde_json::json!({
+        "version": s.version,
+        "key_id": (s.key_id != 0).then(|| key_id_text(s.key_id)),
+        "product_id": (s.product_id != 0).then_some(s.product_id),
+    })
+}
+
+/// A security section as one line of text.
+pub fn security_text(s: &shield_core::Security) -> String {
+    format!(
+        "security version {}, key id {}, product {}",
+        s.version,
+        if s.key_id == 0 {
+            "none (unsigned)".to_string()
+        } else {
+            key_id_text(s.key_id)
+        },
+        if s.product_id == 0 {
+            "any".to_string()
+        } else {
+            s.product_id.to_string()
+        }
+    )
+}
+
 /// Signs a table: sets the SIGNED flag and appends the signature trailer.
-/// A table that is already signed is re-signed.
+/// A table that is already signed is re-signed. A table with a security
+/// section gets the key's id ([`shield_core::security::key_id`]) in it
+/// first, so that a device trusting several keys picks this one.
 pub fn sign_table(table: &[u8], pair: &KeyPair) -> Result<Vec<u8>, SigningError> {
     let loaded = shield_core::Table::from_bytes(table)?;
     let unsigned = &table[..shield_core::HEADER_LEN + loaded.header().body_len as usize];
+    let with_id;
+    let unsigned = match loaded.security() {
+        Some(security) => {
+            let key_id = shield_core::security::key_id(&pair.pk);
+            // `with_security` takes the whole table and drops a signature.
+            with_id = shield_core::writer::with_security(
+                table,
+                shield_core::Security { key_id, ..security },
+            )?;
+            &with_id[..]
+        }
+        None => unsigned,
+    };
     let payload = shield_core::writer::signing_payload(unsigned)?;
     let signature = pair.sk.sign(&payload, Some(Noise::generate()));
     let mut out = payload;
@@ -151,6 +201,38 @@ mod tests {
         }
         // Re-signing a signed table works.
         assert!(sign_table(&signed, &other).is_ok());
+    }
+
+    #[test]
+    fn signing_writes_the_key_id_into_the_security_section() {
+        let plain = shield_core::example_table();
+        let security = shield_core::Security {
+            version: 4,
+            key_id: 0,
+            product_id: 9,
+        };
+        let table = shield_core::writer::with_security(&plain, security).unwrap();
+        let (first, second) = (generate(), generate());
+        let signed = sign_table(&table, &first).unwrap();
+        let t = shield_core::Table::from_bytes(&signed).unwrap();
+        let want = shield_core::Security {
+            key_id: shield_core::security::key_id(&first.pk),
+            ..security
+        };
+        assert_eq!(t.security(), Some(want));
+        assert_eq!(t.verify_signature_by_id(&[*second.pk, *first.pk]), Ok(()));
+        // Re-signed with another key: that key's id.
+        let resigned = sign_table(&signed, &second).unwrap();
+        let t = shield_core::Table::from_bytes(&resigned).unwrap();
+        assert_eq!(
+            t.security().map(|s| s.key_id),
+            Some(shield_core::security::key_id(&second.pk))
+        );
+        assert_eq!(t.verify_signature_by_id(&[*first.pk, *second.pk]), Ok(()));
+        // A table without the section is signed as before (no section added).
+        let t = sign_table(&plain, &first).unwrap();
+        assert_eq!(shield_core::Table::from_bytes(&t).unwrap().security(), None);
+        assert_eq!(t.len(), plain.len() + 64);
     }
 
     #[test]

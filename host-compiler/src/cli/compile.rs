@@ -127,6 +127,17 @@ pub struct Args {
     /// Sign the table with this secret key (from `shieldc keygen`).
     #[arg(long, value_name = "KEY")]
     pub sign: Option<PathBuf>,
+    /// Write the signed security section with this security version: a
+    /// device refuses tables below the highest version it has accepted,
+    /// and boots the higher version whatever the slot sequences say
+    /// (`docs/table-format.md`, "Security section"). Raise it for every
+    /// release that must replace the previous ones.
+    #[arg(long, value_name = "N")]
+    pub security_version: Option<u32>,
+    /// Write the security section with this product id (not 0): a device
+    /// built for another product refuses the table.
+    #[arg(long, value_name = "ID", value_parser = clap::value_parser!(u32).range(1..))]
+    pub product_id: Option<u32>,
 }
 
 /// The `shield.toml` format (every key optional; see `docs/shieldc.md`).
@@ -155,6 +166,8 @@ struct Config {
     quotient: Option<QuotientMode>,
     binding: Option<PathBuf>,
     sign: Option<PathBuf>,
+    security_version: Option<u32>,
+    product_id: Option<u32>,
 }
 
 pub use host_compiler::pipeline::QuotientMode;
@@ -488,6 +501,19 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let t = Instant::now();
     let binding_path = args.binding.clone().or(cfg.binding.clone());
     let sign_path = args.sign.clone().or(cfg.sign.clone());
+    let security_version = args.security_version.or(cfg.security_version);
+    let product_id = args.product_id.or(cfg.product_id);
+    if product_id == Some(0) {
+        return Err(miette!(
+            "`product-id = 0` means any product: leave it out instead"
+        ));
+    }
+    let security =
+        (security_version.is_some() || product_id.is_some()).then(|| shield_core::Security {
+            version: security_version.unwrap_or(0),
+            key_id: 0,
+            product_id: product_id.unwrap_or(0),
+        });
     let emitted = pipeline::emit_table(
         &loaded.mdp,
         &loaded.dfa,
@@ -502,6 +528,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             quotient_map: quotient_map.is_some(),
             binding: binding_path.as_deref(),
             sign: sign_path.as_deref(),
+            security,
         },
     )
     .map_err(Report::new)?;
@@ -555,6 +582,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         v["encoder_bytes"] = emitted_encoder.encoder.map_bytes().into();
         v["encoder_dense_bytes"] = emitted_encoder.dense_bytes.into();
         v["encoder_diagram_bytes"] = emitted_encoder.diagram_bytes.into();
+        v["security"] = security_json(&bytes);
         println!("{v}");
     } else {
         print_summary(
@@ -571,6 +599,9 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             fail_safe.name, fail_safe.why
         );
         print_encoder(&emitted_encoder);
+        if let Some(line) = security_line(&bytes) {
+            println!("security                 {line}");
+        }
         if written {
             println!("wrote {}", output.display());
         }
@@ -594,6 +625,24 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The written table's security section (`null` without one), as
+/// `shieldc inspect --json` shows it.
+fn security_json(bytes: &[u8]) -> serde_json::Value {
+    shield_core::Table::from_bytes(bytes)
+        .ok()
+        .and_then(|t| t.security())
+        .map_or(serde_json::Value::Null, |s| {
+            host_compiler::signing::security_json(&s)
+        })
+}
+
+/// The written table's security section as one line, if it has one.
+fn security_line(bytes: &[u8]) -> Option<String> {
+    let t = shield_core::Table::from_bytes(bytes).ok()?;
+    t.security()
+        .map(|s| host_compiler::signing::security_text(&s))
 }
 
 fn print_encoder(e: &host_compiler::encoder::EncoderChoice) {

@@ -124,7 +124,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     };
     let Some(probe) = probe else {
         let erased = SlotState::NoHeader(slot::SlotError::Empty);
-        let choice = plan::choose(&erased, &erased, forced)?;
+        let choice = plan::choose(&erased, &erased, forced, checked.security_version())?;
         print_plan(
             &checked.plan(choice, forced.is_some(), None),
             args.json,
@@ -136,7 +136,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let mut conn = Connection::attach(probe, checked.target.clone())?;
     let a = SlotState::of(&conn.read_slot(&checked.layout.a)?);
     let b = SlotState::of(&conn.read_slot(&checked.layout.b)?);
-    let choice = plan::choose(&a, &b, forced)?;
+    let choice = plan::choose(&a, &b, forced, checked.security_version())?;
     let plan = checked.plan(choice, forced.is_some(), Some((&a, &b)));
     if args.dry_run {
         print_plan(&plan, args.json, "dry run")?;

@@ -102,7 +102,12 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         "initial_winning": initial_winning,
         "quantitative": b.quant.as_ref().map(|q| serde_json::json!({"horizon": q.horizon})),
         "signed": table.signature().is_some(),
-        "signature": signature,
+        "signature": signature.code(),
+        "signature_key": match &signature {
+            Signature::Verified(p) => Some(p.display().to_string()),
+            _ => None,
+        },
+        "security": table.security().map(|s| host_compiler::signing::security_json(&s)),
         "binding": binding,
     });
     if args.json {
@@ -146,32 +151,97 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         if !args.initial.is_empty() {
             println!("initial winning  {initial_winning}");
         }
-        println!("signature        {signature}");
+        println!("signature        {}", signature.text());
+        println!(
+            "security         {}",
+            table.security().map_or_else(
+                || "none (security version 0, no key id, any product)".to_string(),
+                |s| host_compiler::signing::security_text(&s)
+            )
+        );
         println!("binding          {binding}");
+    }
+    if let Signature::Bad(why) = signature {
+        return Err(miette!("BAD signature: {why}"));
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Whether the table is signed and, with a public key, whether the
-/// signature holds: `none`, `present, not verified (...)`, `verified ...`.
-/// A signature that does not verify is an error.
-fn signature_status(table: &Table<'_>, key: Option<&Path>) -> miette::Result<String> {
-    if table.signature().is_none() {
-        if key.is_some() {
-            return Err(miette!("the table is not signed (--public-key given)"));
+/// What `inspect` established about the signature. Without a key
+/// nothing is claimed about a signature beyond its presence.
+enum Signature {
+    /// No signature trailer.
+    None,
+    /// A trailer, not checked (no `--public-key`).
+    NotVerified,
+    /// Verifies with the key file.
+    Verified(PathBuf),
+    /// Does not verify with the key file, or the table is unsigned although
+    /// a key was given: why.
+    Bad(String),
+}
+
+impl Signature {
+    /// The JSON value of `"signature"`.
+    fn code(&self) -> &'static str {
+        match self {
+            Signature::None => "none",
+            Signature::NotVerified => "not verified",
+            Signature::Verified(_) => "verified",
+            Signature::Bad(_) => "BAD",
         }
-        return Ok("none (unsigned)".to_string());
     }
+
+    /// The text line.
+    fn text(&self) -> String {
+        match self {
+            Signature::None => "none (unsigned)".to_string(),
+            Signature::NotVerified => {
+                "present (Ed25519), not verified: give --public-key FILE to verify it".to_string()
+            }
+            Signature::Verified(p) => format!("verified with {}", p.display()),
+            Signature::Bad(why) => format!("BAD: {why}"),
+        }
+    }
+}
+
+/// Whether the table is signed and, with a public key, whether the
+/// signature verifies with it.
+fn signature_status(table: &Table<'_>, key: Option<&Path>) -> miette::Result<Signature> {
     let Some(path) = key else {
-        return Ok(
-            "present (Ed25519), not verified: give --public-key FILE to verify it".to_string(),
-        );
+        return Ok(if table.signature().is_some() {
+            Signature::NotVerified
+        } else {
+            Signature::None
+        });
     };
     let public = host_compiler::signing::read_public(path)?;
-    table
-        .verify_signature(&public)
-        .map_err(|e| miette!("the signature does not verify with {}: {e}", path.display()))?;
-    Ok(format!("verified with {}", path.display()))
+    if table.signature().is_none() {
+        return Ok(Signature::Bad(format!(
+            "the table is not signed (--public-key {} given)",
+            path.display()
+        )));
+    }
+    Ok(match table.verify_signature(&public) {
+        Ok(()) => Signature::Verified(path.to_path_buf()),
+        Err(e) => {
+            // Name a key id mismatch: the usual cause after a key rotation.
+            let id = shield_core::security::key_id(&public);
+            let names = match table.security() {
+                Some(s) if s.key_id != id => format!(
+                    "; the table names key id {}, {} has key id {}",
+                    host_compiler::signing::key_id_text(s.key_id),
+                    path.display(),
+                    host_compiler::signing::key_id_text(id)
+                ),
+                _ => String::new(),
+            };
+            Signature::Bad(format!(
+                "the signature does not verify with {}: {e}{names}",
+                path.display()
+            ))
+        }
+    })
 }
 
 /// A one-line summary of the table's CAN binding section.

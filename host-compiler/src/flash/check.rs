@@ -127,6 +127,11 @@ pub fn check(request: Request) -> Result<Checked, FlashError> {
 }
 
 impl Checked {
+    /// The table's signed security version (0 without a security section).
+    pub fn security_version(&self) -> u32 {
+        Table::from_bytes(&self.table).map_or(0, |t| t.security_version())
+    }
+
     /// What the chip checks found for one slot.
     pub fn slot_on_chip(&self, id: SlotId) -> &SlotOnChip {
         match id {
@@ -157,6 +162,7 @@ impl Checked {
             table_bytes: self.table.len() as u64,
             image_bytes: (SLOT_HEADER_LEN + self.table.len()) as u64,
             sequence: choice.sequence,
+            security_version: self.security_version(),
             slots_read: states.is_some(),
             slot_a: states.map(|(a, _)| a.describe()),
             slot_b: states.map(|(_, b)| b.describe()),

@@ -287,13 +287,31 @@ pub enum FlashError {
         /// What `slot::load` reported.
         reason: SlotError,
     },
-    /// Both slots carry the largest sequence number; no newer one exists.
-    #[error("the target's slot sequence number is {0}, the largest possible: no newer slot can be written")]
+    /// The slot left in place has the largest sequence number and the
+    /// table's security version: the new table could not win the boot.
+    #[error("the slot kept on the target has sequence {sequence}, the largest possible, and security version {security}, the table's: the new table would never boot")]
     #[diagnostic(
         code(shieldc::flash::sequence),
-        help("erase both slots (e.g. `probe-rs erase`) to restart at sequence 1")
+        help("compile the table with a higher `--security-version` (it then wins whatever the sequence), or erase both slots (e.g. `probe-rs erase`)")
     )]
-    SequenceExhausted(u32),
+    SequenceExhausted {
+        /// The kept slot's sequence.
+        sequence: u32,
+        /// The kept slot's security version.
+        security: u32,
+    },
+    /// The table's signed security version is below the running slot's.
+    #[error("refusing a rollback: the table has security version {table}, below security version {running} of the table the target runs")]
+    #[diagnostic(
+        code(shieldc::flash::rollback),
+        help("the firmware refuses tables below the highest security version it has accepted; flash a table compiled with `--security-version {running}` or higher")
+    )]
+    Rollback {
+        /// The table's security version.
+        table: u32,
+        /// The running slot's security version.
+        running: u32,
+    },
 }
 
 fn suggest(suggestions: &[String]) -> String {

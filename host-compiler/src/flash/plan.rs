@@ -1,15 +1,23 @@
 //! Which slot to write, with which sequence number, and the resulting plan.
 //!
 //! Pure functions of what was read from the target, so that the A/B
-//! rule is tested without hardware:
+//! rule is tested without hardware. The firmware boots the valid slot with
+//! the higher **signed security version**, the sequence deciding only
+//! between equal security versions ([`shield_core::slot::choose`]), so:
 //!
-//! - the slot to write is the *inactive* one: if exactly one slot holds a
-//!   valid table, the other; if both do, the one with the lower sequence
-//!   (on a tie slot B, because the firmware boots A on a tie, see
-//!   [`shield_core::slot::choose`]); if neither does, slot A;
+//! - the running slot is the one `slot::choose` picks; the slot to write
+//!   is the *other* one (or slot A when neither is valid);
+//! - a table whose security version is below the running slot's is refused
+//!   ([`FlashError::Rollback`]): the firmware would refuse it (or keep
+//!   running the newer table), and writing it would only replace the
+//!   fallback slot with a rollback;
 //! - the new sequence is one more than the highest sequence in any slot
 //!   header that parses, *including* a header over a torn table: the new
-//!   table must win over everything that might ever look valid.
+//!   table must win over everything that might ever look valid. A header
+//!   at `u32::MAX` does not pin the target: the new slot gets `u32::MAX`
+//!   too and wins by its higher security version; only a table of the
+//!   *same* security version as a slot left at `u32::MAX` cannot win, and
+//!   is refused ([`FlashError::SequenceExhausted`]).
 
 use serde::Serialize;
 use shield_core::slot::{self, SlotError, SlotHeader, SlotId};
@@ -20,7 +28,8 @@ use super::FlashError;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum SlotState {
     /// A valid header over a table that loads: the firmware may boot it.
-    Valid(SlotHeader),
+    /// With the table's signed security version.
+    Valid(SlotHeader, u32),
     /// A valid header over a table that does not load (a torn or
     /// corrupted write): the firmware ignores the slot.
     BrokenTable(SlotHeader, SlotError),
@@ -32,7 +41,7 @@ impl SlotState {
     /// Classifies the contents of a slot (at least its header and table).
     pub fn of(region: &[u8]) -> SlotState {
         match slot::load(region) {
-            Ok((header, _)) => SlotState::Valid(header),
+            Ok((header, table)) => SlotState::Valid(header, table.security_version()),
             Err(e) => match SlotHeader::parse(region) {
                 Ok(header) => SlotState::BrokenTable(header, e),
                 Err(_) => SlotState::NoHeader(e),
@@ -42,8 +51,14 @@ impl SlotState {
 
     /// The sequence of a valid slot.
     pub fn valid_sequence(&self) -> Option<u32> {
+        self.valid().map(|(_, seq)| seq)
+    }
+
+    /// `(security version, sequence)` of a valid slot: what the firmware
+    /// compares.
+    pub fn valid(&self) -> Option<(u32, u32)> {
         match self {
-            SlotState::Valid(h) => Some(h.sequence),
+            SlotState::Valid(h, security) => Some((*security, h.sequence)),
             _ => None,
         }
     }
@@ -51,15 +66,18 @@ impl SlotState {
     /// The sequence of any header that parses.
     pub fn header_sequence(&self) -> Option<u32> {
         match self {
-            SlotState::Valid(h) | SlotState::BrokenTable(h, _) => Some(h.sequence),
+            SlotState::Valid(h, _) | SlotState::BrokenTable(h, _) => Some(h.sequence),
             SlotState::NoHeader(_) => None,
         }
     }
 
-    /// A short description: "valid, sequence 3", "empty", ...
+    /// A short description: "valid, security version 2, sequence 3", "empty", ...
     pub fn describe(&self) -> String {
         match self {
-            SlotState::Valid(h) => format!("valid, sequence {}, {} bytes", h.sequence, h.table_len),
+            SlotState::Valid(h, security) => format!(
+                "valid, security version {security}, sequence {}, {} bytes",
+                h.sequence, h.table_len
+            ),
             SlotState::BrokenTable(h, e) => format!("header sequence {} but {e}", h.sequence),
             SlotState::NoHeader(e) => e.to_string(),
         }
@@ -78,22 +96,53 @@ pub struct Choice {
 }
 
 /// Chooses the slot to write (the inactive one, or `forced`) and the new
-/// sequence number, from the states of slots A and B.
-pub fn choose(a: &SlotState, b: &SlotState, forced: Option<SlotId>) -> Result<Choice, FlashError> {
-    let active = match (a.valid_sequence(), b.valid_sequence()) {
-        (Some(sa), Some(sb)) => Some(if sb > sa { SlotId::B } else { SlotId::A }),
+/// sequence number, from the states of slots A and B, for a table of
+/// security version `security`; refuses a rollback below the running
+/// slot's security version.
+pub fn choose(
+    a: &SlotState,
+    b: &SlotState,
+    forced: Option<SlotId>,
+    security: u32,
+) -> Result<Choice, FlashError> {
+    // The firmware's rule (`slot::choose`): higher (security, sequence), A on a tie.
+    let active = match (a.valid(), b.valid()) {
+        (Some(ka), Some(kb)) => Some(if kb > ka { SlotId::B } else { SlotId::A }),
         (Some(_), None) => Some(SlotId::A),
         (None, Some(_)) => Some(SlotId::B),
         (None, None) => None,
     };
+    let state = |id: SlotId| match id {
+        SlotId::A => a,
+        SlotId::B => b,
+    };
+    if let Some((running, _)) = active.and_then(|id| state(id).valid()) {
+        if security < running {
+            return Err(FlashError::Rollback {
+                table: security,
+                running,
+            });
+        }
+    }
     let slot = forced.unwrap_or(match active {
         Some(id) => id.other(),
         None => SlotId::A,
     });
     let highest = a.header_sequence().max(b.header_sequence()).unwrap_or(0);
-    let sequence = highest
-        .checked_add(1)
-        .ok_or(FlashError::SequenceExhausted(highest))?;
+    let sequence = highest.saturating_add(1);
+    // After the write the new slot competes with the one left in place;
+    // below u32::MAX its sequence is higher, and its security version is
+    // at least the running one (checked above), so it wins.
+    if let Some(kept) = state(slot.other()).valid() {
+        let wins =
+            (security, sequence) > kept || ((security, sequence) == kept && slot == SlotId::A);
+        if !wins {
+            return Err(FlashError::SequenceExhausted {
+                sequence: kept.1,
+                security: kept.0,
+            });
+        }
+    }
     Ok(Choice {
         slot,
         sequence,
@@ -127,6 +176,8 @@ pub struct FlashPlan {
     pub image_bytes: u64,
     /// The new slot header's sequence number.
     pub sequence: u32,
+    /// The table's signed security version.
+    pub security_version: u32,
     /// Whether the sequence is known from the target's slot headers (false
     /// in a dry run without a probe: then both slots were assumed erased).
     pub slots_read: bool,
@@ -167,6 +218,10 @@ impl FlashPlan {
             self.image_bytes, self.table_bytes, self.table_address, self.address
         ));
         s.push_str(&format!("sequence  {} ({read})\n", self.sequence));
+        s.push_str(&format!(
+            "security  version {} (the firmware boots the higher security version; the sequence breaks ties)\n",
+            self.security_version
+        ));
         if let (Some(a), Some(b)) = (&self.slot_a, &self.slot_b) {
             s.push_str(&format!("target    slot A: {a}; slot B: {b}\n"));
         }
@@ -187,10 +242,17 @@ mod tests {
     use super::*;
 
     fn valid(sequence: u32) -> SlotState {
-        SlotState::Valid(SlotHeader {
-            sequence,
-            table_len: 100,
-        })
+        versioned(0, sequence)
+    }
+
+    fn versioned(security: u32, sequence: u32) -> SlotState {
+        SlotState::Valid(
+            SlotHeader {
+                sequence,
+                table_len: 100,
+            },
+            security,
+        )
     }
 
     fn torn(sequence: u32) -> SlotState {
@@ -208,7 +270,7 @@ mod tests {
     }
 
     fn pick(a: SlotState, b: SlotState) -> (SlotId, u32, Option<SlotId>) {
-        let c = choose(&a, &b, None).unwrap();
+        let c = choose(&a, &b, None, 0).unwrap();
         (c.slot, c.sequence, c.active)
     }
 
@@ -240,13 +302,60 @@ mod tests {
 
     #[test]
     fn forced_slot_and_exhausted_sequence() {
-        let c = choose(&valid(1), &empty(), Some(SlotId::A)).unwrap();
+        let c = choose(&valid(1), &empty(), Some(SlotId::A), 0).unwrap();
         assert_eq!(
             (c.slot, c.sequence, c.active),
             (SlotId::A, 2, Some(SlotId::A))
         );
-        let e = choose(&valid(u32::MAX), &empty(), None).unwrap_err();
-        assert!(matches!(e, FlashError::SequenceExhausted(u32::MAX)));
+        // The same security version as a slot kept at u32::MAX cannot win.
+        let e = choose(&valid(u32::MAX), &empty(), None, 0).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                FlashError::SequenceExhausted {
+                    sequence: u32::MAX,
+                    security: 0
+                }
+            ),
+            "{e:?}"
+        );
+    }
+
+    /// Issue 24: a genuine older table reinstalled with a huge sequence
+    /// must not pin the target, and a rollback is refused.
+    #[test]
+    fn the_signed_security_version_decides_not_the_sequence() {
+        // Slot A: version 1 pinned at u32::MAX; slot B erased. A version-2
+        // table is written to B with sequence u32::MAX and wins by its
+        // security version.
+        let c = choose(&versioned(1, u32::MAX), &empty(), None, 2).unwrap();
+        assert_eq!(
+            (c.slot, c.sequence, c.active),
+            (SlotId::B, u32::MAX, Some(SlotId::A))
+        );
+        // Version 2 runs in B (sequence 4) over version 1 in A (sequence
+        // 9): B is the running slot, A is written, and the sequence still
+        // rises above every header.
+        let (a, b) = (versioned(1, 9), versioned(2, 4));
+        let c = choose(&a, &b, None, 3).unwrap();
+        assert_eq!(
+            (c.slot, c.sequence, c.active),
+            (SlotId::A, 10, Some(SlotId::B))
+        );
+        // Writing version 1 (or an unversioned table) below the running
+        // version 2 is a rollback.
+        for older in [1, 0] {
+            let e = choose(&a, &b, None, older).unwrap_err();
+            assert!(
+                matches!(e, FlashError::Rollback { table, running: 2 } if table == older),
+                "{e:?}"
+            );
+            assert!(e.to_string().contains("below"), "{e}");
+        }
+        // Also into a forced slot.
+        assert!(choose(&a, &b, Some(SlotId::B), 1).is_err());
+        // The same version as the running one is an ordinary update.
+        assert_eq!(choose(&a, &b, None, 2).unwrap().slot, SlotId::A);
     }
 
     /// A slot region of erased flash with `image` at its start.
@@ -265,7 +374,7 @@ mod tests {
         let last = torn.len() - 1;
         torn[last] ^= 1;
         let b = region(&torn);
-        let c = choose(&SlotState::of(&a), &SlotState::of(&b), None).unwrap();
+        let c = choose(&SlotState::of(&a), &SlotState::of(&b), None, 0).unwrap();
         assert_eq!(
             (c.slot, c.sequence, c.active),
             (SlotId::B, 8, Some(SlotId::A))
