@@ -119,11 +119,11 @@ pub fn key_id(public_key: &[u8; 32]) -> u32 {
 /// ```
 /// use shield_core::security::record;
 /// let mut region = [0xFFu8; 64];
-/// assert_eq!(record::floor(&region), 0);
-/// let (at, bytes) = record::append(&region, 2).unwrap();
-/// region[at..at + record::RECORD_LEN].copy_from_slice(&bytes);
-/// assert_eq!(record::floor(&region), 2);
-/// assert_eq!(record::append(&region, 3).unwrap().0, 16);
+/// assert_eq!(record::floor(record::cells(&region)), 0);
+/// let i = record::free_cell(record::cells(&region)).unwrap();
+/// region[i * 16..(i + 1) * 16].copy_from_slice(&record::encode(2));
+/// assert_eq!(record::floor(record::cells(&region)), 2);
+/// assert_eq!(record::free_cell(record::cells(&region)), Some(1));
 /// ```
 pub mod record {
     use crate::crc32::crc32;
@@ -152,27 +152,35 @@ pub mod record {
     }
 
     /// Whether a cell is erased (all `0xFF`, or all `0x00`).
-    fn erased(cell: &[u8]) -> bool {
+    pub fn erased(cell: &[u8; RECORD_LEN]) -> bool {
         cell.iter().all(|&b| b == 0xFF) || cell.iter().all(|&b| b == 0)
     }
 
-    /// The floor recorded in `region`: the highest version of a valid
-    /// record before the first erased cell; 0 without one.
-    pub fn floor(region: &[u8]) -> u32 {
+    /// The cells of a region held in memory, for [`floor`] and
+    /// [`free_cell`] (a device that writes the region reads its cells one
+    /// by one instead, without a reference to it).
+    pub fn cells(region: &[u8]) -> impl Iterator<Item = [u8; RECORD_LEN]> + '_ {
         region
             .chunks_exact(RECORD_LEN)
+            .filter_map(|c| c.try_into().ok())
+    }
+
+    /// The floor recorded in the region's `cells`: the highest version of
+    /// a valid record before the first erased cell; 0 without one.
+    pub fn floor(cells: impl IntoIterator<Item = [u8; RECORD_LEN]>) -> u32 {
+        cells
+            .into_iter()
             .take_while(|c| !erased(c))
-            .filter_map(decode)
+            .filter_map(|c| decode(&c))
             .max()
             .unwrap_or(0)
     }
 
-    /// Where to write the record raising the floor to `version` and its
-    /// bytes: the first erased cell. `None` when the region is full (it
-    /// must then be erased and the floor written again).
-    pub fn append(region: &[u8], version: u32) -> Option<(usize, [u8; RECORD_LEN])> {
-        let i = region.chunks_exact(RECORD_LEN).position(|c| erased(c))?;
-        Some((i * RECORD_LEN, encode(version)))
+    /// The index of the cell the next record goes into: the first erased
+    /// one. `None` when the region is full (it must then be erased and the
+    /// floor written again).
+    pub fn free_cell(cells: impl IntoIterator<Item = [u8; RECORD_LEN]>) -> Option<usize> {
+        cells.into_iter().position(|c| erased(&c))
     }
 }
 
@@ -195,20 +203,21 @@ mod tests {
     #[test]
     fn records_count_only_when_valid() {
         let mut region = [0u8; 80];
-        assert_eq!(floor(&region), 0);
+        let put = |region: &mut [u8], i: usize, bytes: &[u8]| {
+            region[i * RECORD_LEN..i * RECORD_LEN + bytes.len()].copy_from_slice(bytes)
+        };
+        assert_eq!(floor(cells(&region)), 0);
         for (i, v) in [1u32, 5, 3].into_iter().enumerate() {
-            let (at, bytes) = append(&region, v).unwrap();
-            assert_eq!(at, i * RECORD_LEN);
-            region[at..at + RECORD_LEN].copy_from_slice(&bytes);
+            assert_eq!(free_cell(cells(&region)), Some(i));
+            put(&mut region, i, &encode(v));
         }
         // The highest, not the last.
-        assert_eq!(floor(&region), 5);
+        assert_eq!(floor(cells(&region)), 5);
         // A torn record (its CRC cut off) after them is skipped, and the
         // next one goes after it.
-        let (at, bytes) = append(&region, 9).unwrap();
-        region[at..at + 12].copy_from_slice(&bytes[..12]);
-        assert_eq!(floor(&region), 5);
-        assert_eq!(append(&region, 9).unwrap().0, at + RECORD_LEN);
+        put(&mut region, 3, &encode(9)[..12]);
+        assert_eq!(floor(cells(&region)), 5);
+        assert_eq!(free_cell(cells(&region)), Some(4));
         // Any flipped bit invalidates a record.
         for i in 0..RECORD_LEN {
             let mut r = encode(7);
@@ -216,9 +225,17 @@ mod tests {
             assert_eq!(decode(&r), None, "byte {i}");
         }
         assert_eq!(decode(&encode(u32::MAX)), Some(u32::MAX));
+        // Erased flash of a real part (0xFF) reads as no record too.
+        let mut flash = [0xFFu8; 48];
+        assert_eq!(floor(cells(&flash)), 0);
+        put(&mut flash, 0, &encode(2));
+        assert_eq!(
+            (floor(cells(&flash)), free_cell(cells(&flash))),
+            (2, Some(1))
+        );
         // Full: nowhere to append.
         let full: std::vec::Vec<u8> = (0..4).flat_map(|_| encode(1)).collect();
-        assert_eq!(append(&full, 2), None);
-        assert_eq!(floor(&full), 1);
+        assert_eq!(free_cell(cells(&full)), None);
+        assert_eq!(floor(cells(&full)), 1);
     }
 }

@@ -103,11 +103,10 @@ fn run_on_qemu(table_path: &Path, trace_path: &Path, emitted_path: &Path) -> Res
     );
     let work = toolchain::firmware_target_dir().join("qemu-work");
     std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
-    // The test key of `cargo xtask qemu` (fixed seed, never a real key),
-    // written to the same file so that both build the same gateway.
+    // The test keys of `cargo xtask qemu` (fixed seeds, never real keys),
+    // written to the same files so that both build the same gateway.
     let keys = gateway::TestKeys::new();
-    let key_file = work.join("test-key.pub");
-    keys.write_public(&key_file)?;
+    let key_file = keys.write_public(&work)?;
     qemu::build_package(board, "shield-gateway", &key_file)?;
     let elf = toolchain::firmware_binary(board.target, "shield-gateway");
 
@@ -126,7 +125,7 @@ fn run_on_qemu(table_path: &Path, trace_path: &Path, emitted_path: &Path) -> Res
     let run = gateway::run_paced(
         board,
         &elf,
-        [Some(&slot_a), None],
+        [Some(&slot_a), None, None],
         &steps,
         (&work, "demo-acc"),
         &[],

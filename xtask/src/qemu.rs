@@ -81,6 +81,9 @@ pub const TABLE_ADDR: u32 = 0x0003_0000;
 pub const TABLE_LEN: usize = 64 * 1024;
 /// `TABLE_B` (slot B) in `firmware/boards/memory/mps2.x`.
 pub const SLOT_B_ADDR: u32 = 0x0004_0000;
+/// `SECURITY` (the gateway's anti-rollback record) in
+/// `firmware/boards/memory/mps2.x`.
+pub const SECURITY_ADDR: u32 = 0x0009_0000;
 /// `SCRIPT` in `firmware/boards/memory/mps2.x`.
 const SCRIPT_ADDR: u32 = 0x0005_0000;
 /// Length of the `SCRIPT` region.
@@ -112,8 +115,7 @@ pub fn run() -> Result<(), String> {
     // The gateway is built with the test public key: its tables must be
     // signed (gateway tests).
     let keys = gateway::TestKeys::new();
-    let key_file = work.join("test-key.pub");
-    keys.write_public(&key_file)?;
+    let key_file = keys.write_public(&work)?;
     let (mut passed, mut failed) = (0usize, 0usize);
     // SHIELD_QEMU_BOARDS=mps2-an386 restricts the run (for quick iteration).
     let only = std::env::var("SHIELD_QEMU_BOARDS").ok();
@@ -211,18 +213,24 @@ fn ensure_qemu() -> Result<(), String> {
 /// in one, feature unification would hand the gateway the test binaries'
 /// semihosting panic handler and the tests the gateway's defmt.
 /// The gateway gets the test public key (`SHIELD_PUBLIC_KEY`).
-fn build_tests(board: Board, key_file: &Path) -> Result<(), String> {
+fn build_tests(board: Board, key_file: &std::ffi::OsStr) -> Result<(), String> {
     build_package(board, "qemu-tests", key_file)?;
     build_package(board, "shield-gateway", key_file)
 }
 
 /// Builds one firmware package for `board` (the gateway with the public
-/// key in `key_file`); `cargo xtask demo` builds the gateway this way too,
-/// with the same test key, so the two share the build.
-pub(crate) fn build_package(board: Board, package: &str, key_file: &Path) -> Result<(), String> {
+/// keys in the path list `key_file` and product id
+/// [`gateway::TEST_PRODUCT_ID`]); `cargo xtask demo` builds the gateway
+/// this way too, with the same test keys, so the two share the build.
+pub(crate) fn build_package(
+    board: Board,
+    package: &str,
+    key_file: &std::ffi::OsStr,
+) -> Result<(), String> {
     let mut cmd = toolchain::cargo_build(board.target)?;
     if package == "shield-gateway" {
-        cmd.env("SHIELD_PUBLIC_KEY", key_file);
+        cmd.env("SHIELD_PUBLIC_KEY", key_file)
+            .env("SHIELD_PRODUCT_ID", gateway::TEST_PRODUCT_ID.to_string());
     }
     cmd.args([
         "--release",
@@ -571,6 +579,9 @@ struct GatewayCase {
     name: String,
     /// Slot images of slot A and B (None: erased).
     slots: [Option<Vec<u8>>; 2],
+    /// The security version floor preloaded into the gateway's record
+    /// region (None: erased, floor 0).
+    record: Option<u32>,
     trace: Vec<gateway::Step>,
     /// The boot status the firmware must report: (verdict, fault, active
     /// slot, sequence).
@@ -605,6 +616,10 @@ mod fault {
     pub const OUTSIDE: u8 = 7;
     /// The command frame could not be read.
     pub const UNREADABLE: u8 = 8;
+    /// No acceptable slot, one below the security version floor.
+    pub const ROLLED_BACK: u8 = 9;
+    /// No acceptable slot, one for another product.
+    pub const WRONG_PRODUCT: u8 = 10;
 }
 
 /// Verdict byte of the status frame without a shield.
@@ -627,6 +642,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let mut cases = vec![
         GatewayCase {
+            record: None,
             name: "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)"
                 .into(),
             slots: [image(1, &table), None],
@@ -645,15 +661,17 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "A/B: slot B newer (sequence 2) → runs slot B".into(),
             slots: [image(1, &table), image(2, &table)],
             trace: short.clone(),
             boot: (OUT_OF_MODEL, NONE, 2, 2),
             faults: vec![NONE],
-            log: s(&["running slot B (sequence 2)"]),
+            log: s(&["running slot B (security version 0, sequence 2)"]),
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "A/B: torn update (slot B sequence 2 truncated) → previous shield in slot A keeps running".into(),
             slots: [image(1, &table), {
                 let full = shield_core::slot::image(2, &table);
@@ -662,19 +680,21 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             trace: short.clone(),
             boot: (OUT_OF_MODEL, NONE, 1, 1),
             faults: vec![NONE],
-            log: s(&["slot B rejected", "running slot A (sequence 1)"]),
+            log: s(&["slot B rejected", "running slot A (security version 0, sequence 1)"]),
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "A/B: newer slot A signed with another key → runs slot B".into(),
             slots: [image(7, &foreign), image(6, &table)],
             trace: short.clone(),
             boot: (OUT_OF_MODEL, NONE, 2, 6),
             faults: vec![NONE],
-            log: s(&["slot A rejected", "running slot B (sequence 6)"]),
+            log: s(&["slot A rejected", "running slot B (security version 0, sequence 6)"]),
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: no table → fail-safe commands, forwarding continues".into(),
             slots: [None, None],
             trace: short.clone(),
@@ -689,6 +709,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: corrupted table → fail-safe commands, forwarding continues".into(),
             slots: [
                 {
@@ -710,6 +731,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: unsigned table → rejected, fail-safe commands".into(),
             slots: [image(1, &unsigned), None],
             trace: short.clone(),
@@ -719,6 +741,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: table signed with another key → rejected, fail-safe commands".into(),
             slots: [image(1, &foreign), None],
             trace: short.clone(),
@@ -731,6 +754,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: signed table without a binding section → fail-safe commands".into(),
             slots: [image(1, &no_binding), None],
             trace: short.clone(),
@@ -740,6 +764,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: unreadable command frame (wrong checksum) → not an action".into(),
             slots: [image(1, &table), None],
             trace: gateway::unreadable_trace(&binding)?,
@@ -749,6 +774,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![],
         },
         GatewayCase {
+            record: None,
             name: "fault: stale signal → the table's fail-safe action".into(),
             slots: [image(1, &table), None],
             trace: gateway::stale_trace(&binding)?,
@@ -758,6 +784,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![2, 4],
         },
         GatewayCase {
+            record: None,
             name: "fault: unknown state (valuation not in the model) → the table's fail-safe action"
                 .into(),
             slots: [image(1, &unknown), None],
@@ -768,6 +795,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![3, 4],
         },
         GatewayCase {
+            record: None,
             name: "fault: outside the winning region after a violation → the table's fail-safe action"
                 .into(),
             slots: [image(1, &table), None],
@@ -778,6 +806,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             fail_safe_at: vec![3, 5],
         },
     ];
+    cases.extend(rollback_cases(keys, &unsigned, &short)?);
     // Any single byte changed, at positions across the table's header,
     // body and signature (and the slot header): the target rejects it.
     let len = table.len();
@@ -813,6 +842,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
             CORRUPT
         };
         cases.push(GatewayCase {
+            record: None,
             name: format!("rejected: table byte {p} ({part}) changed"),
             slots: [image(1, &t), None],
             trace: short.clone(),
@@ -826,6 +856,7 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
         let mut img = shield_core::slot::image(1, &table);
         img[p] ^= 0x01;
         cases.push(GatewayCase {
+            record: None,
             name: format!("rejected: slot header byte {p} changed"),
             slots: [Some(img), None],
             trace: short.clone(),
@@ -836,6 +867,108 @@ fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
         });
     }
     Ok(cases)
+}
+
+/// The anti-rollback cases of issue 24: a newer table (security version
+/// 2) and a genuine, correctly signed older one (version 1) under a higher
+/// sequence, up to `u32::MAX`; the floor preloaded into the record region
+/// (refusal) or raised by the boot; key rotation by key id; the product id.
+fn rollback_cases(
+    keys: &gateway::TestKeys,
+    unsigned: &[u8],
+    short: &[gateway::Step],
+) -> Result<Vec<GatewayCase>, String> {
+    use fault::*;
+    let product = gateway::TEST_PRODUCT_ID;
+    let v1 = gateway::release(unsigned, 1, 0, &keys.trusted)?;
+    let v2 = gateway::release(unsigned, 2, product, &keys.trusted)?;
+    let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let case = |name: &str, slots, record, boot, log: &[&str]| GatewayCase {
+        name: name.into(),
+        slots,
+        record,
+        trace: short.to_vec(),
+        boot,
+        faults: vec![boot.1],
+        log: s(log),
+        fail_safe_at: vec![],
+    };
+    Ok(vec![
+        case(
+            "rollback: slot A version 1 at sequence u32::MAX, slot B version 2 at sequence 1 → runs slot B, floor raised to 2",
+            [image(u32::MAX, &v1), image(1, &v2)],
+            None,
+            (OUT_OF_MODEL, NONE, 2, 1),
+            &[
+                "slot A: security version 1, sequence 4294967295",
+                "running slot B (security version 2, sequence 1)",
+                "security version floor raised from 0 to 2",
+            ],
+        ),
+        case(
+            "rollback: slot A version 2 at sequence 1, slot B version 1 at sequence u32::MAX → runs slot A",
+            [image(1, &v2), image(u32::MAX, &v1)],
+            None,
+            (OUT_OF_MODEL, NONE, 1, 1),
+            &["running slot A (security version 2, sequence 1)"],
+        ),
+        case(
+            "rollback: floor 1 in the record, version 2 (sequence 3) and version 1 (sequence 4) → runs version 2, floor raised from 1 to 2",
+            [image(3, &v2), image(4, &v1)],
+            Some(1),
+            (OUT_OF_MODEL, NONE, 1, 3),
+            &[
+                "running slot A (security version 2, sequence 3)",
+                "security version floor raised from 1 to 2",
+            ],
+        ),
+        case(
+            "rollback: floor 2 in the record, only version 1 (sequence 9) → refused, fail-safe commands",
+            [image(9, &v1), None],
+            Some(2),
+            (NO_SHIELD, ROLLED_BACK, 0, 0),
+            &[
+                "slot A rejected: Table(RolledBack { version: 1, floor: 2 })",
+                "no valid shield table (RolledBack)",
+                "replaced by the fail-safe",
+            ],
+        ),
+        case(
+            "rollback: floor 2 in the record, version 1 at sequence u32::MAX, version 2 at sequence 1 → version 1 refused, runs version 2",
+            [image(u32::MAX, &v1), image(1, &v2)],
+            Some(2),
+            (OUT_OF_MODEL, NONE, 2, 1),
+            &[
+                "slot A rejected: Table(RolledBack { version: 1, floor: 2 })",
+                "running slot B (security version 2, sequence 1)",
+            ],
+        ),
+        case(
+            "key rotation: version 2 signed with the second built-in key (chosen by key id) → runs",
+            [image(1, &gateway::release(unsigned, 2, product, &keys.rotated)?), None],
+            None,
+            (OUT_OF_MODEL, NONE, 1, 1),
+            &["slot A: security version 2", "signature verified", "running slot A"],
+        ),
+        case(
+            "key rotation: a key id the gateway does not have → rejected",
+            [image(1, &gateway::release(unsigned, 2, 0, &keys.other)?), None],
+            None,
+            (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            &["slot A rejected: Table(UnknownKey(", "no valid shield table (BadSignature)"],
+        ),
+        case(
+            "product: a table for product 4243 on the gateway of product 4242 → rejected",
+            [image(1, &gateway::release(unsigned, 2, product + 1, &keys.trusted)?), None],
+            None,
+            (NO_SHIELD, WRONG_PRODUCT, 0, 0),
+            &[
+                "slot A rejected: Table(WrongProduct(4243))",
+                "no valid shield table (WrongProduct)",
+            ],
+        ),
+    ])
 }
 
 /// The gateway tests ([`gateway_cases`]), then the gateway's footprint.
@@ -905,15 +1038,8 @@ fn run_gateway_step_count(
     let observe = elf::function(&elf_bytes, "6Shield7observe")?;
     let filter = elf::function(&elf_bytes, "6Shield6filter")?;
     let stem = "gateway-step-count";
-    let mut paths = [None, None];
-    for (k, slot) in case.slots.iter().enumerate() {
-        if let Some(img) = slot {
-            let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
-            write(&p, img)?;
-            paths[k] = Some(p);
-        }
-    }
-    let (chosen, ..) = gateway::host_boot(&case.slots, &keys.trusted.pk);
+    let paths = case_files(dir, stem, case)?;
+    let (chosen, ..) = host_boot(case, keys);
     let table = chosen.ok_or("the case boots no table on the host")?;
     // One `filter` per command frame (the host gateway's decisions), one
     // `observe` per command frame once every signal has been seen.
@@ -943,7 +1069,11 @@ fn run_gateway_step_count(
     let run = gateway::run(
         board,
         elf_path,
-        [paths[0].as_deref(), paths[1].as_deref()],
+        [
+            paths[0].as_deref(),
+            paths[1].as_deref(),
+            paths[2].as_deref(),
+        ],
         &case.trace,
         dir,
         stem,
@@ -998,6 +1128,36 @@ fn run_gateway_step_count(
     Ok(format!("{total} instructions per step; {summary}"))
 }
 
+/// Writes the case's slot images and security record into `dir`: the
+/// files for slot A, slot B and the record region (None: erased).
+fn case_files(dir: &Path, stem: &str, case: &GatewayCase) -> Result<[Option<PathBuf>; 3], String> {
+    let mut paths = [None, None, None];
+    for (k, slot) in case.slots.iter().enumerate() {
+        if let Some(img) = slot {
+            let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
+            write(&p, img)?;
+            paths[k] = Some(p);
+        }
+    }
+    if let Some(floor) = case.record {
+        let p = dir.join(format!("{stem}.record.bin"));
+        write(&p, &gateway::record_image(floor))?;
+        paths[2] = Some(p);
+    }
+    Ok(paths)
+}
+
+/// [`gateway::host_boot`] for a case, with the gateway's keys, floor and
+/// product id.
+fn host_boot(case: &GatewayCase, keys: &gateway::TestKeys) -> (Option<Vec<u8>>, u8, u32, u8) {
+    gateway::host_boot(
+        &case.slots,
+        &keys.gateway_keys(),
+        case.record.unwrap_or(0),
+        gateway::TEST_PRODUCT_ID,
+    )
+}
+
 /// Runs one gateway case; on success the detail line and the RAM peak
 /// (static RAM plus the larger stack high-water of boot and service).
 fn run_gateway_case(
@@ -1009,16 +1169,8 @@ fn run_gateway_case(
     reference: &[u8],
     keys: &gateway::TestKeys,
 ) -> Result<(String, u64), String> {
-    let mut paths = [None, None];
-    for (k, slot) in case.slots.iter().enumerate() {
-        if let Some(img) = slot {
-            let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
-            write(&p, img)?;
-            paths[k] = Some(p);
-        }
-    }
-    let (mut chosen, active, sequence, mut boot_fault) =
-        gateway::host_boot(&case.slots, &keys.trusted.pk);
+    let paths = case_files(dir, stem, case)?;
+    let (mut chosen, active, sequence, mut boot_fault) = host_boot(case, keys);
     // A chosen table without a usable binding: the firmware runs the
     // built-in fail-safe.
     let unusable = chosen.as_deref().is_some_and(|t| {
@@ -1058,7 +1210,11 @@ fn run_gateway_case(
     let run = gateway::run(
         board,
         elf,
-        [paths[0].as_deref(), paths[1].as_deref()],
+        [
+            paths[0].as_deref(),
+            paths[1].as_deref(),
+            paths[2].as_deref(),
+        ],
         &case.trace,
         dir,
         stem,

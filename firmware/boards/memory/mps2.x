@@ -18,6 +18,12 @@ MEMORY
   /* Scripts of the on-target tests (qemu-tests only; the gateway ignores it).
    * QEMU: -device loader,file=script.bin,addr=0x00050000 */
   SCRIPT  : ORIGIN = 0x00050000, LENGTH = 256K
+  /* The gateway's anti-rollback record: a log of 16-byte counter records of
+   * the highest table security version accepted (`shield_core::security::
+   * record`). Written by the firmware only (RAM-backed on QEMU, so it lasts
+   * for one run; zeros = erased).
+   * QEMU: -device loader,file=record.bin,addr=0x00090000 */
+  SECURITY : ORIGIN = 0x00090000, LENGTH = 4K
   RAM     : ORIGIN = 0x20000000, LENGTH = 64K
 }
 
@@ -25,5 +31,7 @@ __shield_slot_a_start = ORIGIN(TABLE_A);
 __shield_slot_a_end = ORIGIN(TABLE_A) + LENGTH(TABLE_A);
 __shield_slot_b_start = ORIGIN(TABLE_B);
 __shield_slot_b_end = ORIGIN(TABLE_B) + LENGTH(TABLE_B);
+__shield_security_start = ORIGIN(SECURITY);
+__shield_security_end = ORIGIN(SECURITY) + LENGTH(SECURITY);
 __test_script_start = ORIGIN(SCRIPT);
 __test_script_end = ORIGIN(SCRIPT) + LENGTH(SCRIPT);

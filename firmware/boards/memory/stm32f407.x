@@ -1,8 +1,14 @@
 /* STM32F407VG: 1 MiB flash in sectors of 16/64/128 KiB, 128 KiB SRAM1+2. */
 MEMORY
 {
-  /* Sectors 0-9 (4 x 16 + 64 + 5 x 128 KiB): the firmware image. */
-  FLASH   : ORIGIN = 0x08000000, LENGTH = 768K
+  /* Sectors 0-8 (4 x 16 + 64 + 4 x 128 KiB): the firmware image. */
+  FLASH   : ORIGIN = 0x08000000, LENGTH = 640K
+  /* Sector 9: the gateway's anti-rollback record, a log of 16-byte counter
+   * records of the highest table security version accepted
+   * (`shield_core::security::record`), appended by the firmware (never
+   * erased by it; 8192 records fit). `shieldc flash` never writes it: it
+   * lies in the board's protected firmware range. */
+  SECURITY : ORIGIN = 0x080A0000, LENGTH = 128K
   /* The two shield table slots (A/B updates, `shield_core::slot`), one
    * 128 KiB sector each: slot A = sector 10, slot B = sector 11. Each is
    * erased and written alone by `shieldc flash` (the slot that is not
@@ -13,6 +19,8 @@ MEMORY
   RAM     : ORIGIN = 0x20000000, LENGTH = 128K
 }
 
+__shield_security_start = ORIGIN(SECURITY);
+__shield_security_end = ORIGIN(SECURITY) + LENGTH(SECURITY);
 __shield_slot_a_start = ORIGIN(TABLE_A);
 __shield_slot_a_end = ORIGIN(TABLE_A) + LENGTH(TABLE_A);
 __shield_slot_b_start = ORIGIN(TABLE_B);

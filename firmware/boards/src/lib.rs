@@ -10,7 +10,8 @@
 //! | `stm32f407`  | STM32F407 with bxCAN1      | Cortex-M4F  | `thumbv7em-none-eabihf`  |
 //!
 //! Every board provides the same things to the firmware: the two flash
-//! slots of the shield table ([`regions::slot_a`], [`regions::slot_b`]), a monotonic millisecond clock with
+//! slots of the shield table ([`regions::slot_a`], [`regions::slot_b`]), the
+//! anti-rollback record ([`security_record`]), a monotonic millisecond clock with
 //! an `embedded-hal` 1.0 `DelayNs` (MPS2: the FPGA counter; STM32: SysTick), an `OutputPin` for the intervention
 //! indicator, and a CAN port of `embedded-can` frames (on the QEMU boards:
 //! SLCAN over the CMSDK UART; on the STM32: bxCAN).
@@ -18,6 +19,9 @@
 
 #[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
 pub mod regions;
+
+#[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]
+pub mod security_record;
 
 #[cfg(all(target_os = "none", feature = "mps2"))]
 pub mod mps2;

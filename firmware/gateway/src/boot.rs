@@ -1,9 +1,16 @@
-//! Choosing the table at boot: both slots are loaded and (with a built-in
-//! public key) their signatures checked, once; the gateway runs the valid
-//! slot with the highest sequence (`shield_core::slot::choose`), so a torn
-//! or rejected update leaves the previous shield running.
+//! Choosing the table at boot: both slots are loaded, refused below the
+//! security version floor (the highest security version the gateway has
+//! accepted, kept in its record region: anti-rollback), checked for the
+//! product and (with built-in public keys) their signatures verified with
+//! the key each table names, once; the gateway runs the valid slot with
+//! the higher signed security version, the sequence deciding between
+//! equal ones (`shield_core::slot::choose`), so a torn or rejected update
+//! leaves the previous shield running and a reinstalled older table never
+//! wins. A chosen table above the floor raises it.
 
 use defmt::{error, info, warn};
+use shield_boards::security_record as record_region;
+use shield_core::security::record;
 use shield_core::slot::{self, SlotError, SlotHeader, SlotId};
 use shield_core::{Table, TableError};
 
@@ -25,22 +32,50 @@ pub struct Boot {
 /// signature verification per non-empty slot; never called again.
 #[inline(never)]
 pub fn boot() -> Boot {
-    if PUBLIC_KEY.is_none() {
+    if PUBLIC_KEYS.is_empty() {
         warn!("built without a public key (SHIELD_PUBLIC_KEY): table signatures are not checked");
     }
+    let floor = record::floor((0..record_region::cells()).map(record_region::read_cell));
     // Checking (structure and signature) and choosing are separate frames:
     // the two loaded tables that `choose` compares are not on the stack
     // while the Ed25519 verifier runs.
     let checked = [
-        check(SlotId::A, shield_boards::regions::slot_a()),
-        check(SlotId::B, shield_boards::regions::slot_b()),
+        check(SlotId::A, shield_boards::regions::slot_a(), floor),
+        check(SlotId::B, shield_boards::regions::slot_b(), floor),
     ];
-    select(&checked)
+    let boot = select(&checked);
+    if let Some((_, _, table)) = &boot.table {
+        raise(floor, table.security_version());
+    }
+    boot
+}
+
+/// Raises the floor to `version` when it is higher: a record appended to
+/// the record region's first erased cell, then read back
+/// (`write_cell`). The older tables it locks out were already refused by
+/// the choice (lower security versions lose it).
+#[inline(never)]
+fn raise(floor: u32, version: u32) {
+    if version <= floor {
+        return;
+    }
+    let cells = (0..record_region::cells()).map(record_region::read_cell);
+    let written = record::free_cell(cells)
+        .is_some_and(|i| record_region::write_cell(i, &record::encode(version)));
+    if written {
+        info!(
+            "security version floor raised from {=u32} to {=u32}",
+            floor, version
+        );
+    } else {
+        error!("security version floor not raised (record region full or not writable)");
+    }
 }
 
 /// Chooses among the slots that passed [`check`]: they are loaded again
 /// (structure only; the flash cannot have changed since the signature was
-/// verified) and `slot::choose` picks the highest sequence.
+/// verified) and `slot::choose` picks the higher security version, then
+/// the higher sequence.
 #[inline(never)]
 fn select(checked: &[Result<SlotHeader, SlotError>; 2]) -> Boot {
     let slots = [state(&checked[0]), state(&checked[1])];
@@ -53,8 +88,13 @@ fn select(checked: &[Result<SlotHeader, SlotError>; 2]) -> Boot {
         again(&checked[1], shield_boards::regions::slot_b()),
     );
     let (active, sequence) = match &table {
-        Some((id, header, _)) => {
-            info!("running slot {} (sequence {=u32})", id, header.sequence);
+        Some((id, header, t)) => {
+            info!(
+                "running slot {} (security version {=u32}, sequence {=u32})",
+                id,
+                t.security_version(),
+                header.sequence
+            );
             (
                 match id {
                     SlotId::A => 1,
@@ -70,6 +110,10 @@ fn select(checked: &[Result<SlotHeader, SlotError>; 2]) -> Boot {
         Fault::None
     } else if slots.contains(&SlotState::SignatureRejected) {
         Fault::BadSignature
+    } else if slots.contains(&SlotState::RolledBack) {
+        Fault::RolledBack
+    } else if slots.contains(&SlotState::WrongProduct) {
+        Fault::WrongProduct
     } else if slots.contains(&SlotState::Corrupt) {
         Fault::CorruptTable
     } else {
@@ -80,31 +124,36 @@ fn select(checked: &[Result<SlotHeader, SlotError>; 2]) -> Boot {
         info: BootInfo {
             slots,
             active,
-            signatures_checked: PUBLIC_KEY.is_some(),
+            signatures_checked: !PUBLIC_KEYS.is_empty(),
             sequence,
         },
         fault,
     }
 }
 
-/// Loads one slot and verifies its signature, logging the outcome.
+/// Loads one slot at or above `floor`, checks its product and verifies its
+/// signature, logging the outcome.
 #[inline(never)]
-fn check(id: SlotId, region: &'static [u8]) -> Result<SlotHeader, SlotError> {
-    let loaded = load(region).and_then(|(header, table)| {
+fn check(id: SlotId, region: &'static [u8], floor: u32) -> Result<SlotHeader, SlotError> {
+    let loaded = load(region, floor).and_then(|(header, table)| {
+        if let Some(product) = PRODUCT_ID {
+            table.check_product(product)?;
+        }
         verify(&table).map_err(SlotError::Table)?;
         Ok((header, table))
     });
     match &loaded {
         Ok((header, table)) => info!(
-            "slot {}: sequence {=u32}, {=u32} B, fingerprint {=u64:#x}{=str}",
+            "slot {}: security version {=u32}, sequence {=u32}, {=u32} B, fingerprint {=u64:#x}{=str}",
             id,
+            table.security_version(),
             header.sequence,
             header.table_len,
             table.header().fingerprint,
-            if PUBLIC_KEY.is_some() {
-                ", signature verified"
-            } else {
+            if PUBLIC_KEYS.is_empty() {
                 ""
+            } else {
+                ", signature verified"
             }
         ),
         Err(SlotError::Empty) => info!("slot {}: empty", id),
@@ -113,22 +162,23 @@ fn check(id: SlotId, region: &'static [u8]) -> Result<SlotHeader, SlotError> {
     loaded.map(|(header, _)| header)
 }
 
-/// Checks the table's signature against the built-in key (no key: nothing
-/// to check). Not inlined: the frames of the Ed25519 steps (up to 3.7 KiB
-/// on the Cortex-M3, `shield_core::table`'s `ed25519` module) must not add
-/// to the table loader's.
+/// Checks the table's signature with the built-in key it names (no keys:
+/// nothing to check). Not inlined: the frames of the Ed25519 steps (up to
+/// 3.7 KiB on the Cortex-M3, `shield_core::table`'s `ed25519` module) must
+/// not add to the table loader's.
 #[inline(never)]
 fn verify(table: &Table<'_>) -> Result<(), TableError> {
-    match &PUBLIC_KEY {
-        Some(key) => table.verify_signature(key),
-        None => Ok(()),
+    if PUBLIC_KEYS.is_empty() {
+        Ok(())
+    } else {
+        table.verify_signature_by_id(PUBLIC_KEYS)
     }
 }
 
-/// `slot::load`, in its own frame (see [`verify`]).
+/// `slot::load_at_least`, in its own frame (see [`verify`]).
 #[inline(never)]
-fn load(region: &'static [u8]) -> Result<(SlotHeader, Table<'static>), SlotError> {
-    slot::load(region)
+fn load(region: &'static [u8], floor: u32) -> Result<(SlotHeader, Table<'static>), SlotError> {
+    slot::load_at_least(region, floor)
 }
 
 /// The status nibble of a slot.
@@ -136,9 +186,11 @@ fn state(loaded: &Result<SlotHeader, SlotError>) -> SlotState {
     match loaded {
         Ok(_) => SlotState::Valid,
         Err(SlotError::Empty) => SlotState::Empty,
-        Err(SlotError::Table(TableError::Unsigned | TableError::BadSignature)) => {
-            SlotState::SignatureRejected
-        }
+        Err(SlotError::Table(
+            TableError::Unsigned | TableError::BadSignature | TableError::UnknownKey(_),
+        )) => SlotState::SignatureRejected,
+        Err(SlotError::Table(TableError::RolledBack { .. })) => SlotState::RolledBack,
+        Err(SlotError::Table(TableError::WrongProduct(_))) => SlotState::WrongProduct,
         Err(_) => SlotState::Corrupt,
     }
 }

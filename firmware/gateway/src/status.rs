@@ -55,6 +55,13 @@ pub enum Fault {
     /// The command frame itself could not be read (short, wrong checksum):
     /// the fail-safe action goes out.
     UnreadableCommand = 8,
+    /// No slot holds an acceptable table, and at least one table's security
+    /// version was below the highest one the gateway has accepted (a
+    /// rollback, refused).
+    RolledBack = 9,
+    /// No slot holds an acceptable table, and at least one table was for
+    /// another product (`SHIELD_PRODUCT_ID`).
+    WrongProduct = 10,
 }
 
 /// What the boot found in a slot (a nibble of byte 2).
@@ -67,8 +74,13 @@ pub enum SlotState {
     Empty = 1,
     /// A damaged slot header or a torn or corrupted table.
     Corrupt = 2,
-    /// Unsigned, or the signature does not verify.
+    /// Unsigned, signed with a key the gateway does not have, or the
+    /// signature does not verify.
     SignatureRejected = 3,
+    /// A security version below the gateway's floor (a rollback).
+    RolledBack = 4,
+    /// A table for another product.
+    WrongProduct = 5,
 }
 
 /// Byte 0 for a verdict of the shield.
@@ -90,7 +102,7 @@ pub struct BootInfo {
     pub slots: [SlotState; 2],
     /// 0 none, 1 A, 2 B.
     pub active: u8,
-    /// Whether signatures are checked (built with a public key).
+    /// Whether signatures are checked (built with public keys).
     pub signatures_checked: bool,
     /// Sequence number of the active slot (0: none).
     pub sequence: u32,

@@ -27,50 +27,110 @@ use std::time::{Duration, Instant};
 use ed25519_compact::{KeyPair, Seed};
 use shield_core::binding::{BindingSpec, Event, Frame, Gateway, Layout};
 use shield_core::slot::{self, SlotError, SlotId};
-use shield_core::{slcan, Table, TableError};
+use shield_core::{slcan, Security, Table, TableError};
 
 use super::tables::Rng;
-use super::{Board, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
+use super::{Board, SECURITY_ADDR, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
 
 /// Identifier of the gateway's status frame (`firmware/gateway/src/status.rs`).
 pub const STATUS_ID: u32 = 0x6F5;
 
-/// The key pairs of the tests: the one the gateway is built with, and
-/// another one whose signatures it must reject. Fixed seeds: test keys,
-/// reproducible, never used for anything else.
+/// The key pairs of the tests: the two the gateway is built with (the
+/// first one for tables without a security section, the rotated one
+/// selected by its key id), and another one whose signatures it must
+/// reject. Fixed seeds: test keys, reproducible, never used for anything
+/// else.
 pub struct TestKeys {
-    /// The gateway's key.
+    /// The gateway's first key.
     pub trusted: KeyPair,
+    /// The gateway's second key (a key rotation in progress).
+    pub rotated: KeyPair,
     /// A key the gateway does not know.
     pub other: KeyPair,
 }
 
+/// The product id the QEMU gateway is built with (`SHIELD_PRODUCT_ID`).
+pub const TEST_PRODUCT_ID: u32 = 4242;
+
 impl TestKeys {
-    /// The two test key pairs.
+    /// The three test key pairs.
     pub fn new() -> Self {
         TestKeys {
             trusted: KeyPair::from_seed(Seed::new([0x5e; 32])),
+            rotated: KeyPair::from_seed(Seed::new([0x3c; 32])),
             other: KeyPair::from_seed(Seed::new([0xa7; 32])),
         }
     }
 
-    /// Writes the trusted public key as a `shieldc keygen` public key file
-    /// (what `SHIELD_PUBLIC_KEY` names when the gateway is built).
-    pub fn write_public(&self, path: &Path) -> Result<(), String> {
-        let hex: String = self.trusted.pk.iter().map(|b| format!("{b:02x}")).collect();
-        std::fs::write(path, format!("shield-ed25519-public {hex}\n"))
-            .map_err(|e| format!("{}: {e}", path.display()))
+    /// The public keys the gateway trusts, in its order.
+    pub fn gateway_keys(&self) -> [[u8; 32]; 2] {
+        [*self.trusted.pk, *self.rotated.pk]
+    }
+
+    /// Writes the trusted and the rotated public key as `shieldc keygen`
+    /// public key files into `dir` and returns them as the path list
+    /// `SHIELD_PUBLIC_KEY` takes when the gateway is built.
+    pub fn write_public(&self, dir: &Path) -> Result<std::ffi::OsString, String> {
+        let mut files = Vec::new();
+        for (name, pair) in [
+            ("test-key.pub", &self.trusted),
+            ("test-key-rotated.pub", &self.rotated),
+        ] {
+            let hex: String = pair.pk.iter().map(|b| format!("{b:02x}")).collect();
+            let path = dir.join(name);
+            std::fs::write(&path, format!("shield-ed25519-public {hex}\n"))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            files.push(path);
+        }
+        std::env::join_paths(files).map_err(|e| e.to_string())
     }
 }
 
-/// `table` signed with `pair` (what `shieldc compile --sign` writes).
+/// `table` signed with `pair` (what `shieldc compile --sign` writes): a
+/// security section, if the table has one, gets the key's id first.
 pub fn sign(table: &[u8], pair: &KeyPair) -> Result<Vec<u8>, String> {
-    let payload = shield_core::writer::signing_payload(table).map_err(|e| e.to_string())?;
+    let table = match Table::from_bytes(table)
+        .map_err(|e| e.to_string())?
+        .security()
+    {
+        Some(s) => shield_core::writer::with_security(
+            table,
+            Security {
+                key_id: shield_core::security::key_id(&pair.pk),
+                ..s
+            },
+        )
+        .map_err(|e| e.to_string())?,
+        None => table.to_vec(),
+    };
+    let payload = shield_core::writer::signing_payload(&table).map_err(|e| e.to_string())?;
     let signature = pair.sk.sign(&payload, None);
     let mut out = payload;
     out.extend_from_slice(signature.as_ref());
     Table::from_bytes_signed(&out, &pair.pk).map_err(|e| format!("signed test table: {e}"))?;
     Ok(out)
+}
+
+/// `table` as a release: a security section of `version` for product
+/// `product` (0: any), signed with `pair`.
+pub fn release(
+    table: &[u8],
+    version: u32,
+    product: u32,
+    pair: &KeyPair,
+) -> Result<Vec<u8>, String> {
+    let security = Security {
+        version,
+        key_id: 0,
+        product_id: product,
+    };
+    let t = shield_core::writer::with_security(table, security).map_err(|e| e.to_string())?;
+    sign(&t, pair)
+}
+
+/// The security record region holding one counter record of `floor`.
+pub fn record_image(floor: u32) -> Vec<u8> {
+    shield_core::security::record::encode(floor).to_vec()
 }
 
 /// What the QEMU board presents in a slot region holding `image`: the
@@ -81,29 +141,44 @@ pub fn region(image: &[u8]) -> Vec<u8> {
     r
 }
 
-/// The firmware's boot, on the host: both slots loaded and verified with
-/// `public_key`, the valid one with the highest sequence chosen. Returns
-/// the chosen table's bytes (None: no usable table), the active slot
-/// (0 none, 1 A, 2 B) and its sequence, and the fault code the firmware
-/// reports at boot (0 none, 1 no table, 2 corrupt, 3 bad signature).
+/// The firmware's boot, on the host: both slots loaded at or above the
+/// security version `floor`, checked for `product` and verified with the
+/// key of `keys` each table names, the valid one with the higher
+/// (security version, sequence) chosen. Returns the chosen table's bytes
+/// (None: no usable table), the active slot (0 none, 1 A, 2 B) and its
+/// sequence, and the fault code the firmware reports at boot (0 none, 1 no
+/// table, 2 corrupt, 3 bad signature, 9 rolled back, 10 wrong product).
 pub fn host_boot(
     slots: &[Option<Vec<u8>>; 2],
-    public_key: &[u8; 32],
+    keys: &[[u8; 32]],
+    floor: u32,
+    product: u32,
 ) -> (Option<Vec<u8>>, u8, u32, u8) {
     let regions: Vec<Vec<u8>> = slots
         .iter()
         .map(|s| region(s.as_deref().unwrap_or(&[])))
         .collect();
-    fn load<'a>(r: &'a [u8], key: &[u8; 32]) -> Result<(slot::SlotHeader, Table<'a>), SlotError> {
-        let (h, t) = slot::load(r)?;
-        t.verify_signature(key).map_err(SlotError::Table)?;
+    fn load<'a>(
+        r: &'a [u8],
+        keys: &[[u8; 32]],
+        floor: u32,
+        product: u32,
+    ) -> Result<(slot::SlotHeader, Table<'a>), SlotError> {
+        let (h, t) = slot::load_at_least(r, floor)?;
+        t.check_product(product)?;
+        t.verify_signature_by_id(keys).map_err(SlotError::Table)?;
         Ok((h, t))
     }
-    let (a, b) = (load(&regions[0], public_key), load(&regions[1], public_key));
+    let load = |r| load(r, keys, floor, product);
+    let (a, b) = (load(&regions[0]), load(&regions[1]));
     let kind = |r: &Result<_, SlotError>| match r {
         Ok(_) => 0,
         Err(SlotError::Empty) => 1,
-        Err(SlotError::Table(TableError::Unsigned | TableError::BadSignature)) => 3,
+        Err(SlotError::Table(
+            TableError::Unsigned | TableError::BadSignature | TableError::UnknownKey(_),
+        )) => 3,
+        Err(SlotError::Table(TableError::RolledBack { .. })) => 9,
+        Err(SlotError::Table(TableError::WrongProduct(_))) => 10,
         Err(_) => 2,
     };
     let (ka, kb) = (kind(&a), kind(&b));
@@ -121,13 +196,11 @@ pub fn host_boot(
             (Some(table), active, h.sequence, 0)
         }
         None => {
-            let fault = if ka == 3 || kb == 3 {
-                3
-            } else if ka == 2 || kb == 2 {
-                2
-            } else {
-                1
-            };
+            // The firmware's precedence (`boot::select`).
+            let fault = [3, 9, 10, 2]
+                .into_iter()
+                .find(|f| ka == *f || kb == *f)
+                .unwrap_or(1);
             (None, 0, 0, fault)
         }
     }
@@ -469,14 +542,14 @@ pub struct Run {
     pub status: i32,
 }
 
-/// Runs the gateway `elf` on `board` with the slot images `slots` (A, B;
-/// None: empty slot) loaded, feeding `trace` over the simulated bus and
+/// Runs the gateway `elf` on `board` with the slot images `slots` (A, B,
+/// and the security record region; None: erased) loaded, feeding `trace` over the simulated bus and
 /// closing with `C`. `extra_args` go to QEMU as they are (the instruction
 /// trace of the gateway's step-count test).
 pub fn run(
     board: Board,
     elf: &Path,
-    slots: [Option<&Path>; 2],
+    slots: [Option<&Path>; 3],
     trace: &[Step],
     dir: &Path,
     stem: &str,
@@ -502,7 +575,7 @@ pub fn run(
 pub fn run_paced(
     board: Board,
     elf: &Path,
-    slots: [Option<&Path>; 2],
+    slots: [Option<&Path>; 3],
     trace: &[Step],
     (dir, stem): (&Path, &str),
     extra_args: &[std::ffi::OsString],
@@ -532,7 +605,7 @@ pub fn run_paced(
         .args(["-semihosting-config", "enable=on,target=native"])
         .arg("-kernel")
         .arg(elf);
-    for (file, addr) in slots.iter().zip([TABLE_ADDR, SLOT_B_ADDR]) {
+    for (file, addr) in slots.iter().zip([TABLE_ADDR, SLOT_B_ADDR, SECURITY_ADDR]) {
         if let Some(f) = file {
             cmd.arg("-device").arg(format!(
                 "loader,file={},addr={addr:#x},force-raw=on",
