@@ -119,11 +119,11 @@ pub fn key_id(public_key: &[u8; 32]) -> u32 {
 /// ```
 /// use shield_core::security::record;
 /// let mut region = [0xFFu8; 64];
-/// assert_eq!(record::floor(record::cells(&region)), 0);
-/// let i = record::free_cell(record::cells(&region)).unwrap();
-/// region[i * 16..(i + 1) * 16].copy_from_slice(&record::encode(2));
-/// assert_eq!(record::floor(record::cells(&region)), 2);
-/// assert_eq!(record::free_cell(record::cells(&region)), Some(1));
+/// let empty = record::scan(&region);
+/// assert_eq!((empty.floor, empty.free), (0, Some(0)));
+/// region[0..16].copy_from_slice(&record::encode(2));
+/// let after = record::scan(&region);
+/// assert_eq!((after.floor, after.free), (2, Some(1)));
 /// ```
 pub mod record {
     use crate::crc32::crc32;
@@ -153,34 +153,40 @@ pub mod record {
 
     /// Whether a cell is erased (all `0xFF`, or all `0x00`).
     pub fn erased(cell: &[u8; RECORD_LEN]) -> bool {
-        cell.iter().all(|&b| b == 0xFF) || cell.iter().all(|&b| b == 0)
+        let b = cell[0];
+        (b == 0 || b == 0xFF) && cell.iter().all(|&x| x == b)
     }
 
-    /// The cells of a region held in memory, for [`floor`] and
-    /// [`free_cell`] (a device that writes the region reads its cells one
-    /// by one instead, without a reference to it).
-    pub fn cells(region: &[u8]) -> impl Iterator<Item = [u8; RECORD_LEN]> + '_ {
-        region
-            .chunks_exact(RECORD_LEN)
-            .filter_map(|c| c.try_into().ok())
+    /// What a record region holds.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct Scan {
+        /// The floor: the highest version of a valid record before the
+        /// first erased cell; 0 without one.
+        pub floor: u32,
+        /// The cell the next record goes into: the first erased one.
+        /// `None` when the region is full (it must then be erased and the
+        /// floor written again).
+        pub free: Option<usize>,
     }
 
-    /// The floor recorded in the region's `cells`: the highest version of
-    /// a valid record before the first erased cell; 0 without one.
-    pub fn floor(cells: impl IntoIterator<Item = [u8; RECORD_LEN]>) -> u32 {
-        cells
-            .into_iter()
-            .take_while(|c| !erased(c))
-            .filter_map(|c| decode(&c))
-            .max()
-            .unwrap_or(0)
-    }
-
-    /// The index of the cell the next record goes into: the first erased
-    /// one. `None` when the region is full (it must then be erased and the
-    /// floor written again).
-    pub fn free_cell(cells: impl IntoIterator<Item = [u8; RECORD_LEN]>) -> Option<usize> {
-        cells.into_iter().position(|c| erased(&c))
+    /// Reads a record region.
+    pub fn scan(region: &[u8]) -> Scan {
+        let mut floor = 0;
+        for (i, cell) in region.chunks_exact(RECORD_LEN).enumerate() {
+            let Ok(cell) = <&[u8; RECORD_LEN]>::try_from(cell) else {
+                break;
+            };
+            if erased(cell) {
+                return Scan {
+                    floor,
+                    free: Some(i),
+                };
+            }
+            if let Some(v) = decode(cell) {
+                floor = floor.max(v);
+            }
+        }
+        Scan { floor, free: None }
     }
 }
 
@@ -206,18 +212,18 @@ mod tests {
         let put = |region: &mut [u8], i: usize, bytes: &[u8]| {
             region[i * RECORD_LEN..i * RECORD_LEN + bytes.len()].copy_from_slice(bytes)
         };
-        assert_eq!(floor(cells(&region)), 0);
+        assert_eq!(scan(&region).floor, 0);
         for (i, v) in [1u32, 5, 3].into_iter().enumerate() {
-            assert_eq!(free_cell(cells(&region)), Some(i));
+            assert_eq!(scan(&region).free, Some(i));
             put(&mut region, i, &encode(v));
         }
         // The highest, not the last.
-        assert_eq!(floor(cells(&region)), 5);
+        assert_eq!(scan(&region).floor, 5);
         // A torn record (its CRC cut off) after them is skipped, and the
         // next one goes after it.
         put(&mut region, 3, &encode(9)[..12]);
-        assert_eq!(floor(cells(&region)), 5);
-        assert_eq!(free_cell(cells(&region)), Some(4));
+        assert_eq!(scan(&region).floor, 5);
+        assert_eq!(scan(&region).free, Some(4));
         // Any flipped bit invalidates a record.
         for i in 0..RECORD_LEN {
             let mut r = encode(7);
@@ -227,15 +233,27 @@ mod tests {
         assert_eq!(decode(&encode(u32::MAX)), Some(u32::MAX));
         // Erased flash of a real part (0xFF) reads as no record too.
         let mut flash = [0xFFu8; 48];
-        assert_eq!(floor(cells(&flash)), 0);
+        assert_eq!(scan(&flash).floor, 0);
         put(&mut flash, 0, &encode(2));
         assert_eq!(
-            (floor(cells(&flash)), free_cell(cells(&flash))),
-            (2, Some(1))
+            scan(&flash),
+            Scan {
+                floor: 2,
+                free: Some(1)
+            }
         );
+        // A partly erased cell is not erased: a torn record.
+        let mut half = [0xFFu8; RECORD_LEN];
+        half[0] = 0;
+        assert!(!erased(&half) && erased(&[0; RECORD_LEN]));
         // Full: nowhere to append.
         let full: std::vec::Vec<u8> = (0..4).flat_map(|_| encode(1)).collect();
-        assert_eq!(free_cell(cells(&full)), None);
-        assert_eq!(floor(cells(&full)), 1);
+        assert_eq!(
+            scan(&full),
+            Scan {
+                floor: 1,
+                free: None
+            }
+        );
     }
 }

@@ -232,8 +232,9 @@ pub struct Table<'a> {
     /// `rows` as rows, both modes.
     pub(crate) rows: &'a [[u8; ROW_LEN]],
     pub(crate) signature: Option<&'a [u8]>,
-    /// The security section (flag [`flags::SECURITY`]).
-    pub(crate) security: Option<Security>,
+    /// The security section's bytes (flag [`flags::SECURITY`]), decoded
+    /// on demand: a reference keeps `Table` small.
+    pub(crate) security: Option<&'a [u8; SECURITY_LEN]>,
     /// Header and body: what a signature covers.
     pub(crate) signed: &'a [u8],
 }
@@ -286,7 +287,7 @@ impl<'a> Table<'a> {
         // SECURITY_LEN bytes with the flag, none without.
         let security = match (header.flags & flags::SECURITY != 0, rest.len()) {
             (false, 0) => None,
-            (true, SECURITY_LEN) => Security::parse(rest),
+            (true, SECURITY_LEN) => rest.try_into().ok(),
             (true, 0) => return Err(TableError::SectionMismatch),
             _ => return Err(TableError::Malformed),
         };
@@ -604,12 +605,21 @@ impl<'a> Table<'a> {
     /// The security section, when the table has one (flag
     /// [`flags::SECURITY`]).
     pub fn security(&self) -> Option<Security> {
-        self.security
+        self.security.and_then(|b| Security::parse(b))
     }
 
     /// The signed security version: the section's, 0 without a section.
     pub fn security_version(&self) -> u32 {
-        self.security.map_or(0, |s| s.version)
+        self.security_field(0)
+    }
+
+    /// The `u32` at byte `at` of the security section (0 without one):
+    /// the version at 0, the key id at 4, the product id at 8.
+    fn security_field(&self, at: usize) -> u32 {
+        match self.security.and_then(|b| b.get(at..at + 4)) {
+            Some(&[a, b, c, d]) => u32::from_le_bytes([a, b, c, d]),
+            _ => 0,
+        }
     }
 
     /// Refuses a table whose security version is below `floor`, the
@@ -634,7 +644,7 @@ impl<'a> Table<'a> {
     /// Refuses a table for another product: one whose product id is
     /// neither `product_id` (the device's) nor 0 (any product).
     pub fn check_product(&self, product_id: u32) -> Result<(), TableError> {
-        match self.security.map_or(0, |s| s.product_id) {
+        match self.security_field(8) {
             0 => Ok(()),
             p if p == product_id => Ok(()),
             p => Err(TableError::WrongProduct(p)),
@@ -680,13 +690,12 @@ impl<'a> Table<'a> {
     /// ```
     #[cfg(feature = "signature")]
     pub fn verify_signature_by_id(&self, keys: &[[u8; 32]]) -> Result<(), TableError> {
+        let id = self.security_field(4);
         let key = match self.security {
-            Some(s) => keys
-                .iter()
-                .find(|k| crate::security::key_id(k) == s.key_id)
-                .ok_or(TableError::UnknownKey(s.key_id))?,
-            None => keys.first().ok_or(TableError::UnknownKey(0))?,
+            Some(_) => keys.iter().find(|k| crate::security::key_id(k) == id),
+            None => keys.first(),
         };
+        let key = key.ok_or(TableError::UnknownKey(id))?;
         self.verify_signature(key)
     }
 

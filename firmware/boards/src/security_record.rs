@@ -4,9 +4,10 @@
 //! (`shield_core::security::record`).
 //!
 //! Unlike the table slots, the firmware writes this region, so it is never
-//! seen through a Rust reference: every access is a volatile read or write
-//! of one cell ([`read_cell`], [`write_cell`]). On the MPS2 boards (QEMU)
-//! the region is RAM-backed "flash" that the tests preload with
+//! handed out as a `'static` reference: [`read`] lends it to a closure
+//! (the reference cannot outlive the call), and [`write_cell`] writes one
+//! cell with volatile stores after that. On the MPS2 boards (QEMU) the
+//! region is RAM-backed "flash" that the tests preload with
 //! `-device loader` (erased: zeros); on the STM32F407 it is flash sector 9,
 //! programmed word by word (erased: `0xFF`), never erased by the firmware.
 
@@ -26,21 +27,31 @@ fn region() -> (usize, usize) {
     (start, end.saturating_sub(start) / CELL)
 }
 
-/// The number of cells in the region.
-pub fn cells() -> usize {
-    region().1
+/// Calls `f` with the region's bytes. The slice lives only for the call;
+/// nothing writes the region meanwhile (the gateway is single-threaded and
+/// writes only with [`write_cell`], never from `f`).
+pub fn read<R>(f: impl FnOnce(&[u8]) -> R) -> R {
+    let (start, n) = region();
+    // SAFETY: `start .. start + n * CELL` is the `SECURITY` region of
+    // `memory.x`, mapped for the whole run, reserved for this record (no
+    // output section of the firmware is placed there) and any byte
+    // pattern is a valid `u8`. The reference is confined to `f` (its
+    // lifetime is that of the call), and the only writes to the region,
+    // `write_cell`'s volatile stores, never happen while `f` runs.
+    let bytes = unsafe {
+        core::slice::from_raw_parts(core::ptr::with_exposed_provenance::<u8>(start), n * CELL)
+    };
+    f(bytes)
 }
 
-/// Cell `i` (all zeros past the end of the region).
-pub fn read_cell(i: usize) -> [u8; CELL] {
+/// Cell `i` read with volatile loads (all zeros past the end of the region).
+fn read_cell(i: usize) -> [u8; CELL] {
     let (start, n) = region();
     let mut out = [0u8; CELL];
     if i < n {
         for (k, b) in out.iter_mut().enumerate() {
             // SAFETY: `start + i * CELL + k` is inside the `SECURITY`
-            // region of `memory.x` (`i < n`, `k < CELL`): mapped memory
-            // that no Rust object occupies and that is only ever accessed
-            // through these volatile reads and `write_cell`.
+            // region (`i < n`, `k < CELL`), see `read`.
             *b = unsafe {
                 core::ptr::read_volatile(core::ptr::with_exposed_provenance::<u8>(
                     start + i * CELL + k,
@@ -68,8 +79,8 @@ pub fn write_cell(i: usize, cell: &[u8; CELL]) -> bool {
 fn program(addr: usize, cell: &[u8; CELL]) {
     for (k, w) in cell.chunks_exact(4).enumerate() {
         let word = u32::from_le_bytes([w[0], w[1], w[2], w[3]]);
-        // SAFETY: as in `read_cell`: an aligned word of the `SECURITY`
-        // region, which only these volatile accesses touch.
+        // SAFETY: an aligned word of the `SECURITY` region (see `read`);
+        // no reference to the region is alive while it is written.
         unsafe {
             core::ptr::write_volatile(
                 core::ptr::with_exposed_provenance_mut::<u32>(addr + 4 * k),

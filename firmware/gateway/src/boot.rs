@@ -35,7 +35,8 @@ pub fn boot() -> Boot {
     if PUBLIC_KEYS.is_empty() {
         warn!("built without a public key (SHIELD_PUBLIC_KEY): table signatures are not checked");
     }
-    let floor = record::floor((0..record_region::cells()).map(record_region::read_cell));
+    let record = record_region::read(record::scan);
+    let floor = record.floor;
     // Checking (structure and signature) and choosing are separate frames:
     // the two loaded tables that `choose` compares are not on the stack
     // while the Ed25519 verifier runs.
@@ -45,27 +46,27 @@ pub fn boot() -> Boot {
     ];
     let boot = select(&checked);
     if let Some((_, _, table)) = &boot.table {
-        raise(floor, table.security_version());
+        raise(record, table.security_version());
     }
     boot
 }
 
-/// Raises the floor to `version` when it is higher: a record appended to
-/// the record region's first erased cell, then read back
-/// (`write_cell`). The older tables it locks out were already refused by
-/// the choice (lower security versions lose it).
+/// Raises the floor to `version` when it is higher: a record written into
+/// the region's first erased cell and read back (`write_cell`). The older
+/// tables it locks out were already refused by the choice (lower security
+/// versions lose it).
 #[inline(never)]
-fn raise(floor: u32, version: u32) {
-    if version <= floor {
+fn raise(record: record::Scan, version: u32) {
+    if version <= record.floor {
         return;
     }
-    let cells = (0..record_region::cells()).map(record_region::read_cell);
-    let written = record::free_cell(cells)
+    let written = record
+        .free
         .is_some_and(|i| record_region::write_cell(i, &record::encode(version)));
     if written {
         info!(
             "security version floor raised from {=u32} to {=u32}",
-            floor, version
+            record.floor, version
         );
     } else {
         error!("security version floor not raised (record region full or not writable)");
@@ -135,7 +136,9 @@ fn select(checked: &[Result<SlotHeader, SlotError>; 2]) -> Boot {
 /// signature, logging the outcome.
 #[inline(never)]
 fn check(id: SlotId, region: &'static [u8], floor: u32) -> Result<SlotHeader, SlotError> {
-    let loaded = load(region, floor).and_then(|(header, table)| {
+    let loaded = load(region).and_then(|(header, table)| {
+        // `slot::load_at_least`, split: the table is loaded in its own frame.
+        table.check_floor(floor)?;
         if let Some(product) = PRODUCT_ID {
             table.check_product(product)?;
         }
@@ -175,10 +178,10 @@ fn verify(table: &Table<'_>) -> Result<(), TableError> {
     }
 }
 
-/// `slot::load_at_least`, in its own frame (see [`verify`]).
+/// `slot::load`, in its own frame (see [`verify`]).
 #[inline(never)]
-fn load(region: &'static [u8], floor: u32) -> Result<(SlotHeader, Table<'static>), SlotError> {
-    slot::load_at_least(region, floor)
+fn load(region: &'static [u8]) -> Result<(SlotHeader, Table<'static>), SlotError> {
+    slot::load(region)
 }
 
 /// The status nibble of a slot.
