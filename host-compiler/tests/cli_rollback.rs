@@ -216,10 +216,7 @@ fn the_newer_security_version_boots_and_the_older_is_refused() {
         assert_eq!(boot(&old, &[0xFF; 64], 2), None);
         assert_eq!(
             slot::load_at_least(&old, 2).map(|_| ()),
-            Err(SlotError::Table(TableError::RolledBack {
-                version: 1,
-                floor: 2
-            }))
+            Err(SlotError::Table(TableError::RolledBack))
         );
     }
     // `shieldc flash`'s plan on the same slots: a u32::MAX sequence does

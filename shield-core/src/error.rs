@@ -54,20 +54,17 @@ pub enum TableError {
     Unsigned,
     /// The signature does not verify with the given public key.
     BadSignature,
-    /// The table's security version is below the highest one the device
-    /// has accepted (its floor): a rollback to an older release.
-    RolledBack {
-        /// The table's security version.
-        version: u32,
-        /// The device's floor.
-        floor: u32,
-    },
-    /// The table names a signing key (by its key id) the device does not
-    /// trust.
-    UnknownKey(u32),
+    /// The table's security version
+    /// ([`Table::security_version`](crate::Table::security_version)) is
+    /// below the highest one the device has accepted (its floor): a
+    /// rollback to an older release.
+    RolledBack,
+    /// The table names a signing key (by its key id,
+    /// [`Security::key_id`](crate::Security)) the device does not trust.
+    UnknownKey,
     /// The table is for another product (its product id, not 0, differs
     /// from the device's).
-    WrongProduct(u32),
+    WrongProduct,
 }
 
 impl fmt::Display for TableError {
@@ -93,14 +90,11 @@ impl fmt::Display for TableError {
             TableError::BadEncoder => f.write_str("the state encoder is malformed"),
             TableError::Unsigned => f.write_str("table is not signed"),
             TableError::BadSignature => f.write_str("table signature does not verify"),
-            TableError::RolledBack { version, floor } => write!(
-                f,
-                "table security version {version} is below the accepted security version {floor} (rollback refused)"
+            TableError::RolledBack => f.write_str(
+                "table security version is below the highest one accepted (rollback refused)",
             ),
-            TableError::UnknownKey(id) => {
-                write!(f, "table is signed with an unknown key (key id {id:08x})")
-            }
-            TableError::WrongProduct(id) => write!(f, "table is for another product (product id {id})"),
+            TableError::UnknownKey => f.write_str("table is signed with an unknown key (key id)"),
+            TableError::WrongProduct => f.write_str("table is for another product"),
         }
     }
 }

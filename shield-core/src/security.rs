@@ -37,12 +37,9 @@
 //! let table = Table::from_bytes(&bytes)?;
 //! assert_eq!(table.security_version(), 2);
 //! assert_eq!(table.check_floor(2), Ok(()));
-//! assert_eq!(
-//!     table.check_floor(3),
-//!     Err(TableError::RolledBack { version: 2, floor: 3 })
-//! );
+//! assert_eq!(table.check_floor(3), Err(TableError::RolledBack));
 //! assert_eq!(table.check_product(7), Ok(()));
-//! assert_eq!(table.check_product(8), Err(TableError::WrongProduct(7)));
+//! assert_eq!(table.check_product(8), Err(TableError::WrongProduct));
 //! # Ok::<(), TableError>(())
 //! ```
 

@@ -169,7 +169,7 @@ pub fn load(region: &[u8]) -> Result<(SlotHeader, Table<'_>), SlotError> {
 /// [`load`], refusing a table whose signed security version is below
 /// `floor` (the highest security version the device has accepted, which
 /// the application persists): such a slot is
-/// `SlotError::Table(TableError::RolledBack { .. })`.
+/// `SlotError::Table(TableError::RolledBack)`.
 ///
 /// ```
 /// use shield_core::slot::{self, SlotError};
@@ -180,7 +180,7 @@ pub fn load(region: &[u8]) -> Result<(SlotHeader, Table<'_>), SlotError> {
 /// assert!(slot::load_at_least(&image, 1).is_ok());
 /// assert_eq!(
 ///     slot::load_at_least(&image, 2).unwrap_err(),
-///     SlotError::Table(TableError::RolledBack { version: 1, floor: 2 })
+///     SlotError::Table(TableError::RolledBack)
 /// );
 /// # Ok::<(), TableError>(())
 /// ```

@@ -635,7 +635,7 @@ impl<'a> Table<'a> {
     pub fn check_floor(&self, floor: u32) -> Result<(), TableError> {
         let version = self.security_version();
         if version < floor {
-            Err(TableError::RolledBack { version, floor })
+            Err(TableError::RolledBack)
         } else {
             Ok(())
         }
@@ -647,7 +647,7 @@ impl<'a> Table<'a> {
         match self.security_field(8) {
             0 => Ok(()),
             p if p == product_id => Ok(()),
-            p => Err(TableError::WrongProduct(p)),
+            _ => Err(TableError::WrongProduct),
         }
     }
 
@@ -695,7 +695,7 @@ impl<'a> Table<'a> {
             Some(_) => keys.iter().find(|k| crate::security::key_id(k) == id),
             None => keys.first(),
         };
-        let key = key.ok_or(TableError::UnknownKey(id))?;
+        let key = key.ok_or(TableError::UnknownKey)?;
         self.verify_signature(key)
     }
 

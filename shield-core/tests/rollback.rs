@@ -89,10 +89,7 @@ fn the_older_table_is_refused_at_the_persisted_floor() {
     let old = slot::image(u32::MAX, &v1);
     assert_eq!(
         slot::load_at_least(&old, 2).map(|_| ()),
-        Err(SlotError::Table(TableError::RolledBack {
-            version: 1,
-            floor: 2
-        }))
+        Err(SlotError::Table(TableError::RolledBack))
     );
     // Alone (the newer slot erased or torn), it is still not booted: no
     // table at all rather than a rollback.
@@ -165,15 +162,12 @@ fn keys_are_selected_by_their_id() {
     let t = Table::from_bytes(&by_old).unwrap();
     assert_eq!(
         t.verify_signature_by_id(&keys[1..]),
-        Err(TableError::UnknownKey(key_id(&keys[0])))
+        Err(TableError::UnknownKey)
     );
     // A stranger's table names a key the device does not have.
     let t = release(2, 0, &stranger);
     let t = Table::from_bytes(&t).unwrap();
-    assert!(matches!(
-        t.verify_signature_by_id(&keys),
-        Err(TableError::UnknownKey(_))
-    ));
+    assert_eq!(t.verify_signature_by_id(&keys), Err(TableError::UnknownKey));
     // Naming a trusted key's id does not help without its secret: the
     // stranger signs a section that claims the new key.
     let claim = Security {
@@ -195,10 +189,7 @@ fn keys_are_selected_by_their_id() {
         t.verify_signature_by_id(&keys[1..]),
         Err(TableError::BadSignature)
     );
-    assert_eq!(
-        t.verify_signature_by_id(&[]),
-        Err(TableError::UnknownKey(0))
-    );
+    assert_eq!(t.verify_signature_by_id(&[]), Err(TableError::UnknownKey));
 }
 
 #[test]
@@ -209,7 +200,7 @@ fn product_ids_are_checked() {
     let bytes = release(2, 7, &key);
     let t = Table::from_bytes(&bytes).unwrap();
     assert_eq!(t.check_product(7), Ok(()));
-    assert_eq!(t.check_product(8), Err(TableError::WrongProduct(7)));
+    assert_eq!(t.check_product(8), Err(TableError::WrongProduct));
     // Product 0: any product.
     let any = release(2, 0, &key);
     assert_eq!(Table::from_bytes(&any).unwrap().check_product(8), Ok(()));

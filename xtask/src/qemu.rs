@@ -929,7 +929,8 @@ fn rollback_cases(
             Some(2),
             (NO_SHIELD, ROLLED_BACK, 0, 0),
             &[
-                "slot A rejected: Table(RolledBack { version: 1, floor: 2 })",
+                "security version floor 2",
+                "slot A rejected: Table(RolledBack)",
                 "no valid shield table (RolledBack)",
                 "replaced by the fail-safe",
             ],
@@ -940,7 +941,7 @@ fn rollback_cases(
             Some(2),
             (OUT_OF_MODEL, NONE, 2, 1),
             &[
-                "slot A rejected: Table(RolledBack { version: 1, floor: 2 })",
+                "slot A rejected: Table(RolledBack)",
                 "running slot B (security version 2, sequence 1)",
             ],
         ),
@@ -956,7 +957,7 @@ fn rollback_cases(
             [image(1, &gateway::release(unsigned, 2, 0, &keys.other)?), None],
             None,
             (NO_SHIELD, BAD_SIGNATURE, 0, 0),
-            &["slot A rejected: Table(UnknownKey(", "no valid shield table (BadSignature)"],
+            &["slot A rejected: Table(UnknownKey)", "no valid shield table (BadSignature)"],
         ),
         case(
             "product: a table for product 4243 on the gateway of product 4242 → rejected",
@@ -964,7 +965,7 @@ fn rollback_cases(
             None,
             (NO_SHIELD, WRONG_PRODUCT, 0, 0),
             &[
-                "slot A rejected: Table(WrongProduct(4243))",
+                "slot A rejected: Table(WrongProduct)",
                 "no valid shield table (WrongProduct)",
             ],
         ),

@@ -37,6 +37,7 @@ pub fn boot() -> Boot {
     }
     let record = record_region::read(record::scan);
     let floor = record.floor;
+    info!("security version floor {=u32}", floor);
     // Checking (structure and signature) and choosing are separate frames:
     // the two loaded tables that `choose` compares are not on the stack
     // while the Ed25519 verifier runs.
@@ -55,7 +56,6 @@ pub fn boot() -> Boot {
 /// the region's first erased cell and read back (`write_cell`). The older
 /// tables it locks out were already refused by the choice (lower security
 /// versions lose it).
-#[inline(never)]
 fn raise(record: record::Scan, version: u32) {
     if version <= record.floor {
         return;
@@ -190,10 +190,10 @@ fn state(loaded: &Result<SlotHeader, SlotError>) -> SlotState {
         Ok(_) => SlotState::Valid,
         Err(SlotError::Empty) => SlotState::Empty,
         Err(SlotError::Table(
-            TableError::Unsigned | TableError::BadSignature | TableError::UnknownKey(_),
+            TableError::Unsigned | TableError::BadSignature | TableError::UnknownKey,
         )) => SlotState::SignatureRejected,
-        Err(SlotError::Table(TableError::RolledBack { .. })) => SlotState::RolledBack,
-        Err(SlotError::Table(TableError::WrongProduct(_))) => SlotState::WrongProduct,
+        Err(SlotError::Table(TableError::RolledBack)) => SlotState::RolledBack,
+        Err(SlotError::Table(TableError::WrongProduct)) => SlotState::WrongProduct,
         Err(_) => SlotState::Corrupt,
     }
 }

@@ -175,10 +175,10 @@ pub fn host_boot(
         Ok(_) => 0,
         Err(SlotError::Empty) => 1,
         Err(SlotError::Table(
-            TableError::Unsigned | TableError::BadSignature | TableError::UnknownKey(_),
+            TableError::Unsigned | TableError::BadSignature | TableError::UnknownKey,
         )) => 3,
-        Err(SlotError::Table(TableError::RolledBack { .. })) => 9,
-        Err(SlotError::Table(TableError::WrongProduct(_))) => 10,
+        Err(SlotError::Table(TableError::RolledBack)) => 9,
+        Err(SlotError::Table(TableError::WrongProduct)) => 10,
         Err(_) => 2,
     };
     let (ka, kb) = (kind(&a), kind(&b));
