@@ -118,7 +118,7 @@ pub fn load(
     risk = None, relative = None, horizon = None, precision = None,
     runtime_threshold = false, fallback = None, fail_safe = None,
     quotient = "auto", binding = None, sign = None, require_safe_init = false,
-    ltl_budget = None,
+    ltl_budget = None, security_version = None, product_id = None,
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn compile(
@@ -140,7 +140,22 @@ pub fn compile(
     sign: Option<PathBuf>,
     require_safe_init: bool,
     ltl_budget: Option<u64>,
+    security_version: Option<u32>,
+    product_id: Option<u32>,
 ) -> PyResult<PyTable> {
+    if product_id == Some(0) {
+        return Err(option_error(
+            py,
+            "`product_id = 0` means any product: leave it out instead".into(),
+        ));
+    }
+    // The signed security section, as `--security-version` / `--product-id`.
+    let security =
+        (security_version.is_some() || product_id.is_some()).then(|| shield_core::Security {
+            version: security_version.unwrap_or(0),
+            key_id: 0,
+            product_id: product_id.unwrap_or(0),
+        });
     if risk.is_some() && relative.is_some() {
         return Err(option_error(
             py,
@@ -189,6 +204,7 @@ pub fn compile(
                 quotient_map: false,
                 binding: binding.as_deref(),
                 sign: sign.as_deref(),
+                security,
             },
         )
         .map_err(miette::Report::new)?;
