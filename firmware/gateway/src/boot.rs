@@ -46,7 +46,10 @@ pub fn boot() -> Boot {
         check(SlotId::B, shield_boards::regions::slot_b(), floor),
     ];
     let boot = select(&checked);
-    if let Some((_, _, table)) = &boot.table {
+    // Only a verified signature makes a security version trustworthy: a
+    // development build (no keys) refuses tables below the floor but never
+    // raises it.
+    if let (Some((_, _, table)), false) = (&boot.table, PUBLIC_KEYS.is_empty()) {
         raise(record, table.security_version());
     }
     boot
