@@ -57,6 +57,7 @@ fn tables(m: &Mdp, dfa: &Dfa) -> Vec<Vec<u8>> {
             quotient_map: false,
             binding: None,
             sign: None,
+            security: None,
         };
         out.push(emit_table(m, dfa, &syn, &req).expect("table").bytes);
     }
