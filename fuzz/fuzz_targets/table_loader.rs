@@ -11,6 +11,13 @@ use shield_core::{Shield, Table};
 
 fn exercise(table: &Table<'_>) {
     let _ = table.verify_signature(&[7; 32]);
+    // The security section: a table at or below its own version passes
+    // the floor check, and above it is refused.
+    let version = table.security_version();
+    assert!(table.check_floor(version).is_ok());
+    if version < u32::MAX {
+        assert!(table.check_floor(version + 1).is_err());
+    }
     let k = table.num_actions();
     let mut shield = Shield::new(table);
     for s in 0..table.num_states().min(64) + 1 {
@@ -49,7 +56,8 @@ fuzz_target!(|data: &[u8]| {
     };
     let header = Header {
         version: FORMAT_VERSION,
-        flags: (flags & 0x07) as u16,
+        // QUANT, AGENT, BINDING and SECURITY (a signature needs a trailer).
+        flags: (flags & 0x17) as u16,
         body_len: body.len() as u32,
         body_crc: shield_core::crc32::crc32(body),
         fingerprint: 0,

@@ -53,14 +53,27 @@ const TABLE_SEEDS: &str = "fuzz/corpus/table_loader";
 
 /// The generated seeds of the table loader, by file name: format-3 tables
 /// with each encoder form (the documentation example with its identity
-/// encoder, identity over two variables, dense and decision-diagram maps
+/// encoder, the same with a security section, identity over two variables, dense and decision-diagram maps
 /// with 2- and 4-byte entries, the on-target count tables of
 /// `qemu::valuations`), each as a whole table (`NAME.bin`) and as the
 /// target's second input form, a flags byte and the body behind a header
 /// the target seals itself (`NAME_body.bin`). Reproducible: fixed seeds,
 /// the writer of this shield-core.
 pub fn table_seeds() -> Result<Vec<(String, Vec<u8>)>, String> {
-    let mut tables = vec![("example".to_string(), shield_core::example_table())];
+    let example = shield_core::example_table();
+    let secured = shield_core::writer::with_security(
+        &example,
+        shield_core::Security {
+            version: 7,
+            key_id: 0,
+            product_id: 3,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let mut tables = vec![
+        ("example".to_string(), example),
+        ("security".to_string(), secured),
+    ];
     for (name, bytes) in crate::qemu::valuations::encoder_tables()? {
         let stem: String = name
             .split(',')
@@ -74,7 +87,7 @@ pub fn table_seeds() -> Result<Vec<(String, Vec<u8>)>, String> {
     let mut out = Vec::new();
     for (stem, bytes) in tables {
         let header = shield_core::Header::parse(&bytes).map_err(|e| e.to_string())?;
-        let mut body = vec![(header.flags & 0x07) as u8];
+        let mut body = vec![(header.flags & 0x17) as u8];
         body.extend_from_slice(&bytes[shield_core::HEADER_LEN..]);
         out.push((format!("format3-{stem}.bin"), bytes));
         out.push((format!("format3-{stem}_body.bin"), body));
