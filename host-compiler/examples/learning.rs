@@ -11,10 +11,12 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use host_compiler::learn::experiment::{self, Rng, Row};
+use host_compiler::learn::experiment::{self, Pilot, Rng, Row};
 use host_compiler::model::{self, LoadOptions};
 
 const EPS: f64 = 0.2;
+/// The probability of an exploring step of the mission pilot.
+const EXPLORE: f64 = 0.1;
 const CONFIDENCE: f64 = 0.99;
 const RUN_STEPS: u64 = 1_000_000;
 const LENGTHS: [u64; 7] = [1_000, 3_000, 10_000, 30_000, 100_000, 300_000, 1_000_000];
@@ -28,9 +30,17 @@ fn main() -> Result<(), String> {
     let dfa = host_compiler::ltl::compile(formula.trim()).map_err(|e| format!("{e:?}"))?;
     let t0 = std::time::Instant::now();
     let mut rng = Rng(0xd40e_5eed_2026);
-    let rows =
-        experiment::experiment(&truth, &dfa, EPS, CONFIDENCE, &LENGTHS, RUN_STEPS, &mut rng)?;
+    // The operator whose logs are learned flies the mission with the
+    // simulated model's own ε-shield (its best action), exploring with
+    // probability EXPLORE; the learner sees only the counts.
     let exact = experiment::shield(&truth, &dfa, EPS).map_err(|e| e.to_string())?;
+    let pilot = Pilot::Mission {
+        reference: &exact,
+        explore: EXPLORE,
+    };
+    let rows = experiment::experiment(
+        &truth, &dfa, pilot, EPS, CONFIDENCE, &LENGTHS, RUN_STEPS, &mut rng,
+    )?;
     let exact_pairs = exact.summary(&truth, &dfa).allowed_pairs;
     let secs = t0.elapsed().as_secs_f64();
     let page = page(
@@ -63,8 +73,11 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
         s,
         "True model: `examples/drone/drone.prism` ({states} states, {triples} (state, action, \
          successor) triples), formula `examples/drone/formula.ltl`. For each trace length a \
-         fresh trace of the exploring pilot (episodes start in a uniformly random non-absorbing \
-         state; the least-tried action of the current state is taken) is learned with \
+         fresh trace of the mission pilot (every episode starts in the initial state, \
+         where the mission starts; each step takes with probability {EXPLORE} the least-tried \
+         action of the current state, otherwise the best action of the simulated model's own \
+         ε-shield: the logs of an operator who flies the mission well and explores a little) \
+         is learned with \
          Clopper–Pearson intervals at confidence {CONFIDENCE}, the learned model's ε-shield \
          (ε = {EPS}) is synthesised, and it is run {RUN_STEPS} steps on the *true* model, \
          flight after flight, from its start state (the initial state if the shield allows it, \
@@ -75,16 +88,17 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
     );
     let _ = writeln!(
         s,
-        "| trace steps | mean interval width | truth inside | allowed pairs | start value | bound `1 − value` | flights | mean flight steps | violating | rate |"
+        "| trace steps | mean interval width | truth inside | allowed pairs | start | start value | bound `1 − value` | flights | mean flight steps | violating | rate |"
     );
     let _ = writeln!(
         s,
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
     );
     for r in rows {
         let run = match &r.run {
             Some(run) => format!(
-                "{:.4} | {:.4} | {} | {:.1} | {} | {:.4}",
+                "{} | {:.4} | {:.4} | {} | {:.1} | {} | {:.4}",
+                if run.initial { "initial" } else { "other" },
                 run.value,
                 1.0 - run.value,
                 run.flights,
@@ -92,7 +106,7 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
                 run.violations,
                 run.violations as f64 / run.flights as f64
             ),
-            None => "— | — | — | — | — | —".into(),
+            None => "— | — | — | — | — | — | —".into(),
         };
         let _ = writeln!(
             s,
@@ -128,7 +142,18 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
          in the initial state are the flights of the whole mission.\n\nA row without a run: the learned shield allows only states of `W`, the qualitative \
          winning region of the interval model (every successor with `hi > 0` counted as \
          possible, hence sure-safe for the true model too), so there is no violation to \
-         measure. Truncated flights (cut at {} steps): {}.\n",
+         measure. Truncated flights (cut at {} steps): {}.\n\n\
+         Why so little at 10^3 steps: no flying state is sure-safe (a landing can fail until \
+         the battery is empty), so a pair outside `W` needs a learned robust value ≥ 1 − ε, \
+         and the intervals are simultaneous over all {triples} triples at confidence \
+         {CONFIDENCE}: after `n` visits of a choice each tail has error \
+         `(1 − confidence) / (2 K n (n + 1))`, so a landing on the pad needs about 105 \
+         visits of that one choice, all successful, before its lower bound reaches 0.8. \
+         Why the mission pilot: the least-tried exploring pilot spreads its steps over all \
+         choices; with the same seed it gave 22, 22, 40 allowed pairs at 10^3, 10^4, 10^5 \
+         steps with episodes from a uniformly random non-absorbing state, and 22, 22, 29 with \
+         episodes from the initial state: not more permissive from 10^3 to 10^4, and the \
+         mission's start not allowed before 10^6 steps.\n",
         experiment::HORIZON,
         rows.iter()
             .filter_map(|r| r.run.as_ref())

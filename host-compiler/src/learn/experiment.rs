@@ -58,26 +58,100 @@ pub fn absorbing(m: &Mdp, s: u32) -> bool {
         .all(|c| m.transitions(c).all(|t| m.succ[t] == s))
 }
 
-/// Counts of `steps` simulated steps of `truth` under the data-collection
-/// policy of the module docs. `truth` has at least one state that is not
+/// The data-collection pilot (see the module docs).
+#[derive(Debug, Clone, Copy)]
+pub enum Pilot<'a> {
+    /// Exploration: a fraction `random_start` (in `[0, 1]`) of the
+    /// episodes start in a uniformly random non-absorbing state, the others
+    /// in the model's initial state; every step takes the least-tried
+    /// choice of the current state (ties at random).
+    Explore {
+        /// The fraction of episodes started anywhere.
+        random_start: f64,
+    },
+    /// Missions: every episode starts in the model's initial state, where
+    /// the mission (and the shield) starts; each step takes, with
+    /// probability `explore`, the least-tried choice of the current state,
+    /// and otherwise the action of the best value in `reference` (a
+    /// synthesis on the simulated model: the logs of an operator flying the
+    /// mission well, with some exploration).
+    Mission {
+        /// The synthesis whose best action the operator takes.
+        reference: &'a Synthesis,
+        /// The probability of an exploring step.
+        explore: f64,
+    },
+}
+
+/// The action of the best value of `syn` in product state `p` of model
+/// `m` (the model `syn` was synthesised on, or one with the same states
+/// and choices), with that value; `None` without quantitative values.
+pub fn best_action(syn: &Synthesis, m: &Mdp, p: u32) -> Option<(u32, f64)> {
+    let q = syn.quant.as_ref()?;
+    (0..m.action_names.len() as u32)
+        .filter_map(|a| {
+            q.action_value(&syn.groups, &syn.product, p, a)
+                .map(|v| (a, v.0))
+        })
+        .max_by(|x, y| x.1.total_cmp(&y.1))
+}
+
+/// Counts of `steps` simulated steps of `truth` under `pilot`; an episode
+/// ends in an absorbing state. `truth` has at least one state that is not
 /// absorbing (otherwise no step is counted).
-pub fn collect(truth: &Mdp, steps: u64, rng: &mut Rng) -> Counts {
+pub fn collect(truth: &Mdp, steps: u64, pilot: Pilot<'_>, rng: &mut Rng) -> Counts {
     let mut counts = Counts::new(truth);
-    let starts: Vec<u32> = (0..truth.num_states)
+    let anywhere: Vec<u32> = (0..truth.num_states)
         .filter(|&s| !absorbing(truth, s))
         .collect();
-    if starts.is_empty() {
+    if anywhere.is_empty() {
         return counts;
     }
-    let mut s = starts[rng.below(starts.len() as u64) as usize];
+    // An absorbing initial state would end every episode at once, so those
+    // episodes start anywhere instead.
+    let initial = truth
+        .initial
+        .iter()
+        .copied()
+        .find(|&s| !absorbing(truth, s));
+    let (random_start, reference, explore) = match pilot {
+        Pilot::Explore { random_start } => (random_start, None, 1.0),
+        Pilot::Mission { reference, explore } => (0.0, Some(reference), explore),
+    };
+    let start = |rng: &mut Rng| match initial {
+        Some(s0) if random_start < 1.0 && rng.unit() >= random_start => s0,
+        _ => anywhere[rng.below(anywhere.len() as u64) as usize],
+    };
+    // The reference's product state (model state, formula DFA state),
+    // tracked along a mission episode; `None` once off its product (a
+    // start other than the initial state, or a violation, after which the
+    // product has no successors).
+    let p_start = |s: u32| {
+        let r = reference?;
+        let p0 = *r.product.initial.first()?;
+        (r.product.model_state[p0 as usize] == s).then_some(p0)
+    };
+    let mut s = start(rng);
+    let mut p = p_start(s);
     for _ in 0..steps {
         if absorbing(truth, s) {
-            s = starts[rng.below(starts.len() as u64) as usize];
+            s = start(rng);
+            p = p_start(s);
         }
         let cs = truth.choices(s);
-        let least = cs.clone().map(|c| counts.choice[c]).min().unwrap_or(0);
-        let ties: Vec<usize> = cs.filter(|&c| counts.choice[c] == least).collect();
-        let c = ties[rng.below(ties.len() as u64) as usize];
+        let guided = match (reference, p) {
+            (Some(r), Some(p)) if rng.unit() >= explore => best_action(r, truth, p)
+                .and_then(|(a, _)| cs.clone().find(|&c| truth.choice_action[c] == a)),
+            _ => None,
+        };
+        let c = match guided {
+            Some(c) => c,
+            None => {
+                let least = cs.clone().map(|c| counts.choice[c]).min().unwrap_or(0);
+                let ties: Vec<usize> = cs.filter(|&c| counts.choice[c] == least).collect();
+                ties[rng.below(ties.len() as u64) as usize]
+            }
+        };
         let t = sample(truth, c, rng);
         // The step is a transition of `truth` itself, so it fits.
         let _ = counts.add(
@@ -88,6 +162,10 @@ pub fn collect(truth: &Mdp, steps: u64, rng: &mut Rng) -> Counts {
                 next: truth.succ[t],
             },
         );
+        p = match (reference, p) {
+            (Some(r), Some(p)) => r.product.succ_of(truth, p, t),
+            _ => None,
+        };
         s = truth.succ[t];
     }
     counts
@@ -111,6 +189,9 @@ pub struct Run {
     /// allows an action there, else the first allowed state outside the
     /// winning region.
     pub start: u32,
+    /// Whether [`Run::start`] is the initial product state (the flights
+    /// are whole missions).
+    pub initial: bool,
     /// The learned robust value of the start (the best allowed action).
     pub value: f64,
     /// Flights run (each ends absorbed, violating, or at the horizon).
@@ -134,25 +215,23 @@ pub const HORIZON: u32 = 1000;
 /// table allows none). `None` when the shield allows no state to start
 /// from.
 pub fn run(truth: &Mdp, learned: &Mdp, syn: &Synthesis, steps: u64, rng: &mut Rng) -> Option<Run> {
-    let q = syn.quant.as_ref()?;
+    syn.quant.as_ref()?;
     let n = syn.product.num_states();
     let p0 = *syn.product.initial.first()?;
     let start = std::iter::once(p0)
         .chain(0..n)
         .find(|&p| syn.table_mask(p) != 0 && (p == p0 || !syn.winning.winning[p as usize]))?;
-    let best = |p: u32| -> Option<(u32, f64)> {
-        let mask = syn.table_mask(p);
-        (0..learned.action_names.len() as u32)
-            .filter(|&a| a < 32 && mask & (1 << a) != 0)
-            .filter_map(|a| {
-                q.action_value(&syn.groups, &syn.product, p, a)
-                    .map(|v| (a, v.0))
-            })
-            .max_by(|x, y| x.1.total_cmp(&y.1))
-    };
+    // The pilot the guarantee is about follows a robust-optimal strategy
+    // everywhere: the action of the best learned robust value. Where the
+    // table allows an action, the best one is allowed (the ε-shield allows
+    // every action of value ≥ 1 − ε); where it allows none (a bad outcome
+    // led below the threshold), any other choice would not be the strategy
+    // whose value `1 − value` bounds, so the best is taken there too.
+    let best = |p: u32| best_action(syn, learned, p);
     let (_, value) = best(start)?;
     let mut out = Run {
         start,
+        initial: start == p0,
         value,
         flights: 0,
         violations: 0,
@@ -211,9 +290,11 @@ pub struct Row {
 /// Learns `truth` from traces of each length in `lengths` (one fresh
 /// trace per length, from `rng`), synthesises the ε-shields and runs each
 /// `run_steps` steps on `truth`.
+#[allow(clippy::too_many_arguments)]
 pub fn experiment(
     truth: &Mdp,
     dfa: &Dfa,
+    pilot: Pilot<'_>,
     eps: f64,
     confidence: f64,
     lengths: &[u64],
@@ -222,7 +303,7 @@ pub fn experiment(
 ) -> Result<Vec<Row>, String> {
     let mut rows = Vec::new();
     for &len in lengths {
-        let counts = collect(truth, len, rng);
+        let counts = collect(truth, len, pilot, rng);
         let learned = learn::learn(truth, &counts, confidence).map_err(|e| e.to_string())?;
         let (mean_width, contains_truth) = match &learned.intervals {
             Some(iv) => {
