@@ -81,8 +81,10 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
          Clopper–Pearson intervals at confidence {CONFIDENCE}, the learned model's ε-shield \
          (ε = {EPS}) is synthesised, and it is run {RUN_STEPS} steps on the *true* model, \
          flight after flight, from its start state (the initial state if the shield allows it, \
-         else its first allowed state outside the winning region `W`) with the allowed action \
-         of the best learned robust value. The guarantee: if the true model lies in the \
+         else its first allowed state outside the winning region `W`) with the action \
+         of the best learned robust value in every state (allowed wherever the table allows \
+         any; the previous version took an arbitrary action where the table allowed none, \
+         which is not the strategy the bound is about). The guarantee: if the true model lies in the \
          intervals (probability ≥ {CONFIDENCE}), a flight violates with probability at most \
          `1 − value` ≤ ε. The true model's own ε-shield allows {exact_pairs} pairs.\n"
     );

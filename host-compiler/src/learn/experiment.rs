@@ -3,12 +3,15 @@
 //! the true model (the drone experiment of `docs/benchmarks/learning.md`,
 //! also its fast test `tests/learn_drone.rs`).
 //!
-//! Data collection (documented in `docs/guarantees.md`): every episode
-//! starts in a uniformly random state of the true model that is not
-//! absorbing, and at each step the pilot takes the choice of the current
-//! state tried least so far (ties broken at random); an episode ends in an
-//! absorbing state. The policy is adaptive, which the learning bound
-//! allows (see [`super`]).
+//! Data collection (documented in `docs/guarantees.md`), by a [`Pilot`]:
+//! the experiment's is [`Pilot::Mission`], an operator flying the mission
+//! from the model's initial state with the simulated model's own ε-shield
+//! (its best action) and taking the least-tried choice of the current
+//! state with a small probability; [`Pilot::Explore`] (the least-tried
+//! choice at every step, episodes from the initial state or a uniformly
+//! random one) is kept for the comparison on the learning page. An episode
+//! ends in an absorbing state. Either policy is adaptive, which the
+//! learning bound allows (see [`super`]); the learner sees only the counts.
 
 use crate::learn::{self, Counts, Step};
 use crate::ltl::Dfa;
@@ -211,8 +214,8 @@ pub const HORIZON: u32 = 1000;
 /// Runs the shield `syn` of the learned model `learned` on the true model
 /// `truth` (same states and choices) for `steps` steps in all, flight after
 /// flight from [`Run::start`], with the pilot the guarantee is about: the
-/// allowed action of the best learned robust value (any action where the
-/// table allows none). `None` when the shield allows no state to start
+/// action of the best learned robust value in every state (an allowed one
+/// wherever the table allows any). `None` when the shield allows no state to start
 /// from.
 pub fn run(truth: &Mdp, learned: &Mdp, syn: &Synthesis, steps: u64, rng: &mut Rng) -> Option<Run> {
     syn.quant.as_ref()?;
