@@ -19,6 +19,9 @@ const EPS: f64 = 0.2;
 const EXPLORE: f64 = 0.1;
 const CONFIDENCE: f64 = 0.99;
 const RUN_STEPS: u64 = 1_000_000;
+const SEED: u64 = 0xd40e_5eed_2026;
+/// The trace lengths of the comparison of pilots.
+const COMPARED: [u64; 3] = [1_000, 10_000, 100_000];
 const LENGTHS: [u64; 7] = [1_000, 3_000, 10_000, 30_000, 100_000, 300_000, 1_000_000];
 
 fn main() -> Result<(), String> {
@@ -29,7 +32,7 @@ fn main() -> Result<(), String> {
     let formula = std::fs::read_to_string(drone.join("formula.ltl")).map_err(|e| e.to_string())?;
     let dfa = host_compiler::ltl::compile(formula.trim()).map_err(|e| format!("{e:?}"))?;
     let t0 = std::time::Instant::now();
-    let mut rng = Rng(0xd40e_5eed_2026);
+    let mut rng = Rng(SEED);
     // The operator whose logs are learned flies the mission with the
     // simulated model's own ε-shield (its best action), exploring with
     // probability EXPLORE; the learner sees only the counts.
@@ -42,9 +45,40 @@ fn main() -> Result<(), String> {
         &truth, &dfa, pilot, EPS, CONFIDENCE, &LENGTHS, RUN_STEPS, &mut rng,
     )?;
     let exact_pairs = exact.summary(&truth, &dfa).allowed_pairs;
+    // The comparison of pilots: allowed pairs only (no run), each from the
+    // same seed.
+    let pilots = [
+        (
+            "exploring, episodes from a uniformly random non-absorbing state",
+            Pilot::Explore { random_start: 1.0 },
+        ),
+        (
+            "exploring, episodes from the initial state",
+            Pilot::Explore { random_start: 0.0 },
+        ),
+        ("mission (this page's)", pilot),
+    ];
+    let mut compared = Vec::new();
+    for (name, p) in pilots {
+        let rows = experiment::experiment(
+            &truth,
+            &dfa,
+            p,
+            EPS,
+            CONFIDENCE,
+            &COMPARED,
+            0,
+            &mut Rng(SEED),
+        )?;
+        compared.push((
+            name,
+            rows.iter().map(|r| r.allowed_pairs).collect::<Vec<u64>>(),
+        ));
+    }
     let secs = t0.elapsed().as_secs_f64();
     let page = page(
         &rows,
+        &compared,
         exact_pairs,
         truth.num_states,
         truth.num_transitions(),
@@ -60,7 +94,14 @@ fn main() -> Result<(), String> {
     Ok(())
 }
 
-fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) -> String {
+fn page(
+    rows: &[Row],
+    compared: &[(&str, Vec<u64>)],
+    exact_pairs: u64,
+    states: u32,
+    triples: usize,
+    secs: f64,
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Learning the drone from traces\n");
     let _ = writeln!(
@@ -151,17 +192,23 @@ fn page(rows: &[Row], exact_pairs: u64, states: u32, triples: usize, secs: f64) 
          {CONFIDENCE}: after `n` visits of a choice each tail has error \
          `(1 − confidence) / (2 K n (n + 1))`, so a landing on the pad needs about 105 \
          visits of that one choice, all successful, before its lower bound reaches 0.8. \
-         Why the mission pilot: the least-tried exploring pilot spreads its steps over all \
-         choices; with the same seed it gave 22, 22, 40 allowed pairs at 10^3, 10^4, 10^5 \
-         steps with episodes from a uniformly random non-absorbing state, and 22, 22, 29 with \
-         episodes from the initial state: not more permissive from 10^3 to 10^4, and the \
-         mission's start not allowed before 10^6 steps.\n",
+         The pilots compared (allowed pairs; each row from one fresh generator with the \
+         page's seed, so the mission row differs a little from the table above; the exploring pilot takes the \
+         least-tried choice at every step and spreads its steps over all choices):\n",
         experiment::HORIZON,
         rows.iter()
             .filter_map(|r| r.run.as_ref())
             .map(|r| r.truncated)
             .sum::<u64>()
     );
+    let heads: Vec<String> = COMPARED.iter().map(|n| format!("{n} steps")).collect();
+    let _ = writeln!(s, "| pilot | {} |", heads.join(" | "));
+    let _ = writeln!(s, "| --- |{}", " --- |".repeat(COMPARED.len()));
+    for (name, pairs) in compared {
+        let cells: Vec<String> = pairs.iter().map(|n| n.to_string()).collect();
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(s);
     let _ = writeln!(
         s,
         "![allowed pairs against trace length](/docs/learning.svg)"
