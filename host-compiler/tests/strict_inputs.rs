@@ -214,6 +214,37 @@ fn names_with_control_characters_are_refused() {
 }
 
 #[test]
+fn game_files_refuse_names_with_control_characters() {
+    let game = std::fs::read_to_string(repo("examples/coordination/coordination.json")).unwrap();
+    let original = "{ \"name\": \"A\", \"actions\": [\"L\", \"R\"] }";
+    assert!(game.contains(original), "the example game changed");
+    let bad = game.replacen(
+        original,
+        "{ \"name\": \"A\", \"actions\": [\"L\\u001b[2J\", \"R\"] }",
+        1,
+    );
+    let path = write("ansi-game.json", &bad);
+    let out = tmp("ansi-game-out").to_string_lossy().into_owned();
+    let o = shieldc(&[
+        "multi",
+        "compile",
+        &path,
+        "--avoid",
+        "crash",
+        "-o",
+        &out,
+        "--centralised",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let w = words(&o);
+    assert!(
+        w.contains("contains the control or invisible character U+001B"),
+        "{w}"
+    );
+    assert!(w.contains("ansi-game.json:"), "{w}");
+}
+
+#[test]
 fn inspect_escapes_names_from_any_table() {
     // A table written by another tool (here: shield-core's writer) with an
     // ANSI escape in an action name.

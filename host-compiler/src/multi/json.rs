@@ -204,7 +204,8 @@ fn build(file: File) -> Result<Game, BuildError> {
 }
 
 /// Refuses an agent's action listed twice or containing
-/// [`JOINT_SEPARATOR`], pointing at the name.
+/// [`JOINT_SEPARATOR`], and agent and action names with control or
+/// invisible characters (`crate::names`), pointing at the name.
 fn check_action_names(agents: &[JAgent]) -> Result<(), BuildError> {
     for a in agents {
         let mut seen = std::collections::HashSet::new();
@@ -217,6 +218,24 @@ fn check_action_names(agents: &[JAgent]) -> Result<(), BuildError> {
                     nth: 1,
                 }),
             });
+        }
+        for name in std::iter::once(&a.name).chain(&a.actions) {
+            if let Some(why) = crate::names::refusal("name", name) {
+                return Err(BuildError {
+                    message: why,
+                    // The agent's name after the `agents` key, an action
+                    // after its agent's name.
+                    at: Some(Needle {
+                        after: if name == &a.name {
+                            "agents".into()
+                        } else {
+                            a.name.clone()
+                        },
+                        value: name.clone(),
+                        nth: 0,
+                    }),
+                });
+            }
         }
         if let Some(bad) = a.actions.iter().find(|x| x.contains(JOINT_SEPARATOR)) {
             return Err(BuildError {
