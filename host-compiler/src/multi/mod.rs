@@ -5,7 +5,8 @@
 //! `C̄`. One module per step:
 //!
 //! 1. [`game`]: the concurrent stochastic game (CSR, choices = joint
-//!    actions), read from JSON ([`json`]) or PRISM-games `csg` ([`csg`]).
+//!    actions), read from JSON ([`json`]) or PRISM-games `csg` ([`csg`], on top of
+//!    the PRISM front end of [`crate::model::prism`]).
 //! 2. [`spec`] + [`product`]: the safety DFA and the reachable product.
 //! 3. [`coalition`]: `W^C = νX. ¬bad ∩ CPre_C(X)` with the robust
 //!    `CPre_C(X) = {s | ∃a_C ∀a_C̄: supp ⊆ X}`, linear-time worklist.
@@ -103,10 +104,17 @@ pub enum MultiError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     Json(#[from] Box<json::JsonError>),
-    /// The PRISM-games file is invalid.
+    /// The PRISM-games file breaks the game semantics (players, actions,
+    /// concurrency, probabilities, ranges).
     #[error(transparent)]
     #[diagnostic(transparent)]
     Csg(#[from] Box<csg::CsgError>),
+    /// The PRISM-games file is no valid PRISM model (syntax, names, types,
+    /// an expression that fails to evaluate), as the one PRISM front end
+    /// reports it.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Prism(Box<crate::model::error::ModelError>),
 }
 
 /// Loads a game, choosing the reader from the extension (`.json`: the

@@ -1,4 +1,9 @@
 //! Syntax tree of a PRISM model file, with byte spans for diagnostics.
+//!
+//! One tree for every PRISM reader: the PRISM-games `csg` additions
+//! ([`ModelType::Csg`], [`PlayerDecl`], commands with several actions in
+//! [`Command::actions`]) are parsed for every file and refused by the
+//! MDP/DTMC compiler, with their spans.
 
 /// A byte range `start..end` in the source.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -171,6 +176,9 @@ pub enum ModelType {
     Mdp,
     /// `dtmc` / `probabilistic`
     Dtmc,
+    /// `csg`: a PRISM-games concurrent stochastic game (read by the
+    /// multi-agent front end only).
+    Csg,
 }
 
 /// The declared type of a constant.
@@ -244,11 +252,15 @@ pub struct Update {
     pub span: Span,
 }
 
-/// `[action] guard -> updates;`
+/// `[action] guard -> updates;` (or `[a1, a2] …` in a `csg`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Command {
-    /// The action label (`None` for `[]`).
-    pub action: Option<Ident>,
+    /// The action labels: none for `[]`, one for `[a]`; several
+    /// (`[a1, a2]`, the command fires when all are chosen) only in `csg`
+    /// models.
+    pub actions: Vec<Ident>,
+    /// The label `[…]` in the source.
+    pub label_span: Span,
     /// The guard.
     pub guard: Expr,
     /// The probabilistic updates.
@@ -308,6 +320,26 @@ pub struct LabelDecl {
     pub expr: Expr,
 }
 
+/// An item of a `player` block.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlayerItem {
+    /// A module: the player owns the actions of its commands.
+    Module(Ident),
+    /// `[a]`: the player owns action `a`.
+    Action(Ident),
+}
+
+/// `player name item, item, … endplayer` (PRISM-games `csg` only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlayerDecl {
+    /// The player's name.
+    pub name: Ident,
+    /// Its modules and actions, in source order.
+    pub items: Vec<PlayerItem>,
+    /// The whole block.
+    pub span: Span,
+}
+
 /// A parsed PRISM model file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelFile {
@@ -325,6 +357,8 @@ pub struct ModelFile {
     pub labels: Vec<LabelDecl>,
     /// Modules in declaration order.
     pub modules: Vec<ModuleDef>,
+    /// `player … endplayer` blocks in declaration order (`csg` only).
+    pub players: Vec<PlayerDecl>,
     /// `init ... endinit`, if present.
     pub init: Option<Expr>,
     /// Names of reward structures (parsed and otherwise ignored).

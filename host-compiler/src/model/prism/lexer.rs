@@ -1,7 +1,10 @@
 //! Tokens of the PRISM language.
 //!
 //! Keywords are lexed as identifiers and recognised by the parser, so that
-//! the lexer stays a plain function from bytes to tokens with byte spans.
+//! the lexer stays a plain function from bytes to tokens with byte spans;
+//! [`is_keyword`] lists the words that cannot be names, PRISM-games' `csg`,
+//! `player` and `endplayer` included (one keyword set for every PRISM
+//! reader, so a model means the same to the MDP and the game front end).
 
 use super::ast::Span;
 
@@ -40,6 +43,48 @@ pub struct LexError {
     pub message: String,
     /// Where.
     pub span: Span,
+}
+
+/// Words that cannot be used as identifiers.
+const KEYWORDS: &[&str] = &[
+    "module",
+    "endmodule",
+    "const",
+    "global",
+    "formula",
+    "label",
+    "init",
+    "endinit",
+    "rewards",
+    "endrewards",
+    "system",
+    "endsystem",
+    "mdp",
+    "dtmc",
+    "ctmc",
+    "pta",
+    "smg",
+    "csg",
+    "player",
+    "endplayer",
+    "pomdp",
+    "popta",
+    "nondeterministic",
+    "probabilistic",
+    "stochastic",
+    "int",
+    "double",
+    "bool",
+    "true",
+    "false",
+    "rate",
+    "func",
+];
+
+/// Whether `word` is a keyword of the PRISM language (PRISM-games' `csg`,
+/// `player` and `endplayer` included), which cannot name anything.
+pub fn is_keyword(word: &str) -> bool {
+    KEYWORDS.contains(&word)
 }
 
 /// Operators, longest first so that greedy matching is correct.

@@ -1,5 +1,11 @@
 //! The PRISM language: lexer, parser, compiler and explorer.
 //!
+//! One front end for every PRISM reader: MDPs and DTMCs go through
+//! [`compile::compile`] and [`explore`]; PRISM-games `csg` models are
+//! parsed by the same parser into the same tree, compiled by
+//! [`compile::compile_game`], and expanded into games by `multi::csg`.
+//! [`compile::compile`] refuses the `csg`-only constructs with their spans.
+//!
 //! `load_str` runs the whole pipeline; [`parse`] and [`Program`] give access
 //! to the stages, e.g. to turn an atomic proposition such as `"x=3"` into a
 //! state label with [`Program::label`].
@@ -16,7 +22,7 @@ pub mod ast;
 pub mod compile;
 pub mod explore;
 pub mod expr;
-mod kernel;
+pub(crate) mod kernel;
 pub mod lexer;
 pub mod parser;
 
