@@ -211,6 +211,41 @@ mod tests {
     }
 
     #[test]
+    fn csg_players_and_multi_action_labels() {
+        let src = "csg\nplayer p1 m1, [c] endplayer\nplayer p2 m2 endplayer\n\
+                   module m1 x : bool init false; [a, b] !x -> (x' = true); [] x -> true; endmodule\n\
+                   rewards \"r\" [a, b] true : 1; endrewards\n";
+        let m = parse_model(src).unwrap();
+        assert_eq!(m.model_type, ModelType::Csg);
+        assert_eq!(
+            &src[m.type_span.start as usize..m.type_span.end as usize],
+            "csg"
+        );
+        assert_eq!(m.players.len(), 2);
+        let p = &m.players[0];
+        assert_eq!(p.name.name, "p1");
+        assert!(matches!(&p.items[0], PlayerItem::Module(i) if i.name == "m1"));
+        assert!(matches!(&p.items[1], PlayerItem::Action(i) if i.name == "c"));
+        assert!(src[p.span.start as usize..p.span.end as usize].ends_with("endplayer"));
+        let ModuleDef::Full(m1) = &m.modules[0] else {
+            panic!()
+        };
+        let names: Vec<&str> = m1.commands[0]
+            .actions
+            .iter()
+            .map(|a| a.name.as_str())
+            .collect();
+        assert_eq!(names, ["a", "b"]);
+        let l = m1.commands[0].label_span;
+        assert_eq!(&src[l.start as usize..l.end as usize], "[a, b]");
+        assert!(m1.commands[1].actions.is_empty());
+        // The csg words are keywords; a player block needs a module or an action.
+        assert!(parse_model("mdp module m csg : bool; endmodule").is_err());
+        assert!(parse_model("csg player p endplayer").is_err());
+        assert!(parse_model("csg module m [a,] true -> true; endmodule").is_err());
+    }
+
+    #[test]
     fn deep_nesting_is_an_error_not_a_crash() {
         let src = "(".repeat(100_000);
         assert!(parse_expression(&src).is_err());
