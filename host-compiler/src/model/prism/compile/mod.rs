@@ -4,8 +4,8 @@
 //!
 //! Split by concept: this module holds the compiled forms, the entry points
 //! ([`compile`] for MDPs and DTMCs, [`compile_game`] for PRISM-games `csg`
-//! models) and the compiler's state; [`typing`] compiles expressions;
-//! [`program`] lays out variables, compiles commands and labels, and
+//! models) and the compiler's state; `typing` compiles expressions;
+//! `program` lays out variables, compiles commands and labels, and
 //! instantiates renamed modules.
 
 mod program;

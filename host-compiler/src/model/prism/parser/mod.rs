@@ -8,8 +8,8 @@
 //! spanned diagnostic, the game reader (`multi::csg`) accepts them.
 //!
 //! The grammar is split by concept: this module holds the token cursor
-//! shared by both halves, [`decl`] the declarations (constants, formulas,
-//! labels, players, modules, commands, updates, rewards) and [`expr`] the
+//! shared by both halves, `decl` the declarations (constants, formulas,
+//! labels, players, modules, commands, updates, rewards) and `expr` the
 //! expressions. Operator precedence follows PRISM's grammar, lowest first:
 //! `? :`, `=>`, `<=>`, `|`, `&`, `!`, `= !=`, `< <= > >=`, `+ -`, `* /`,
 //! unary `-`. `? :` associates to the right, the others to the left.
