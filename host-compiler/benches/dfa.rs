@@ -2,6 +2,8 @@
 //!
 //! Run: `cargo bench -p host-compiler --bench dfa`. Results are recorded in
 //! `docs/benchmarks/ltl.md`.
+// `criterion_group!` defines public functions without docs.
+#![allow(missing_docs)]
 
 use std::hint::black_box;
 use std::time::Duration;

@@ -5,6 +5,8 @@
 //! is the reference for the "states per second" figure in
 //! `docs/benchmarks/explore.md`; the QVBS models run when
 //! `../shared/data/prism` is present.
+// `criterion_group!` defines public functions without docs.
+#![allow(missing_docs)]
 
 use std::path::Path;
 use std::time::Duration;

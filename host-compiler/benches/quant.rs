@@ -11,6 +11,8 @@
 //!   examples/drone/shield.toml` computes).
 //!
 //! Run: `cargo bench -p host-compiler --bench quant`.
+// `criterion_group!` defines public functions without docs.
+#![allow(missing_docs)]
 
 use std::path::Path;
 use std::time::Duration;

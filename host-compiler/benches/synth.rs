@@ -13,6 +13,8 @@
 //!
 //! Run: `cargo bench -p host-compiler --bench synth`. Set
 //! `SYNTH_BENCH_QUICK=1` to skip the end-to-end case.
+// `criterion_group!` defines public functions without docs.
+#![allow(missing_docs)]
 
 use std::path::Path;
 use std::time::Duration;

@@ -1,13 +1,13 @@
 //! `shield.compile(...)`: `shieldc compile` as a function, through the host
-//! compiler's library (`model::load*`, `ltl::compile_with`,
-//! `synth::synthesize`, `pipeline::emit_table`: the calls the CLI makes).
+//! compiler's library pipeline (`pipeline::compile`, the function `shieldc
+//! compile` calls; `pipeline::load_model` for `shield.load_model`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use host_compiler::emit::EmitOptions;
-use host_compiler::model::{self, Format, LoadOptions};
-use host_compiler::pipeline::{self, QuotientMode, TableRequest};
+use host_compiler::model::{Format, LoadOptions};
+use host_compiler::pipeline::{self, CompileRequest, QuotientMode};
 use host_compiler::{ltl, synth};
 use pyo3::prelude::*;
 
@@ -66,6 +66,35 @@ fn const_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
 /// constants as `(name, text)`.
 pub type LoadedModel = (host_compiler::model::Mdp, Vec<u8>, Vec<(String, String)>);
 
+/// The constants as `(name, text)`, each checked as `shieldc` checks a
+/// `--const` item.
+fn const_pairs(
+    py: Python<'_>,
+    consts: Option<BTreeMap<String, Bound<'_, PyAny>>>,
+) -> PyResult<Vec<(String, String)>> {
+    let mut out = Vec::new();
+    for (k, v) in consts.unwrap_or_default() {
+        out.push(LoadOptions::const_pair(&k, &const_text(&v)?).map_err(|e| option_error(py, e))?);
+    }
+    Ok(out)
+}
+
+/// The library's view of a model input.
+fn pipeline_input<'a>(
+    py: Python<'_>,
+    input: &'a ModelInput,
+    format: Option<&str>,
+) -> PyResult<pipeline::ModelInput<'a>> {
+    Ok(match input {
+        ModelInput::File(path) => pipeline::ModelInput::File(path),
+        ModelInput::Text(text) => pipeline::ModelInput::Text {
+            format: text_format(py, text, format)?,
+            name: "<model>",
+            text,
+        },
+    })
+}
+
 /// Loads a model as `shieldc` does (see [`LoadedModel`]).
 pub fn load(
     py: Python<'_>,
@@ -74,32 +103,20 @@ pub fn load(
     format: Option<&str>,
     fix_deadlocks: bool,
 ) -> PyResult<LoadedModel> {
-    let mut const_pairs = Vec::new();
-    for (k, v) in consts.unwrap_or_default() {
-        const_pairs.push((k, const_text(&v)?));
-    }
+    let const_pairs = const_pairs(py, consts)?;
     let input = ModelInput::of(model)?;
     let load_options = LoadOptions {
         consts: const_pairs.clone(),
         fix_deadlocks,
         ..Default::default()
     };
-    let (mdp, model_bytes) = match &input {
-        ModelInput::File(path) => {
-            let bytes = std::fs::read(path).map_err(|e| {
-                option_error(py, format!("cannot read the model {}: {e}", path.display()))
-            })?;
-            let mdp = model::load(path, &load_options).map_err(|e| compile_error(py, &e))?;
-            (mdp, bytes)
-        }
-        ModelInput::Text(text) => {
-            let format = text_format(py, text, format)?;
-            let mdp = model::load_str(format, "<model>", text, &load_options)
-                .map_err(|e| compile_error(py, &e))?;
-            (mdp, text.as_bytes().to_vec())
-        }
-    };
-    Ok((mdp, model_bytes, const_pairs))
+    let loaded = pipeline::load_model(
+        pipeline_input(py, &input, format)?,
+        &load_options,
+        &mut synth::NoProgress,
+    )
+    .map_err(|e| compile_error(py, &e))?;
+    Ok((loaded.mdp, loaded.bytes, const_pairs))
 }
 
 /// Compiles a shield table from a model and a safety LTL formula, with the
@@ -172,46 +189,35 @@ pub fn compile(
             ))
         }
     };
-    let (mdp, model_bytes, const_pairs) = load(py, model, consts, format, fix_deadlocks)?;
-    let ltl_options = ltl::CompileOptions {
-        max_work: ltl_budget.unwrap_or(ltl::DEFAULT_MAX_WORK),
-        ..ltl::CompileOptions::default()
-    };
-    let (dfa, _) = ltl::compile_with(formula, &ltl_options).map_err(|e| compile_error(py, &e))?;
-    let options = synth::Options {
+    let input = ModelInput::of(model)?;
+    let request = CompileRequest {
+        load: LoadOptions {
+            consts: const_pairs(py, consts)?,
+            fix_deadlocks,
+            ..Default::default()
+        },
+        ltl: ltl::CompileOptions {
+            max_work: ltl_budget.unwrap_or(ltl::DEFAULT_MAX_WORK),
+            ..ltl::CompileOptions::default()
+        },
         quant: pipeline::quant_options(risk, relative, horizon, precision, runtime_threshold),
+        emit: EmitOptions {
+            fail_safe,
+            fallback: fallback.unwrap_or_default(),
+            runtime_values: runtime_threshold,
+        },
+        quotient,
+        binding: binding.as_deref(),
+        sign: sign.as_deref(),
+        security,
+        ..CompileRequest::new(pipeline_input(py, &input, format)?, formula)
     };
-    let emit = EmitOptions {
-        fail_safe,
-        fallback: fallback.unwrap_or_default(),
-        runtime_values: runtime_threshold,
-    };
-    // Synthesis and encoding hold no Python object: let other threads run.
+    // The pipeline holds no Python object: let other threads run.
     let result = py.detach(|| {
-        let syn = synth::synthesize(&mdp, &dfa, &options, &mut synth::NoProgress)
-            .map_err(miette::Report::new)?;
-        let emitted = pipeline::emit_table(
-            &mdp,
-            &dfa,
-            &syn,
-            &TableRequest {
-                model_bytes: &model_bytes,
-                formula,
-                consts: &const_pairs,
-                quant: &options.quant,
-                emit: &emit,
-                quotient,
-                quotient_map: false,
-                binding: binding.as_deref(),
-                sign: sign.as_deref(),
-                security,
-            },
-        )
-        .map_err(miette::Report::new)?;
-        let safe_init = syn.summary(&mdp, &dfa).initial_winning;
-        Ok::<_, miette::Report>((emitted.bytes, safe_init))
+        pipeline::compile(&request, &mut synth::NoProgress)
+            .map(|c| (c.bytes, c.summary.initial_winning))
     });
-    let (bytes, safe_init) = result.map_err(|e| compile_error(py, e.as_ref()))?;
+    let (bytes, safe_init) = result.map_err(|e| compile_error(py, &e))?;
     if !safe_init {
         let text = "the initial state is not safe: no strategy avoids the violation from it";
         if require_safe_init {

@@ -6,6 +6,8 @@
 //! measured exactly, in instructions (`docs/benchmarks/runtime.md`); this
 //! bench gives the host figure the issue asks for and the load time, which
 //! grows with the table (it recomputes the derived arrays).
+// `criterion_group!` defines public functions without docs.
+#![allow(missing_docs)]
 
 use std::hint::black_box;
 

@@ -42,6 +42,8 @@ mod action;
 pub mod binding;
 mod bytes;
 pub mod crc32;
+#[cfg(feature = "signature")]
+mod ed25519;
 pub mod encoder;
 mod error;
 pub mod header;

@@ -53,15 +53,12 @@ impl Decision {
     }
 }
 
-/// Verdict codes stored in byte [`ROW_VERDICT`] of a decision row.
-pub(crate) const STATUS_SAFE: u8 = 0;
-pub(crate) const STATUS_VIOLATED: u8 = 1;
-pub(crate) const STATUS_OUT: u8 = 2;
-
+/// The verdict of a decision row's code ([`crate::table::verdict`]).
 fn verdict_of(status: u8) -> Verdict {
+    use crate::table::verdict;
     match status {
-        STATUS_SAFE => Verdict::Safe,
-        STATUS_VIOLATED => Verdict::Violated,
+        verdict::SAFE => Verdict::Safe,
+        verdict::VIOLATED => Verdict::Violated,
         _ => Verdict::OutOfModel,
     }
 }

@@ -29,7 +29,7 @@ use host_compiler::model::Mdp;
 use host_compiler::synth::check::check_mapped;
 use host_compiler::synth::quotient::QuotientMap;
 
-use super::compile::{load_inputs_with, Inputs, LtlArgs};
+use super::synth_inputs::{load_inputs_with, Inputs, LtlArgs};
 
 /// Arguments of `shieldc check`.
 #[derive(Debug, clap::Args)]

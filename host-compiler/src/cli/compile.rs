@@ -1,94 +1,23 @@
 //! `shieldc compile`: model + formula → shield table.
 //!
 //! Settings come from flags or from a `shield.toml` file (see
-//! `docs/shieldc.md`); flags given together with a file override it. This
-//! module also holds the input handling the other synthesis subcommands
-//! share (`solve`, `check`, `explain`).
+//! `docs/shieldc.md`); flags given together with a file override it. The
+//! work is the library's [`pipeline::compile`]: this module turns flags and
+//! the file into a [`CompileRequest`] and prints the report.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use miette::{miette, IntoDiagnostic, Report, WrapErr};
 
 use host_compiler::emit::EmitOptions;
-use host_compiler::ltl::{self, Dfa};
-use host_compiler::model::{LoadOptions, Mdp};
-use host_compiler::pipeline;
-use host_compiler::propositions;
-use host_compiler::synth::{self, quotient, Options, Progress, QuantOptions, Synthesis};
+use host_compiler::model::LoadOptions;
+use host_compiler::pipeline::{self, CompileRequest, Compiled, ModelInput};
+use host_compiler::synth::{self, quotient, Synthesis};
 
-use super::model_options::{load_model, LoadedModel, ModelOptions, PROGRESS_INTERVAL};
-use host_compiler::model::error::approx_count;
-
-/// Model and formula options shared by the synthesis subcommands.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct Inputs {
-    /// The model file (`.prism`/`.nm`/`.pm`, `.drn` or `.json`).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    #[command(flatten)]
-    pub load: ModelOptions,
-    /// The safety LTL formula; propositions are model label names (or,
-    /// quoted, PRISM expressions over a PRISM model's variables).
-    #[arg(long)]
-    pub formula: Option<String>,
-}
-
-/// Limits of the formula-to-DFA construction, shared by the subcommands
-/// that compile a formula.
-#[derive(Debug, Clone, clap::Args)]
-pub struct LtlArgs {
-    /// Work budget of the DFA construction, in formula operations (about
-    /// 10^7 per second); past it the formula is rejected with
-    /// `ltl::work_limit`.
-    #[arg(long, value_name = "N", default_value_t = ltl::DEFAULT_MAX_WORK)]
-    pub ltl_budget: u64,
-    /// Heap the DFA construction may use on top of what is in use when it
-    /// starts: a size such as `2GiB`, or `off` (then only `--max-memory`
-    /// applies); past it the formula is rejected with `limits::ltl_memory`
-    /// (exit code 2).
-    #[arg(long, value_name = "SIZE", default_value = "2GiB")]
-    pub ltl_memory: crate::limits::MemoryLimit,
-}
-
-impl LtlArgs {
-    /// The construction options these flags select. Also sets the
-    /// formula's heap budget (`--ltl-memory`), which the allocator applies
-    /// while the phase is `Formula`.
-    pub fn options(&self) -> ltl::CompileOptions {
-        crate::limits::set_formula_budget(self.ltl_memory.bytes());
-        ltl::CompileOptions {
-            max_work: self.ltl_budget,
-            ..ltl::CompileOptions::default()
-        }
-    }
-}
-
-/// Probabilistic options shared by `compile` and `solve`.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct QuantArgs {
-    /// Probabilistic shield: allow the actions whose safety probability is
-    /// at least `1 - EPS`.
-    #[arg(long, value_name = "EPS", conflicts_with = "relative")]
-    pub risk: Option<f64>,
-    /// Probabilistic shield: allow the actions whose safety probability is
-    /// at least `DELTA` times the best action's (always the best one).
-    #[arg(long, value_name = "DELTA")]
-    pub relative: Option<f64>,
-    /// Finite horizon `H` (`Pmax[G<=H !bad]`) instead of `G !bad`.
-    #[arg(long, value_name = "H")]
-    pub horizon: Option<u32>,
-    /// Precision (absolute) of interval iteration.
-    #[arg(long, value_name = "P")]
-    pub precision: Option<f64>,
-    /// Most work units of a `--horizon` iteration (steps times the states a
-    /// step updates and their transitions; default 2·10^9, about 14 s); the iteration
-    /// stops early by itself once its values stop changing.
-    #[arg(long, value_name = "N")]
-    pub horizon_budget: Option<u64>,
-}
+use super::synth_inputs::quant_options;
+use super::synth_inputs::{Bars, Inputs, Loaded, LtlArgs, QuantArgs};
 
 /// Arguments of `shieldc compile`.
 #[derive(Debug, clap::Args)]
@@ -276,166 +205,6 @@ fn load_config(path: &Path) -> miette::Result<Config> {
     })
 }
 
-/// Progress on stderr: bars when stderr is a terminal, otherwise (a log,
-/// a CI job) one line every [`PROGRESS_INTERVAL`] during a long phase.
-/// The engine calls [`Progress::update`] once per 65536 items, so the time
-/// check here is rare.
-pub struct Bars {
-    enabled: bool,
-    bar: Option<indicatif::ProgressBar>,
-    /// The running phase, its total, when it started and when the last
-    /// line was printed (lines mode).
-    phase: &'static str,
-    total: Option<u64>,
-    started: Instant,
-    last_line: Instant,
-}
-
-impl Bars {
-    /// Bars that draw iff stderr is a terminal (progress lines otherwise).
-    pub fn new() -> Self {
-        let now = Instant::now();
-        Bars {
-            enabled: std::io::stderr().is_terminal(),
-            bar: None,
-            phase: "",
-            total: None,
-            started: now,
-            last_line: now,
-        }
-    }
-}
-
-impl Default for Bars {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Progress for Bars {
-    fn start(&mut self, phase: &'static str, total: Option<u64>) {
-        let now = Instant::now();
-        (self.phase, self.total, self.started, self.last_line) = (phase, total, now, now);
-        if !self.enabled {
-            return;
-        }
-        let bar = match total {
-            Some(n) => indicatif::ProgressBar::new(n),
-            None => indicatif::ProgressBar::new_spinner(),
-        };
-        bar.set_message(phase);
-        let style = match total {
-            Some(_) => {
-                indicatif::ProgressStyle::with_template("{msg:24} {bar:40} {pos}/{len} {elapsed}")
-            }
-            None => indicatif::ProgressStyle::with_template("{spinner} {msg:24} {pos} {elapsed}"),
-        };
-        if let Ok(style) = style {
-            bar.set_style(style);
-        }
-        self.bar = Some(bar);
-    }
-    fn update(&mut self, done: u64) {
-        if let Some(b) = &self.bar {
-            b.set_position(done);
-            return;
-        }
-        let now = Instant::now();
-        if self.enabled || now.duration_since(self.last_line) < PROGRESS_INTERVAL {
-            return;
-        }
-        self.last_line = now;
-        let secs = now.duration_since(self.started).as_secs_f64().max(1e-9);
-        let of = self.total.map_or(String::new(), |t| format!(" of {t}"));
-        eprintln!(
-            "{}: {done}{of} ({}/s, {secs:.0} s)",
-            self.phase,
-            approx_count(done as f64 / secs)
-        );
-    }
-    fn finish(&mut self) {
-        if let Some(b) = self.bar.take() {
-            b.finish_and_clear();
-        }
-    }
-}
-
-/// The parsed inputs of a synthesis subcommand.
-pub struct Loaded {
-    /// The model.
-    pub mdp: Mdp,
-    /// The formula's DFA.
-    pub dfa: Dfa,
-    /// The formula text.
-    pub formula: String,
-    /// The model file's bytes (for the fingerprint).
-    pub model_bytes: Vec<u8>,
-    /// Time to load the model.
-    pub model_time: Duration,
-    /// Time to build the DFA.
-    pub dfa_time: Duration,
-}
-
-/// Loads the model and compiles the formula with the default limits of
-/// the DFA construction.
-pub fn load_inputs(
-    model_path: Option<&Path>,
-    options: &LoadOptions,
-    formula: Option<&str>,
-) -> miette::Result<Loaded> {
-    load_inputs_with(
-        model_path,
-        options,
-        formula,
-        &ltl::CompileOptions::default(),
-    )
-}
-
-/// [`load_inputs`] with explicit limits of the DFA construction. The
-/// formula's propositions are resolved against the model first
-/// ([`propositions::resolve`]): a quoted one that is not a label of a
-/// PRISM model becomes a label from its expression.
-pub fn load_inputs_with(
-    model_path: Option<&Path>,
-    options: &LoadOptions,
-    formula: Option<&str>,
-    ltl_options: &ltl::CompileOptions,
-) -> miette::Result<Loaded> {
-    let model_path = model_path.ok_or_else(|| miette!("no model given (--model FILE)"))?;
-    let formula = formula.ok_or_else(|| miette!("no formula given (--formula F)"))?;
-    let model_bytes = std::fs::read(model_path)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot read the model {}", model_path.display()))?;
-    let t = Instant::now();
-    let LoadedModel { mut mdp, program } = load_model(model_path, options)?;
-    let model_time = t.elapsed();
-    let t = Instant::now();
-    crate::limits::set_phase(crate::limits::Phase::Formula);
-    propositions::resolve(formula, &mut mdp, program.as_ref()).map_err(Report::new)?;
-    let (dfa, _) = ltl::compile_with(formula, ltl_options).map_err(Report::new)?;
-    let dfa_time = t.elapsed();
-    // Whatever the caller does next works on the product.
-    crate::limits::set_phase(crate::limits::Phase::Synthesis);
-    Ok(Loaded {
-        mdp,
-        dfa,
-        formula: formula.to_string(),
-        model_bytes,
-        model_time,
-        dfa_time,
-    })
-}
-
-/// Turns the probabilistic flags into engine options.
-pub fn quant_options(q: &QuantArgs, force: bool) -> Option<QuantOptions> {
-    pipeline::quant_options(q.risk, q.relative, q.horizon, q.precision, force).map(|mut o| {
-        if let Some(budget) = q.horizon_budget {
-            o.max_horizon_work = budget;
-        }
-        o
-    })
-}
-
 fn ms(d: Duration) -> String {
     let ms = d.as_secs_f64() * 1e3;
     if ms < 1.0 {
@@ -457,7 +226,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             toml::Value::String(s) => s.clone(),
             other => other.to_string(),
         };
-        consts.push((k.clone(), text));
+        // The same check as `--const` (one rule for every front end).
+        consts.push(LoadOptions::const_pair(k, &text).map_err(|e| miette!("[const]: {e}"))?);
     }
     let load_options = args.inputs.load.load_options(consts)?;
     let model_path = args.inputs.model.clone().or(cfg.model.clone());
@@ -497,31 +267,6 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let require_safe_init = args.require_safe_init || cfg.require_safe_init;
     let quotient_map = args.quotient_map.clone().or(cfg.quotient_map.clone());
     let quotient_mode = args.quotient.or(cfg.quotient).unwrap_or_default();
-    if quotient_mode == QuotientMode::Off && quotient_map.is_some() {
-        return Err(miette!(
-            "`quotient = off` and `quotient-map` exclude each other"
-        ));
-    }
-
-    let load_options = LoadOptions {
-        fix_deadlocks: load_options.fix_deadlocks || cfg.fix_deadlocks,
-        ..load_options
-    };
-    let consts = load_options.consts.clone();
-    let loaded = load_inputs_with(
-        model_path.as_deref(),
-        &load_options,
-        formula.as_deref(),
-        &args.ltl.options(),
-    )?;
-    let options = Options {
-        quant: quant_options(&qargs, runtime_values),
-    };
-    let mut bars = Bars::new();
-    let syn =
-        synth::synthesize(&loaded.mdp, &loaded.dfa, &options, &mut bars).map_err(Report::new)?;
-    crate::limits::set_phase(crate::limits::Phase::Output);
-    let t = Instant::now();
     let binding_path = args.binding.clone().or(cfg.binding.clone());
     let sign_path = args.sign.clone().or(cfg.sign.clone());
     let security_version = args.security_version.or(cfg.security_version);
@@ -537,27 +282,41 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             key_id: 0,
             product_id: product_id.unwrap_or(0),
         });
-    let emitted = pipeline::emit_table(
-        &loaded.mdp,
-        &loaded.dfa,
-        &syn,
-        &pipeline::TableRequest {
-            model_bytes: &loaded.model_bytes,
-            formula: &loaded.formula,
-            consts: &consts,
-            quant: &options.quant,
-            emit: &emit_opts,
-            quotient: quotient_mode,
-            quotient_map: quotient_map.is_some(),
-            binding: binding_path.as_deref(),
-            sign: sign_path.as_deref(),
-            security,
+    let model_path = model_path.ok_or_else(|| miette!("no model given (--model FILE)"))?;
+    let formula = formula.ok_or_else(|| miette!("no formula given (--formula F)"))?;
+    let request = CompileRequest {
+        model: ModelInput::File(&model_path),
+        load: LoadOptions {
+            fix_deadlocks: load_options.fix_deadlocks || cfg.fix_deadlocks,
+            ..load_options
         },
-    )
-    .map_err(Report::new)?;
-    let fail_safe = FailSafeReport::of(&emitted.fail_safe, &emit_opts);
-    let emitted_encoder = emitted.encoder;
-    let (bytes, rows, use_quotient) = (emitted.bytes, emitted.rows, emitted.use_quotient);
+        formula: &formula,
+        ltl: args.ltl.options(),
+        quant: quant_options(&qargs, runtime_values),
+        emit: emit_opts,
+        quotient: quotient_mode,
+        quotient_map: quotient_map.is_some(),
+        binding: binding_path.as_deref(),
+        sign: sign_path.as_deref(),
+        security,
+        bisimulation: args.bisimulation,
+    };
+    let compiled = pipeline::compile(&request, &mut Bars::new()).map_err(Report::new)?;
+    let Compiled {
+        bytes,
+        inputs: loaded,
+        synthesis: syn,
+        summary,
+        rows,
+        use_quotient,
+        sizes,
+        fail_safe,
+        encoder: emitted_encoder,
+        bisimulation_blocks,
+        emit_time,
+    } = compiled;
+    let emit_opts = &request.emit;
+    let fail_safe = FailSafeReport::of(&fail_safe, emit_opts);
     let quotient_report = QuotientReport {
         blocks: rows.blocks,
         used: use_quotient,
@@ -568,13 +327,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             &rows,
             &loaded.mdp,
         ),
-        sizes: emitted.sizes,
+        sizes,
     };
-    let emit_time = t.elapsed();
-    let bis = args
-        .bisimulation
-        .then(|| quotient::bisimulation(&loaded.mdp, &syn.groups, &syn));
-    let summary = syn.summary(&loaded.mdp, &loaded.dfa);
 
     let safe_init = summary.initial_allowed;
     let written = safe_init || !require_safe_init;
@@ -598,7 +352,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         v["quotient_used"] = use_quotient.into();
         v["quotient_table_bytes"] = quotient_report.sizes.map(|(_, q)| q).into();
         v["model_state_table_bytes"] = quotient_report.sizes.map(|(m, _)| m).into();
-        v["bisimulation_blocks"] = bis.as_ref().map(|b| b.blocks).into();
+        v["bisimulation_blocks"] = bisimulation_blocks.into();
         v["fail_safe"] = fail_safe.name.clone().into();
         v["fail_safe_reason"] = fail_safe.why.into();
         v["encoder_form"] = emitted_encoder.form().into();
@@ -614,7 +368,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
             &summary,
             bytes.len(),
             &quotient_report,
-            bis.as_ref().map(|b| b.blocks),
+            bisimulation_blocks,
             emit_time,
         );
         println!(

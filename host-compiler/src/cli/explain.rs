@@ -9,7 +9,7 @@ use host_compiler::model::Mdp;
 use host_compiler::synth::explain::{explain, Explanation};
 use host_compiler::synth::{self, Options};
 
-use super::compile::{load_inputs, Bars, Inputs};
+use super::synth_inputs::{load_inputs, Bars, Inputs};
 
 /// Arguments of `shieldc explain`.
 #[derive(Debug, clap::Args)]

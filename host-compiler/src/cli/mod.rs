@@ -17,3 +17,4 @@ pub mod render;
 pub mod sign;
 pub mod simulate;
 pub mod solve;
+pub mod synth_inputs;

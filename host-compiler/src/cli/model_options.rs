@@ -9,12 +9,11 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use miette::{miette, IntoDiagnostic, Report, WrapErr};
+use miette::{miette, Report};
 
 use host_compiler::model::error::approx_count;
-use host_compiler::model::{
-    self, prism, ExploreProgress, Format, LoadOptions, Mdp, ProgressHook, DEFAULT_MAX_STATES,
-};
+use host_compiler::model::{ExploreProgress, LoadOptions, Mdp, ProgressHook, DEFAULT_MAX_STATES};
+use host_compiler::pipeline;
 
 /// A `--max-states` value: a number of states, or `off`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,44 +110,18 @@ pub fn parse_consts(items: &[String]) -> miette::Result<Vec<(String, String)>> {
     Ok(out)
 }
 
-/// A loaded model, with its PRISM program when it is a PRISM model (the
-/// program evaluates quoted propositions as expressions).
-pub struct LoadedModel {
-    /// The explored model.
-    pub mdp: Mdp,
-    /// The compiled PRISM program, for PRISM models.
-    pub program: Option<prism::Program>,
-}
+pub use host_compiler::pipeline::LoadedModel;
 
-/// Loads `path` with `options`. For a PRISM model whose variables' ranges
-/// allow more valuations than the state cap, a note says so before the
-/// exploration starts (the reachable states may still be few).
+/// Loads `path` with `options`: the library's [`pipeline::load_model`]
+/// with the terminal observer (phases for the memory budget; a note when
+/// a PRISM model declares more valuations than the state cap).
 pub fn load_model(path: &Path, options: &LoadOptions) -> miette::Result<LoadedModel> {
-    crate::limits::set_phase(crate::limits::Phase::Model);
-    if Format::of_path(path) != Some(Format::Prism) {
-        let mdp = model::load(path, options).map_err(Report::new)?;
-        return Ok(LoadedModel { mdp, program: None });
-    }
-    let text = std::fs::read_to_string(path)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot read the model {}", path.display()))?;
-    let program = prism::compile_str(&path.display().to_string(), &text, &options.consts)
-        .map_err(Report::new)?;
-    let declared = program.declared_valuations();
-    if let Some(cap) = options.max_states {
-        if declared > cap as f64 {
-            eprintln!(
-                "note: this model declares up to {} valuations of its variables; \
-                 the exploration stops past --max-states {cap}",
-                approx_count(declared)
-            );
-        }
-    }
-    let mdp = program.explore(options).map_err(Report::new)?;
-    Ok(LoadedModel {
-        mdp,
-        program: Some(program),
-    })
+    pipeline::load_model(
+        pipeline::ModelInput::File(path),
+        options,
+        &mut super::synth_inputs::Bars::new(),
+    )
+    .map_err(Report::new)
 }
 
 /// How often a long phase prints its progress line.

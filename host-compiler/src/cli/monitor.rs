@@ -35,7 +35,7 @@ pub struct Args {
     #[arg(long, default_value_t = CompileOptions::default().max_states)]
     pub max_states: usize,
     #[command(flatten)]
-    pub ltl: super::compile::LtlArgs,
+    pub ltl: super::synth_inputs::LtlArgs,
     /// Do not print the statistics (states, classes, time) to standard error.
     #[arg(long)]
     pub quiet: bool,

@@ -20,7 +20,7 @@ use plotters::prelude::*;
 use host_compiler::ltl;
 use host_compiler::synth::{self, Options};
 
-use super::compile::{load_inputs, quant_options, Bars, Inputs, QuantArgs};
+use super::synth_inputs::{load_inputs, quant_options, Bars, Inputs, QuantArgs};
 
 /// Arguments of `shieldc render`.
 #[derive(Debug, clap::Args)]

@@ -9,8 +9,8 @@ use miette::{IntoDiagnostic, Report, WrapErr};
 
 use host_compiler::synth::{self, Options};
 
-use super::compile::{load_inputs_with, quant_options, Bars, Inputs, LtlArgs, QuantArgs};
 use super::model_options::valuation_json;
+use super::synth_inputs::{load_inputs_with, quant_options, Bars, Inputs, LtlArgs, QuantArgs};
 
 /// Arguments of `shieldc solve`.
 #[derive(Debug, clap::Args)]

@@ -8,6 +8,12 @@
 //! Hence two formulas with the same normal form are the same id, which is
 //! what makes the set of progression states finite and lets DFA states be
 //! identified syntactically.
+//!
+//! One file, longer than the others, on purpose: the arena's storage and
+//! its normalising constructors keep one invariant together (a node is
+//! inserted only in normal form, so equal normal forms are equal ids);
+//! split apart, the raw insertion would have to be visible to code that
+//! could bypass the normalisation.
 
 use rustc_hash::FxHashMap;
 

@@ -117,6 +117,14 @@ pub struct CompileStats {
 
 /// Parses `formula`, checks that it is a safety property and builds its
 /// minimal bad-prefix DFA.
+///
+/// ```
+/// let dfa = host_compiler::ltl::compile("G (req -> X grant)").unwrap();
+/// // Waiting for nothing, waiting for `grant`, and the bad sink.
+/// assert_eq!(dfa.num_states, 3);
+/// // `F goal` has no bad prefix: refused, with a lasso that violates it.
+/// assert!(host_compiler::ltl::compile("F goal").is_err());
+/// ```
 pub fn compile(formula: &str) -> Result<Dfa, LtlError> {
     compile_with(formula, &CompileOptions::default()).map(|(dfa, _)| dfa)
 }

@@ -86,20 +86,49 @@ pub struct LoadOptions {
 }
 
 impl LoadOptions {
-    /// Parses a `--const` argument `N=2,K=4` into `(name, value)` pairs.
+    /// Parses a `--const` argument `N=2,K=4` into `(name, value)` pairs
+    /// (each checked by [`LoadOptions::const_pair`]).
+    ///
+    /// ```
+    /// use host_compiler::model::LoadOptions;
+    ///
+    /// let pairs = LoadOptions::parse_consts("N=2, K=4").unwrap();
+    /// assert_eq!(pairs, [("N".to_string(), "2".to_string()), ("K".into(), "4".into())]);
+    /// assert!(LoadOptions::parse_consts("N").is_err());
+    /// ```
     pub fn parse_consts(text: &str) -> Result<Vec<(String, String)>, String> {
         let mut out = Vec::new();
         for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             let Some((k, v)) = part.split_once('=') else {
                 return Err(format!("`{part}` is not of the form NAME=VALUE"));
             };
-            let (k, v) = (k.trim(), v.trim());
-            if k.is_empty() || v.is_empty() {
-                return Err(format!("`{part}` is not of the form NAME=VALUE"));
-            }
-            out.push((k.to_string(), v.to_string()));
+            out.push(Self::const_pair(k, v)?);
         }
         Ok(out)
+    }
+
+    /// Checks one constant given as a name and a value text (a `--const`
+    /// item, a `shield.toml` `[const]` entry, a Python keyword): both are
+    /// trimmed, neither may be empty, and the name must be an identifier
+    /// (letters, digits, `_`, not starting with a digit), so that every
+    /// front end accepts the same constants.
+    pub fn const_pair(name: &str, value: &str) -> Result<(String, String), String> {
+        let (name, value) = (name.trim(), value.trim());
+        if name.is_empty() || value.is_empty() {
+            return Err(format!("`{name}={value}` is not of the form NAME=VALUE"));
+        }
+        let mut chars = name.chars();
+        let identifier = chars
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !identifier {
+            return Err(format!(
+                "`{}` is not a constant name (letters, digits and `_`, not starting with a digit)",
+                crate::names::display(name)
+            ));
+        }
+        Ok((name.to_string(), value.to_string()))
     }
 }
 

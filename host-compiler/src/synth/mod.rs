@@ -259,6 +259,23 @@ impl Synthesis {
 
 /// Runs the whole synthesis: letters, groups, product, winning region and,
 /// when `options.quant` is set, the probabilistic values.
+///
+/// ```
+/// use host_compiler::{ltl, model, synth};
+///
+/// // From x=0, `go` may reach x=1 (bad) or stay; `stay` stays.
+/// let text = "mdp\nmodule m x : [0..1] init 0;\n\
+///             [go] x=0 -> 0.5 : (x'=1) + 0.5 : true;\n\
+///             [stay] true -> true;\nendmodule\nlabel \"bad\" = x=1;\n";
+/// let mdp = model::prism::load_str("m.prism", text, &model::LoadOptions::default()).unwrap();
+/// let dfa = ltl::compile("G !bad").unwrap();
+/// let syn = synth::synthesize(&mdp, &dfa, &synth::Options::default(), &mut synth::NoProgress)
+///     .unwrap();
+/// let summary = syn.summary(&mdp, &dfa);
+/// // Only `stay` is allowed in the initial state; x=1 is bad.
+/// assert!(summary.initial_winning);
+/// assert_eq!(summary.winning_pairs, 1);
+/// ```
 pub fn synthesize(
     mdp: &Mdp,
     dfa: &Dfa,

@@ -1,80 +1,16 @@
-//! The table-writing half of `shieldc compile` as a library function, so
-//! that other front ends (the Python package) write the same bytes.
-//!
-//! [`emit_table`] takes what synthesis produced and does what `shieldc
-//! compile` does after it: build the body, choose between indexing by model
-//! states and by quotient classes, attach a CAN binding, fingerprint, encode
-//! and sign. Loading the model and the formula and running
-//! [`synth::synthesize`](crate::synth::synthesize) stay with the caller
-//! (they are single library calls already).
+//! The table-writing half of the pipeline: [`emit_table`] takes what
+//! synthesis produced and builds the body, chooses between indexing by
+//! model states and by quotient classes, attaches a CAN binding,
+//! fingerprints, encodes and signs.
 
 use std::path::Path;
 
-use crate::emit::{self, EmitError, EmitOptions};
+use crate::emit::{self, EmitOptions};
 use crate::ltl::Dfa;
 use crate::model::Mdp;
-use crate::synth::{quotient, QuantOptions, Synthesis, Threshold};
+use crate::synth::{quotient, QuantOptions, Synthesis};
 
-/// When `shieldc compile` indexes the table by quotient classes of model
-/// states (row classes, [`quotient::table_rows`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum QuotientMode {
-    /// Whenever there are fewer classes than model states (or with
-    /// `--quotient-map`): the table's encoder leads from the variables
-    /// (a binding's too) to the classes.
-    #[default]
-    Auto,
-    /// Never: the table is indexed by model states.
-    Off,
-}
-
-/// The engine options of the probabilistic settings (`--risk`, `--relative`,
-/// `--horizon`, `--precision`); `None` (qualitative shield) when no
-/// threshold and no horizon is given, unless `force` (run-time values need
-/// the values computed).
-pub fn quant_options(
-    risk: Option<f64>,
-    relative: Option<f64>,
-    horizon: Option<u32>,
-    precision: Option<f64>,
-    force: bool,
-) -> Option<QuantOptions> {
-    let threshold = match (risk, relative) {
-        (Some(e), _) => Threshold::Absolute(e),
-        (None, Some(d)) => Threshold::Relative(d),
-        (None, None) => Threshold::None,
-    };
-    if threshold == Threshold::None && !force && horizon.is_none() {
-        return None;
-    }
-    let mut o = QuantOptions {
-        threshold,
-        horizon,
-        ..Default::default()
-    };
-    if let Some(p) = precision {
-        o.precision = p;
-    }
-    Some(o)
-}
-
-/// Why a table could not be written.
-#[derive(Debug, thiserror::Error, miette::Diagnostic)]
-pub enum PipelineError {
-    /// Building or encoding the table failed.
-    #[error(transparent)]
-    #[diagnostic(transparent)]
-    Emit(#[from] EmitError),
-    /// The CAN binding file is wrong.
-    #[error(transparent)]
-    #[diagnostic(transparent)]
-    Binding(#[from] crate::binding::BindingFileError),
-    /// The signing key could not be read or used.
-    #[error(transparent)]
-    #[diagnostic(transparent)]
-    Signing(#[from] crate::signing::SigningError),
-}
+use super::{PipelineError, QuotientMode};
 
 /// The inputs of [`emit_table`] besides the model, the DFA and the synthesis.
 #[derive(Debug, Clone, Copy)]
@@ -161,11 +97,16 @@ pub fn emit_table(
         Some(_) => Some(emit::write_table(&body, 0)?.len()),
         None => None,
     };
+    // The binding file is read once: its text is compiled here and
+    // fingerprinted below.
+    let mut binding_text = String::new();
     if let Some(path) = req.binding {
+        let binding = crate::binding::load(path)?;
         // The encoder is attached: the binding's variables must be its own.
         let target = crate::binding::BindingTarget::from_body(&body, encoder.note.clone());
-        let section = crate::binding::compile_binding(path, &target)?;
+        let section = binding.compile(&target)?;
         crate::binding::attach_to_body(&mut body, section);
+        binding_text = binding.src.inner().clone();
     }
     // (table by model states, table by classes), both unbound; the size of
     // an unused class table is filled in once the table by model states is
@@ -175,10 +116,6 @@ pub fn emit_table(
         .get(body.fail_safe as usize)
         .map_or_else(|| "?".to_string(), |n| emit::display_action(n));
     let sizes = other_bytes.zip(unbound_classes);
-    let binding_text = match req.binding {
-        Some(p) => std::fs::read_to_string(p).unwrap_or_default(),
-        None => String::new(),
-    };
     let options_text = format!(
         "consts={:?};quant={:?};emit={emit_opts:?};quotient={};binding={binding_text}",
         req.consts, req.quant, use_quotient

@@ -1,0 +1,288 @@
+//! Signals: a binding's signal references resolved against the DBC
+//! (layout, factor, offset), observed variables' thresholds turned into
+//! raw thresholds with the DBC formula, and raw fields of messages
+//! without a DBC.
+
+use super::*;
+
+pub(super) fn byte_order(text: &str) -> Option<ByteOrder> {
+    match text {
+        "intel" | "little_endian" | "little" => Some(ByteOrder::Intel),
+        "motorola" | "big_endian" | "big" => Some(ByteOrder::Motorola),
+        _ => None,
+    }
+}
+
+/// `raw * factor + offset`.
+pub(super) fn phys(raw: i128, factor: f64, offset: f64) -> f64 {
+    raw as f64 * factor + offset
+}
+
+/// The raw threshold equivalent to the physical threshold `t` for a signal
+/// of raw range `lo..=hi`: with a positive factor the smallest raw value
+/// whose physical value is `>= t`, with a negative factor the largest.
+/// `Err` with a reason when the threshold is passed by every raw value or by
+/// none (a bin that can never be observed).
+pub(super) fn raw_threshold(
+    t: f64,
+    factor: f64,
+    offset: f64,
+    (lo, hi): (i128, i128),
+) -> Result<i64, String> {
+    if !t.is_finite() {
+        return Err("a threshold must be a finite number".into());
+    }
+    let est = (t - offset) / factor;
+    let clamp = |x: f64| -> i128 { (x.clamp(lo as f64 - 1.0, hi as f64 + 1.0)) as i128 };
+    let r = if factor > 0.0 {
+        let mut r = clamp(est.ceil());
+        // The estimate is within a rounding error; settle it on exact f64
+        // evaluations of the DBC formula.
+        while r > lo && phys(r - 1, factor, offset) >= t {
+            r -= 1;
+        }
+        while r <= hi && phys(r, factor, offset) < t {
+            r += 1;
+        }
+        if r <= lo {
+            return Err(format!("every value of the signal is at least {t}"));
+        }
+        if r > hi {
+            return Err(format!("no value of the signal reaches {t}"));
+        }
+        r
+    } else {
+        let mut r = clamp(est.floor());
+        while r < hi && phys(r + 1, factor, offset) >= t {
+            r += 1;
+        }
+        while r >= lo && phys(r, factor, offset) < t {
+            r -= 1;
+        }
+        if r >= hi {
+            return Err(format!("every value of the signal is at least {t}"));
+        }
+        if r < lo {
+            return Err(format!("no value of the signal reaches {t}"));
+        }
+        r
+    };
+    i64::try_from(r).map_err(|_| "threshold out of range".to_string())
+}
+
+/// Bin index of a raw value: thresholds passed (as on the target).
+pub(super) fn bin_of(raw: i64, thresholds: &[i64], descending: bool) -> usize {
+    thresholds
+        .iter()
+        .filter(|&&t| if descending { raw <= t } else { raw >= t })
+        .count()
+}
+
+impl<'b> Compiler<'b> {
+    pub(super) fn resolve(&mut self, r: &Spanned<SignalRef>) -> Result<Resolved, BindingFileError> {
+        let at = span(r);
+        match r.get_ref() {
+            SignalRef::Name(name) => {
+                let dbc = self.dbc_for(at.clone())?;
+                let Some((msg_name, sig_name)) = name.split_once('.') else {
+                    return Err(self.err(
+                        at,
+                        format!("`{name}` is not of the form MESSAGE.SIGNAL"),
+                        "here",
+                        None,
+                    ));
+                };
+                let Some(msg) = dbc.message(msg_name) else {
+                    return Err(self.err(
+                        at,
+                        format!("the DBC file has no message `{msg_name}`"),
+                        "unknown message",
+                        similar(msg_name, dbc.messages.iter().map(|m| m.name.as_str())),
+                    ));
+                };
+                let Some(sig) = msg.signal(sig_name) else {
+                    return Err(self.err(
+                        at,
+                        format!("message `{msg_name}` has no signal `{sig_name}`"),
+                        "unknown signal",
+                        similar(sig_name, msg.signals.iter().map(|s| s.name.as_str())),
+                    ));
+                };
+                if sig.multiplexed {
+                    return Err(self.err(
+                        at,
+                        format!("`{name}` is multiplexed; bindings support plain signals only"),
+                        "multiplexed",
+                        None,
+                    ));
+                }
+                let layout = sig.layout().ok_or_else(|| {
+                    self.err(
+                        at.clone(),
+                        format!("`{name}` does not fit a classic 8-byte frame"),
+                        "here",
+                        None,
+                    )
+                })?;
+                if msg.len == 0 || msg.len > 8 || !layout.fits(msg.len) {
+                    return Err(self.err(
+                        at,
+                        format!("`{name}` does not fit its {}-byte message", msg.len),
+                        "here",
+                        None,
+                    ));
+                }
+                let m = self.message(msg.key, msg.len);
+                Ok(Resolved {
+                    message: m,
+                    layout,
+                    factor: sig.factor,
+                    offset: sig.offset,
+                })
+            }
+            SignalRef::Inline(s) => {
+                let order = byte_order(&s.byte_order).ok_or_else(|| self.err(at.clone(), format!("unknown byte order `{}`", s.byte_order), "here", Some("use \"intel\" (little endian, DBC @1) or \"motorola\" (big endian, DBC @0)".into())))?;
+                let layout = Layout {
+                    start: u8::try_from(s.start).unwrap_or(u8::MAX),
+                    len: u8::try_from(s.length).unwrap_or(u8::MAX),
+                    order,
+                    signed: s.signed,
+                };
+                let max = if s.extended { 0x1fff_ffff } else { 0x7ff };
+                if s.message > max {
+                    return Err(self.err(
+                        at,
+                        format!(
+                            "message id {:#x} does not fit {} bits",
+                            s.message,
+                            if s.extended { 29 } else { 11 }
+                        ),
+                        "here",
+                        None,
+                    ));
+                }
+                let key = s.message | ((s.extended as u32) << 31);
+                let len = self
+                    .messages
+                    .iter()
+                    .find(|m| m.key == key)
+                    .map(|m| m.len)
+                    .unwrap_or(8);
+                if !layout.fits(len) {
+                    return Err(self.err(
+                        at,
+                        format!(
+                            "the signal (start {}, length {}) does not fit a {len}-byte frame",
+                            s.start, s.length
+                        ),
+                        "here",
+                        None,
+                    ));
+                }
+                let m = self.message(key, len);
+                Ok(Resolved {
+                    message: m,
+                    layout,
+                    factor: s.factor,
+                    offset: s.offset,
+                })
+            }
+        }
+    }
+
+    /// The observed-signal index of `r`, shared between users; the timeout
+    /// is the smallest any user declares.
+    pub(super) fn observed(
+        &mut self,
+        r: &Resolved,
+        timeout_ms: Option<u32>,
+        at: Option<Range<usize>>,
+    ) -> Result<u8, BindingFileError> {
+        if !r.layout.signed && r.layout.len > 63 {
+            return Err(self.err(
+                at,
+                "unsigned 64-bit signals cannot be observed",
+                "here",
+                None,
+            ));
+        }
+        let timeout_us = timeout_ms.map(|t| t.saturating_mul(1000)).unwrap_or(0);
+        if let Some(i) = self
+            .signals
+            .iter()
+            .position(|s| s.message == r.message && s.layout == r.layout)
+        {
+            let s = &mut self.signals[i];
+            if timeout_us != 0 && (s.timeout_us == 0 || timeout_us < s.timeout_us) {
+                s.timeout_us = timeout_us;
+            }
+            return Ok(i as u8);
+        }
+        self.signals.push(SignalSpec {
+            message: r.message,
+            layout: r.layout,
+            timeout_us,
+        });
+        Ok((self.signals.len() - 1) as u8)
+    }
+
+    pub(super) fn field(
+        &mut self,
+        msg: u8,
+        decl: &Spanned<FieldDecl>,
+    ) -> Result<Layout, BindingFileError> {
+        let at = span(&decl.get_ref().signal);
+        let m = self.messages[msg as usize];
+        let layout = match decl.get_ref().signal.get_ref() {
+            FieldSignal::Name(name) => {
+                let dbc = self.dbc_for(at.clone())?;
+                let dm = dbc.message_by_key(m.key).ok_or_else(|| {
+                    self.err(
+                        at.clone(),
+                        "this message is not in the DBC file; give the field's layout inline",
+                        "here",
+                        None,
+                    )
+                })?;
+                let sig = dm.signal(name).ok_or_else(|| {
+                    self.err(
+                        at.clone(),
+                        format!("message `{}` has no signal `{name}`", dm.name),
+                        "unknown signal",
+                        similar(name, dm.signals.iter().map(|s| s.name.as_str())),
+                    )
+                })?;
+                sig.layout().ok_or_else(|| {
+                    self.err(
+                        at.clone(),
+                        "the field does not fit an 8-byte frame",
+                        "here",
+                        None,
+                    )
+                })?
+            }
+            FieldSignal::Inline(l) => Layout {
+                start: u8::try_from(l.start).unwrap_or(u8::MAX),
+                len: u8::try_from(l.length).unwrap_or(u8::MAX),
+                order: byte_order(&l.byte_order).ok_or_else(|| {
+                    self.err(
+                        at.clone(),
+                        format!("unknown byte order `{}`", l.byte_order),
+                        "here",
+                        None,
+                    )
+                })?,
+                signed: l.signed,
+            },
+        };
+        if !layout.fits(m.len) {
+            return Err(self.err(
+                at,
+                format!("the field does not fit the {}-byte message", m.len),
+                "here",
+                None,
+            ));
+        }
+        Ok(layout)
+    }
+}

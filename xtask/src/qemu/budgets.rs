@@ -1,0 +1,66 @@
+//! The firmware budgets the qemu stage enforces: flash and RAM of the test
+//! firmware and of the gateway image (signature verification included),
+//! and the step path's code size.
+
+use super::*;
+/// Prints the flash/RAM footprint of the test firmware.
+pub(super) fn report_footprint(board: Board) -> Result<String, String> {
+    let path: PathBuf = toolchain::firmware_binary(board.target, "shield-check");
+    let fp = elf::footprint(&elf::read(&path)?)?;
+    Ok(format!(
+        "shield-check: flash {} B, static RAM {} B",
+        fp.flash, fp.static_ram
+    ))
+}
+
+/// Flash budget of the whole gateway image (without the table), Ed25519
+/// signature verification included: the issue's target.
+pub(super) const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
+/// Symbols of the signature verifier (mangled-name fragments): salty, its
+/// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
+/// `ed25519` module and the gateway's `boot::verify`, into which LTO
+/// inlines the rest of it.
+pub(super) const VERIFIER_SYMBOLS: &[&str] = &[
+    "5salty",
+    "fe25519_",
+    "11shield_core7ed25519",
+    "4boot6verify",
+];
+/// RAM budget of the gateway: static RAM plus the stack high-water mark,
+/// at boot (table, signature and binding checked) and in service.
+pub(super) const GATEWAY_RAM_MAX: u64 = 8 * 1024;
+/// Code budget of the step path (`observe` + `filter`).
+pub(super) const STEP_CODE_MAX: u64 = 2 * 1024;
+
+/// The gateway's flash/RAM and the step path's code size, against budgets
+/// (`peak_ram`: the largest RAM use measured by the gateway tests).
+pub(super) fn gateway_footprint(elf_path: &Path, peak_ram: u64) -> Result<String, String> {
+    let bytes = elf::read(elf_path)?;
+    let fp = elf::footprint(&bytes)?;
+    let observe = elf::function(&bytes, "6Shield7observe")?;
+    let filter = elf::function(&bytes, "6Shield6filter")?;
+    let step = observe.len() + filter.len();
+    let verifier = elf::symbols_size(&bytes, VERIFIER_SYMBOLS)?;
+    let summary = format!(
+        "flash {} B (budget {GATEWAY_FLASH_MAX}) including Ed25519 verification ({verifier} B), \
+         RAM {} B peak (static {} + stack; budget {GATEWAY_RAM_MAX}), step path {} B \
+         (observe {} + filter {}, budget {STEP_CODE_MAX})",
+        fp.flash,
+        peak_ram,
+        fp.static_ram,
+        step,
+        observe.len(),
+        filter.len()
+    );
+    println!("  gateway size: {summary}");
+    if fp.flash > GATEWAY_FLASH_MAX
+        || verifier == 0
+        || peak_ram > GATEWAY_RAM_MAX
+        || peak_ram == 0
+        || step > STEP_CODE_MAX
+    {
+        Err(format!("over budget: {summary}"))
+    } else {
+        Ok(summary)
+    }
+}

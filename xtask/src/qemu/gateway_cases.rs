@@ -1,0 +1,764 @@
+//! The gateway cases on the simulated CAN bus: the end-to-end trace, A/B
+//! slot selection, every fault case, rollback and key rotation, each
+//! compared frame for frame with the host gateway, and the gateway's own
+//! constant-time count.
+
+use super::*;
+/// One gateway test.
+pub(super) struct GatewayCase {
+    pub(super) name: String,
+    /// Slot images of slot A and B (None: erased).
+    pub(super) slots: [Option<Vec<u8>>; 2],
+    /// The security version floor preloaded into the gateway's record
+    /// region (None: erased, floor 0).
+    pub(super) record: Option<u32>,
+    pub(super) trace: Vec<gateway::Step>,
+    /// The boot status the firmware must report: (verdict, fault, active
+    /// slot, sequence).
+    pub(super) boot: (u8, u8, u8, u16),
+    /// Fault codes some status frame must carry.
+    pub(super) faults: Vec<u8>,
+    /// Messages the defmt log must contain.
+    pub(super) log: Vec<String>,
+    /// Trace indices of command frames that must get the table's fail-safe
+    /// action (asserted on the host's decisions, which the target's frames
+    /// must equal bit for bit).
+    pub(super) fail_safe_at: Vec<usize>,
+}
+
+/// Fault codes of the status frame (`firmware/gateway/src/status.rs`).
+pub(super) mod fault {
+    /// Shielded, no fault.
+    pub const NONE: u8 = 0;
+    /// Both slots erased.
+    pub const NO_TABLE: u8 = 1;
+    /// No valid slot, one corrupt.
+    pub const CORRUPT: u8 = 2;
+    /// No valid slot, one unsigned or badly signed.
+    pub const BAD_SIGNATURE: u8 = 3;
+    /// The chosen table has no usable binding.
+    pub const BAD_BINDING: u8 = 4;
+    /// A signal is stale or missing.
+    pub const STALE: u8 = 5;
+    /// The valuation is no model state (or an unreachable product state).
+    pub const UNKNOWN_STATE: u8 = 6;
+    /// Outside the winning region.
+    pub const OUTSIDE: u8 = 7;
+    /// The command frame could not be read.
+    pub const UNREADABLE: u8 = 8;
+    /// No acceptable slot, one below the security version floor.
+    pub const ROLLED_BACK: u8 = 9;
+    /// No acceptable slot, one for another product.
+    pub const WRONG_PRODUCT: u8 = 10;
+}
+
+/// Verdict byte of the status frame without a shield.
+pub(super) const NO_SHIELD: u8 = 3;
+/// Verdict byte "out of model" (the boot status of a shield that has
+/// observed nothing yet).
+pub(super) const OUT_OF_MODEL: u8 = 2;
+
+/// The gateway tests: the end-to-end trace, A/B slot selection, every
+/// fault case and the rejection of changed or foreign-signed tables.
+pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>, String> {
+    use fault::*;
+    let (unsigned, binding) = gateway::test_table()?;
+    let table = gateway::sign(&unsigned, &keys.trusted)?;
+    let foreign = gateway::sign(&unsigned, &keys.other)?;
+    let unknown = gateway::sign(&gateway::unknown_state_table()?, &keys.trusted)?;
+    let no_binding = gateway::sign(&shield_core::example_table(), &keys.trusted)?;
+    let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
+    let short = gateway::short_trace(&binding)?;
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let mut cases = vec![
+        GatewayCase {
+            record: None,
+            name: "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)"
+                .into(),
+            slots: [image(1, &table), None],
+            trace: gateway::example_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, STALE, OUTSIDE],
+            log: s(&[
+                "signature verified",
+                "running slot A",
+                "table loaded",
+                "intervened",
+                "stale signal",
+                "outside the winning region",
+                "channel closed",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "A/B: slot B newer (sequence 2) → runs slot B".into(),
+            slots: [image(1, &table), image(2, &table)],
+            trace: short.clone(),
+            boot: (OUT_OF_MODEL, NONE, 2, 2),
+            faults: vec![NONE],
+            log: s(&["running slot B (security version 0, sequence 2)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "A/B: torn update (slot B sequence 2 truncated) → previous shield in slot A keeps running".into(),
+            slots: [image(1, &table), {
+                let full = shield_core::slot::image(2, &table);
+                Some(full[..full.len() / 2].to_vec())
+            }],
+            trace: short.clone(),
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE],
+            log: s(&["slot B rejected", "running slot A (security version 0, sequence 1)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "A/B: newer slot A signed with another key → runs slot B".into(),
+            slots: [image(7, &foreign), image(6, &table)],
+            trace: short.clone(),
+            boot: (OUT_OF_MODEL, NONE, 2, 6),
+            faults: vec![NONE],
+            log: s(&["slot A rejected", "running slot B (security version 0, sequence 6)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: no table → fail-safe commands, forwarding continues".into(),
+            slots: [None, None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, NO_TABLE, 0, 0),
+            faults: vec![NO_TABLE],
+            log: s(&[
+                "slot A: empty",
+                "no valid shield table (NoTable)",
+                "replaced by the fail-safe",
+                "channel closed",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: corrupted table → fail-safe commands, forwarding continues".into(),
+            slots: [
+                {
+                    let mut t = table.clone();
+                    let mid = t.len() / 2;
+                    t[mid] ^= 0x04;
+                    image(1, &t)
+                },
+                None,
+            ],
+            trace: short.clone(),
+            boot: (NO_SHIELD, CORRUPT, 0, 0),
+            faults: vec![CORRUPT],
+            log: s(&[
+                "slot A rejected: Table(BodyCrc)",
+                "no valid shield table (CorruptTable)",
+                "replaced by the fail-safe",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: unsigned table → rejected, fail-safe commands".into(),
+            slots: [image(1, &unsigned), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            faults: vec![BAD_SIGNATURE],
+            log: s(&["slot A rejected: Table(Unsigned)", "no valid shield table (BadSignature)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: table signed with another key → rejected, fail-safe commands".into(),
+            slots: [image(1, &foreign), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            faults: vec![BAD_SIGNATURE],
+            log: s(&[
+                "slot A rejected: Table(BadSignature)",
+                "no valid shield table (BadSignature)",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: signed table without a binding section → fail-safe commands".into(),
+            slots: [image(1, &no_binding), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, BAD_BINDING, 1, 1),
+            faults: vec![BAD_BINDING],
+            log: s(&["table has no usable binding (Missing)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: unreadable command frame (wrong checksum) → not an action".into(),
+            slots: [image(1, &table), None],
+            trace: gateway::unreadable_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, UNREADABLE],
+            log: s(&["unreadable command frame"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: stale signal → the table's fail-safe action".into(),
+            slots: [image(1, &table), None],
+            trace: gateway::stale_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, STALE],
+            log: s(&["stale signal: shield out of model"]),
+            fail_safe_at: vec![2, 4],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: unknown state (valuation not in the model) → the table's fail-safe action"
+                .into(),
+            slots: [image(1, &unknown), None],
+            trace: gateway::unknown_state_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, UNKNOWN_STATE],
+            log: s(&["unknown state (valuation not in the model)"]),
+            fail_safe_at: vec![3, 4],
+        },
+        GatewayCase {
+            record: None,
+            name: "fault: outside the winning region after a violation → the table's fail-safe action"
+                .into(),
+            slots: [image(1, &table), None],
+            trace: gateway::violation_trace(&binding)?,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults: vec![NONE, OUTSIDE],
+            log: s(&["outside the winning region"]),
+            fail_safe_at: vec![3, 5],
+        },
+    ];
+    cases.extend(rollback_cases(keys, &unsigned, &short)?);
+    // Any single byte changed, at positions across the table's header,
+    // body and signature (and the slot header): the target rejects it.
+    let len = table.len();
+    let header = shield_core::HEADER_LEN;
+    let positions = [
+        0,
+        5,
+        9,
+        13,
+        17,
+        29,
+        header,
+        header + (len - header - 64) / 3,
+        header + 2 * (len - header - 64) / 3,
+        len - 65,
+        len - 64,
+        len - 33,
+        len - 1,
+    ];
+    for &p in &positions {
+        let mut t = table.clone();
+        t[p] ^= 0x20;
+        let part = if p < header {
+            "header"
+        } else if p < len - 64 {
+            "body"
+        } else {
+            "signature"
+        };
+        let expect = if p >= len - 64 {
+            BAD_SIGNATURE
+        } else {
+            CORRUPT
+        };
+        cases.push(GatewayCase {
+            record: None,
+            name: format!("rejected: table byte {p} ({part}) changed"),
+            slots: [image(1, &t), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, expect, 0, 0),
+            faults: vec![expect],
+            log: s(&["slot A rejected"]),
+            fail_safe_at: vec![],
+        });
+    }
+    for p in [4usize, 8, 12] {
+        let mut img = shield_core::slot::image(1, &table);
+        img[p] ^= 0x01;
+        cases.push(GatewayCase {
+            record: None,
+            name: format!("rejected: slot header byte {p} changed"),
+            slots: [Some(img), None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, CORRUPT, 0, 0),
+            faults: vec![CORRUPT],
+            log: s(&["slot A rejected: BadHeader"]),
+            fail_safe_at: vec![],
+        });
+    }
+    Ok(cases)
+}
+
+/// The anti-rollback cases of issue 24: a newer table (security version
+/// 2) and a genuine, correctly signed older one (version 1) under a higher
+/// sequence, up to `u32::MAX`; the floor preloaded into the record region
+/// (refusal) or raised by the boot; key rotation by key id; the product id.
+pub(super) fn rollback_cases(
+    keys: &gateway::TestKeys,
+    unsigned: &[u8],
+    short: &[gateway::Step],
+) -> Result<Vec<GatewayCase>, String> {
+    use fault::*;
+    let product = gateway::TEST_PRODUCT_ID;
+    let v1 = gateway::release(unsigned, 1, 0, &keys.trusted)?;
+    let v2 = gateway::release(unsigned, 2, product, &keys.trusted)?;
+    let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let case = |name: &str, slots, record, boot, log: &[&str]| GatewayCase {
+        name: name.into(),
+        slots,
+        record,
+        trace: short.to_vec(),
+        boot,
+        faults: vec![boot.1],
+        log: s(log),
+        fail_safe_at: vec![],
+    };
+    Ok(vec![
+        case(
+            "rollback: slot A version 1 at sequence u32::MAX, slot B version 2 at sequence 1 → runs slot B, floor raised to 2",
+            [image(u32::MAX, &v1), image(1, &v2)],
+            None,
+            (OUT_OF_MODEL, NONE, 2, 1),
+            &[
+                "slot A: security version 1, sequence 4294967295",
+                "running slot B (security version 2, sequence 1)",
+                "security version floor raised from 0 to 2",
+            ],
+        ),
+        case(
+            "rollback: slot A version 2 at sequence 1, slot B version 1 at sequence u32::MAX → runs slot A",
+            [image(1, &v2), image(u32::MAX, &v1)],
+            None,
+            (OUT_OF_MODEL, NONE, 1, 1),
+            &["running slot A (security version 2, sequence 1)"],
+        ),
+        case(
+            "rollback: floor 1 in the record, version 2 (sequence 3) and version 1 (sequence 4) → runs version 2, floor raised from 1 to 2",
+            [image(3, &v2), image(4, &v1)],
+            Some(1),
+            (OUT_OF_MODEL, NONE, 1, 3),
+            &[
+                "running slot A (security version 2, sequence 3)",
+                "security version floor raised from 1 to 2",
+            ],
+        ),
+        case(
+            "rollback: floor 2 in the record, only version 1 (sequence 9) → refused, fail-safe commands",
+            [image(9, &v1), None],
+            Some(2),
+            (NO_SHIELD, ROLLED_BACK, 0, 0),
+            &[
+                "security version floor 2",
+                "slot A rejected: Table(RolledBack)",
+                "no valid shield table (RolledBack)",
+                "replaced by the fail-safe",
+            ],
+        ),
+        case(
+            "rollback: floor 2 in the record, version 1 at sequence u32::MAX, version 2 at sequence 1 → version 1 refused, runs version 2",
+            [image(u32::MAX, &v1), image(1, &v2)],
+            Some(2),
+            (OUT_OF_MODEL, NONE, 2, 1),
+            &[
+                "slot A rejected: Table(RolledBack)",
+                "running slot B (security version 2, sequence 1)",
+            ],
+        ),
+        case(
+            "key rotation: version 2 signed with the second built-in key (chosen by key id) → runs",
+            [image(1, &gateway::release(unsigned, 2, product, &keys.rotated)?), None],
+            None,
+            (OUT_OF_MODEL, NONE, 1, 1),
+            &["slot A: security version 2", "signature verified", "running slot A"],
+        ),
+        case(
+            "key rotation: a key id the gateway does not have → rejected",
+            [image(1, &gateway::release(unsigned, 2, 0, &keys.other)?), None],
+            None,
+            (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            &["slot A rejected: Table(UnknownKey)", "no valid shield table (BadSignature)"],
+        ),
+        case(
+            "product: a table for product 4243 on the gateway of product 4242 → rejected",
+            [image(1, &gateway::release(unsigned, 2, product + 1, &keys.trusted)?), None],
+            None,
+            (NO_SHIELD, WRONG_PRODUCT, 0, 0),
+            &[
+                "slot A rejected: Table(WrongProduct)",
+                "no valid shield table (WrongProduct)",
+            ],
+        ),
+    ])
+}
+
+/// The gateway tests ([`gateway_cases`]), then the gateway's footprint.
+pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) -> Vec<Outcome> {
+    let mut out = Vec::new();
+    let (reference, _) = match gateway::test_table() {
+        Ok(t) => t,
+        Err(e) => {
+            out.push(Outcome {
+                name: "gateway: test table".into(),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
+    let cases = match gateway_cases(keys) {
+        Ok(c) => c,
+        Err(e) => {
+            out.push(Outcome {
+                name: "gateway: test cases".into(),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
+    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
+    let mut peak_ram = 0u64;
+    for (i, case) in cases.iter().enumerate() {
+        let stem = format!("gateway{i}");
+        let result = run_gateway_case(board, dir, &elf, &stem, case, &reference, keys);
+        if let Ok((_, ram)) = &result {
+            peak_ram = peak_ram.max(*ram);
+        }
+        out.push(Outcome {
+            name: format!("gateway: {}", case.name),
+            result: result.map(|(detail, _)| detail),
+        });
+    }
+    if let Some(first) = cases.first() {
+        out.push(Outcome {
+            name: format!("gateway step-count: {}", first.name),
+            result: run_gateway_step_count(board, dir, &elf, first, keys),
+        });
+    }
+    out.push(Outcome {
+        name: "gateway footprint".into(),
+        result: gateway_footprint(&elf, peak_ram),
+    });
+    out
+}
+
+/// The constant-time check of `step-count`, repeated on the gateway image
+/// itself: runs `case` again under the instruction trace and checks that
+/// every call of `Shield::observe` and of `Shield::filter` the gateway
+/// makes executes the same number of instructions, at most
+/// [`STEP_TARGET_M4`] together on Cortex-M4. The symbols are those of the
+/// gateway's own ELF (after its LTO), so the check covers the code that
+/// ships, not a test build of it.
+pub(super) fn run_gateway_step_count(
+    board: Board,
+    dir: &Path,
+    elf_path: &Path,
+    case: &GatewayCase,
+    keys: &gateway::TestKeys,
+) -> Result<String, String> {
+    let elf_bytes = elf::read(elf_path)?;
+    let observe = elf::function(&elf_bytes, "6Shield7observe")?;
+    let filter = elf::function(&elf_bytes, "6Shield6filter")?;
+    let stem = "gateway-step-count";
+    let paths = case_files(dir, stem, case)?;
+    let (chosen, ..) = host_boot(case, keys);
+    let table = chosen.ok_or("the case boots no table on the host")?;
+    // One `filter` per command frame (the host gateway's decisions), one
+    // `observe` per command frame once every signal has been seen.
+    let commands = gateway::host_commands(&table, &case.trace)?.len();
+    let log = dir.join(format!("{stem}.trace.log"));
+    let _ = std::fs::remove_file(&log);
+    // Only the two functions are logged (`-dfilter`): the boot's signature
+    // check and the UART polling would fill gigabytes. Calls are then told
+    // apart by their entry address (trace::count_calls), which a straight
+    // line function executes once per call.
+    let ranges = format!(
+        "{:#x}+{:#x},{:#x}+{:#x}",
+        observe.start,
+        observe.len(),
+        filter.start,
+        filter.len()
+    );
+    let args: Vec<std::ffi::OsString> = vec![
+        "-singlestep".into(),
+        "-d".into(),
+        "exec,nochain".into(),
+        "-dfilter".into(),
+        ranges.into(),
+        "-D".into(),
+        log.clone().into(),
+    ];
+    let run = gateway::run(
+        board,
+        elf_path,
+        [
+            paths[0].as_deref(),
+            paths[1].as_deref(),
+            paths[2].as_deref(),
+        ],
+        &case.trace,
+        dir,
+        stem,
+        &args,
+    )?;
+    if run.status != 0 {
+        return Err(format!(
+            "the traced gateway exited with {}; log:\n{}",
+            run.status,
+            run.log.join("\n")
+        ));
+    }
+    let trace_text =
+        std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let _ = std::fs::remove_file(&log);
+    let calls = trace::count_calls(&trace_text, &[observe, filter]);
+    let (obs, fil) = (&calls.counts[0], &calls.counts[1]);
+    if fil.len() != commands || obs.is_empty() || obs.len() > fil.len() {
+        return Err(format!(
+            "the trace shows {} observe and {} filter calls; the trace has {commands} \
+             command frames (one filter each, at most one observe each)",
+            obs.len(),
+            fil.len()
+        ));
+    }
+    let (d_obs, d_fil) = (trace::distinct(obs), trace::distinct(fil));
+    let summary = format!(
+        "observe {d_obs:?} + filter {d_fil:?} instructions over {} + {} calls (code {} + {} bytes)",
+        obs.len(),
+        fil.len(),
+        observe.len(),
+        filter.len()
+    );
+    if d_obs.len() != 1 || d_fil.len() != 1 {
+        return Err(format!("not constant time in the gateway: {summary}"));
+    }
+    let total = d_obs[0] + d_fil[0];
+    println!(
+        "  gateway step path on {}: observe = {} + filter = {} = {total} instructions, \
+         same for all {} observe and {} filter calls",
+        board.cpu,
+        d_obs[0],
+        d_fil[0],
+        obs.len(),
+        fil.len()
+    );
+    if board.cpu == "cortex-m4" && total > STEP_TARGET_M4 {
+        return Err(format!(
+            "{summary}: {total} instructions exceed the target of {STEP_TARGET_M4}"
+        ));
+    }
+    Ok(format!("{total} instructions per step; {summary}"))
+}
+
+/// Writes the case's slot images and security record into `dir`: the
+/// files for slot A, slot B and the record region (None: erased).
+pub(super) fn case_files(
+    dir: &Path,
+    stem: &str,
+    case: &GatewayCase,
+) -> Result<[Option<PathBuf>; 3], String> {
+    let mut paths = [None, None, None];
+    for (k, slot) in case.slots.iter().enumerate() {
+        if let Some(img) = slot {
+            let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
+            write(&p, img)?;
+            paths[k] = Some(p);
+        }
+    }
+    if let Some(floor) = case.record {
+        let p = dir.join(format!("{stem}.record.bin"));
+        write(&p, &gateway::record_image(floor))?;
+        paths[2] = Some(p);
+    }
+    Ok(paths)
+}
+
+/// [`gateway::host_boot`] for a case, with the gateway's keys, floor and
+/// product id.
+pub(super) fn host_boot(
+    case: &GatewayCase,
+    keys: &gateway::TestKeys,
+) -> (Option<Vec<u8>>, u8, u32, u8) {
+    gateway::host_boot(
+        &case.slots,
+        &keys.gateway_keys(),
+        case.record.unwrap_or(0),
+        gateway::TEST_PRODUCT_ID,
+    )
+}
+
+/// Runs one gateway case; on success the detail line and the RAM peak
+/// (static RAM plus the larger stack high-water of boot and service).
+pub(super) fn run_gateway_case(
+    board: Board,
+    dir: &Path,
+    elf: &Path,
+    stem: &str,
+    case: &GatewayCase,
+    reference: &[u8],
+    keys: &gateway::TestKeys,
+) -> Result<(String, u64), String> {
+    let paths = case_files(dir, stem, case)?;
+    let (mut chosen, active, sequence, mut boot_fault) = host_boot(case, keys);
+    // A chosen table without a usable binding: the firmware runs the
+    // built-in fail-safe.
+    let unusable = chosen.as_deref().is_some_and(|t| {
+        Table::from_bytes(t).map_or(true, |table| {
+            shield_core::binding::Gateway::new(&table).is_err()
+        })
+    });
+    if unusable {
+        chosen = None;
+        boot_fault = fault::BAD_BINDING;
+    }
+    // The case's own expectation must agree with the host's mirror of the
+    // boot (so neither can drift silently).
+    if (case.boot.1, case.boot.2, case.boot.3) != (boot_fault, active, sequence as u16) {
+        return Err(format!(
+            "the host boots (fault {boot_fault}, slot {active}, sequence {sequence}), \
+             the case expects {:?}",
+            case.boot
+        ));
+    }
+    let expected = gateway::expected_lines(chosen.as_deref(), reference, &case.trace)?;
+    if let Some(t) = &chosen {
+        let decisions = gateway::host_commands(t, &case.trace)?;
+        let fail_safe = Table::from_bytes(t).map_err(|e| e.to_string())?.fail_safe();
+        for &at in &case.fail_safe_at {
+            match decisions.iter().find(|d| d.0 == at) {
+                Some(&(_, action, safe)) if action == fail_safe && !safe => {}
+                other => {
+                    return Err(format!(
+                        "trace frame {at} must get the fail-safe action {fail_safe} \
+                         with a verdict other than safe; the host decided {other:?}"
+                    ))
+                }
+            }
+        }
+    }
+    let run = gateway::run(
+        board,
+        elf,
+        [
+            paths[0].as_deref(),
+            paths[1].as_deref(),
+            paths[2].as_deref(),
+        ],
+        &case.trace,
+        dir,
+        stem,
+        &[],
+    )?;
+    let log_text = run.log.join("\n");
+    if run.status != 0 {
+        return Err(format!(
+            "gateway exited with {}; log:\n{log_text}",
+            run.status
+        ));
+    }
+    let (status, bus): (Vec<&String>, Vec<&String>) = run
+        .lines
+        .iter()
+        .partition(|l| gateway::parse_status(l).is_some());
+    let status: Vec<gateway::Status> = status
+        .iter()
+        .filter_map(|l| gateway::parse_status(l))
+        .collect();
+    if bus.len() != expected.len() || bus.iter().zip(&expected).any(|(a, b)| *a != b) {
+        let first = bus
+            .iter()
+            .zip(&expected)
+            .position(|(a, b)| *a != b)
+            .unwrap_or(bus.len().min(expected.len()));
+        return Err(format!(
+            "emitted frames differ from the host gateway at frame {first} \
+             (target {} frames, host {}): target {:?}, host {:?}; log:\n{log_text}",
+            bus.len(),
+            expected.len(),
+            bus.get(first),
+            expected.get(first)
+        ));
+    }
+    // The first frame on the bus is the boot status.
+    let first = run
+        .lines
+        .first()
+        .and_then(|l| gateway::parse_status(l))
+        .ok_or_else(|| {
+            format!(
+                "the first frame is not a status frame: {:?}",
+                run.lines.first()
+            )
+        })?;
+    let (verdict, fault, active, sequence) = case.boot;
+    if (first.verdict, first.fault, first.active, first.sequence)
+        != (verdict, fault, active, sequence)
+        || !first.signed
+    {
+        return Err(format!(
+            "boot status {first:?}, expected verdict {verdict}, fault {fault}, slot {active}, \
+             sequence {sequence}, signatures checked"
+        ));
+    }
+    for f in &case.faults {
+        if !status.iter().any(|s| s.fault == *f) {
+            return Err(format!(
+                "no status frame reports fault {f}; status frames: {status:?}"
+            ));
+        }
+    }
+    let last = status.last().copied().unwrap_or(first);
+    for w in &case.log {
+        if !run.log.iter().any(|l| l.contains(w.as_str())) {
+            return Err(format!("defmt log lacks `{w}`:\n{log_text}"));
+        }
+    }
+    if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
+        println!("  defmt log of `{}`:", case.name);
+        for l in &run.log {
+            println!("    {l}");
+        }
+    }
+    let stack_of = |what: &str| {
+        run.log
+            .iter()
+            .find_map(|l| l.split(what).nth(1))
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse::<u64>().ok())
+            .ok_or_else(|| format!("no `{what}` in the log:\n{log_text}"))
+    };
+    let boot = stack_of("stack high-water at boot ")?;
+    let service = stack_of("stack high-water in service ")?;
+    let fp = elf::footprint(&elf::read(elf)?)?;
+    let ram = fp.static_ram + service;
+    let peak = fp.static_ram + boot.max(service);
+    if peak > GATEWAY_RAM_MAX {
+        return Err(format!(
+            "RAM {peak} B (static {} + stack at boot {boot}, in service {service}) \
+             exceeds the budget of {GATEWAY_RAM_MAX} B",
+            fp.static_ram
+        ));
+    }
+    Ok((
+        format!(
+            "{} frames bit-identical to the host gateway, {} status frames (last: verdict {}, \
+             fault {}, {} interventions); {} defmt messages; RAM in service {ram} B, at boot {peak} B",
+            expected.len(),
+            status.len(),
+            last.verdict,
+            last.fault,
+            last.interventions,
+            run.log.len(),
+        ),
+        peak,
+    ))
+}
