@@ -311,3 +311,24 @@ fn explain_blocked_move_into_lava() {
     ]);
     assert!(text(&o).contains("allowed"), "{}", text(&o));
 }
+
+/// A formula with a syntax error is reported as one (`ltl::…`), even when
+/// its broken text also names propositions the model lacks: the library
+/// pipeline parses the formula before it resolves propositions.
+#[test]
+fn a_broken_formula_is_a_syntax_error_not_an_unknown_proposition() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shieldc"))
+        .args(["solve", "--model"])
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../examples/seed/four_state.json"
+        ))
+        .args(["--formula", "G (bad &&& x"])
+        .output()
+        .expect("shieldc runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // Exit code 2: the input was refused.
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("ltl::unexpected"), "{stderr}");
+    assert!(!stderr.contains("unknown_proposition"), "{stderr}");
+}

@@ -157,3 +157,19 @@ def test_observe_valuation_by_sequence_and_dict_decides_like_model_states():
         shield.Shield(table).observe_valuation({"px": 1, "py": 1, "gx": 5})
     with pytest.raises(ValueError, match="does not have: z"):
         shield.Shield(table).observe_valuation({"px": 1, "py": 1, "gx": 5, "gy": 5, "z": 0})
+
+
+def test_quoted_expression_propositions_as_in_shieldc():
+    # The library pipeline resolves a quoted PRISM expression as a label,
+    # as `shieldc compile` does; an expression over an unknown variable is
+    # a compile error.
+    model = (
+        "mdp\nmodule m x : [0..1] init 0;\n"
+        "[go] x=0 -> (x'=1);\n[stay] true -> true;\nendmodule\n"
+    )
+    t = shield.compile(model, 'G !"x=1"', format="prism", fail_safe="stay")
+    assert t.num_states >= 1
+    assert t.action_names == ["go", "stay"]
+    with pytest.raises(shield.CompileError) as info:
+        shield.compile(model, 'G !"y=1"', format="prism")
+    assert "y" in str(info.value)

@@ -157,6 +157,9 @@ pub fn load_inputs(
     let model_time = t.elapsed();
     let t = Instant::now();
     observer.phase(Phase::Formula);
+    // A formula that does not parse is reported as such, not as an
+    // unknown proposition of its broken text.
+    ltl::parser::parse_with_depth(formula, ltl_options.max_depth)?;
     propositions::resolve(formula, &mut mdp, program.as_ref())?;
     let (dfa, _) = ltl::compile_with(formula, ltl_options)?;
     let dfa_time = t.elapsed();
