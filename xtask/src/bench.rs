@@ -229,7 +229,10 @@ fn area_of(id: &str) -> &'static str {
 /// when no criterion results are at hand, so that regenerating the page
 /// without running the benchmarks loses nothing.
 fn previous_medians(page: &str) -> Vec<(String, String)> {
+    // Only the first table of the page holds criterion medians.
     page.lines()
+        .skip_while(|l| !l.starts_with("| `"))
+        .take_while(|l| l.starts_with("| `"))
         .filter_map(|l| {
             let l = l.strip_prefix("| `")?;
             let (id, rest) = l.split_once("` | ")?;
