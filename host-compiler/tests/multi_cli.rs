@@ -1,21 +1,18 @@
 //! `shieldc multi compile` / `check` end to end on the coordination example.
 
+mod cli_support;
+
 use std::path::PathBuf;
-use std::process::Command;
 
 const MODEL: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../examples/coordination/coordination.json"
 );
 
+/// Exit code and output text of `shieldc args`.
 fn shieldc(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shieldc"))
-        .args(args)
-        .output()
-        .expect("run shieldc");
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.code().unwrap_or(-1), text)
+    let out = cli_support::shieldc(args);
+    (out.status.code().unwrap_or(-1), cli_support::text(&out))
 }
 
 fn tmp(name: &str) -> PathBuf {

@@ -10,8 +10,9 @@
 //!   (`tests/data/multi_tables.sha256`, recorded with the reader this one
 //!   replaced).
 
+mod cli_support;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use host_compiler::model::prism;
 use host_compiler::multi::{csg, Game};
@@ -277,14 +278,10 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// Exit code and output text of `shieldc args`.
 fn shieldc(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shieldc"))
-        .args(args)
-        .output()
-        .expect("run shieldc");
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.code().unwrap_or(-1), text)
+    let out = cli_support::shieldc(args);
+    (out.status.code().unwrap_or(-1), cli_support::text(&out))
 }
 
 fn tmp(name: &str) -> PathBuf {

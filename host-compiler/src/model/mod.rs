@@ -158,6 +158,12 @@ impl Format {
 /// Loads a model, choosing the reader from the file extension (`.prism`,
 /// `.nm`, `.pm`: PRISM; `.drn`: DRN; `.json`: JSON).
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Mdp, ModelError> {
+    let (format, text) = read(path)?;
+    load_str(format, &path.display().to_string(), &text, options)
+}
+
+/// Reads a model file: its format from the extension, and its text.
+pub fn read(path: &Path) -> Result<(Format, String), ModelError> {
     let format = Format::of_path(path).ok_or_else(|| ModelError::UnknownFormat {
         path: path.display().to_string(),
     })?;
@@ -165,7 +171,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Mdp, ModelError> {
         path: path.display().to_string(),
         source,
     })?;
-    load_str(format, &path.display().to_string(), &text, options)
+    Ok((format, text))
 }
 
 /// Loads a model from text in the given format; `name` names the source in

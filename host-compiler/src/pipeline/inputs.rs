@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use crate::ltl::{self, Dfa};
 use crate::model::error::approx_count;
-use crate::model::{self, prism, Format, LoadOptions, Mdp, ModelError};
+use crate::model::{self, prism, Format, LoadOptions, Mdp};
 use crate::propositions;
 
 use super::{Observer, Phase, PipelineError};
@@ -67,13 +67,7 @@ pub fn load_model(
     observer.phase(Phase::Model);
     let (format, name, text) = match input {
         ModelInput::File(path) => {
-            let format = Format::of_path(path).ok_or_else(|| ModelError::UnknownFormat {
-                path: path.display().to_string(),
-            })?;
-            let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-                path: path.display().to_string(),
-                source,
-            })?;
+            let (format, text) = model::read(path)?;
             (format, path.display().to_string(), text)
         }
         ModelInput::Text { format, name, text } => (format, name.to_string(), text.to_string()),
