@@ -9,14 +9,10 @@ use miette::{miette, IntoDiagnostic, WrapErr};
 use shield_core::Table;
 
 use host_compiler::emit;
-use host_compiler::ltl::{self, Dfa};
 use host_compiler::multi::certificate::{check_centralised, check_decentralised};
+use host_compiler::multi::pipeline::{self, GameTableRequest, LoadedProblem, Spec};
 use host_compiler::multi::platoon::{self, Leader, PlatoonConfig};
-use host_compiler::multi::spec::invariant_dfa;
-use host_compiler::multi::tables::{
-    agent_bodies, centralised_body, index_by_classes, Indexing, TableOptions,
-};
-use host_compiler::multi::{self, Coalition, Game};
+use host_compiler::multi::tables::{Indexing, TableOptions};
 use host_compiler::pipeline::QuotientMode;
 
 use super::model_options::StateLimit;
@@ -133,41 +129,23 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     }
 }
 
-struct Loaded {
-    game: Game,
-    coalition: Coalition,
-    dfa: Dfa,
-    fingerprint: u64,
-}
-
-fn load(p: &Problem) -> miette::Result<Loaded> {
+fn load(p: &Problem) -> miette::Result<LoadedProblem> {
     crate::limits::set_phase(crate::limits::Phase::Model);
-    let game = multi::load_with(&p.model, p.limit.max_states.0)?;
-    let coalition = if p.coalition.is_empty() {
-        Coalition::new(&game, (0..game.num_agents()).collect())?
-    } else {
-        Coalition::by_names(&game, &p.coalition)?
-    };
-    let (dfa, spec) = match &p.formula {
-        Some(f) => (ltl::compile(f)?, f.clone()),
-        None if !p.avoid.is_empty() => (
-            invariant_dfa(&p.avoid)?,
-            format!("avoid {}", p.avoid.join(",")),
-        ),
+    let spec = match &p.formula {
+        Some(f) => Spec::Formula(f),
+        None if !p.avoid.is_empty() => Spec::Avoid(&p.avoid),
         None => {
             return Err(miette!(
                 "give the specification with --avoid LABELS or --formula F"
             ))
         }
     };
-    let bytes = std::fs::read(&p.model).into_diagnostic()?;
-    let options = format!("multi coalition={:?}", coalition.agents);
-    Ok(Loaded {
-        fingerprint: emit::fingerprint(&bytes, &spec, &options),
-        game,
-        coalition,
-        dfa,
-    })
+    Ok(pipeline::load_problem(&pipeline::Problem {
+        model: &p.model,
+        max_states: p.limit.max_states.0,
+        coalition: &p.coalition,
+        spec,
+    })?)
 }
 
 fn write(path: &Path, bytes: &[u8]) -> miette::Result<()> {
@@ -178,54 +156,39 @@ fn write(path: &Path, bytes: &[u8]) -> miette::Result<()> {
 
 fn compile(a: CompileArgs) -> miette::Result<ExitCode> {
     let l = load(&a.problem)?;
-    let syn = multi::synthesize(&l.game, &l.dfa, l.coalition.clone())?;
-    let mut options = TableOptions::default();
+    let mut tables = TableOptions::default();
     for pair in &a.fail_safe {
         let (agent, action) = pair
             .split_once('=')
             .ok_or_else(|| miette!("--fail-safe expects agent=action, got `{pair}`"))?;
-        options
+        tables
             .fail_safe
             .insert(agent.to_string(), action.to_string());
     }
-    std::fs::create_dir_all(&a.output).into_diagnostic()?;
-    let mut bodies = agent_bodies(
-        &l.game,
-        &l.dfa,
-        &syn.product,
-        &l.coalition,
-        &syn.decentralised,
-        &options,
+    crate::limits::set_phase(crate::limits::Phase::Synthesis);
+    let out = pipeline::compile_tables(
+        &l,
+        &GameTableRequest {
+            tables,
+            quotient: a.quotient,
+            centralised: a.centralised,
+        },
     )?;
-    let indexing = index_by_classes(&l.game, &mut bodies, a.quotient)?;
-    print_indexing(&indexing, l.game.num_states, "game states");
-    for (k, body) in bodies.iter().enumerate() {
-        let name = &l.game.agents[l.coalition.agents[k]].name;
-        let bytes = emit::write_table(body, l.fingerprint)?;
+    crate::limits::set_phase(crate::limits::Phase::Output);
+    std::fs::create_dir_all(&a.output).into_diagnostic()?;
+    print_indexing(&out.agent_indexing, l.game.num_states, "game states");
+    for (name, bytes) in &out.agents {
         let path = a.output.join(format!("{name}.shield"));
-        write(&path, &bytes)?;
+        write(&path, bytes)?;
         println!("wrote {} ({} bytes)", path.display(), bytes.len());
     }
-    if a.centralised {
-        let mut body = centralised_body(
-            &l.game,
-            &l.dfa,
-            &syn.product,
-            &l.coalition,
-            &syn.region,
-            &options,
-        )?;
-        let indexing = index_by_classes(&l.game, std::slice::from_mut(&mut body), a.quotient)?;
-        print_indexing(
-            &indexing,
-            l.game.num_states,
-            "game states (coalition table)",
-        );
-        let bytes = emit::write_table(&body, l.fingerprint)?;
+    if let Some((bytes, indexing)) = &out.centralised {
+        print_indexing(indexing, l.game.num_states, "game states (coalition table)");
         let path = a.output.join("coalition.shield");
-        write(&path, &bytes)?;
+        write(&path, bytes)?;
         println!("wrote {} ({} bytes)", path.display(), bytes.len());
     }
+    let syn = &out.synthesis;
     let d = &syn.decentralised;
     println!(
         "product states: {}, winning: {}, winning coalition tuples: {}, rectangle tuples: {}",

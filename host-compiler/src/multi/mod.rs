@@ -23,6 +23,7 @@ pub mod coalition;
 pub mod csg;
 pub mod game;
 pub mod json;
+pub mod pipeline;
 pub mod platoon;
 pub mod product;
 pub mod rectangle;

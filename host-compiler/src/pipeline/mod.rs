@@ -132,6 +132,10 @@ pub enum PipelineError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     Signing(#[from] crate::signing::SigningError),
+    /// A multi-agent game, coalition or table was refused.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Multi(#[from] crate::multi::MultiError),
     /// Options that exclude each other or a value out of range.
     #[error("{0}")]
     #[diagnostic(code(shieldc::options))]
