@@ -36,9 +36,9 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
-use crate::model::distribution;
+use crate::model::builder::{BadSum, MdpBuilder};
 use crate::model::error::{source, ModelError, Source};
-use crate::model::interval::{self, Patches};
+use crate::model::interval;
 use crate::model::mdp::{Label, Mdp};
 use crate::model::LoadOptions;
 
@@ -132,6 +132,8 @@ struct OpenChoice {
     start: usize,
     len: usize,
     state: u32,
+    /// The choice's action.
+    action: u32,
     /// `(target, lo, hi)` once the choice has an interval (its point
     /// transitions moved here as `[p, p]`); `None` for an exact choice.
     intervals: Option<Vec<(u32, f64, f64)>>,
@@ -250,14 +252,8 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     }
     let n = n as u32;
     let words = (n as usize).div_ceil(64);
-    let mut mdp = Mdp {
-        num_states: n,
-        state_choices: Vec::with_capacity(n as usize + 1),
-        choice_trans: vec![0],
-        ..Mdp::default()
-    };
-    mdp.state_choices.push(0);
-    let mut action_index: HashMap<String, u32> = HashMap::new();
+    let mut b = MdpBuilder::new(Vec::new(), options.fix_deadlocks);
+    b.reserve_states(n as usize + 1);
     let mut label_index: HashMap<String, usize> = HashMap::new();
     let mut labels: Vec<Label> = Vec::new();
     let mut add_label = |name: &str, s: u32, labels: &mut Vec<Label>| {
@@ -275,109 +271,44 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     // The first state line that gives the reserved label "deadlock".
     let mut deadlock_line: Option<(usize, usize)> = None;
     let mut choice: Option<OpenChoice> = None;
-    let mut deadlocks = Vec::new();
-    let mut patches: Patches = Vec::new();
     fn close_choice(
         r: &Reader,
-        mdp: &mut Mdp,
+        b: &mut MdpBuilder,
         c: &mut Option<OpenChoice>,
-        patches: &mut Patches,
     ) -> Result<(), ModelError> {
-        if let Some(OpenChoice {
-            start,
-            len,
-            state,
-            intervals: Some(t),
-        }) = c.take_if(|ch| ch.intervals.is_some())
-        {
+        let Some(ch) = c.take() else {
+            return Ok(());
+        };
+        if let Some(t) = ch.intervals {
             let checked =
                 interval::check_choice(t).map_err(|message| ModelError::BadProbability {
                     message,
-                    state: state.to_string(),
-                    src: r.src.clone(),
-                    span: (start, len).into(),
-                })?;
-            interval::push_choice(mdp, checked, patches);
-            if mdp.succ.len() > u32::MAX as usize {
-                return Err(ModelError::TooLarge {
-                    what: "transitions",
-                });
-            }
-            mdp.choice_trans.push(mdp.succ.len() as u32);
-            return Ok(());
-        }
-        if let Some(ch) = c.take() {
-            let range = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize..mdp.succ.len();
-            let sum: f64 = mdp.prob.range(range.clone()).sum();
-            // Successors strictly increasing and a sum of exactly 1 (as
-            // Storm writes them): merging and rescaling would change
-            // nothing, so they are kept as read.
-            if sum == 1.0 && mdp.succ[range.clone()].windows(2).all(|w| w[0] < w[1]) {
-                if mdp.succ.len() > u32::MAX as usize {
-                    return Err(ModelError::TooLarge {
-                        what: "transitions",
-                    });
-                }
-                mdp.choice_trans.push(mdp.succ.len() as u32);
-                return Ok(());
-            }
-            if range.is_empty() || !distribution::sums_to_one(sum) {
-                return Err(ModelError::BadProbability {
-                    message: format!("the probabilities of this choice sum to {sum}, not 1"),
                     state: ch.state.to_string(),
                     src: r.src.clone(),
                     span: (ch.start, ch.len).into(),
-                });
-            }
-            // Merge duplicate successors and rescale, as every reader does.
-            let mut t: Vec<(u32, f64)> =
-                range.clone().map(|k| (mdp.succ[k], mdp.prob[k])).collect();
-            distribution::merge_and_renormalise(&mut t);
-            mdp.succ.truncate(range.start);
-            mdp.prob.truncate(range.start);
-            for (s, p) in t {
-                mdp.succ.push(s);
-                mdp.prob.push(p);
-            }
-            if mdp.succ.len() > u32::MAX as usize {
-                return Err(ModelError::TooLarge {
-                    what: "transitions",
-                });
-            }
-            mdp.choice_trans.push(mdp.succ.len() as u32);
+                })?;
+            return b.interval_choice(ch.action, checked);
         }
-        Ok(())
+        b.close_distribution(ch.action)?
+            .map_err(|BadSum { sum }| ModelError::BadProbability {
+                message: format!("the probabilities of this choice sum to {sum}, not 1"),
+                state: ch.state.to_string(),
+                src: r.src.clone(),
+                span: (ch.start, ch.len).into(),
+            })
     }
-    #[allow(clippy::too_many_arguments)]
     fn close_state(
         r: &Reader,
-        mdp: &mut Mdp,
+        b: &mut MdpBuilder,
         s: Option<u32>,
         span: (usize, usize),
-        fix_deadlocks: bool,
-        deadlocks: &mut Vec<u32>,
-        action_index: &mut HashMap<String, u32>,
     ) -> Result<(), ModelError> {
         if let Some(s) = s {
-            if mdp.choice_action.len() == *mdp.state_choices.last().unwrap_or(&0) as usize {
-                if !fix_deadlocks {
-                    return Err(ModelError::Deadlock {
-                        state: s.to_string(),
-                        src: r.src.clone(),
-                        span: span.into(),
-                    });
-                }
-                deadlocks.push(s);
-                let a = *action_index.entry(String::new()).or_insert_with(|| {
-                    mdp.action_names.push(String::new());
-                    mdp.action_names.len() as u32 - 1
-                });
-                mdp.choice_action.push(a);
-                mdp.succ.push(s);
-                mdp.prob.push(1.0);
-                mdp.choice_trans.push(mdp.succ.len() as u32);
-            }
-            mdp.state_choices.push(mdp.choice_action.len() as u32);
+            b.end_state()?.map_err(|_| ModelError::Deadlock {
+                state: s.to_string(),
+                src: r.src.clone(),
+                span: span.into(),
+            })?;
         }
         Ok(())
     }
@@ -399,23 +330,14 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 if let Some(list) = &mut ch.intervals {
                     list.push((target, p, p));
                 } else if p > 0.0 {
-                    mdp.succ.push(target);
-                    mdp.prob.push(p);
+                    b.transition(target, p);
                 }
                 continue;
             }
         }
         if let Some(rest) = t.strip_prefix("state ") {
-            close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
-            close_state(
-                &r,
-                &mut mdp,
-                state,
-                state_span,
-                options.fix_deadlocks,
-                &mut deadlocks,
-                &mut action_index,
-            )?;
+            close_choice(&r, &mut b, &mut choice)?;
+            close_state(&r, &mut b, state, state_span)?;
             let mut parts = rest.split_whitespace();
             let id_text = parts.next().unwrap_or("");
             let expected = state.map_or(0, |s| s + 1);
@@ -438,6 +360,9 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     t.len(),
                 ));
             }
+            // States are in order, so the file's index is the builder's.
+            let begun = b.begin_state();
+            debug_assert_eq!(begun, id);
             state = Some(id);
             state_span = (to, t.len());
             // Labels: the words after the index, skipping [rewards], {valuations} and !rates.
@@ -478,7 +403,7 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 rest = after.trim_start();
             }
         } else if let Some(rest) = t.strip_prefix("action ") {
-            close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
+            close_choice(&r, &mut b, &mut choice)?;
             let Some(s) = state else {
                 return Err(r.syntax("action before the first state", to, t.len()));
             };
@@ -488,26 +413,23 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             } else {
                 name.trim_matches('"')
             };
-            let a = match action_index.get(name) {
-                Some(&a) => a,
+            let a = match b.action(name) {
+                Some(a) => a,
                 None => {
                     if let Some(why) = crate::names::refusal("action name", name) {
                         return Err(r.syntax(why, to, t.len()));
                     }
-                    mdp.action_names.push(name.to_string());
-                    let a = mdp.action_names.len() as u32 - 1;
-                    action_index.insert(name.to_string(), a);
-                    a
+                    b.add_action(name)
                 }
             };
-            if mdp.choice_action.len() >= u32::MAX as usize - 1 {
+            if b.num_choices() >= u32::MAX as usize - 1 {
                 return Err(ModelError::TooLarge { what: "choices" });
             }
-            mdp.choice_action.push(a);
             choice = Some(OpenChoice {
                 start: to,
                 len: t.len(),
                 state: s,
+                action: a,
                 intervals: None,
             });
         } else if let Some((target, value)) = t.split_once(':') {
@@ -547,12 +469,13 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     None => {
                         // The choice's point transitions so far become
                         // point intervals.
-                        let first = mdp.choice_trans[mdp.choice_trans.len() - 1] as usize;
-                        let moved = (first..mdp.succ.len())
-                            .map(|k| (mdp.succ[k], mdp.prob[k], mdp.prob[k]))
+                        let moved = b
+                            .pending_succ()
+                            .iter()
+                            .zip(b.pending_probs())
+                            .map(|(&s, p)| (s, p, p))
                             .collect();
-                        mdp.succ.truncate(first);
-                        mdp.prob.truncate(first);
+                        b.drop_pending();
                         ch.intervals.insert(moved)
                     }
                 };
@@ -572,23 +495,14 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             if let Some(list) = &mut ch.intervals {
                 list.push((target, p, p));
             } else if p > 0.0 {
-                mdp.succ.push(target);
-                mdp.prob.push(p);
+                b.transition(target, p);
             }
         } else {
             return Err(r.syntax(format!("unexpected line `{t}`"), to, t.len()));
         }
     }
-    close_choice(&r, &mut mdp, &mut choice, &mut patches)?;
-    close_state(
-        &r,
-        &mut mdp,
-        state,
-        state_span,
-        options.fix_deadlocks,
-        &mut deadlocks,
-        &mut action_index,
-    )?;
+    close_choice(&r, &mut b, &mut choice)?;
+    close_state(&r, &mut b, state, state_span)?;
     let read = state.map_or(0, |s| s + 1);
     if read != n {
         return Err(r.syntax(
@@ -598,17 +512,18 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         ));
     }
     if let Some(c) = nr_choices {
-        if c != mdp.choice_action.len() as u64 && deadlocks.is_empty() {
+        if c != b.num_choices() as u64 && b.fixed_deadlocks().is_empty() {
             return Err(r.syntax(
                 format!(
                     "@nr_choices is {c} but {} choices are given",
-                    mdp.choice_action.len()
+                    b.num_choices()
                 ),
                 text.len(),
                 0,
             ));
         }
     }
+    let mdp = b.mdp();
     if dtmc && mdp.state_choices.windows(2).any(|w| w[1] - w[0] > 1) {
         return Err(r.syntax("a DTMC state has more than one action", text.len(), 0));
     }
@@ -639,31 +554,11 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             ));
         }
     }
-    for name in ["init", "deadlock"] {
-        if !label_index.contains_key(name) {
-            labels.push(Label {
-                name: name.into(),
-                bits: vec![0; words],
-            });
-            label_index.insert(name.into(), labels.len() - 1);
-        }
-    }
-    let dl = label_index["deadlock"];
-    for s in deadlocks {
-        labels[dl].bits[s as usize / 64] |= 1 << (s % 64);
-    }
     // "init" and "deadlock" first, then the file's labels in order of appearance.
-    labels.sort_by_key(|l| match l.name.as_str() {
-        "init" => 0,
-        "deadlock" => 1,
-        _ => 2,
-    });
-    mdp.initial = (0..n).filter(|&s| labels[0].contains(s)).collect();
+    let mdp = b.finish(labels);
     if mdp.initial.is_empty() && n > 0 {
         return Err(r.syntax("no state has the label init", text.len(), 0));
     }
-    mdp.labels = labels;
-    interval::assemble(&mut mdp, patches);
     Ok(mdp)
 }
 

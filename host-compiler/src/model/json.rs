@@ -32,9 +32,9 @@
 
 use std::fmt::Write as _;
 
-use crate::model::distribution;
+use crate::model::builder::{BadSum, MdpBuilder};
 use crate::model::error::{source, ModelError, Source};
-use crate::model::interval::{self, Patches};
+use crate::model::interval;
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::LoadOptions;
 
@@ -364,17 +364,11 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             field("transitions").unwrap_or(&root),
         ));
     }
-    let mut mdp = Mdp {
-        num_states: n as u32,
-        state_choices: vec![0],
-        choice_trans: vec![0],
-        ..Mdp::default()
-    };
     let mut widest = 0usize;
     for t in trans {
         widest = widest.max(cx.arr(t, "each state's entry of `transitions`")?.len());
     }
-    mdp.action_names = match field("actions") {
+    let action_names = match field("actions") {
         Some(j) => {
             let mut names = Vec::new();
             for a in cx.arr(j, "`actions`")? {
@@ -408,10 +402,9 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         None => (0..widest).map(|a| a.to_string()).collect(),
     };
     let words = (n as usize).div_ceil(64);
-    let mut deadlocks = Vec::new();
-    let mut patches: Patches = Vec::new();
-    for (s, t) in trans.iter().enumerate() {
-        let s = s as u32;
+    let mut b = MdpBuilder::new(action_names, options.fix_deadlocks);
+    for t in trans {
+        let s = b.begin_state();
         for (a, entry) in cx.arr(t, "a state's entry")?.iter().enumerate() {
             let dists: Vec<&J> = match &entry.v {
                 V::Null => Vec::new(),
@@ -427,7 +420,8 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                 )),
             };
             for d in dists {
-                let mut pairs: Vec<(u32, f64)> = Vec::new();
+                // The sum for the message, zeros included (the builder's
+                // check sums the same positive values in the same order).
                 let mut sum = 0.0;
                 let items = cx.arr(d, "a distribution")?;
                 if items.iter().any(|pair| {
@@ -436,20 +430,13 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     let t = interval_pairs(&cx, items, n, s)?;
                     let checked = interval::check_choice(t).map_err(|message| {
                         ModelError::BadProbability {
-                            message: format!("action `{}`: {message}", mdp.action_names[a]),
+                            message: format!("action `{}`: {message}", b.action_names()[a]),
                             state: s.to_string(),
                             src: cx.src.clone(),
                             span: (d.start, d.end - d.start).into(),
                         }
                     })?;
-                    interval::push_choice(&mut mdp, checked, &mut patches);
-                    if mdp.succ.len() > u32::MAX as usize {
-                        return Err(ModelError::TooLarge {
-                            what: "transitions",
-                        });
-                    }
-                    mdp.choice_action.push(a as u32);
-                    mdp.choice_trans.push(mdp.succ.len() as u32);
+                    b.interval_choice(a as u32, checked)?;
                     continue;
                 }
                 for pair in items {
@@ -471,59 +458,27 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     }
                     sum += p;
                     if p > 0.0 {
-                        pairs.push((succ, p));
+                        b.transition(succ, p);
                     }
                 }
-                if !distribution::sums_to_one(sum) {
-                    return Err(ModelError::BadProbability {
+                b.close_distribution(a as u32)?.map_err(|BadSum { .. }| {
+                    ModelError::BadProbability {
                         message: format!(
                             "the probabilities of action `{}` sum to {sum}, not 1",
-                            mdp.action_names[a]
+                            b.action_names()[a]
                         ),
                         state: s.to_string(),
                         src: cx.src.clone(),
                         span: (d.start, d.end - d.start).into(),
-                    });
-                }
-                distribution::merge_and_renormalise(&mut pairs);
-                if mdp.succ.len() + pairs.len() > u32::MAX as usize {
-                    return Err(ModelError::TooLarge {
-                        what: "transitions",
-                    });
-                }
-                for (q, p) in pairs {
-                    mdp.succ.push(q);
-                    mdp.prob.push(p);
-                }
-                mdp.choice_action.push(a as u32);
-                mdp.choice_trans.push(mdp.succ.len() as u32);
+                    }
+                })?;
             }
         }
-        if mdp.choice_action.len() == *mdp.state_choices.last().unwrap_or(&0) as usize {
-            if !options.fix_deadlocks {
-                return Err(ModelError::Deadlock {
-                    state: s.to_string(),
-                    src: cx.src.clone(),
-                    span: (t.start, t.end - t.start).into(),
-                });
-            }
-            deadlocks.push(s);
-            let a = match mdp.action_names.iter().position(String::is_empty) {
-                Some(a) => a,
-                None => {
-                    mdp.action_names.push(String::new());
-                    mdp.action_names.len() - 1
-                }
-            };
-            mdp.choice_action.push(a as u32);
-            mdp.succ.push(s);
-            mdp.prob.push(1.0);
-            mdp.choice_trans.push(mdp.succ.len() as u32);
-        }
-        if mdp.choice_action.len() >= u32::MAX as usize {
-            return Err(ModelError::TooLarge { what: "choices" });
-        }
-        mdp.state_choices.push(mdp.choice_action.len() as u32);
+        b.end_state()?.map_err(|_| ModelError::Deadlock {
+            state: s.to_string(),
+            src: cx.src.clone(),
+            span: (t.start, t.end - t.start).into(),
+        })?;
     }
     let set = |j: &J, what: &str| -> Result<Vec<u64>, ModelError> {
         let mut bits = vec![0u64; words];
@@ -559,41 +514,29 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     let init_bits = match (field("initial"), init_label) {
         (Some(j), other) => {
             let bits = set(j, "`initial`")?;
-            if let Some((b, js)) = other {
-                if b != bits {
+            if let Some((given, js)) = other {
+                if given != bits {
                     return Err(cx.err("label \"init\" differs from `initial`", js));
                 }
             }
             bits
         }
-        (None, Some((b, _))) => b,
+        (None, Some((given, _))) => given,
         (None, None) => return Err(cx.err("missing field `initial`", &root)),
     };
-    mdp.initial = (0..n as u32)
-        .filter(|&s| init_bits[s as usize / 64] >> (s % 64) & 1 == 1)
-        .collect();
-    if mdp.initial.is_empty() && n > 0 {
+    // Only states below `n` have bits (`set` checks the indices).
+    if init_bits.iter().all(|&w| w == 0) && n > 0 {
         return Err(cx.err(
             "there must be at least one initial state",
             field("initial").unwrap_or(&root),
         ));
     }
-    let mut dead = vec![0u64; words];
-    for s in deadlocks {
-        dead[s as usize / 64] |= 1 << (s % 64);
-    }
-    let mut all = vec![
-        Label {
-            name: "init".into(),
-            bits: init_bits,
-        },
-        Label {
-            name: "deadlock".into(),
-            bits: dead,
-        },
-    ];
+    let mut all = vec![Label {
+        name: "init".into(),
+        bits: init_bits,
+    }];
     all.extend(labels);
-    mdp.labels = all;
+    let mut mdp = b.finish(all);
     match (field("variables"), field("valuations")) {
         (None, None) => {}
         (Some(vj), Some(valj)) => {
@@ -643,7 +586,6 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             return Err(cx.err("`variables` and `valuations` must be given together", j));
         }
     }
-    interval::assemble(&mut mdp, patches);
     Ok(mdp)
 }
 

@@ -7,6 +7,7 @@
 //! a self-loop from `--fix-deadlocks`), as in Storm. See
 //! `docs/model-formats.md` for the formats.
 
+pub mod builder;
 pub mod distribution;
 pub mod drn;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod mdp;
 pub mod prism;
 pub mod probs;
 
+pub use builder::MdpBuilder;
 pub use error::ModelError;
 pub use interval::Intervals;
 pub use mdp::{Label, Mdp, Valuations};

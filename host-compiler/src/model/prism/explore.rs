@@ -14,9 +14,10 @@ use super::ast::{ModelType, Span};
 use super::compile::{eval_error, InitSpec, Program};
 use super::expr::{EvalError, Packed, Unpacked};
 use super::kernel::{AssignKernel, Guard};
+use crate::model::builder::MdpBuilder;
 use crate::model::distribution;
 use crate::model::error::ModelError;
-use crate::model::interval::{self, Choice, Patches};
+use crate::model::interval::{self, Choice};
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::probs::Interned;
 use crate::model::{ExploreProgress, LoadOptions, ProgressHook};
@@ -574,7 +575,11 @@ struct Explorer<'p> {
     prog: &'p Program,
     store: StateStore,
     limit: u64,
-    mdp: Mdp,
+    /// The model's rows, appended state by state.
+    b: MdpBuilder,
+    /// The initial states, in the order found (indices `0..k`: they are
+    /// interned first).
+    initial: Vec<u32>,
     sc: Scratch,
     cur: Vec<u64>,
     /// The dense slot of `cur` (0 for a hashed index).
@@ -588,8 +593,8 @@ struct Explorer<'p> {
     /// Per command: its update probabilities when they are all constants
     /// that pass the checks of [`Explorer::choice`] (non-negative, finite,
     /// summing to one), so they need no evaluation or check per state;
-    /// interned in `mdp.prob`, so the fast path appends them without
-    /// hashing.
+    /// interned in the builder's probabilities, so the fast path appends
+    /// them without hashing.
     const_probs: Vec<Option<Box<[Interned]>>>,
     /// Unlabelled commands per module.
     unlabelled: Vec<GuardIndex>,
@@ -597,9 +602,6 @@ struct Explorer<'p> {
     sync: Vec<Vec<GuardIndex>>,
     /// Per command: whether it has interval updates (`[lo, hi] : ...`).
     interval_cmds: Vec<bool>,
-    /// The bounds of the interval choices appended so far
-    /// ([`interval::assemble`] turns them into `mdp.intervals`).
-    patches: Patches,
 }
 
 /// Explores `prog` from its initial states.
@@ -640,20 +642,23 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         .iter()
         .map(|c| FlatCommand::new(prog, &store, c))
         .collect();
-    let mut mdp = Mdp {
-        state_choices: vec![0],
-        choice_trans: vec![0],
-        action_names: std::iter::once(String::new())
+    // Action 0 is the unlabelled action `""` (also that of fixed deadlocks).
+    let mut b = MdpBuilder::new(
+        std::iter::once(String::new())
             .chain(prog.actions.iter().cloned())
             .collect(),
-        ..Mdp::default()
-    };
+        options.fix_deadlocks,
+    );
     let const_probs = prog
         .commands
         .iter()
         .map(|cmd| {
             let ps = constant_probabilities(cmd)?;
-            Some(ps.iter().map(|&p| mdp.prob.intern(p)).collect())
+            Some(
+                ps.iter()
+                    .map(|&p| b.probabilities_mut().intern(p))
+                    .collect(),
+            )
         })
         .collect();
     let interval_cmds = prog
@@ -664,13 +669,13 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
     let mut ex = Explorer {
         prog,
         interval_cmds,
-        patches: Patches::new(),
         store,
         flat,
         cur_slot: 0,
         limit,
         one_word: paths.one_word,
-        mdp,
+        b,
+        initial: Vec::new(),
         sc: Scratch {
             enabled: vec![Vec::new(); prog.modules.len()],
             ..Scratch::default()
@@ -704,29 +709,22 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
     ex.recent.enabled = !ex.store.is_dense();
     let simple = ex.simple_groups().filter(|_| paths.simple);
     ex.initial_states()?;
-    let mut deadlocks = Vec::new();
     let mut i = 0u32;
     while i < ex.store.len {
         copy_words(&mut ex.cur, ex.store.state(i));
         ex.cur_slot = ex.store.slot(&ex.cur);
         ex.recent.clear();
-        let before = ex.mdp.choice_action.len();
+        // States are expanded in index order, so the builder's state is `i`.
+        ex.b.begin_state();
         match &simple {
             Some(groups) => ex.simple_state_choices(groups)?,
             None => ex.state_choices()?,
         }
-        if ex.mdp.choice_action.len() == before {
-            if !options.fix_deadlocks {
-                return Err(ModelError::Deadlock {
-                    state: state_string(prog, &ex.cur),
-                    src: prog.src.clone(),
-                    span: prog.type_span.source_span(),
-                });
-            }
-            deadlocks.push(i);
-            ex.push_choice(0, &mut [(i, 1.0)])?;
-        }
-        ex.mdp.state_choices.push(ex.mdp.choice_action.len() as u32);
+        ex.b.end_state()?.map_err(|_| ModelError::Deadlock {
+            state: state_string(prog, &ex.cur),
+            src: prog.src.clone(),
+            span: prog.type_span.source_span(),
+        })?;
         i += 1;
         // Once per `EVERY` states, outside the per-choice work.
         if i.is_multiple_of(ProgressHook::EVERY) {
@@ -738,36 +736,28 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
     }
     let n = ex.store.len;
     let Explorer {
-        store,
-        mut mdp,
-        patches,
-        ..
+        store, b, initial, ..
     } = ex;
-    mdp.num_states = n;
-    interval::assemble(&mut mdp, patches);
-    let words = (n as usize).div_ceil(64);
+    let (label_bits, values) = annotate(prog, &store, n)?;
     let mut init = Label {
         name: "init".into(),
-        bits: vec![0; words],
+        bits: vec![0; (n as usize).div_ceil(64)],
     };
-    for &s in &mdp.initial {
+    for &s in &initial {
         init.bits[s as usize / 64] |= 1 << (s % 64);
     }
-    let mut dead = Label {
-        name: "deadlock".into(),
-        bits: vec![0; words],
-    };
-    for s in deadlocks {
-        dead.bits[s as usize / 64] |= 1 << (s % 64);
-    }
-    mdp.labels = vec![init, dead];
-    let (label_bits, values) = annotate(prog, &store, n)?;
-    for ((name, _), bits) in prog.labels.iter().zip(label_bits) {
-        mdp.labels.push(Label {
-            name: name.clone(),
-            bits,
-        });
-    }
+    let labels = std::iter::once(init)
+        .chain(
+            prog.labels
+                .iter()
+                .zip(label_bits)
+                .map(|((name, _), bits)| Label {
+                    name: name.clone(),
+                    bits,
+                }),
+        )
+        .collect();
+    let mut mdp = b.finish(labels);
     mdp.valuations = Some(Valuations {
         names: prog.vars.iter().map(|v| v.name.clone()).collect(),
         values,
@@ -926,7 +916,7 @@ impl Explorer<'_> {
                     .store
                     .intern(&s, self.limit)
                     .map_err(|()| self.too_many())?;
-                self.mdp.initial.push(i);
+                self.initial.push(i);
             }
             InitSpec::Predicate(pred) => {
                 let total: u128 = prog
@@ -959,7 +949,7 @@ impl Explorer<'_> {
                             .store
                             .intern(&s, self.limit)
                             .map_err(|()| self.too_many())?;
-                        self.mdp.initial.push(i);
+                        self.initial.push(i);
                     }
                     // Next valuation, last variable fastest.
                     let mut advanced = false;
@@ -975,7 +965,7 @@ impl Explorer<'_> {
                         break;
                     }
                 }
-                if self.mdp.initial.is_empty() {
+                if self.initial.is_empty() {
                     return Err(ModelError::Invalid {
                         message: "no valuation satisfies the init block".into(),
                         src: prog.src.clone(),
@@ -1433,21 +1423,7 @@ impl Explorer<'_> {
                 })?;
             match checked {
                 Choice::Exact(mut trans) => self.push_choice(action, &mut trans),
-                Choice::Interval(t) => {
-                    let mdp = &mut self.mdp;
-                    if mdp.succ.len() + t.len() > u32::MAX as usize {
-                        return Err(ModelError::TooLarge {
-                            what: "transitions",
-                        });
-                    }
-                    if mdp.choice_action.len() >= u32::MAX as usize - 1 {
-                        return Err(ModelError::TooLarge { what: "choices" });
-                    }
-                    interval::push_choice(mdp, Choice::Interval(t), &mut self.patches);
-                    mdp.choice_action.push(action);
-                    mdp.choice_trans.push(mdp.succ.len() as u32);
-                    Ok(())
-                }
+                Choice::Interval(t) => self.b.interval_choice(action, Choice::Interval(t)),
             }
         })();
         self.sc.selected = selected;
@@ -1542,7 +1518,7 @@ impl Explorer<'_> {
             if full {
                 return Err(self.too_many());
             }
-            return push_small_choice(&mut self.mdp, action, &mut order[..n], probs);
+            return push_small_choice(&mut self.b, action, &mut order[..n], probs);
         }
         let mut full = false;
         for (k, t) in trans.iter_mut().enumerate() {
@@ -1613,7 +1589,7 @@ impl Explorer<'_> {
             };
             order[k] = (i, updates[k]);
         }
-        push_small_choice(&mut self.mdp, action, &mut order[..n], probs)
+        push_small_choice(&mut self.b, action, &mut order[..n], probs)
     }
 
     /// Hands the successors of a finished choice on: merged into the
@@ -1639,20 +1615,7 @@ impl Explorer<'_> {
     /// checked, a product of commands or a merge may still round above 1).
     fn push_choice(&mut self, action: u32, trans: &mut [(u32, f64)]) -> Result<(), ModelError> {
         distribution::renormalise(trans);
-        let mdp = &mut self.mdp;
-        if mdp.succ.len() + trans.len() > u32::MAX as usize {
-            return Err(ModelError::TooLarge {
-                what: "transitions",
-            });
-        }
-        if mdp.choice_action.len() >= u32::MAX as usize - 1 {
-            return Err(ModelError::TooLarge { what: "choices" });
-        }
-        mdp.succ.extend(trans.iter().map(|t| t.0));
-        mdp.prob.extend(trans.iter().map(|t| t.1));
-        mdp.choice_action.push(action);
-        mdp.choice_trans.push(mdp.succ.len() as u32);
-        Ok(())
+        self.b.push_choice(action, trans)
     }
 }
 
@@ -1722,14 +1685,13 @@ fn intern_successor(
 /// successor reached by one update appends the update's interned
 /// probability (`probs[u]`) without hashing it; a sum is interned.
 fn push_small_choice(
-    mdp: &mut Mdp,
+    b: &mut MdpBuilder,
     action: u32,
     order: &mut [(u32, usize)],
     probs: &[Interned],
 ) -> Result<(), ModelError> {
     insertion_sort(order);
     let n = order.len();
-    let start = mdp.succ.len();
     let mut sum = 0.0;
     let mut r = 0;
     while r < n {
@@ -1742,42 +1704,19 @@ fn push_small_choice(
                 end += 1;
             }
             sum += p;
-            mdp.prob.push(p);
+            b.transition(s, p);
         } else {
             sum += probs[u].value();
-            mdp.prob.push_interned(probs[u]);
+            b.transition_interned(s, probs[u]);
         }
-        mdp.succ.push(s);
         r = end;
     }
+    // The rare case: the command's rescaled constants still sum to a
+    // little off 1, or a merge rounded (as `Explorer::push_choice` does).
     if sum != 1.0 {
-        renormalise_last(mdp, start);
+        b.renormalise_pending();
     }
-    if mdp.succ.len() > u32::MAX as usize {
-        return Err(ModelError::TooLarge {
-            what: "transitions",
-        });
-    }
-    if mdp.choice_action.len() >= u32::MAX as usize - 1 {
-        return Err(ModelError::TooLarge { what: "choices" });
-    }
-    mdp.choice_action.push(action);
-    mdp.choice_trans.push(mdp.succ.len() as u32);
-    Ok(())
-}
-
-/// Rescales the probabilities of transitions `start..` (one choice) as
-/// `Explorer::push_choice` does: the rare case of [`push_small_choice`],
-/// when the command's rescaled constants still sum to a little off 1 or a
-/// merge rounded.
-#[cold]
-#[inline(never)]
-fn renormalise_last(mdp: &mut Mdp, start: usize) {
-    let end = mdp.succ.len();
-    let mut t: Vec<(u32, f64)> = (start..end).map(|k| (mdp.succ[k], mdp.prob[k])).collect();
-    distribution::renormalise(&mut t);
-    mdp.prob.truncate(start);
-    mdp.prob.extend(t.into_iter().map(|x| x.1));
+    b.close_choice(action)
 }
 
 /// Choices up to this many successors are sorted by insertion.
