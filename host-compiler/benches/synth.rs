@@ -23,7 +23,7 @@ use criterion::{
 };
 
 use host_compiler::emit::{build_body, write_table, EmitOptions};
-use host_compiler::ltl::dfa::{Dfa, LetterClasses};
+use host_compiler::ltl::dfa::Dfa;
 use host_compiler::model::{Label, LoadOptions, Mdp};
 use host_compiler::synth::{
     letters, synthesize, ActionGroups, NoProgress, Options, Product, Winning,
@@ -111,20 +111,6 @@ fn lava_grid(side: u32, row_major: bool) -> Mdp {
     m
 }
 
-fn globally_not_bad() -> Dfa {
-    Dfa {
-        aps: vec!["bad".into()],
-        num_states: 2,
-        initial: 0,
-        bad: vec![false, true],
-        num_classes: 2,
-        delta: vec![0, 1, 1, 1],
-        classes: LetterClasses {
-            cubes: vec![vec![(1, 0)], vec![(1, 1)]],
-        },
-    }
-}
-
 fn end_to_end(c: &mut Criterion) {
     if std::env::var_os("SYNTH_BENCH_QUICK").is_some() {
         return;
@@ -149,7 +135,7 @@ fn end_to_end(c: &mut Criterion) {
 }
 
 fn winning_region(c: &mut Criterion) {
-    let dfa = globally_not_bad();
+    let dfa = Dfa::avoid("bad");
     let mut g = c.benchmark_group("winning_region");
     g.sample_size(10);
     // Sides giving about 10^4, 10^5, 10^6 and 10^7 product transitions, and

@@ -81,20 +81,6 @@ pub fn display_action(name: &str) -> String {
     }
 }
 
-/// The model action indices that label at least one choice, in model order:
-/// the table's actions (table action `i` is model action `used[i]`). Names
-/// no choice uses (PRISM's `""` when every command is labelled) are left
-/// out, so that they can neither be allowed nor become the fail-safe.
-pub fn table_actions(mdp: &Mdp) -> Vec<u32> {
-    let mut used = vec![false; mdp.action_names.len()];
-    for &a in &mdp.choice_action {
-        used[a as usize] = true;
-    }
-    (0..used.len() as u32)
-        .filter(|&a| used[a as usize])
-        .collect()
-}
-
 /// Rewrites a mask over model action indices into table action indices.
 pub fn remap_mask(mask: u32, used: &[u32]) -> u32 {
     used.iter()
@@ -165,7 +151,7 @@ pub fn build_body(
     options: &EmitOptions,
     rows: Option<&Partition>,
 ) -> Result<OwnedBody, EmitError> {
-    let used = table_actions(mdp);
+    let used = mdp.used_actions();
     let k = used.len();
     if k == 0 {
         return Err(EmitError::NoActions);

@@ -163,8 +163,8 @@ impl Prints {
             fix_deadlocks,
             ..LoadOptions::default()
         };
-        let mdp = model::load(path, &options)
-            .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
+        let mdp =
+            model::load(path, &options).unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
         self.put(format!("model/{key}"), mdp_digest(&mdp));
         let plain = LoadOptions::default();
         let d = drn::write(&mdp);
@@ -241,7 +241,11 @@ impl Prints {
             .collect();
         tables.sort();
         for t in tables {
-            let name = t.file_name().unwrap_or_default().to_string_lossy().into_owned();
+            let name = t
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned();
             self.file(&format!("multi/{key}/{name}"), &t);
         }
     }
@@ -324,12 +328,36 @@ fn outputs_match_the_stored_fingerprints() {
         ("minipacman", "examples/minipacman/minipacman.prism", ""),
         ("drone", "examples/drone/drone.prism", ""),
         ("acc", "examples/acc/acc.prism", ""),
-        ("data/die.prism", "host-compiler/tests/data/models/die.prism", ""),
-        ("data/die.drn", "host-compiler/tests/data/models/die.storm.drn", ""),
-        ("data/features.prism", "host-compiler/tests/data/models/features.prism", "N=3"),
-        ("data/features.drn", "host-compiler/tests/data/models/features.storm.drn", ""),
-        ("grid/N=30", "host-compiler/benches/models/grid.prism", "N=30"),
-        ("grid/N=300", "host-compiler/benches/models/grid.prism", "N=300"),
+        (
+            "data/die.prism",
+            "host-compiler/tests/data/models/die.prism",
+            "",
+        ),
+        (
+            "data/die.drn",
+            "host-compiler/tests/data/models/die.storm.drn",
+            "",
+        ),
+        (
+            "data/features.prism",
+            "host-compiler/tests/data/models/features.prism",
+            "N=3",
+        ),
+        (
+            "data/features.drn",
+            "host-compiler/tests/data/models/features.storm.drn",
+            "",
+        ),
+        (
+            "grid/N=30",
+            "host-compiler/benches/models/grid.prism",
+            "N=30",
+        ),
+        (
+            "grid/N=300",
+            "host-compiler/benches/models/grid.prism",
+            "N=300",
+        ),
     ];
     for (key, path, consts) in models {
         p.model(key, &r.join(path), consts, false);
@@ -432,11 +460,19 @@ fn outputs_match_the_stored_fingerprints() {
         ("acc", "examples/acc/shield.toml"),
     ] {
         p.compile(key, &[&ex(file)]);
-        p.compile(&format!("{key}/quotient-off"), &[&ex(file), "--quotient", "off"]);
+        p.compile(
+            &format!("{key}/quotient-off"),
+            &[&ex(file), "--quotient", "off"],
+        );
     }
     p.compile(
         "drone/qualitative",
-        &["--model", &ex("examples/drone/drone.prism"), "--formula", drone_formula],
+        &[
+            "--model",
+            &ex("examples/drone/drone.prism"),
+            "--formula",
+            drone_formula,
+        ],
     );
     let g = grid.display().to_string();
     for n in ["N=100", "N=300"] {
@@ -446,12 +482,27 @@ fn outputs_match_the_stored_fingerprints() {
         );
         p.compile(
             &format!("grid/{n}/quotient-off"),
-            &["--model", &g, "--const", n, "--formula", "G !\"bad\"", "--quotient", "off"],
+            &[
+                "--model",
+                &g,
+                "--const",
+                n,
+                "--formula",
+                "G !\"bad\"",
+                "--quotient",
+                "off",
+            ],
         );
     }
     p.compile(
         "interval/json",
-        &["--model", &iv_json.display().to_string(), "--fix-deadlocks", "--formula", "G !goal"],
+        &[
+            "--model",
+            &iv_json.display().to_string(),
+            "--fix-deadlocks",
+            "--formula",
+            "G !goal",
+        ],
     );
 
     // Games: the coordination example, the platoon pair and the generated platoon.
@@ -478,13 +529,23 @@ fn outputs_match_the_stored_fingerprints() {
     );
     p.multi(
         "platoon/cars=3",
-        &["platoon", "--cars", "3", "--simulate", "20000", "--leader", "random"],
+        &[
+            "platoon",
+            "--cars",
+            "3",
+            "--simulate",
+            "20000",
+            "--leader",
+            "random",
+        ],
     );
 
     // The published models, when present.
     let shared = shared_cases();
     match &shared {
-        None => println!("SKIP: ../shared/data/prism is not present: the shared/ fingerprints are not checked"),
+        None => println!(
+            "SKIP: ../shared/data/prism is not present: the shared/ fingerprints are not checked"
+        ),
         Some(cases) => {
             for (key, file, consts) in cases {
                 p.model(key, file, consts, false);
@@ -494,11 +555,7 @@ fn outputs_match_the_stored_fingerprints() {
     }
 
     let stored_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fingerprints.txt");
-    let found: String = p
-        .found
-        .iter()
-        .map(|(k, v)| format!("{v}  {k}\n"))
-        .collect();
+    let found: String = p.found.iter().map(|(k, v)| format!("{v}  {k}\n")).collect();
     let _ = std::fs::remove_dir_all(&p.work);
     if std::env::var_os("SHIELDC_BLESS").is_some() {
         assert!(
@@ -525,7 +582,9 @@ fn outputs_match_the_stored_fingerprints() {
         }
     }
     for key in p.found.keys().filter(|k| !expected.contains_key(*k)) {
-        wrong.push(format!("{key}: computed but not stored (bless with SHIELDC_BLESS=1)"));
+        wrong.push(format!(
+            "{key}: computed but not stored (bless with SHIELDC_BLESS=1)"
+        ));
     }
     assert!(
         wrong.is_empty(),

@@ -6,7 +6,7 @@
 
 mod synth_support;
 
-use host_compiler::emit::{build_body, remap_mask, table_actions, write_table, EmitOptions};
+use host_compiler::emit::{build_body, remap_mask, write_table, EmitOptions};
 use host_compiler::ltl::dfa::{Dfa, LetterClasses};
 use host_compiler::model::{Label, Mdp};
 use host_compiler::synth::check::{check, check_mapped};
@@ -149,7 +149,7 @@ proptest! {
         });
         let Some((i, a)) = target else { return Ok(()) };
         let cell = (p.model_state[i as usize] * d.num_states + p.dfa_state[i as usize]) as usize;
-        body.masks.push(remap_mask(syn.winning.allowed[i as usize] | 1 << a, &table_actions(&m)));
+        body.masks.push(remap_mask(syn.winning.allowed[i as usize] | 1 << a, &m.used_actions()));
         body.product_mask[cell] = body.masks.len() as u16 - 1;
         let bytes = write_table(&body, 0).unwrap();
         let table = Table::from_bytes(&bytes).unwrap();

@@ -66,4 +66,80 @@ impl Dfa {
         let q = word.iter().fold(self.initial, |q, &l| self.step(q, l));
         self.bad[q as usize]
     }
+
+    /// The minimal DFA of `G !label`: state 0 (no `label` seen yet) and
+    /// the bad sink 1, one proposition and two letter classes.
+    pub fn avoid(label: &str) -> Dfa {
+        Dfa::avoid_sorted(vec![label.to_string()])
+    }
+
+    /// The two-state DFA of the invariant `G ¬(l_1 ∨ … ∨ l_k)` over the
+    /// propositions `labels` (sorted and deduplicated), built directly so
+    /// that "never enter these labels" needs no LTL front end. The error
+    /// says why there is none: no label, or more than 64.
+    pub fn avoid_any<S: AsRef<str>>(labels: &[S]) -> Result<Dfa, String> {
+        let mut aps: Vec<String> = labels.iter().map(|l| l.as_ref().to_string()).collect();
+        aps.sort();
+        aps.dedup();
+        if aps.is_empty() {
+            return Err("no label to avoid was given".into());
+        }
+        if aps.len() > 64 {
+            return Err(format!(
+                "{} propositions; at most 64 are supported",
+                aps.len()
+            ));
+        }
+        Ok(Dfa::avoid_sorted(aps))
+    }
+
+    /// [`Self::avoid_any`] of 1 to 64 sorted, distinct propositions.
+    ///
+    /// State 0 is safe, state 1 the bad sink. Letter class 0 holds the
+    /// letters with none of the propositions, class 1 the others: cube `i`
+    /// of class 1 is "bit `i` set and bits `< i` clear", so the cubes are
+    /// disjoint and cover every letter with some bit set, as
+    /// [`LetterClasses`] requires.
+    fn avoid_sorted(aps: Vec<String>) -> Dfa {
+        let all = if aps.len() >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << aps.len()) - 1
+        };
+        let class1 = (0..aps.len().min(64))
+            .map(|i| (((1u64 << i) << 1).wrapping_sub(1), 1u64 << i))
+            .collect();
+        Dfa {
+            aps,
+            num_states: 2,
+            initial: 0,
+            bad: vec![false, true],
+            num_classes: 2,
+            delta: vec![0, 1, 1, 1],
+            classes: LetterClasses {
+                cubes: vec![vec![(all, 0)], class1],
+            },
+        }
+    }
+
+    /// Checks the arrays that the product constructions index without
+    /// further checks: at least one state and one class, `bad` and `delta`
+    /// of the right lengths, the initial state, every successor and the
+    /// number of classes in range. The error says which part is wrong.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        let q = self.num_states as usize;
+        let c = self.num_classes as usize;
+        if q == 0
+            || c == 0
+            || self.bad.len() != q
+            || self.delta.len() != q * c
+            || self.initial as usize >= q
+        {
+            return Err("DFA arrays do not match its dimensions");
+        }
+        if self.delta.iter().any(|&t| t as usize >= q) || self.classes.cubes.len() != c {
+            return Err("DFA transition or class out of range");
+        }
+        Ok(())
+    }
 }

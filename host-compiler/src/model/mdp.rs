@@ -105,4 +105,22 @@ impl Mdp {
     pub fn label(&self, name: &str) -> Option<&Label> {
         self.labels.iter().find(|l| l.name == name)
     }
+
+    /// The action indices that label at least one choice, in model order:
+    /// a shield table's actions (table action `i` is model action
+    /// `used[i]`). Names no choice uses (PRISM's `""` when every command
+    /// is labelled) are left out, so that they can neither be allowed nor
+    /// become the fail-safe.
+    pub fn used_actions(&self) -> Vec<u32> {
+        let mut used = vec![false; self.action_names.len()];
+        for &a in &self.choice_action {
+            // An index out of range is refused by `synth::validate`.
+            if let Some(u) = used.get_mut(a as usize) {
+                *u = true;
+            }
+        }
+        (0..used.len() as u32)
+            .filter(|&a| used[a as usize])
+            .collect()
+    }
 }

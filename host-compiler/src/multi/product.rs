@@ -13,7 +13,7 @@ use crate::synth::product::{explore_reachable, Overflow};
 use crate::synth::NoProgress;
 
 use super::game::Game;
-use super::spec::{state_classes, validate_dfa};
+use super::spec::state_classes;
 use super::MultiError;
 
 /// Marks an unvisited `(s, q)` in [`GameProduct::index`] (the same marker as
@@ -53,7 +53,10 @@ impl GameProduct {
     /// breadth first. Validates the game and the DFA first.
     pub fn explore(game: &Game, dfa: &Dfa) -> Result<GameProduct, MultiError> {
         game.validate()?;
-        validate_dfa(dfa)?;
+        // One message for every malformation, as the game front end has
+        // always reported it.
+        dfa.validate()
+            .map_err(|_| MultiError::Malformed("DFA arrays do not match its dimensions".into()))?;
         let state_class = state_classes(game, dfa)?;
         let r = explore_reachable(
             game.num_states,

@@ -236,7 +236,7 @@ impl Synthesis {
             winning_pairs,
             allowed_states,
             allowed_pairs,
-            actions: crate::emit::table_actions(mdp).len() as u32,
+            actions: mdp.used_actions().len() as u32,
             initial_winning: self
                 .product
                 .initial
@@ -391,18 +391,5 @@ pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
             "two actions are named `{name}`"
         )));
     }
-    let q = dfa.num_states as usize;
-    let c = dfa.num_classes as usize;
-    if q == 0
-        || c == 0
-        || dfa.bad.len() != q
-        || dfa.delta.len() != q * c
-        || dfa.initial as usize >= q
-    {
-        return bad("DFA arrays do not match its dimensions");
-    }
-    if dfa.delta.iter().any(|&t| t as usize >= q) || dfa.classes.cubes.len() != c {
-        return bad("DFA transition or class out of range");
-    }
-    Ok(())
+    dfa.validate().or_else(bad)
 }

@@ -68,19 +68,9 @@ pub fn mdp(states: &[Vec<Choice<'_>>], initial: u32, labels: &[(&str, &[u32])]) 
     m
 }
 
-/// The minimal DFA of `G !ap`: state 0 (good) and the bad sink 1.
+/// The minimal DFA of `G !ap` ([`Dfa::avoid`]).
 pub fn globally_not(ap: &str) -> Dfa {
-    Dfa {
-        aps: vec![ap.to_string()],
-        num_states: 2,
-        initial: 0,
-        bad: vec![false, true],
-        num_classes: 2,
-        delta: vec![0, 1, 1, 1],
-        classes: LetterClasses {
-            cubes: vec![vec![(1, 0)], vec![(1, 1)]],
-        },
-    }
+    Dfa::avoid(ap)
 }
 
 /// A DFA over one proposition with one class per letter (`letter = class`),

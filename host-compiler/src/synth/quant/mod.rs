@@ -843,7 +843,7 @@ fn threshold_mask(t: Threshold, lo: &[f64], hi: &[f64], actions: impl Iterator<I
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ltl::dfa::{Dfa, LetterClasses};
+    use crate::ltl::dfa::Dfa;
     use crate::model::Label;
     use crate::synth::{letters, NoProgress};
 
@@ -889,17 +889,7 @@ mod tests {
             name: "bad".into(),
             bits,
         });
-        let dfa = Dfa {
-            aps: vec!["bad".into()],
-            num_states: 2,
-            initial: 0,
-            bad: vec![false, true],
-            num_classes: 2,
-            delta: vec![0, 1, 1, 1],
-            classes: LetterClasses {
-                cubes: vec![vec![(1, 0)], vec![(1, 1)]],
-            },
-        };
+        let dfa = Dfa::avoid("bad");
         let classes = letters::state_classes(m, &dfa).unwrap();
         let product = Product::explore(m, &dfa, &classes, &mut NoProgress).unwrap();
         (product, ActionGroups::new(m))
