@@ -2,7 +2,8 @@
 //! commands of a state (unlabelled, and every combination of one enabled
 //! command per module for a synchronised action), the successor
 //! distribution of a choice (every combination of one update per command),
-//! interval choices, and the hand-over to the [`MdpBuilder`]. The fast path
+//! interval choices, and the hand-over to the
+//! [`MdpBuilder`](crate::model::MdpBuilder). The fast path
 //! of single commands with constant probabilities is in
 //! [`super::single`].
 
