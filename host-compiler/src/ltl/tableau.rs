@@ -17,6 +17,10 @@
 //! Non-emptiness is decided on the strongly connected components: a state
 //! has an accepting run iff it reaches a non-trivial component in which,
 //! for each promise, some internal edge lacks it.
+//!
+//! About 700 lines of code and its tests in one file: the expansion and
+//! the emptiness check share the term representation and are read
+//! together against the paper.
 
 use std::rc::Rc;
 
