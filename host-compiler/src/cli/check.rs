@@ -29,7 +29,7 @@ use host_compiler::model::Mdp;
 use host_compiler::synth::check::check_mapped;
 use host_compiler::synth::quotient::QuotientMap;
 
-use super::synth_inputs::{load_inputs_with, Inputs, LtlArgs};
+use super::synth_inputs::{Inputs, LtlArgs};
 
 /// Arguments of `shieldc check`.
 #[derive(Debug, clap::Args)]
@@ -65,12 +65,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         .wrap_err_with(|| format!("cannot read {}", args.table.display()))?;
     let table = Table::from_bytes(&bytes)
         .map_err(|e| miette!("{} is not a valid shield table: {e}", args.table.display()))?;
-    let loaded = load_inputs_with(
-        args.inputs.model.as_deref(),
-        &args.inputs.load.load_options(Vec::new())?,
-        args.inputs.formula.as_deref(),
-        &args.ltl.options(),
-    )?;
+    let loaded = args.inputs.load(&args.ltl.options())?;
     let map = table_state_map(&args, &table, &loaded.mdp)?;
     let report = check_mapped(
         &table,

@@ -9,7 +9,7 @@ use host_compiler::model::Mdp;
 use host_compiler::synth::explain::{explain, Explanation};
 use host_compiler::synth::{self, Options};
 
-use super::synth_inputs::{load_inputs, Bars, Inputs};
+use super::synth_inputs::{Bars, Inputs};
 
 /// Arguments of `shieldc explain`.
 #[derive(Debug, clap::Args)]
@@ -151,11 +151,9 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         .action
         .clone()
         .ok_or_else(|| miette!("--action NAME is required with a model"))?;
-    let loaded = load_inputs(
-        args.inputs.model.as_deref(),
-        &args.inputs.load.load_options(Vec::new())?,
-        args.inputs.formula.as_deref(),
-    )?;
+    let loaded = args
+        .inputs
+        .load(&host_compiler::ltl::CompileOptions::default())?;
     let (mdp, dfa) = (&loaded.mdp, &loaded.dfa);
     let s = find_state(mdp, &args.state)?;
     let action = mdp

@@ -20,7 +20,7 @@ use plotters::prelude::*;
 use host_compiler::ltl;
 use host_compiler::synth::{self, Options};
 
-use super::synth_inputs::{load_inputs, quant_options, Bars, Inputs, QuantArgs};
+use super::synth_inputs::{quant_options, Bars, Inputs, QuantArgs};
 
 /// Arguments of `shieldc render`.
 #[derive(Debug, clap::Args)]
@@ -133,11 +133,7 @@ fn render_heatmap(
     pmax: bool,
     output: &Path,
 ) -> miette::Result<ExitCode> {
-    let loaded = load_inputs(
-        inputs.model.as_deref(),
-        &inputs.load.load_options(Vec::new())?,
-        inputs.formula.as_deref(),
-    )?;
+    let loaded = inputs.load(&ltl::CompileOptions::default())?;
     let mdp = &loaded.mdp;
     let vals = mdp
         .valuations

@@ -10,7 +10,7 @@ use miette::{IntoDiagnostic, Report, WrapErr};
 use host_compiler::synth::{self, Options};
 
 use super::model_options::valuation_json;
-use super::synth_inputs::{load_inputs_with, quant_options, Bars, Inputs, LtlArgs, QuantArgs};
+use super::synth_inputs::{quant_options, Bars, Inputs, LtlArgs, QuantArgs};
 
 /// Arguments of `shieldc solve`.
 #[derive(Debug, clap::Args)]
@@ -40,12 +40,7 @@ pub struct Args {
 
 /// Runs `shieldc solve`.
 pub fn run(args: Args) -> miette::Result<ExitCode> {
-    let loaded = load_inputs_with(
-        args.inputs.model.as_deref(),
-        &args.inputs.load.load_options(Vec::new())?,
-        args.inputs.formula.as_deref(),
-        &args.ltl.options(),
-    )?;
+    let loaded = args.inputs.load(&args.ltl.options())?;
     let options = Options {
         quant: quant_options(&args.quant, args.quantitative),
     };

@@ -32,6 +32,19 @@ pub struct Inputs {
     pub formula: Option<String>,
 }
 
+impl Inputs {
+    /// Loads the `--model` and the `--formula` with these flags' model
+    /// options and the given limits of the DFA construction.
+    pub fn load(&self, ltl_options: &ltl::CompileOptions) -> miette::Result<Loaded> {
+        load_inputs_with(
+            self.model.as_deref(),
+            &self.load.load_options(Vec::new())?,
+            self.formula.as_deref(),
+            ltl_options,
+        )
+    }
+}
+
 /// Limits of the formula-to-DFA construction, shared by the subcommands
 /// that compile a formula.
 #[derive(Debug, Clone, clap::Args)]
@@ -188,23 +201,8 @@ impl Progress for Bars {
 /// The parsed inputs of a synthesis subcommand.
 pub type Loaded = pipeline::Inputs;
 
-/// Loads the model and compiles the formula with the default limits of
-/// the DFA construction.
-pub fn load_inputs(
-    model_path: Option<&Path>,
-    options: &LoadOptions,
-    formula: Option<&str>,
-) -> miette::Result<Loaded> {
-    load_inputs_with(
-        model_path,
-        options,
-        formula,
-        &ltl::CompileOptions::default(),
-    )
-}
-
-/// [`load_inputs`] with explicit limits of the DFA construction: the
-/// library's [`pipeline::load_inputs`] on the `--model` file.
+/// Loads the model and compiles the formula with explicit limits of the
+/// DFA construction: the library's [`pipeline::load_inputs`] on the `--model` file.
 pub fn load_inputs_with(
     model_path: Option<&Path>,
     options: &LoadOptions,
