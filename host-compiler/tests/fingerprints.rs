@@ -27,7 +27,10 @@ use host_compiler::model::{self, drn, json, LoadOptions, Mdp};
 use sha2::{Digest, Sha256};
 
 /// Largest published state count of a shared QVBS parameter set that is
-/// explored here (larger sets take seconds each in a test build).
+/// explored here (larger sets take seconds each in a test build). The
+/// larger ones are compared between two release binaries, the one before
+/// a refactoring and the one after, by `python3
+/// xtask/scripts/compare_binaries.py OLD NEW`.
 const SHARED_LIMIT: u64 = 300_000;
 
 fn root() -> PathBuf {
