@@ -242,6 +242,36 @@ struct StackText {
     len: usize,
 }
 
+impl StackText {
+    fn new() -> Self {
+        StackText {
+            buf: [0; 512],
+            len: 0,
+        }
+    }
+
+    /// Writes the text to stderr and exits with code 2: one unbuffered
+    /// write to the file descriptor, no allocation.
+    fn print_and_exit(&self) -> ! {
+        let _ = std::io::stderr().write_all(&self.buf[..self.len]);
+        std::process::exit(2)
+    }
+}
+
+/// The phase of the run as last set by [`set_phase`].
+fn current_phase() -> Phase {
+    Phase::ALL
+        .get(PHASE.load(Ordering::Relaxed) as usize)
+        .copied()
+        .unwrap_or(Phase::Startup)
+}
+
+/// Whether the tripped `limit` is the formula's budget (`--ltl-memory`),
+/// tighter than the global one during the formula phase.
+fn formula_budget_in_force(phase: Phase, limit: usize) -> bool {
+    phase == Phase::Formula && limit < GLOBAL.load(Ordering::Relaxed)
+}
+
 impl std::fmt::Write for StackText {
     fn write_str(&mut self, s: &str) -> std::fmt::Result {
         let n = s.len().min(self.buf.len() - self.len);
@@ -255,16 +285,9 @@ impl std::fmt::Write for StackText {
 #[cold]
 fn exceeded(request: usize, in_use: usize) -> ! {
     let limit = LIMIT.load(Ordering::Relaxed);
-    let phase = Phase::ALL
-        .get(PHASE.load(Ordering::Relaxed) as usize)
-        .copied()
-        .unwrap_or(Phase::Startup);
-    let mut text = StackText {
-        buf: [0; 512],
-        len: 0,
-    };
-    let formula_budget = phase == Phase::Formula && limit < GLOBAL.load(Ordering::Relaxed);
-    let _ = if formula_budget {
+    let phase = current_phase();
+    let mut text = StackText::new();
+    let _ = if formula_budget_in_force(phase, limit) {
         write!(
             text,
             "Error: limits::ltl_memory\n\n  x the formula's memory budget of {} (--ltl-memory) was exceeded while {}\n  | (an allocation of {} with {} in use, {} of it before the construction began)\n  help: raise it with `--ltl-memory SIZE` (e.g. `--ltl-memory 8GiB`) or lift it with `--ltl-memory off`; formulas with many nested `X` over many propositions can have automata exponential in their number\n",
@@ -284,9 +307,7 @@ fn exceeded(request: usize, in_use: usize) -> ! {
             Size(in_use),
         )
     };
-    // One unbuffered write to the file descriptor: no allocation.
-    let _ = std::io::stderr().write_all(&text.buf[..text.len]);
-    std::process::exit(2)
+    text.print_and_exit()
 }
 
 /// Prints the diagnostic of a resident set over the limit and exits with
@@ -294,15 +315,9 @@ fn exceeded(request: usize, in_use: usize) -> ! {
 #[cold]
 fn exceeded_resident(rss: usize, heap: usize) -> ! {
     let limit = LIMIT.load(Ordering::Relaxed);
-    let phase = Phase::ALL
-        .get(PHASE.load(Ordering::Relaxed) as usize)
-        .copied()
-        .unwrap_or(Phase::Startup);
-    let mut text = StackText {
-        buf: [0; 512],
-        len: 0,
-    };
-    let flag = if phase == Phase::Formula && limit < GLOBAL.load(Ordering::Relaxed) {
+    let phase = current_phase();
+    let mut text = StackText::new();
+    let flag = if formula_budget_in_force(phase, limit) {
         "--ltl-memory"
     } else {
         "--max-memory"
@@ -315,8 +330,7 @@ fn exceeded_resident(rss: usize, heap: usize) -> ! {
         Size(rss),
         Size(heap),
     );
-    let _ = std::io::stderr().write_all(&text.buf[..text.len]);
-    std::process::exit(2)
+    text.print_and_exit()
 }
 
 /// A byte count shown in binary units (`4.0 GiB`), formatted without

@@ -17,7 +17,7 @@ mod cli_support;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use cli_support::{repo, shieldc, text, tmp as tmp_in};
+use cli_support::{compile_acc, repo, text, tmp as tmp_in};
 use host_compiler::binding::dbc::{Dbc, DbcMessage, DbcSignal};
 use host_compiler::candump;
 use shield_core::binding::{ChecksumKind, ChecksumSpec};
@@ -267,21 +267,7 @@ fn the_binding_compiles_the_same_with_opendbc_toyota() {
     let swapped_path = tmp("binding-opendbc.toml");
     std::fs::write(&swapped_path, swapped).unwrap();
     let compile = |binding: &str, out: &Path| {
-        let o = shieldc(&[
-            "compile",
-            "--model",
-            &repo("examples/acc/acc.prism"),
-            "--formula",
-            "G !collision & G(close -> X brake)",
-            "--fallback",
-            "brake,coast,accel",
-            "--fail-safe",
-            "brake",
-            "--binding",
-            binding,
-            "-o",
-            out.to_str().unwrap(),
-        ]);
+        let o = compile_acc(binding, out);
         assert!(o.status.success(), "{}", text(&o));
         std::fs::read(out).unwrap()
     };

@@ -11,15 +11,13 @@ mod cli_support;
 
 use std::path::{Path, PathBuf};
 
-use cli_support::{repo, shieldc, text, tmp as tmp_in, words};
+use cli_support::{compile_acc, repo, shieldc, text, tmp as tmp_in, words, ACC_FORMULA};
 use shield_core::binding::BindingSpec;
 use shield_core::Table;
 
 fn tmp(name: &str) -> PathBuf {
     tmp_in("binding_certify", name)
 }
-
-const FORMULA: &str = "G !collision & G(close -> X brake)";
 
 /// The ACC binding with `actions` replaced, its DBC path made absolute.
 fn acc_binding_with(actions: &str) -> PathBuf {
@@ -37,27 +35,13 @@ fn acc_binding_with(actions: &str) -> PathBuf {
 }
 
 fn compile(binding: &Path, out: &Path) -> std::process::Output {
-    shieldc(&[
-        "compile",
-        "--model",
-        &repo("examples/acc/acc.prism"),
-        "--formula",
-        FORMULA,
-        "--fallback",
-        "brake,coast,accel",
-        "--fail-safe",
-        "brake",
-        "--binding",
-        binding.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ])
+    compile_acc(binding.to_str().unwrap(), out)
 }
 
 fn check(table: &Path, binding: Option<&Path>) -> std::process::Output {
     let model = repo("examples/acc/acc.prism");
     let table = table.to_str().unwrap();
-    let mut args = vec!["check", table, "--model", &model, "--formula", FORMULA];
+    let mut args = vec!["check", table, "--model", &model, "--formula", ACC_FORMULA];
     let binding = binding.map(|b| b.to_str().unwrap().to_owned());
     if let Some(b) = &binding {
         args.extend(["--binding", b]);
@@ -182,7 +166,7 @@ fn an_aliasing_binding_forced_into_a_table_fails_check() {
         "--model",
         &repo("examples/acc/acc.prism"),
         "--formula",
-        FORMULA,
+        ACC_FORMULA,
         "--json",
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));

@@ -14,7 +14,7 @@ mod cli_support;
 
 use std::path::PathBuf;
 
-use cli_support::{repo, shieldc, text, tmp as tmp_in, words};
+use cli_support::{compile_acc, repo, shieldc, text, tmp as tmp_in, words};
 
 fn tmp(name: &str) -> PathBuf {
     tmp_in("strict_inputs", name)
@@ -248,21 +248,8 @@ fn game_files_refuse_names_with_control_characters() {
 fn inspect_escapes_names_from_any_table() {
     // A table written by another tool (here: shield-core's writer) with an
     // ANSI escape in an action name.
-    let body = shield_core::writer::OwnedBody {
-        num_states: 2,
-        num_classes: 2,
-        dfa_states: 2,
-        dfa_initial: 0,
-        fail_safe: 0,
-        state_class: vec![0, 1],
-        delta: vec![0, 1, 1, 1],
-        dfa_bad: vec![false, true],
-        product_mask: vec![2, 0, 0, 1],
-        masks: vec![0, 0, 0b01],
-        fallback_order: vec![vec![0, 1], vec![1, 0]],
-        action_names: vec!["stay".into(), "go\u{1b}[2J".into()],
-        ..Default::default()
-    };
+    let mut body = shield_core::writer::example_body();
+    body.action_names[1] = "go\u{1b}[2J".into();
     let bytes = body
         .to_bytes(shield_core::writer::Provenance::default())
         .expect("the table encodes");
@@ -300,21 +287,7 @@ fn candump_time_may_not_go_back() {
 
     // End to end: `simulate` refuses the log with a span.
     let table = tmp("acc-for-log.bin");
-    let o = shieldc(&[
-        "compile",
-        "--model",
-        &repo("examples/acc/acc.prism"),
-        "--formula",
-        "G !collision & G(close -> X brake)",
-        "--fallback",
-        "brake,coast,accel",
-        "--fail-safe",
-        "brake",
-        "--binding",
-        &repo("examples/acc/binding.toml"),
-        "-o",
-        &table.to_string_lossy(),
-    ]);
+    let o = compile_acc(&repo("examples/acc/binding.toml"), &table);
     assert!(o.status.success(), "{}", text(&o));
     let trace = std::fs::read_to_string(repo("examples/acc/trace.candump")).unwrap();
     let mut lines: Vec<&str> = trace.lines().filter(|l| l.starts_with('(')).collect();

@@ -391,12 +391,20 @@ pub fn with_security(
     Ok(out)
 }
 
-/// The documentation example: the tutorial's four-state winning-region
-/// example reduced to two abstract states, actions `stay` and `go`.
-pub(crate) fn example() -> Vec<u8> {
+/// The body of the documentation example: the tutorial's four-state
+/// winning-region example reduced to two abstract states, actions `stay`
+/// and `go`, for tests and tools that need a small valid table to change.
+///
+/// ```
+/// let mut body = shield_core::writer::example_body();
+/// body.action_names[1] = "move".into();
+/// let bytes = body.to_bytes(Default::default()).unwrap();
+/// assert!(shield_core::Table::from_bytes(&bytes).is_ok());
+/// ```
+pub fn example_body() -> OwnedBody {
     // DFA of `G !bad` over one proposition: q0 --bad--> q1 (sink).
     // Abstract state 0 is labelled {}, state 1 is labelled {bad}.
-    let body = OwnedBody {
+    OwnedBody {
         num_states: 2,
         num_classes: 2,
         dfa_states: 2,
@@ -411,7 +419,12 @@ pub(crate) fn example() -> Vec<u8> {
         fallback_order: vec![vec![0, 1], vec![1, 0]],
         action_names: vec!["stay".into(), "go".into()],
         ..Default::default()
-    };
-    body.to_bytes(Provenance::default())
+    }
+}
+
+/// The documentation example's table ([`example_body`]).
+pub(crate) fn example() -> Vec<u8> {
+    example_body()
+        .to_bytes(Provenance::default())
         .expect("the example table is valid")
 }

@@ -51,3 +51,26 @@ pub fn repo(rel: &str) -> String {
         .to_string_lossy()
         .into_owned()
 }
+
+/// The formula of the ACC example (`examples/acc/formula.ltl`).
+pub const ACC_FORMULA: &str = "G !collision & G(close -> X brake)";
+
+/// `shieldc compile` of the ACC example with the given binding file into
+/// `out`, with the settings of `examples/acc/shield.toml` as flags.
+pub fn compile_acc(binding: &str, out: &Path) -> Output {
+    shieldc(&[
+        "compile",
+        "--model",
+        &repo("examples/acc/acc.prism"),
+        "--formula",
+        ACC_FORMULA,
+        "--fallback",
+        "brake,coast,accel",
+        "--fail-safe",
+        "brake",
+        "--binding",
+        binding,
+        "-o",
+        &out.to_string_lossy(),
+    ])
+}
