@@ -89,9 +89,90 @@ impl MdpBuilder {
         }
     }
 
+    /// A builder for a block of a model read in parallel: its states are
+    /// numbered from `first` (so a fixed deadlock's self-loop and the
+    /// states of [`Deadlock`] are the model's own numbers), its actions
+    /// are its own, and [`Self::append`] adds it to the builder of the
+    /// states before it.
+    pub fn starting_at(first: u32, fix_deadlocks: bool) -> Self {
+        MdpBuilder {
+            states: first,
+            ..Self::new(Vec::new(), fix_deadlocks)
+        }
+    }
+
     /// Room for `n` states without reallocating the state array.
     pub fn reserve_states(&mut self, n: usize) {
         self.mdp.state_choices.reserve(n);
+    }
+
+    /// Room for `choices` more choices and `transitions` more transitions.
+    pub fn reserve(&mut self, choices: usize, transitions: usize) {
+        self.mdp.choice_action.reserve(choices);
+        self.mdp.choice_trans.reserve(choices);
+        self.mdp.succ.reserve(transitions);
+        self.mdp.prob.reserve(transitions);
+    }
+
+    /// Appends the states of `block`, a builder made by
+    /// [`Self::starting_at`] with the number of the next state here. The
+    /// result is the model one builder would have built from this
+    /// builder's input followed by the block's: actions are matched by
+    /// name (new names are added in the block's order, which is their
+    /// order of first appearance), choice and transition offsets are
+    /// shifted, and probabilities are re-interned in transition order.
+    pub fn append(&mut self, block: MdpBuilder) -> Result<(), ModelError> {
+        debug_assert!(self.pending().is_empty() && block.pending().is_empty());
+        debug_assert_eq!(
+            block.states - (block.mdp.state_choices.len() as u32 - 1),
+            self.states,
+            "the block starts at the next state"
+        );
+        let MdpBuilder {
+            mdp: part,
+            states,
+            deadlocks,
+            patches,
+            ..
+        } = block;
+        let mdp = &mut self.mdp;
+        if mdp.succ.len() + part.succ.len() > u32::MAX as usize {
+            return Err(ModelError::TooLarge {
+                what: "transitions",
+            });
+        }
+        if mdp.choice_action.len() + part.choice_action.len() >= u32::MAX as usize - 1 {
+            return Err(ModelError::TooLarge { what: "choices" });
+        }
+        let mut actions = Vec::with_capacity(part.action_names.len());
+        for name in &part.action_names {
+            actions.push(match self.action_index.get(name) {
+                Some(&a) => a,
+                None => {
+                    let a = mdp.action_names.len() as u32;
+                    mdp.action_names.push(name.clone());
+                    self.action_index.insert(name.clone(), a);
+                    a
+                }
+            });
+        }
+        let (choices, transitions) = (mdp.choice_action.len() as u32, mdp.succ.len() as u32);
+        mdp.choice_action
+            .extend(part.choice_action.iter().map(|&a| actions[a as usize]));
+        mdp.state_choices
+            .extend(part.state_choices[1..].iter().map(|&c| c + choices));
+        mdp.choice_trans
+            .extend(part.choice_trans[1..].iter().map(|&t| t + transitions));
+        mdp.succ.extend_from_slice(&part.succ);
+        mdp.prob.append(&part.prob);
+        self.patches.extend(
+            patches
+                .into_iter()
+                .map(|(start, bounds)| (start + transitions as usize, bounds)),
+        );
+        self.deadlocks.extend(deadlocks);
+        self.states = states;
+        Ok(())
     }
 
     /// The index of the action called `name`, if there is one.

@@ -13,6 +13,33 @@ pub fn source(name: &str, text: &str) -> Source {
     Arc::new(NamedSource::new(name, Arc::<str>::from(text)))
 }
 
+/// A file's name and text, made into a [`Source`] only when a diagnostic
+/// needs one: the source is a copy of the whole text, which for a model
+/// of hundreds of megabytes costs as much as reading it.
+pub struct LazySource<'a> {
+    name: &'a str,
+    text: &'a str,
+    made: std::sync::OnceLock<Source>,
+}
+
+impl<'a> LazySource<'a> {
+    /// The file `name` with contents `text`.
+    pub fn new(name: &'a str, text: &'a str) -> Self {
+        LazySource {
+            name,
+            text,
+            made: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// The source (made at the first call).
+    pub fn get(&self) -> Source {
+        self.made
+            .get_or_init(|| source(self.name, self.text))
+            .clone()
+    }
+}
+
 /// Why a model could not be loaded.
 ///
 /// Every variant about the content of a file carries the file (`src`) and

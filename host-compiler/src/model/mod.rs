@@ -14,6 +14,7 @@ pub mod error;
 pub mod interval;
 pub mod json;
 pub mod mdp;
+pub mod number;
 pub mod prism;
 pub mod probs;
 

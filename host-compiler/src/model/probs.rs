@@ -262,6 +262,47 @@ impl Probabilities {
         }
     }
 
+    /// Room for `n` more transitions.
+    pub fn reserve(&mut self, n: usize) {
+        match &mut self.repr {
+            Repr::Empty => self.repr = table_with_capacity(n),
+            Repr::Table { index, .. } => index.reserve(n),
+            Repr::Raw(v) => v.reserve(n),
+        }
+    }
+
+    /// Appends the probabilities of `other`, in order, as
+    /// [`Self::push`] of each would: a value is interned here when it
+    /// first occurs (so the table's order is the order of first
+    /// occurrence, as if one object had seen every value), and each of
+    /// `other`'s distinct values is looked up once.
+    pub fn append(&mut self, other: &Probabilities) {
+        match &other.repr {
+            Repr::Empty => {}
+            Repr::Raw(v) => {
+                for &p in v {
+                    self.push(p);
+                }
+            }
+            Repr::Table {
+                values, len, index, ..
+            } => {
+                let mut here: Vec<Option<Interned>> = vec![None; *len];
+                for &i in index {
+                    let h = match here[i as usize] {
+                        Some(h) => h,
+                        None => {
+                            let h = self.intern(values[i as usize]);
+                            here[i as usize] = Some(h);
+                            h
+                        }
+                    };
+                    self.push_interned(h);
+                }
+            }
+        }
+    }
+
     /// Keeps the first `len` transitions (no effect if there are fewer).
     /// The table keeps its values.
     pub fn truncate(&mut self, len: usize) {

@@ -33,24 +33,25 @@
 use std::fmt::Write as _;
 
 use crate::model::builder::{BadSum, MdpBuilder};
-use crate::model::error::{source, ModelError, Source};
+use crate::model::error::{LazySource, ModelError};
 use crate::model::interval;
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::LoadOptions;
 
+mod compact;
 mod parser;
 
 use parser::*;
 
-struct Ctx {
-    src: Source,
+struct Ctx<'a> {
+    src: &'a LazySource<'a>,
 }
 
-impl Ctx {
+impl Ctx<'_> {
     fn err(&self, message: impl Into<String>, j: &J) -> ModelError {
         ModelError::Invalid {
             message: message.into(),
-            src: self.src.clone(),
+            src: self.src.get(),
             span: (j.start, j.end - j.start).into(),
         }
     }
@@ -75,19 +76,19 @@ impl Ctx {
 
 /// Reads a JSON model from text; `name` names the file in diagnostics.
 pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, ModelError> {
-    let src = source(name, text);
+    let src = LazySource::new(name, text);
     let mut p = Parser {
         b: text.as_bytes(),
         text,
         pos: 0,
-        src: src.clone(),
+        src: &src,
     };
     let root = p.value(0)?;
     p.ws();
     if p.pos != text.len() {
         return Err(p.err("unexpected text after the JSON value", p.pos, p.pos + 1));
     }
-    let cx = Ctx { src };
+    let cx = Ctx { src: &src };
     let V::Obj(fields) = &root.v else {
         return Err(cx.err("the model must be a JSON object", &root));
     };
@@ -106,37 +107,39 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
             return Err(cx.err(format!("unknown field `{k}`"), v));
         }
     }
-    let Some(trans) = field("transitions") else {
+    let Some(trans_j) = field("transitions") else {
         return Err(cx.err("missing field `transitions`", &root));
     };
-    let trans = cx.arr(trans, "`transitions`")?;
+    // The flat rows of `compact`, or the tree.
+    let (compact, trans) = match &trans_j.v {
+        V::Compact(c) => (Some(&**c), &[][..]),
+        _ => (None, cx.arr(trans_j, "`transitions`")?),
+    };
+    let count = compact.map_or(trans.len(), compact::Compact::num_states);
     let n = match field("states") {
         Some(j) => match j.v {
             V::Num(x) if x >= 0.0 && x.fract() == 0.0 && x < u32::MAX as f64 => x as u64,
             _ => return Err(cx.err("`states` must be a non-negative integer below 2^32 - 1", j)),
         },
-        None => trans.len() as u64,
+        None => count as u64,
     };
     if let Some(limit) = options.max_states {
         if n > limit {
             return Err(ModelError::TooManyStates {
                 limit,
-                src: cx.src.clone(),
+                src: cx.src.get(),
                 span: (root.start, 1).into(),
                 help: super::error::too_many_states_help(None),
             });
         }
     }
-    if trans.len() as u64 != n {
+    if count as u64 != n {
         return Err(cx.err(
-            format!(
-                "`transitions` has {} entries but there are {n} states",
-                trans.len()
-            ),
+            format!("`transitions` has {count} entries but there are {n} states"),
             field("transitions").unwrap_or(&root),
         ));
     }
-    let mut widest = 0usize;
+    let mut widest = compact.map_or(0, compact::Compact::widest);
     for t in trans {
         widest = widest.max(cx.arr(t, "each state's entry of `transitions`")?.len());
     }
@@ -174,84 +177,25 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
         None => (0..widest).map(|a| a.to_string()).collect(),
     };
     let words = (n as usize).div_ceil(64);
-    let mut b = MdpBuilder::new(action_names, options.fix_deadlocks);
-    for t in trans {
-        let s = b.begin_state();
-        for (a, entry) in cx.arr(t, "a state's entry")?.iter().enumerate() {
-            let dists: Vec<&J> = match &entry.v {
-                V::Null => Vec::new(),
-                V::Arr(items) if items.is_empty() => Vec::new(),
-                // A list of distributions: its items are lists of pairs.
-                V::Arr(items) if matches!(&items[0].v, V::Arr(x) if x.first().is_some_and(|y| matches!(y.v, V::Arr(_)))) => {
-                    items.iter().collect()
-                }
-                V::Arr(_) => vec![entry],
-                _ => return Err(cx.err(
-                    "an action's entry must be null or a list of [successor, probability] pairs",
-                    entry,
-                )),
-            };
-            for d in dists {
-                // The sum for the message, zeros included (the builder's
-                // check sums the same positive values in the same order).
-                let mut sum = 0.0;
-                let items = cx.arr(d, "a distribution")?;
-                if items.iter().any(|pair| {
-                    matches!(&pair.v, V::Arr(pv) if pv.len() == 2 && matches!(pv[1].v, V::Arr(_)))
-                }) {
-                    let t = interval_pairs(&cx, items, n, s)?;
-                    let checked = interval::check_choice(t).map_err(|message| {
-                        ModelError::BadProbability {
-                            message: format!("action `{}`: {message}", b.action_names()[a]),
-                            state: s.to_string(),
-                            src: cx.src.clone(),
-                            span: (d.start, d.end - d.start).into(),
-                        }
-                    })?;
-                    b.interval_choice(a as u32, checked)?;
-                    continue;
-                }
-                for pair in items {
-                    let pv = cx.arr(pair, "a transition")?;
-                    if pv.len() != 2 {
-                        return Err(cx.err("a transition must be [successor, probability]", pair));
-                    }
-                    let succ = cx.index(&pv[0], n, "successor")?;
-                    let V::Num(p) = pv[1].v else {
-                        return Err(cx.err("a probability must be a number", &pv[1]));
-                    };
-                    if !(p >= 0.0 && p.is_finite()) {
-                        return Err(ModelError::BadProbability {
-                            message: format!("probability {p}"),
-                            state: s.to_string(),
-                            src: cx.src.clone(),
-                            span: (pv[1].start, pv[1].end - pv[1].start).into(),
-                        });
-                    }
-                    sum += p;
-                    if p > 0.0 {
-                        b.transition(succ, p);
-                    }
-                }
-                b.close_distribution(a as u32)?.map_err(|BadSum { .. }| {
-                    ModelError::BadProbability {
-                        message: format!(
-                            "the probabilities of action `{}` sum to {sum}, not 1",
-                            b.action_names()[a]
-                        ),
-                        state: s.to_string(),
-                        src: cx.src.clone(),
-                        span: (d.start, d.end - d.start).into(),
-                    }
-                })?;
+    let b = match compact {
+        Some(c) => match compact::build(c, n, action_names.clone(), options.fix_deadlocks) {
+            Some(b) => b,
+            None => {
+                // The model refuses a value: the tree path finds it and
+                // says where.
+                let mut p = Parser {
+                    b: text.as_bytes(),
+                    text,
+                    pos: trans_j.start,
+                    src: &src,
+                };
+                let tree = p.value(1)?;
+                let trans = cx.arr(&tree, "`transitions`")?;
+                build_tree(&cx, trans, n, action_names, options.fix_deadlocks)?
             }
-        }
-        b.end_state()?.map_err(|_| ModelError::Deadlock {
-            state: s.to_string(),
-            src: cx.src.clone(),
-            span: (t.start, t.end - t.start).into(),
-        })?;
-    }
+        },
+        None => build_tree(&cx, trans, n, action_names, options.fix_deadlocks)?,
+    };
     let set = |j: &J, what: &str| -> Result<Vec<u64>, ModelError> {
         let mut bits = vec![0u64; words];
         for x in cx.arr(j, what)? {
@@ -361,6 +305,97 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
     Ok(mdp)
 }
 
+/// The states of the `transitions` tree, with a diagnostic for the first
+/// value the model refuses (`compact::build` builds the same from flat
+/// rows).
+fn build_tree(
+    cx: &Ctx<'_>,
+    trans: &[J],
+    n: u64,
+    action_names: Vec<String>,
+    fix_deadlocks: bool,
+) -> Result<MdpBuilder, ModelError> {
+    let mut b = MdpBuilder::new(action_names, fix_deadlocks);
+    for t in trans {
+        let s = b.begin_state();
+        for (a, entry) in cx.arr(t, "a state's entry")?.iter().enumerate() {
+            let dists: Vec<&J> = match &entry.v {
+                V::Null => Vec::new(),
+                V::Arr(items) if items.is_empty() => Vec::new(),
+                // A list of distributions: its items are lists of pairs.
+                V::Arr(items) if matches!(&items[0].v, V::Arr(x) if x.first().is_some_and(|y| matches!(y.v, V::Arr(_)))) => {
+                    items.iter().collect()
+                }
+                V::Arr(_) => vec![entry],
+                _ => return Err(cx.err(
+                    "an action's entry must be null or a list of [successor, probability] pairs",
+                    entry,
+                )),
+            };
+            for d in dists {
+                // The sum for the message, zeros included (the builder's
+                // check sums the same positive values in the same order).
+                let mut sum = 0.0;
+                let items = cx.arr(d, "a distribution")?;
+                if items.iter().any(|pair| {
+                    matches!(&pair.v, V::Arr(pv) if pv.len() == 2 && matches!(pv[1].v, V::Arr(_)))
+                }) {
+                    let t = interval_pairs(cx, items, n, s)?;
+                    let checked = interval::check_choice(t).map_err(|message| {
+                        ModelError::BadProbability {
+                            message: format!("action `{}`: {message}", b.action_names()[a]),
+                            state: s.to_string(),
+                            src: cx.src.get(),
+                            span: (d.start, d.end - d.start).into(),
+                        }
+                    })?;
+                    b.interval_choice(a as u32, checked)?;
+                    continue;
+                }
+                for pair in items {
+                    let pv = cx.arr(pair, "a transition")?;
+                    if pv.len() != 2 {
+                        return Err(cx.err("a transition must be [successor, probability]", pair));
+                    }
+                    let succ = cx.index(&pv[0], n, "successor")?;
+                    let V::Num(p) = pv[1].v else {
+                        return Err(cx.err("a probability must be a number", &pv[1]));
+                    };
+                    if !(p >= 0.0 && p.is_finite()) {
+                        return Err(ModelError::BadProbability {
+                            message: format!("probability {p}"),
+                            state: s.to_string(),
+                            src: cx.src.get(),
+                            span: (pv[1].start, pv[1].end - pv[1].start).into(),
+                        });
+                    }
+                    sum += p;
+                    if p > 0.0 {
+                        b.transition(succ, p);
+                    }
+                }
+                b.close_distribution(a as u32)?.map_err(|BadSum { .. }| {
+                    ModelError::BadProbability {
+                        message: format!(
+                            "the probabilities of action `{}` sum to {sum}, not 1",
+                            b.action_names()[a]
+                        ),
+                        state: s.to_string(),
+                        src: cx.src.get(),
+                        span: (d.start, d.end - d.start).into(),
+                    }
+                })?;
+            }
+        }
+        b.end_state()?.map_err(|_| ModelError::Deadlock {
+            state: s.to_string(),
+            src: cx.src.get(),
+            span: (t.start, t.end - t.start).into(),
+        })?;
+    }
+    Ok(b)
+}
+
 /// The transitions of an interval distribution: `[successor, [lo, hi]]` or
 /// `[successor, p]` (the point interval), each bound checked with the
 /// span of its pair.
@@ -392,7 +427,7 @@ fn interval_pairs(
             return Err(ModelError::BadProbability {
                 message: format!("interval [{lo}, {hi}] is not within 0 ≤ lo ≤ hi ≤ 1"),
                 state: state.to_string(),
-                src: cx.src.clone(),
+                src: cx.src.get(),
                 span: (pv[1].start, pv[1].end - pv[1].start).into(),
             });
         }

@@ -23,13 +23,15 @@ pub(super) enum V {
     Str(String),
     Arr(Vec<J>),
     Obj(Vec<(String, J)>),
+    /// The root object's `transitions`, read by [`compact::parse`].
+    Compact(Box<compact::Compact>),
 }
 
 pub(super) struct Parser<'a> {
     pub(super) b: &'a [u8],
     pub(super) text: &'a str,
     pub(super) pos: usize,
-    pub(super) src: Source,
+    pub(super) src: &'a LazySource<'a>,
 }
 
 impl Parser<'_> {
@@ -37,7 +39,7 @@ impl Parser<'_> {
         let start = start.min(self.b.len());
         ModelError::Syntax {
             message: message.into(),
-            src: self.src.clone(),
+            src: self.src.get(),
             span: (start, end.max(start).min(self.b.len()) - start).into(),
         }
     }
@@ -45,6 +47,24 @@ impl Parser<'_> {
     pub(super) fn ws(&mut self) {
         while self.pos < self.b.len() && self.b[self.pos].is_ascii_whitespace() {
             self.pos += 1;
+        }
+    }
+
+    /// The root's `transitions`: flat rows when the value has the shape
+    /// [`compact`] reads, else a tree.
+    fn transitions(&mut self, depth: usize) -> Result<J, ModelError> {
+        self.ws();
+        let start = self.pos;
+        match compact::parse(self.b, start) {
+            Some((c, end)) => {
+                self.pos = end;
+                Ok(J {
+                    v: V::Compact(Box::new(c)),
+                    start,
+                    end,
+                })
+            }
+            None => self.value(depth),
         }
     }
 
@@ -103,7 +123,10 @@ impl Parser<'_> {
                             return Err(self.err("expected `:`", self.pos, self.pos + 1));
                         }
                         self.pos += 1;
-                        let v = self.value(depth + 1)?;
+                        let v = match (depth, k.as_str()) {
+                            (0, "transitions") => self.transitions(depth + 1)?,
+                            _ => self.value(depth + 1)?,
+                        };
                         fields.push((k, v));
                         self.ws();
                         match self.b.get(self.pos) {
