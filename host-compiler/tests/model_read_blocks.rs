@@ -269,6 +269,25 @@ fn json_errors_in_later_blocks_are_the_tree_paths() {
     let e = json::load_str("grid.json", &text.replacen(late, &bad_sum, 1), &options()).unwrap_err();
     assert!(e.to_string().contains("sum to"), "{e}");
     assert_eq!(e.location().unwrap().1, line_of(&text, late));
+    // Valuations are read as flat rows too; a short row is reported by
+    // the tree path, booleans are 1 and 0.
+    let short = text.replacen("[149, 149]]", "[149]]", 1);
+    assert_ne!(short, text);
+    let e = json::load_str("grid.json", &short, &options()).unwrap_err();
+    assert!(
+        e.to_string().contains("a valuation must have 2 values"),
+        "{e}"
+    );
+    let booleans = text.replacen(
+        "[[0, 0], [0, 1], [1, 0]",
+        "[[false, false], [false, true], [true, false]",
+        1,
+    );
+    assert_ne!(booleans, text);
+    same_model(
+        &json::load_str("grid.json", &booleans, &options()).unwrap(),
+        &mdp,
+    );
     // Broken syntax late in the array.
     let broken = late.replacen("]", "}", 1);
     let e = json::load_str("grid.json", &text.replacen(late, &broken, 1), &options()).unwrap_err();

@@ -561,7 +561,8 @@ fn read_block(
             if ch.intervals.is_none() {
                 if let Some((target, (v0, v1), line_end)) = transition_line(bytes, lead, range.end)
                 {
-                    if let Some(p) = values.get(&bytes[v0..v1], |p| b.probabilities_mut().intern(p))
+                    if let Some(p) =
+                        values.get_in(bytes, v0, v1, |p| b.probabilities_mut().intern(p))
                     {
                         if target < n && p.value() >= 0.0 && p.value().is_finite() {
                             ch.end = line_end;

@@ -179,20 +179,51 @@ impl<T: Copy> ValueCache<T> {
     /// one only).
     #[inline]
     pub fn get(&mut self, b: &[u8], make: impl FnOnce(f64) -> T) -> Option<T> {
-        if b.is_empty() || b.len() > Self::MAX_KEY {
+        self.get_in(b, 0, b.len(), make)
+    }
+
+    /// [`Self::get`] of `buf[start..end]`; the key is loaded as whole
+    /// words from `buf` where it has 24 bytes from `start` on.
+    #[inline]
+    pub fn get_in(
+        &mut self,
+        buf: &[u8],
+        start: usize,
+        end: usize,
+        make: impl FnOnce(f64) -> T,
+    ) -> Option<T> {
+        let len = end - start;
+        let b = &buf[start..end];
+        if len == 0 || len > Self::MAX_KEY {
             return parse_decimal(b).map(make);
         }
-        let mut bytes = [0u8; 24];
-        bytes[..b.len()].copy_from_slice(b);
-        let key = [
-            u64::from_le_bytes(bytes[0..8].try_into().unwrap_or_default()),
-            u64::from_le_bytes(bytes[8..16].try_into().unwrap_or_default()),
-            u64::from_le_bytes(bytes[16..24].try_into().unwrap_or_default()),
-        ];
-        let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42) ^ b.len() as u64)
+        let key = match buf.get(start..start + 24) {
+            Some(window) => {
+                let word = |i: usize| {
+                    let w =
+                        u64::from_le_bytes(window[8 * i..8 * i + 8].try_into().unwrap_or_default());
+                    let valid = len.saturating_sub(8 * i).min(8);
+                    if valid == 8 {
+                        w
+                    } else {
+                        w & ((1u64 << (8 * valid)) - 1)
+                    }
+                };
+                [word(0), word(1), word(2)]
+            }
+            None => {
+                let mut bytes = [0u8; 24];
+                bytes[..len].copy_from_slice(b);
+                let word = |i: usize| {
+                    u64::from_le_bytes(bytes[8 * i..8 * i + 8].try_into().unwrap_or_default())
+                };
+                [word(0), word(1), word(2)]
+            }
+        };
+        let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42) ^ len as u64)
             .wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let slot = &mut self.slots[(h >> 54) as usize & (Self::SLOTS - 1)];
-        if slot.len as usize == b.len() && slot.key == key {
+        if slot.len as usize == len && slot.key == key {
             // A slot with a non-zero length holds a value.
             if let Some(value) = slot.value {
                 return Some(value);
@@ -200,7 +231,7 @@ impl<T: Copy> ValueCache<T> {
         }
         let value = make(parse_decimal(b)?);
         *slot = Slot {
-            len: b.len() as u8,
+            len: len as u8,
             key,
             value: Some(value),
         };
@@ -308,6 +339,21 @@ mod tests {
             }
         }
         assert!(cache.get(b"1/4", |p| probs.intern(p)).is_none());
+        // Keys read from a longer buffer (whole-word loads, masked) hit
+        // the entries of the same bytes read alone, and differ from
+        // their neighbours.
+        let buf = b"0.8 0.09999999999999998 0.1 0.10 1 0.8]";
+        let mut at = 0;
+        for word in buf.split(|&c| c == b' ' || c == b']') {
+            if !word.is_empty() {
+                let h = cache
+                    .get_in(buf, at, at + word.len(), |p| probs.intern(p))
+                    .unwrap();
+                let text = std::str::from_utf8(word).unwrap();
+                assert_eq!(h.value(), text.parse::<f64>().unwrap(), "{text}");
+            }
+            at += word.len() + 1;
+        }
     }
 
     /// Odd but valid spellings are read as the standard library reads

@@ -164,7 +164,7 @@ impl<'a> Cursor<'a> {
         }
         // The cache validates a token when it first sees it (a hit is a
         // token equal to one that was valid).
-        let p = self.values.get(&self.b[start..end], |p| p)?;
+        let p = self.values.get_in(self.b, start, end, |p| p)?;
         self.pos = end;
         Some(p)
     }
@@ -269,6 +269,11 @@ struct Part {
 fn states(b: &[u8], start: usize, stop: usize) -> Option<Part> {
     let mut c = Cursor::new(b, start);
     let mut rows = Compact::empty();
+    // A pair is at least 8 bytes (`[0, 1], `); address space only until
+    // used.
+    let room = (stop.min(b.len()) - start) / 8;
+    rows.succ.reserve(room);
+    rows.prob.reserve(room);
     let offset = |v: usize| u32::try_from(v).ok();
     loop {
         if c.pos == stop {
@@ -392,4 +397,96 @@ pub(super) fn build(
         b.end_state().ok()?.ok()?;
     }
     Some(b)
+}
+
+/// The root object's `valuations` as flat rows of integers: `[[v, ...],
+/// ...]` with each `v` a decimal integer of at most ten digits or `true`
+/// / `false` (as 1 / 0); anything else is left to the tree parser.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(super) struct IntRows {
+    /// Row `r` is `values[rows[r]..rows[r + 1]]`.
+    rows: Vec<u32>,
+    values: Vec<i64>,
+}
+
+impl IntRows {
+    /// The values as `n` rows of `width` 32-bit integers, as the tree
+    /// path would accept them, or `None` where it reports an error.
+    pub(super) fn checked(&self, n: u64, width: usize) -> Option<Vec<i32>> {
+        if self.rows.len() as u64 != n + 1
+            || self
+                .rows
+                .windows(2)
+                .any(|w| (w[1] - w[0]) as usize != width)
+        {
+            return None;
+        }
+        self.values.iter().map(|&v| i32::try_from(v).ok()).collect()
+    }
+}
+
+/// Reads `valuations` at `pos`: the rows and the position after them, or
+/// `None` if they are not of the shape [`IntRows`] holds.
+pub(super) fn parse_int_rows(b: &[u8], pos: usize) -> Option<(IntRows, usize)> {
+    let mut c = Cursor::new(b, pos);
+    let mut out = IntRows {
+        rows: vec![0],
+        values: Vec::new(),
+    };
+    c.eat(b'[')?;
+    if c.peek()? == b']' {
+        return Some((out, c.pos + 1));
+    }
+    loop {
+        c.eat(b'[')?;
+        if c.peek()? == b']' {
+            c.pos += 1;
+        } else {
+            loop {
+                let v = match c.peek()? {
+                    b't' if c.b[c.pos..].starts_with(b"true") => {
+                        c.pos += 4;
+                        1
+                    }
+                    b'f' if c.b[c.pos..].starts_with(b"false") => {
+                        c.pos += 5;
+                        0
+                    }
+                    _ => c.integer()?,
+                };
+                out.values.push(v);
+                if !c.more(b']')? {
+                    break;
+                }
+            }
+        }
+        out.rows.push(u32::try_from(out.values.len()).ok()?);
+        if !c.more(b']')? {
+            return Some((out, c.pos));
+        }
+    }
+}
+
+impl Cursor<'_> {
+    /// `-?digits`, at most ten digits, ending where the tree parser's
+    /// number token ends.
+    fn integer(&mut self) -> Option<i64> {
+        let negative = self.b.get(self.pos) == Some(&b'-');
+        let start = self.pos + usize::from(negative);
+        let mut end = start;
+        let mut v: i64 = 0;
+        while let Some(&d) = self.b.get(end).filter(|d| d.is_ascii_digit()) {
+            v = v * 10 + i64::from(d - b'0');
+            end += 1;
+            if end - start > 10 {
+                return None;
+            }
+        }
+        let token_ends = !matches!(self.b.get(end), Some(b'-' | b'+' | b'.' | b'e' | b'E'));
+        if end == start || !token_ends {
+            return None;
+        }
+        self.pos = end;
+        Some(if negative { -v } else { v })
+    }
 }

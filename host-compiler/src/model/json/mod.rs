@@ -268,6 +268,27 @@ pub fn load_str(name: &str, text: &str, options: &LoadOptions) -> Result<Mdp, Mo
                     _ => return Err(cx.err("variable names must be strings", v)),
                 }
             }
+            if let V::Rows(rows) = &valj.v {
+                if let Some(values) = rows.checked(n, names.len()) {
+                    mdp.valuations = Some(Valuations { names, values });
+                    return Ok(mdp);
+                }
+            }
+            // The tree, for a diagnostic (or for rows of another shape).
+            let tree;
+            let valj = match &valj.v {
+                V::Rows(_) => {
+                    let mut p = Parser {
+                        b: text.as_bytes(),
+                        text,
+                        pos: valj.start,
+                        src: &src,
+                    };
+                    tree = p.value(1)?;
+                    &tree
+                }
+                _ => valj,
+            };
             let rows = cx.arr(valj, "`valuations`")?;
             if rows.len() as u64 != n {
                 return Err(cx.err(

@@ -25,6 +25,8 @@ pub(super) enum V {
     Obj(Vec<(String, J)>),
     /// The root object's `transitions`, read by [`compact::parse`].
     Compact(Box<compact::Compact>),
+    /// The root object's `valuations`, read by [`compact::parse_int_rows`].
+    Rows(Box<compact::IntRows>),
 }
 
 pub(super) struct Parser<'a> {
@@ -60,6 +62,24 @@ impl Parser<'_> {
                 self.pos = end;
                 Ok(J {
                     v: V::Compact(Box::new(c)),
+                    start,
+                    end,
+                })
+            }
+            None => self.value(depth),
+        }
+    }
+
+    /// The root's `valuations`: flat rows of integers when the value has
+    /// that shape, else a tree.
+    fn valuations(&mut self, depth: usize) -> Result<J, ModelError> {
+        self.ws();
+        let start = self.pos;
+        match compact::parse_int_rows(self.b, start) {
+            Some((rows, end)) => {
+                self.pos = end;
+                Ok(J {
+                    v: V::Rows(Box::new(rows)),
                     start,
                     end,
                 })
@@ -125,6 +145,7 @@ impl Parser<'_> {
                         self.pos += 1;
                         let v = match (depth, k.as_str()) {
                             (0, "transitions") => self.transitions(depth + 1)?,
+                            (0, "valuations") => self.valuations(depth + 1)?,
                             _ => self.value(depth + 1)?,
                         };
                         fields.push((k, v));
