@@ -49,27 +49,44 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-# name, model file, constant N (None: as in the file), formula, bad label, runs scale
+# The QComp models (QVBS, CC-BY 4.0) are read from ../shared beside the
+# checkout when it is there; the cases are skipped visibly otherwise.
+SHARED = ROOT.parent / "shared" / "data" / "prism"
+
+# name, model file (repository-relative, or under SHARED for "qcomp"),
+# constants, formula, bad label, group. Group "small": all three tools;
+# "large": the 10^6 grid against Storm (MASA takes minutes there); "qcomp":
+# the QComp models of 3.5·10^5–1.9·10^6 states against Storm.
 CASES = [
-    ("grid N=32", "host-compiler/benches/models/grid.prism", 32, 'G !"bad"', "bad"),
-    ("grid N=100", "host-compiler/benches/models/grid.prism", 100, 'G !"bad"', "bad"),
-    ("grid N=316", "host-compiler/benches/models/grid.prism", 316, 'G !"bad"', "bad"),
-    ("minipacman N=5", "examples/minipacman/minipacman.prism", 5, "G !ghost", "ghost"),
-    ("minipacman N=9", "examples/minipacman/minipacman.prism", 9, "G !ghost", "ghost"),
+    ("grid N=32", "host-compiler/benches/models/grid.prism", {"N": 32}, 'G !"bad"', "bad", "small"),
+    ("grid N=100", "host-compiler/benches/models/grid.prism", {"N": 100}, 'G !"bad"', "bad", "small"),
+    ("grid N=316", "host-compiler/benches/models/grid.prism", {"N": 316}, 'G !"bad"', "bad", "small"),
+    ("minipacman N=5", "examples/minipacman/minipacman.prism", {"N": 5}, "G !ghost", "ghost", "small"),
+    ("minipacman N=9", "examples/minipacman/minipacman.prism", {"N": 9}, "G !ghost", "ghost", "small"),
+    ("grid N=1000", "host-compiler/benches/models/grid.prism", {"N": 1000}, 'G !"bad"', "bad", "large"),
+    ("consensus.6 K=2", "consensus/consensus.6.prism", {"K": 2}, 'G !"disagree"', "disagree", "qcomp"),
+    ("csma.3-4", "csma/csma.3-4.prism", {}, 'G !"collision_max_backoff"', "collision_max_backoff", "qcomp"),
+    ("csma.4-2", "csma/csma.4-2.prism", {}, 'G !"collision_max_backoff"', "collision_max_backoff", "qcomp"),
+    ("firewire.true delay=3 deadline=400", "firewire/firewire.true.prism", {"delay": 3, "deadline": 400}, 'G !"done"', "done", "qcomp"),
+    ("firewire.true delay=3 deadline=600", "firewire/firewire.true.prism", {"delay": 3, "deadline": 600}, 'G !"done"', "done", "qcomp"),
+    ("firewire.true delay=3 deadline=800", "firewire/firewire.true.prism", {"delay": 3, "deadline": 800}, 'G !"done"', "done", "qcomp"),
 ]
+
+# Runs of the large and QComp cases (a Storm run there takes seconds).
+LARGE_RUNS = 3
 
 
 # ---------------------------------------------------------------- workers
 
 
-def load_storm(model: str, n: int | None):
+def load_storm(model: str, consts: dict):
     import stormpy
 
     prog = stormpy.parse_prism_program(model)
-    if n is not None:
+    if consts:
         em = prog.expression_manager
         prog = prog.define_undefined_constants(
-            {prog.get_constant("N").expression_variable: em.integer(n)}
+            {prog.get_constant(k).expression_variable: em.integer(v) for k, v in consts.items()}
         )
     opts = stormpy.BuilderOptions()
     opts.set_build_all_labels()
@@ -77,12 +94,12 @@ def load_storm(model: str, n: int | None):
     return stormpy.build_model(prog, options=opts)
 
 
-def worker_storm(model: str, n: int | None, bad: str) -> dict:
+def worker_storm(model: str, consts: dict, bad: str) -> dict:
     import stormpy
     import stormpy.developer
 
     t0 = time.perf_counter()
-    m = load_storm(model, n)
+    m = load_storm(model, consts)
     t1 = time.perf_counter()
     psi = m.labeling.get_states(bad)
     phi = stormpy.developer.storage.BitVector(m.nr_states, True)
@@ -145,14 +162,14 @@ def masa_env_from_storm(m, bad: str):
     return StormMdp(), label_fn
 
 
-def worker_masa(model: str, n: int | None, bad: str) -> dict:
+def worker_masa(model: str, consts: dict, bad: str) -> dict:
     import numpy as np
     from masa.common.constraints.ltl_safety import LTLSafetyEnv
     from masa.common.labelled_env import LabelledEnv
     from masa.common.ltl import DFA, Atom
     from masa.deterministic_shield import PreemptiveLTLShield
 
-    m = load_storm(model, n)
+    m = load_storm(model, consts)
     base, label_fn = masa_env_from_storm(m, bad)
     # G !bad: state 0 safe, state 1 the bad sink (MASA: "accepting" = violation;
     # a state without a matching edge keeps its state).
@@ -206,7 +223,8 @@ def median(xs):
 
 def model_copy(path: Path, tmp: Path) -> Path:
     """The model with `const int N = <v>;` made undefined, so that all three
-    tools get N from the command line in the same way."""
+    tools get N from the command line in the same way (`solve` gets the
+    constants of every case with `--const`)."""
     text = path.read_text()
     import re
 
@@ -236,15 +254,27 @@ def measure(args) -> dict:
             results["baselines"][kind] = {"rss_kib": min(rss)}
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
-        for name, rel, n, formula, bad in CASES:
+        for name, rel, consts, formula, bad, group in CASES:
             if args.only and not any(o in name for o in args.only):
                 continue
-            model = model_copy(ROOT / rel, tmp)
-            case = {"name": name, "model": rel, "N": n, "formula": formula}
+            if group == "qcomp":
+                model = SHARED / rel
+                if not model.exists():
+                    print(f"SKIP: {name}: {model} is not present (the QComp models come from ../shared)")
+                    results["skipped"].append(f"{name}: the QComp models are not beside the checkout")
+                    continue
+            else:
+                model = model_copy(ROOT / rel, tmp)
+            runs = args.runs if group == "small" else min(args.runs, LARGE_RUNS)
+            n = consts
+            case = {"name": name, "model": rel, "consts": consts, "formula": formula, "group": group}
             # shieldc
             times, rss, info = [], [], None
-            for _ in range(args.runs):
-                cmd = [args.shieldc, "solve", "--model", str(model), "--const", f"N={n}", "--formula", formula, "--json"]
+            const_arg = ",".join(f"{k}={v}" for k, v in consts.items())
+            for _ in range(runs):
+                cmd = [args.shieldc, "solve", "--model", str(model), "--formula", formula, "--json"]
+                if const_arg:
+                    cmd += ["--const", const_arg]
                 wall, peak, out, err, code = run_measured(cmd)
                 if code != 0:
                     raise SystemExit(f"shieldc failed on {name}: {err}")
@@ -252,12 +282,12 @@ def measure(args) -> dict:
                 rss.append(peak)
                 info = json.loads(out)
             case["shieldc"] = {"median_s": median(times), "rss_kib": max(rss), "runs": times, "summary": info}
-            for kind, have in (("storm", have_storm), ("masa", have_masa)):
+            for kind, have in (("storm", have_storm), ("masa", have_masa and group == "small")):
                 if not have:
                     continue
                 inner, rss, last = [], [], None
-                for _ in range(args.runs):
-                    cmd = me + ["--worker", kind, "--model", str(model), "--n", str(n), "--bad", bad]
+                for _ in range(runs):
+                    cmd = me + ["--worker", kind, "--model", str(model), "--consts", json.dumps(consts), "--bad", bad]
                     _, peak, out, err, code = run_measured(cmd)
                     if code != 0:
                         raise SystemExit(f"{kind} worker failed on {name}: {err}")
@@ -334,6 +364,31 @@ def page(results: dict, args) -> str:
             f"{fmt_mib(sh['rss_kib'])} / {fmt_mib(st['rss_kib']) if st else '–'} / {fmt_mib(ma['rss_kib']) if ma else '–'} |"
         )
     lines.append("")
+    qcomp = [
+        c["storm"]["median_s"] / c["shieldc"]["median_s"]
+        for c in results["cases"]
+        if c["group"] == "qcomp" and "storm" in c and c["shieldc"]["median_s"]
+    ]
+    if qcomp:
+        import math
+
+        geo = math.exp(sum(math.log(x) for x in qcomp) / len(qcomp))
+        lines.append(
+            f"QComp models: shieldc is {geo:.1f}× faster than Storm end to end (geometric mean of "
+            f"Storm / shieldc over {len(qcomp)} models; per model "
+            + ", ".join(f"{x:.1f}×" for x in qcomp)
+            + "). Medians of "
+            f"{min(args.runs, LARGE_RUNS)} runs for these and the 10^6 grid."
+        )
+        lines.append("")
+    for c in results["cases"]:
+        if c["name"] == "grid N=1000":
+            sh = c["shieldc"]
+            lines.append(
+                f"The 10^6 grid end to end: {fmt_ms(sh['median_s'])} and {fmt_mib(sh['rss_kib'])} peak RSS "
+                "(`shieldc solve`, whole process)."
+            )
+            lines.append("")
     storm_split = [
         f"{c['name']} {fmt_ms(c['storm']['build_s'])} + {fmt_ms(c['storm']['prob01_s'])}"
         for c in results["cases"]
@@ -371,12 +426,12 @@ def main():
     ap.add_argument("--worker", choices=["storm", "masa", "baseline"], help=argparse.SUPPRESS)
     ap.add_argument("--kind", help=argparse.SUPPRESS)
     ap.add_argument("--model", help=argparse.SUPPRESS)
-    ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--consts", default="{}", help=argparse.SUPPRESS)
     ap.add_argument("--bad", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         fn = {"storm": worker_storm, "masa": worker_masa}.get(args.worker)
-        result = worker_baseline(args.kind) if fn is None else fn(args.model, args.n, args.bad)
+        result = worker_baseline(args.kind) if fn is None else fn(args.model, json.loads(args.consts), args.bad)
         print(json.dumps(result))
         return
     if not args.shieldc:

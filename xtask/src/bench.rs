@@ -21,9 +21,10 @@ use std::path::{Path, PathBuf};
 use crate::util::{cargo, command_exists, repo_root, run, Cmd};
 
 /// The criterion benchmarks: (package, bench target).
-const BENCHES: [(&str, &str); 5] = [
+const BENCHES: [(&str, &str); 6] = [
     ("host-compiler", "dfa"),
     ("host-compiler", "explore"),
+    ("host-compiler", "read"),
     ("host-compiler", "synth"),
     ("host-compiler", "quant"),
     ("shield-core", "step"),
@@ -207,7 +208,8 @@ fn human(ns: f64) -> String {
 /// The per-area page of `docs/benchmarks/` a criterion benchmark id
 /// belongs to.
 fn area_of(id: &str) -> &'static str {
-    const AREAS: [(&str, &str); 10] = [
+    const AREAS: [(&str, &str); 11] = [
+        ("read/", "read.md"),
         ("G(", "ltl.md"),
         ("n invariants", "ltl.md"),
         ("n next-invariants", "ltl.md"),

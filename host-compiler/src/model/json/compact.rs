@@ -14,6 +14,7 @@
 
 use super::*;
 use crate::model::number::ValueCache;
+use crate::model::probs::Interned;
 
 /// The `transitions` array as compressed rows: states → entries (one per
 /// action index) → distributions → `(successor, probability)` pairs.
@@ -26,7 +27,11 @@ pub(super) struct Compact {
     /// Distribution `d`'s pairs are `dists[d]..dists[d + 1]`.
     dists: Vec<u32>,
     succ: Vec<u32>,
-    prob: Vec<f64>,
+    /// Pair `t`'s probability is `values[prob[t]]`: a value is parsed
+    /// once per block (when the cache misses) and interned once per
+    /// model, not once per pair.
+    prob: Vec<u32>,
+    values: Vec<f64>,
 }
 
 impl Compact {
@@ -50,17 +55,22 @@ impl Compact {
         {
             return None;
         }
-        let (e, d, t) = (
+        if self.values.len() + other.values.len() > max {
+            return None;
+        }
+        let (e, d, t, v) = (
             self.entries.len() as u32 - 1,
             self.dists.len() as u32 - 1,
             self.succ.len() as u32,
+            self.values.len() as u32,
         );
         self.states.extend(other.states[1..].iter().map(|&x| x + e));
         self.entries
             .extend(other.entries[1..].iter().map(|&x| x + d));
         self.dists.extend(other.dists[1..].iter().map(|&x| x + t));
         self.succ.extend_from_slice(&other.succ);
-        self.prob.extend_from_slice(&other.prob);
+        self.prob.extend(other.prob.iter().map(|&x| x + v));
+        self.values.extend_from_slice(&other.values);
         Some(())
     }
 
@@ -83,7 +93,8 @@ impl Compact {
 struct Cursor<'a> {
     b: &'a [u8],
     pos: usize,
-    values: ValueCache<f64>,
+    /// Token → index into the block's `values`.
+    cache: ValueCache<u32>,
 }
 
 impl<'a> Cursor<'a> {
@@ -91,7 +102,7 @@ impl<'a> Cursor<'a> {
         Cursor {
             b,
             pos,
-            values: ValueCache::new(),
+            cache: ValueCache::new(),
         }
     }
 
@@ -148,9 +159,10 @@ impl<'a> Cursor<'a> {
         (self.pos > start && token_ends).then_some(v as u32)
     }
 
-    /// A probability, as the tree parser reads the same token.
+    /// A probability, as the tree parser reads the same token: its index
+    /// into `values`, where a value is added when the cache misses.
     #[inline]
-    fn probability(&mut self) -> Option<f64> {
+    fn probability(&mut self, values: &mut Vec<f64>) -> Option<u32> {
         self.ws();
         let start = self.pos;
         // The tree parser's token: the longest run of these bytes.
@@ -164,7 +176,10 @@ impl<'a> Cursor<'a> {
         }
         // The cache validates a token when it first sees it (a hit is a
         // token equal to one that was valid).
-        let p = self.values.get_in(self.b, start, end, |p| p)?;
+        let p = self.cache.get_in(self.b, start, end, |p| {
+            values.push(p);
+            values.len() as u32 - 1
+        })?;
         self.pos = end;
         Some(p)
     }
@@ -352,7 +367,7 @@ fn read_pairs(c: &mut Cursor<'_>, out: &mut Compact) -> Option<()> {
         c.eat(b'[')?;
         let s = c.successor()?;
         c.eat(b',')?;
-        let p = c.probability()?;
+        let p = c.probability(&mut out.values)?;
         c.eat(b']')?;
         out.succ.push(s);
         out.prob.push(p);
@@ -376,6 +391,10 @@ pub(super) fn build(
     let mut b = MdpBuilder::new(action_names, fix_deadlocks);
     b.reserve_states(c.num_states() + 1);
     b.reserve(c.dists.len(), c.succ.len());
+    // Each value interned when first used (so in the order one
+    // transition-by-transition build interns them), `None` for one the
+    // model refuses.
+    let mut interned: Vec<Option<Option<Interned>>> = vec![None; c.values.len()];
     for s in c.states.windows(2) {
         b.begin_state();
         for (a, e) in (s[0]..s[1]).enumerate() {
@@ -383,12 +402,17 @@ pub(super) fn build(
             for d in c.entries[e]..c.entries[e + 1] {
                 let d = d as usize;
                 for t in c.dists[d] as usize..c.dists[d + 1] as usize {
-                    let (succ, p) = (c.succ[t], c.prob[t]);
-                    if u64::from(succ) >= n || !(p >= 0.0 && p.is_finite()) {
+                    let (succ, i) = (c.succ[t], c.prob[t] as usize);
+                    let h = *interned[i].get_or_insert_with(|| {
+                        let p = c.values[i];
+                        (p >= 0.0 && p.is_finite()).then(|| b.probabilities_mut().intern(p))
+                    });
+                    if u64::from(succ) >= n {
                         return None;
                     }
-                    if p > 0.0 {
-                        b.transition(succ, p);
+                    let h = h?;
+                    if h.value() > 0.0 {
+                        b.transition_interned(succ, h);
                     }
                 }
                 b.close_distribution(a as u32).ok()?.ok()?;
