@@ -227,6 +227,10 @@ fn area_of(id: &str) -> &'static str {
         .map_or("synth.md", |(_, page)| page)
 }
 
+/// The mark of a median kept from an earlier run on a page regenerated
+/// with fresh results for other benchmarks.
+const EARLIER: &str = " (earlier run)";
+
 /// The median rows of the page as it stands (`| `id` | median |`), kept
 /// when no criterion results are at hand, so that regenerating the page
 /// without running the benchmarks loses nothing.
@@ -259,16 +263,30 @@ pub fn write_page() -> Result<(), String> {
         .map(|e| (e.id.clone(), human(e.median_ns)))
         .collect();
     let fresh = !rows.is_empty();
-    if !fresh {
-        rows = previous_medians(&std::fs::read_to_string(&out).unwrap_or_default());
+    // Benchmarks not run this time keep their last median, marked as such.
+    let previous = previous_medians(&std::fs::read_to_string(&out).unwrap_or_default());
+    for (id, median) in previous {
+        if !rows.iter().any(|(r, _)| *r == id) {
+            let median = median.trim_end_matches(EARLIER).to_string();
+            rows.push((
+                id,
+                if fresh {
+                    format!("{median}{EARLIER}")
+                } else {
+                    median
+                },
+            ));
+        }
     }
+    rows.sort();
     let mut page = String::new();
     page.push_str("# Benchmarks\n\n");
     page.push_str(
         "Criterion medians from `cargo xtask bench` on a shared 2-core machine: compare \
          ratios within one run, not absolute numbers across runs. Each benchmark links to the \
          page that says what it measures, with its command; instruction counts of the \
-         runtime (exact, from QEMU traces) are on the runtime page.\n\n",
+         runtime (exact, from QEMU traces) are on the runtime page. A median marked \
+         \"(earlier run)\" is from the last run of that benchmark, not this one.\n\n",
     );
     if !fresh && !rows.is_empty() {
         page.push_str(
