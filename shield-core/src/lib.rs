@@ -42,6 +42,7 @@ mod action;
 pub mod binding;
 mod bytes;
 pub mod crc32;
+pub mod dronecan;
 #[cfg(feature = "signature")]
 mod ed25519;
 pub mod encoder;

@@ -64,7 +64,7 @@ CASES = [
     ("minipacman N=5", "examples/minipacman/minipacman.prism", {"N": 5}, "G !ghost", "ghost", "small"),
     ("minipacman N=9", "examples/minipacman/minipacman.prism", {"N": 9}, "G !ghost", "ghost", "small"),
     ("grid N=1000", "host-compiler/benches/models/grid.prism", {"N": 1000}, 'G !"bad"', "bad", "large"),
-    ("consensus.6 K=2", "consensus/consensus.6.prism", {"K": 2}, 'G !"disagree"', "disagree", "qcomp"),
+    ("consensus.6 K=2", "consensus/consensus.6.prism", {"K": 2}, 'G !"all_coins_equal_1"', "all_coins_equal_1", "qcomp"),
     ("csma.3-4", "csma/csma.3-4.prism", {}, 'G !"collision_max_backoff"', "collision_max_backoff", "qcomp"),
     ("csma.4-2", "csma/csma.4-2.prism", {}, 'G !"collision_max_backoff"', "collision_max_backoff", "qcomp"),
     ("firewire.true delay=3 deadline=400", "firewire/firewire.true.prism", {"delay": 3, "deadline": 400}, 'G !"done"', "done", "qcomp"),
@@ -276,7 +276,8 @@ def measure(args) -> dict:
                 if const_arg:
                     cmd += ["--const", const_arg]
                 wall, peak, out, err, code = run_measured(cmd)
-                if code != 0:
+                # Exit code 1: solved, but the initial state is not winning.
+                if code not in (0, 1):
                     raise SystemExit(f"shieldc failed on {name}: {err}")
                 times.append(wall)
                 rss.append(peak)
