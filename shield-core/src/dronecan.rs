@@ -20,6 +20,9 @@
 //!   with no start, a payload past its buffer, a bad CRC, or a gap of more
 //!   than [`TRANSFER_TIMEOUT_US`] between frames.
 //!
+//! [`Fields`] and [`FieldsMut`] read and write the scalar fields of a
+//! transfer's payload at their DSDL bit offsets.
+//!
 //! Capacity is fixed at compile time ([`Reassembler`]'s `N`): no
 //! allocation, and a transfer longer than `N` bytes is refused as
 //! [`RxError::Overflow`], never truncated.
@@ -398,6 +401,142 @@ pub fn split(
     Ok(())
 }
 
+/// Reads the scalar fields of a DroneCAN payload, as DSDL serializes them
+/// (`libcanard`'s `canardDecodeScalar`): fields are packed one after the
+/// other without padding, the bit stream is read most significant bit
+/// first within each byte, and a field of `n` bits holds its value's
+/// little-endian bytes, the last one cut to its `n % 8` low bits.
+///
+/// ```
+/// use shield_core::dronecan::Fields;
+///
+/// // esc.RawCommand [1000, -1, 8191, 0]: four int14 fields.
+/// let payload = [0xE8, 0x0F, 0xFF, 0xFF, 0xF7, 0xC0, 0x00];
+/// let f = Fields(&payload);
+/// assert_eq!(f.int(0, 14), Some(1000));
+/// assert_eq!(f.int(14, 14), Some(-1));
+/// assert_eq!(f.uint(28, 14), Some(8191));
+/// assert_eq!(f.int(56, 14), None); // past the payload
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct Fields<'a>(pub &'a [u8]);
+
+impl Fields<'_> {
+    /// The unsigned field of `bits` (1–64) bits at bit `offset`, or `None`
+    /// past the payload.
+    pub fn uint(&self, offset: usize, bits: u8) -> Option<u64> {
+        if bits == 0 || bits > 64 || offset + bits as usize > self.0.len() * 8 {
+            return None;
+        }
+        let mut value = 0u64;
+        let mut at = offset;
+        let (full, rest) = (bits / 8, bits % 8);
+        for k in 0..full {
+            value |= self.take(&mut at, 8) << (8 * k);
+        }
+        if rest > 0 {
+            value |= self.take(&mut at, rest) << (8 * full);
+        }
+        Some(value)
+    }
+
+    /// The signed (two's complement) field of `bits` (2–64) bits at bit
+    /// `offset`.
+    pub fn int(&self, offset: usize, bits: u8) -> Option<i64> {
+        let v = self.uint(offset, bits)?;
+        if bits < 2 {
+            return None;
+        }
+        let shift = 64 - u32::from(bits);
+        Some(((v << shift) as i64) >> shift)
+    }
+
+    /// The IEEE half-precision field at bit `offset`, as an `f32`.
+    pub fn float16(&self, offset: usize) -> Option<f32> {
+        self.uint(offset, 16).map(|h| float16_to_f32(h as u16))
+    }
+
+    /// The single-precision field at bit `offset`.
+    pub fn float32(&self, offset: usize) -> Option<f32> {
+        self.uint(offset, 32).map(|b| f32::from_bits(b as u32))
+    }
+
+    /// `n` bits (at most 8) from the stream at `*at`, most significant
+    /// first; the caller has checked the bounds.
+    fn take(&self, at: &mut usize, n: u8) -> u64 {
+        let mut v = 0u64;
+        for _ in 0..n {
+            let bit = (self.0[*at / 8] >> (7 - *at % 8)) & 1;
+            v = (v << 1) | u64::from(bit);
+            *at += 1;
+        }
+        v
+    }
+}
+
+/// Writes scalar fields into a DroneCAN payload buffer, the inverse of
+/// [`Fields`] (`libcanard`'s `canardEncodeScalar`).
+#[derive(Debug)]
+pub struct FieldsMut<'a>(pub &'a mut [u8]);
+
+impl FieldsMut<'_> {
+    /// Writes the low `bits` (1–64) bits of `value` at bit `offset`;
+    /// `false` (and nothing written) past the buffer.
+    pub fn set_uint(&mut self, offset: usize, bits: u8, value: u64) -> bool {
+        if bits == 0 || bits > 64 || offset + bits as usize > self.0.len() * 8 {
+            return false;
+        }
+        let mut at = offset;
+        let (full, rest) = (bits / 8, bits % 8);
+        for k in 0..full {
+            self.put(&mut at, 8, (value >> (8 * k)) & 0xFF);
+        }
+        if rest > 0 {
+            self.put(&mut at, rest, (value >> (8 * full)) & ((1 << rest) - 1));
+        }
+        true
+    }
+
+    /// Writes `value` as a signed field of `bits` bits (its low bits, two's
+    /// complement).
+    pub fn set_int(&mut self, offset: usize, bits: u8, value: i64) -> bool {
+        self.set_uint(offset, bits, value as u64)
+    }
+
+    fn put(&mut self, at: &mut usize, n: u8, v: u64) {
+        for j in (0..n).rev() {
+            let mask = 1u8 << (7 - *at % 8);
+            if (v >> j) & 1 == 1 {
+                self.0[*at / 8] |= mask;
+            } else {
+                self.0[*at / 8] &= !mask;
+            }
+            *at += 1;
+        }
+    }
+}
+
+/// An IEEE half-precision value as an `f32` (exact: every half is a
+/// single).
+pub fn float16_to_f32(h: u16) -> f32 {
+    let sign = u32::from(h >> 15) << 31;
+    let exp = u32::from((h >> 10) & 0x1F);
+    let mant = u32::from(h & 0x3FF);
+    let bits = match (exp, mant) {
+        (0, 0) => sign,
+        // Subnormal: normalise.
+        (0, m) => {
+            let shift = m.leading_zeros() - 21;
+            let m = (m << shift) & 0x3FF;
+            sign | ((127 - 15 + 1 - shift) << 23) | (m << 13)
+        }
+        (0x1F, 0) => sign | 0x7F80_0000,
+        (0x1F, m) => sign | 0x7F80_0000 | (m << 13),
+        (e, m) => sign | ((e + 127 - 15) << 23) | (m << 13),
+    };
+    f32::from_bits(bits)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -411,6 +550,61 @@ mod tests {
         })
         .unwrap();
         out
+    }
+
+    #[test]
+    fn fields_read_what_they_write_and_match_pydronecan() {
+        // pydronecan: RawCommand(cmd=[1000, -1, 8191, 0]) from node 42,
+        // transfer 3, priority 8 is frame 0x0804062A e80ffffff7c000c3.
+        let mut payload = [0u8; 7];
+        let mut w = FieldsMut(&mut payload);
+        for (k, v) in [1000i64, -1, 8191, 0].into_iter().enumerate() {
+            assert!(w.set_int(14 * k, 14, v));
+        }
+        assert_eq!(payload, [0xE8, 0x0F, 0xFF, 0xFF, 0xF7, 0xC0, 0x00]);
+        let mut out = heapless::Vec::<u8, 8>::new();
+        split(&payload, SIG, 3, |f| out.extend_from_slice(f).unwrap()).unwrap();
+        assert_eq!(out[..], [0xE8, 0x0F, 0xFF, 0xFF, 0xF7, 0xC0, 0x00, 0xC3]);
+        assert_eq!(CanId::message(8, 1030, 42).0, 0x0804_062A);
+        // Random fields of every width round-trip.
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..2000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let bits = 1 + (x % 64) as u8;
+            let offset = (x >> 8) as usize % 40;
+            let value = (x >> 3)
+                & if bits == 64 {
+                    u64::MAX
+                } else {
+                    (1 << bits) - 1
+                };
+            let mut buf = [0xA5u8; 16];
+            let before = buf;
+            assert!(FieldsMut(&mut buf).set_uint(offset, bits, value));
+            assert_eq!(Fields(&buf).uint(offset, bits), Some(value));
+            // Bits outside the field are untouched.
+            for b in (0..offset).chain(offset + bits as usize..128) {
+                let bit = |a: &[u8; 16]| (a[b / 8] >> (7 - b % 8)) & 1;
+                assert_eq!(bit(&buf), bit(&before));
+            }
+        }
+        assert!(!FieldsMut(&mut [0u8; 2]).set_uint(10, 8, 1));
+        assert_eq!(Fields(&[0x80]).int(0, 1), None);
+    }
+
+    #[test]
+    fn half_precision_values_convert_exactly() {
+        assert_eq!(float16_to_f32(0x3C00), 1.0);
+        assert_eq!(float16_to_f32(0xC000), -2.0);
+        assert_eq!(float16_to_f32(0x7BFF), 65504.0);
+        assert_eq!(float16_to_f32(0x0001), 2f32.powi(-24));
+        assert_eq!(float16_to_f32(0x0400), 2f32.powi(-14));
+        assert_eq!(float16_to_f32(0x7C00), f32::INFINITY);
+        assert!(float16_to_f32(0x7E00).is_nan());
+        assert_eq!(float16_to_f32(0x8000).to_bits(), (-0.0f32).to_bits());
+        assert_eq!(float16_to_f32(0x4A40), 12.5);
     }
 
     #[test]

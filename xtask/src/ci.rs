@@ -60,14 +60,18 @@ pub fn setup() -> Result<(), String> {
     Ok(())
 }
 
-/// Installs `spottl` and `stormpy` with pip when Python is present and they
+/// Installs `spottl`, `stormpy` and `dronecan` with pip when Python is present and they
 /// are missing. Failure is not fatal: the oracle tests then print a skip.
 fn ensure_python_oracles() {
     if !command_exists("python3") {
         println!("setup: python3 not found; the Spot/Storm differential tests will be skipped");
         return;
     }
-    for (module, package) in [("spot", "spottl"), ("stormpy", "stormpy")] {
+    for (module, package) in [
+        ("spot", "spottl"),
+        ("stormpy", "stormpy"),
+        ("dronecan", "dronecan"),
+    ] {
         let present = Cmd::new("python3")
             .args(["-c", &format!("import {module}")])
             .quiet()
