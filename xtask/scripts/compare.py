@@ -353,12 +353,33 @@ def page(results: dict, args) -> str:
                 counts[k] = v["states"]
                 wins[k] = v["winning_states"]
         agree = len(set(counts.values())) == 1 and len(set(wins.values())) == 1
-        if not agree:
+        # A model with several choices of one action name in a state: the
+        # shield allows names, so shieldc resolves same-named choices
+        # adversarially (docs/guarantees.md) and its region can only be
+        # smaller than that of Storm's scheduler, which picks choices.
+        shared = (
+            not agree
+            and len(set(counts.values())) == 1
+            and summary.get("shared_action_names")
+            and all(wins["shieldc"] <= w for w in wins.values())
+        )
+        c["comparable"] = agree or bool(shared)
+        if shared:
+            notes.append(
+                f"{c['name']} (†): the same model ({counts['shieldc']} states), but shieldc's winning region "
+                f"is {wins['shieldc']} states against {', '.join(f'{k} {v}' for k, v in wins.items() if k != 'shieldc')}: "
+                "the model has states with several choices of one action name, which a shield cannot tell "
+                "apart and shieldc resolves adversarially (docs/guarantees.md), while Storm's scheduler picks "
+                "among them; both compute a greatest fixed point over the same model, so the ratio is printed"
+            )
+        elif not agree:
             notes.append(f"{c['name']}: the tools disagree: states {counts}, winning {wins}; no ratio printed")
-        states = counts["shieldc"] if agree else "/".join(str(v) for v in counts.values())
-        win = wins["shieldc"] if agree else "/".join(str(v) for v in wins.values())
+        agree = c["comparable"]
+        states = counts["shieldc"] if len(set(counts.values())) == 1 else "/".join(str(v) for v in counts.values())
+        win = wins["shieldc"] if len(set(wins.values())) == 1 else "/".join(str(v) for v in wins.values())
+        name = c["name"] + (" (†)" if shared else "")
         lines.append(
-            f"| {c['name']} | {states} | {win} | {fmt_ms(sh['median_s'])} | "
+            f"| {name} | {states} | {win} | {fmt_ms(sh['median_s'])} | "
             f"{fmt_ms(st['median_s']) if st else '–'} | {fmt_ms(ma['median_s']) if ma else '–'} | "
             f"{ratio(sh['median_s'], st['median_s']) if st and agree else '–'} | "
             f"{ratio(sh['median_s'], ma['median_s']) if ma and agree else '–'} | "
@@ -368,7 +389,7 @@ def page(results: dict, args) -> str:
     qcomp = [
         c["storm"]["median_s"] / c["shieldc"]["median_s"]
         for c in results["cases"]
-        if c["group"] == "qcomp" and "storm" in c and c["shieldc"]["median_s"]
+        if c["group"] == "qcomp" and "storm" in c and c["shieldc"]["median_s"] and c.get("comparable")
     ]
     if qcomp:
         import math
