@@ -29,6 +29,10 @@ pub(super) enum V {
     Rows(Box<compact::IntRows>),
 }
 
+/// A reader of [`compact`]: the flat value at a position and the position
+/// after it, or `None` for a value of another shape.
+type FlatReader<T> = fn(&[u8], usize) -> Option<(T, usize)>;
+
 pub(super) struct Parser<'a> {
     pub(super) b: &'a [u8],
     pub(super) text: &'a str,
@@ -52,34 +56,22 @@ impl Parser<'_> {
         }
     }
 
-    /// The root's `transitions`: flat rows when the value has the shape
-    /// [`compact`] reads, else a tree.
-    fn transitions(&mut self, depth: usize) -> Result<J, ModelError> {
+    /// A value of the root object read by one of [`compact`]'s flat
+    /// readers (`read` gives the value and where it ends, or `None` when
+    /// the value has another shape), else as a tree.
+    fn flat<T>(
+        &mut self,
+        depth: usize,
+        read: FlatReader<T>,
+        wrap: fn(Box<T>) -> V,
+    ) -> Result<J, ModelError> {
         self.ws();
         let start = self.pos;
-        match compact::parse(self.b, start) {
-            Some((c, end)) => {
+        match read(self.b, start) {
+            Some((flat, end)) => {
                 self.pos = end;
                 Ok(J {
-                    v: V::Compact(Box::new(c)),
-                    start,
-                    end,
-                })
-            }
-            None => self.value(depth),
-        }
-    }
-
-    /// The root's `valuations`: flat rows of integers when the value has
-    /// that shape, else a tree.
-    fn valuations(&mut self, depth: usize) -> Result<J, ModelError> {
-        self.ws();
-        let start = self.pos;
-        match compact::parse_int_rows(self.b, start) {
-            Some((rows, end)) => {
-                self.pos = end;
-                Ok(J {
-                    v: V::Rows(Box::new(rows)),
+                    v: wrap(Box::new(flat)),
                     start,
                     end,
                 })
@@ -144,8 +136,12 @@ impl Parser<'_> {
                         }
                         self.pos += 1;
                         let v = match (depth, k.as_str()) {
-                            (0, "transitions") => self.transitions(depth + 1)?,
-                            (0, "valuations") => self.valuations(depth + 1)?,
+                            (0, "transitions") => {
+                                self.flat(depth + 1, compact::parse, V::Compact)?
+                            }
+                            (0, "valuations") => {
+                                self.flat(depth + 1, compact::parse_int_rows, V::Rows)?
+                            }
                             _ => self.value(depth + 1)?,
                         };
                         fields.push((k, v));
