@@ -60,14 +60,21 @@ pub fn setup() -> Result<(), String> {
     Ok(())
 }
 
-/// Installs `spottl` and `stormpy` with pip when Python is present and they
-/// are missing. Failure is not fatal: the oracle tests then print a skip.
+/// Installs `spottl`, `stormpy` and `umbi` with pip when Python is present
+/// and they are missing. Failure is not fatal: the oracle tests then print
+/// a skip. (umbi 0.2 needs `bitstring` before 5 to read valuations.)
 fn ensure_python_oracles() {
     if !command_exists("python3") {
-        println!("setup: python3 not found; the Spot/Storm differential tests will be skipped");
+        println!(
+            "setup: python3 not found; the Spot/Storm/umbi differential tests will be skipped"
+        );
         return;
     }
-    for (module, package) in [("spot", "spottl"), ("stormpy", "stormpy")] {
+    for (module, package) in [
+        ("spot", "spottl"),
+        ("stormpy", "stormpy"),
+        ("umbi", "umbi bitstring<5"),
+    ] {
         let present = Cmd::new("python3")
             .args(["-c", &format!("import {module}")])
             .quiet()
@@ -79,7 +86,8 @@ fn ensure_python_oracles() {
             "setup: installing the Python package `{package}` (oracle for differential tests)"
         );
         let ok = Cmd::new("python3")
-            .args(["-m", "pip", "install", "--quiet", package])
+            .args(["-m", "pip", "install", "--quiet"])
+            .args(package.split(' '))
             .status_ok();
         if !ok {
             println!(

@@ -9,14 +9,19 @@ use serde::Serialize;
 
 use host_compiler::model::Mdp;
 
-use super::model_options::{load_model, valuation_json, ModelOptions};
+use super::model_options::{load_model, valuation_json, write_model, ModelOptions};
 
 /// Arguments of `shieldc explore`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The model file (.prism/.nm/.pm, .drn or .json).
+    /// The model file (.prism/.nm/.pm, .drn, .json or .umb).
     #[arg(long)]
     pub model: PathBuf,
+    /// Write the explored model to this file, in the format of its
+    /// extension: `.drn` (Storm's DRN), `.json` or `.umb` (UMB, the
+    /// unified Markov binary format).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
     #[command(flatten)]
     pub load: ModelOptions,
     /// Print the summary as JSON.
@@ -61,6 +66,9 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     let elapsed = start.elapsed();
     if let Some(path) = &args.valuations {
         write_valuations(&mdp, path)?;
+    }
+    if let Some(path) = &args.output {
+        write_model(path, &mdp, None)?;
     }
     if args.json {
         let summary = Summary {

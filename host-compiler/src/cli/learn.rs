@@ -7,9 +7,9 @@ use std::process::ExitCode;
 use miette::{IntoDiagnostic, WrapErr};
 
 use host_compiler::learn::{self, Counts, LearnError, StateIndex, Step};
-use host_compiler::model::{drn, json, Mdp};
+use host_compiler::model::{Format, Mdp};
 
-use super::model_options::{load_model, ModelOptions};
+use super::model_options::{load_model, write_model, ModelOptions};
 
 /// Arguments of `shieldc learn`.
 #[derive(Debug, clap::Args)]
@@ -29,7 +29,8 @@ pub struct Args {
     /// learned interval (simultaneously).
     #[arg(long, default_value_t = 0.99)]
     pub confidence: f64,
-    /// The interval model to write (`.drn` or `.json`).
+    /// The interval model to write (`.json`, `.umb`; DRN for `.drn` and
+    /// any other extension).
     #[arg(short = 'o', long)]
     pub output: PathBuf,
     /// Print the summary as JSON.
@@ -48,13 +49,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         steps += read_trace(path, &skeleton, &index, &mut counts)?;
     }
     let learned = learn::learn(&skeleton, &counts, args.confidence)?;
-    let text = match args.output.extension().and_then(|e| e.to_str()) {
-        Some("json") => json::write(&learned),
-        _ => drn::write(&learned),
-    };
-    std::fs::write(&args.output, text)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot write {}", args.output.display()))?;
+    write_model(&args.output, &learned, Some(Format::Drn))?;
     let visited = counts.choice.iter().filter(|&&n| n > 0).count();
     let width: f64 = learned.intervals.as_ref().map_or(0.0, |iv| {
         iv.lo.iter().zip(&iv.hi).map(|(l, h)| h - l).sum::<f64>() / iv.lo.len().max(1) as f64

@@ -12,7 +12,9 @@ use std::time::{Duration, Instant};
 use miette::{miette, Report};
 
 use host_compiler::model::error::approx_count;
-use host_compiler::model::{ExploreProgress, LoadOptions, Mdp, ProgressHook, DEFAULT_MAX_STATES};
+use host_compiler::model::{
+    drn, json, umb, ExploreProgress, Format, LoadOptions, Mdp, ProgressHook, DEFAULT_MAX_STATES,
+};
 use host_compiler::pipeline;
 
 /// A `--max-states` value: a number of states, or `off`.
@@ -122,6 +124,26 @@ pub fn load_model(path: &Path, options: &LoadOptions) -> miette::Result<LoadedMo
         &mut super::synth_inputs::Bars::new(),
     )
     .map_err(Report::new)
+}
+
+/// Writes `mdp` to `path` in the format of its extension: `.drn`, `.json`
+/// or `.umb` (`default`, if given, for any other extension).
+pub fn write_model(path: &Path, mdp: &Mdp, default: Option<Format>) -> miette::Result<()> {
+    use miette::{IntoDiagnostic, WrapErr};
+    let bytes = match Format::of_path(path).or(default) {
+        Some(Format::Drn) => drn::write(mdp).into_bytes(),
+        Some(Format::Json) => json::write(mdp).into_bytes(),
+        Some(Format::Umb) => umb::write(mdp),
+        _ => {
+            return Err(miette!(
+                "cannot write a model to {}: the extension must be .drn, .json or .umb",
+                path.display()
+            ))
+        }
+    };
+    std::fs::write(path, bytes)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot write {}", path.display()))
 }
 
 /// How often a long phase prints its progress line.

@@ -21,7 +21,7 @@ use super::model_options::{ModelOptions, PROGRESS_INTERVAL};
 /// Model and formula options shared by the synthesis subcommands.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct Inputs {
-    /// The model file (`.prism`/`.nm`/`.pm`, `.drn` or `.json`).
+    /// The model file (`.prism`/`.nm`/`.pm`, `.drn`, `.json` or `.umb`).
     #[arg(long)]
     pub model: Option<PathBuf>,
     #[command(flatten)]

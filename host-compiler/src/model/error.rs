@@ -32,7 +32,7 @@ pub enum ModelError {
     },
 
     /// The file extension names no known format.
-    #[error("cannot tell the format of {path}: expected .prism, .nm, .pm, .drn or .json")]
+    #[error("cannot tell the format of {path}: expected .prism, .nm, .pm, .drn, .json or .umb")]
     #[diagnostic(code(model::format))]
     UnknownFormat {
         /// The file.
@@ -264,6 +264,22 @@ pub enum ModelError {
         /// The model.
         #[label("exploring this model")]
         span: SourceSpan,
+    },
+
+    /// A UMB file (a binary tar archive, so without a text span) that
+    /// cannot be read: `member` is the archive member at fault, if any.
+    #[error("{name}{}: {message}", member.as_deref().map(|m| format!(": {m}")).unwrap_or_default())]
+    #[diagnostic(code(model::umb))]
+    Umb {
+        /// The file.
+        name: String,
+        /// The member of the archive (`index.json`, `branch-to-target.bin`, ...).
+        member: Option<String>,
+        /// What is wrong.
+        message: String,
+        /// How to go on, if there is a way.
+        #[help]
+        help: Option<String>,
     },
 
     /// The model exceeds the 32-bit indices of the representation.

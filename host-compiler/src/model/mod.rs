@@ -1,6 +1,7 @@
-//! Model front end: labelled MDPs from PRISM, Storm DRN and JSON files.
+//! Model front end: labelled MDPs from PRISM, Storm DRN, JSON and UMB
+//! files.
 //!
-//! All three formats produce the same [`Mdp`] (compressed sparse rows:
+//! All four formats produce the same [`Mdp`] (compressed sparse rows:
 //! states → choices → successors) with action names and state labels;
 //! PRISM models also keep each state's variable valuation. Every model has
 //! the labels `"init"` and `"deadlock"` (states that had no choice and got
@@ -16,6 +17,7 @@ pub mod json;
 pub mod mdp;
 pub mod prism;
 pub mod probs;
+pub mod umb;
 
 pub use builder::MdpBuilder;
 pub use error::ModelError;
@@ -143,6 +145,8 @@ pub enum Format {
     Drn,
     /// The JSON format of `docs/model-formats.md`.
     Json,
+    /// UMB, the unified Markov binary format (a tar archive; see [`umb`]).
+    Umb,
 }
 
 impl Format {
@@ -152,28 +156,70 @@ impl Format {
             "prism" | "nm" | "pm" => Some(Format::Prism),
             "drn" => Some(Format::Drn),
             "json" => Some(Format::Json),
+            "umb" => Some(Format::Umb),
             _ => None,
         }
     }
 }
 
 /// Loads a model, choosing the reader from the file extension (`.prism`,
-/// `.nm`, `.pm`: PRISM; `.drn`: DRN; `.json`: JSON).
+/// `.nm`, `.pm`: PRISM; `.drn`: DRN; `.json`: JSON; `.umb`: UMB).
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Mdp, ModelError> {
-    let (format, text) = read(path)?;
-    load_str(format, &path.display().to_string(), &text, options)
+    let (format, bytes) = read_bytes(path)?;
+    load_bytes(format, &path.display().to_string(), &bytes, options)
 }
 
-/// Reads a model file: its format from the extension, and its text.
+/// Reads a model file: its format from the extension, and its text. A
+/// UMB file is binary: read it with [`read_bytes`].
 pub fn read(path: &Path) -> Result<(Format, String), ModelError> {
+    let (format, bytes) = read_bytes(path)?;
+    let text = text_of(path, bytes)?;
+    Ok((format, text))
+}
+
+/// Reads a model file: its format from the extension, and its bytes.
+pub fn read_bytes(path: &Path) -> Result<(Format, Vec<u8>), ModelError> {
     let format = Format::of_path(path).ok_or_else(|| ModelError::UnknownFormat {
         path: path.display().to_string(),
     })?;
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+    let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
         path: path.display().to_string(),
         source,
     })?;
-    Ok((format, text))
+    Ok((format, bytes))
+}
+
+/// The text of a model file's bytes (an I/O error when not UTF-8, as
+/// `read_to_string` gives).
+fn text_of(path: &Path, bytes: Vec<u8>) -> Result<String, ModelError> {
+    String::from_utf8(bytes).map_err(|_| not_utf8(path))
+}
+
+/// The error of a text model file that is not UTF-8.
+pub fn not_utf8(path: &Path) -> ModelError {
+    ModelError::Io {
+        path: path.display().to_string(),
+        source: std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        ),
+    }
+}
+
+/// Loads a model from a file's bytes in the given format (UMB reads the
+/// bytes; the text formats need UTF-8); `name` names the source in
+/// diagnostics.
+pub fn load_bytes(
+    format: Format,
+    name: &str,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<Mdp, ModelError> {
+    if format == Format::Umb {
+        return umb::load_bytes(name, bytes, options);
+    }
+    let text = std::str::from_utf8(bytes).map_err(|_| not_utf8(Path::new(name)))?;
+    load_str(format, name, text, options)
 }
 
 /// Loads a model from text in the given format; `name` names the source in
@@ -188,5 +234,6 @@ pub fn load_str(
         Format::Prism => prism::load_str(name, text, options),
         Format::Drn => drn::load_str(name, text, options),
         Format::Json => json::load_str(name, text, options),
+        Format::Umb => umb::load_bytes(name, text.as_bytes(), options),
     }
 }

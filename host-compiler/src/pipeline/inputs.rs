@@ -21,7 +21,7 @@ use super::{Observer, Phase, PipelineError};
 #[derive(Debug, Clone, Copy)]
 pub enum ModelInput<'a> {
     /// A file; the format from its extension (`.prism`/`.nm`/`.pm`,
-    /// `.drn`, `.json`).
+    /// `.drn`, `.json`, `.umb`).
     File(&'a Path),
     /// Model text in `format`; `name` names it in diagnostics.
     Text {
@@ -65,21 +65,23 @@ pub fn load_model(
     observer: &mut dyn Observer,
 ) -> Result<LoadedModel, PipelineError> {
     observer.phase(Phase::Model);
-    let (format, name, text) = match input {
+    let (format, name, bytes) = match input {
         ModelInput::File(path) => {
-            let (format, text) = model::read(path)?;
-            (format, path.display().to_string(), text)
+            let (format, bytes) = model::read_bytes(path)?;
+            (format, path.display().to_string(), bytes)
         }
-        ModelInput::Text { format, name, text } => (format, name.to_string(), text.to_string()),
+        ModelInput::Text { format, name, text } => (format, name.to_string(), text.into()),
     };
     if format != Format::Prism {
-        let mdp = model::load_str(format, &name, &text, options)?;
+        let mdp = model::load_bytes(format, &name, &bytes, options)?;
         return Ok(LoadedModel {
             mdp,
             program: None,
-            bytes: text.into_bytes(),
+            bytes,
         });
     }
+    let text =
+        String::from_utf8(bytes).map_err(|_| model::not_utf8(std::path::Path::new(&name)))?;
     let program = prism::compile_str(&name, &text, &options.consts)?;
     let declared = program.declared_valuations();
     if let Some(cap) = options.max_states {
