@@ -165,6 +165,8 @@ struct Spec {
     targets: Vec<u64>,
     probs: Vec<f64>,
     initial: u64,
+    /// `branch-to-probability.bin` as given, instead of `probs`.
+    raw_probs: Option<Vec<u8>>,
     extra: Vec<(String, Vec<u8>)>,
     skip: Vec<&'static str>,
 }
@@ -187,6 +189,7 @@ impl Default for Spec {
             targets: vec![0, 1, 1],
             probs: vec![0.5, 0.5, 1.0],
             initial: 1,
+            raw_probs: None,
             extra: Vec::new(),
             skip: Vec::new(),
         }
@@ -229,7 +232,9 @@ fn build(spec: &Spec) -> Vec<u8> {
         ("branch-to-target.bin".into(), u64s(&spec.targets)),
         (
             "branch-to-probability.bin".into(),
-            spec.probs.iter().flat_map(|p| p.to_le_bytes()).collect(),
+            spec.raw_probs
+                .clone()
+                .unwrap_or_else(|| spec.probs.iter().flat_map(|p| p.to_le_bytes()).collect()),
         ),
     ];
     members.retain(|(n, _)| !spec.skip.contains(&n.as_str()));
@@ -410,6 +415,56 @@ fn bad_arrays_are_refused() {
         &broken(&|s| s.initial = 3),
         "2 states are initial, but #initial-states is 1",
     );
+    // Rationals (int64 numerator, uint64 denominator per 128 bits).
+    let rationals = |parts: &[(i64, u64)], size: u64| {
+        let mut s = Spec::default();
+        s.index["transition-system"]["branch-probability-type"] =
+            serde_json::json!({"type": "rational", "size": size});
+        let half = (size / 16) as usize;
+        let mut raw = Vec::new();
+        for &(n, d) in parts {
+            let mut num = n.to_le_bytes().to_vec();
+            num.resize(half, if n < 0 { 0xFF } else { 0 });
+            let mut den = d.to_le_bytes().to_vec();
+            den.resize(half, 0);
+            raw.extend(num);
+            raw.extend(den);
+        }
+        s.raw_probs = Some(raw);
+        build(&s)
+    };
+    let ok = umb::load_bytes(
+        "r.umb",
+        &rationals(&[(1, 3), (2, 3), (7, 7)], 128),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(
+        ok.prob.iter().collect::<Vec<_>>(),
+        vec![1.0 / 3.0, 2.0 / 3.0, 1.0]
+    );
+    let wide = umb::load_bytes(
+        "r.umb",
+        &rationals(&[(1, 3), (2, 3), (7, 7)], 256),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(wide, ok, "a 256-bit rational of small parts");
+    assert_error(
+        &rationals(&[(1, 0), (1, 2), (1, 1)], 128),
+        "the rational 1/0",
+    );
+    assert_error(
+        &rationals(&[(-1, 2), (3, 2), (1, 1)], 128),
+        "probability -0.5",
+    );
+    let mut s = Spec::default();
+    s.index["transition-system"]["branch-probability-type"] =
+        serde_json::json!({"type": "rational", "size": 256});
+    let mut raw = vec![0u8; 32 * 3];
+    raw[8] = 1; // numerator bit 64 set: does not fit 64 bits
+    s.raw_probs = Some(raw);
+    assert_error(&build(&s), "does not fit 64 bits");
     // A choice without branches.
     assert_error(
         &broken(&|s| {
@@ -623,7 +678,8 @@ print(json.dumps({
 "#;
 
 /// umbi writes a random MDP (`argv[2]`: seed, `argv[3]`: `rational`,
-/// `double` or `interval`) to `argv[1]` and prints the same model in DRN.
+/// `double`, `interval` or `rational-interval`) to `argv[1]` and prints
+/// the same model in DRN.
 const UMBI_WRITE: &str = r#"
 import sys, random
 from fractions import Fraction
@@ -645,7 +701,7 @@ ats.num_initial_states = len(initial)
 ats.set_initial_states(initial)
 goal = [s for s in range(n) if rng.random() < 0.4] or [n - 1]
 safe = [s for s in range(n) if rng.random() < 0.5] or [0]
-drn = ["@type: MDP", "@value_type: " + ("double-interval" if kind == "interval" else "double"),
+drn = ["@type: MDP", "@value_type: " + ("double-interval" if "interval" in kind else "double"),
        "@nr_states", str(n), "@nr_choices", "CHOICES", "@model"]
 choices = 0
 for s in range(n):
@@ -668,10 +724,14 @@ for s in range(n):
             elif kind == "double":
                 c.add_branch(target=t, prob=float(p))
                 drn.append(f"\t\t{t} : {float(p)!r}")
-            else:
+            elif kind == "interval":
                 lo, hi = max(0.0, float(p) - 0.0625), min(1.0, float(p) + 0.0625)
                 c.add_branch(target=t, prob=Interval(lo, hi))
                 drn.append(f"\t\t{t} : [{lo!r}, {hi!r}]")
+            else:
+                lo, hi = max(Fraction(0), p - Fraction(1, 16)), min(Fraction(1), p + Fraction(1, 16))
+                c.add_branch(target=t, prob=Interval(lo, hi))
+                drn.append(f"\t\t{t} : [{lo.numerator}/{lo.denominator}, {hi.numerator}/{hi.denominator}]")
 drn[5] = str(choices)
 a = ats.add_ap_annotation(name="goal", alias="at goal")
 a.set_state_values([s in goal for s in range(n)])
@@ -810,7 +870,7 @@ fn shieldc_reads_what_umbi_writes() {
         println!("SKIP: python3 with umbi is not available (pip install umbi); the umbi oracle is not run");
         return;
     };
-    for kind in ["rational", "double", "interval"] {
+    for kind in ["rational", "double", "interval", "rational-interval"] {
         for seed in 0..8 {
             let what = format!("{kind} seed {seed}");
             let path = cli_support::tmp("model_umb", &format!("umbi_{kind}_{seed}.umb"));
@@ -828,7 +888,11 @@ fn shieldc_reads_what_umbi_writes() {
                 from_umb.label("at goal").is_some(),
                 "{what}: the alias names the label"
             );
-            assert_eq!(from_umb.intervals.is_some(), kind == "interval", "{what}");
+            assert_eq!(
+                from_umb.intervals.is_some(),
+                kind.contains("interval"),
+                "{what}"
+            );
         }
     }
 }

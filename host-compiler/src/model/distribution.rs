@@ -1,5 +1,5 @@
 //! The one rule for successor distributions, shared by every reader and
-//! builder (PRISM, DRN, JSON, multi-agent JSON and PRISM-games `csg`).
+//! builder (PRISM, DRN, JSON, UMB, multi-agent JSON and PRISM-games `csg`).
 //!
 //! A distribution is accepted when its probabilities sum to 1 within
 //! [`SUM_TOLERANCE`] (1e-6, as Storm and PRISM accept: an export written

@@ -2,7 +2,7 @@
 //! `[lo, hi]`, and the choice's distribution is any `P` with
 //! `lo ≤ P ≤ hi` and `Σ P = 1` (chosen by nature, step by step).
 //!
-//! The one rule for an interval choice, shared by the DRN and JSON readers:
+//! The one rule for an interval choice, shared by the DRN, JSON and UMB readers:
 //!
 //! * every bound is finite and `0 ≤ lo ≤ hi ≤ 1`;
 //! * the set of distributions is not empty: `Σ lo ≤ 1 ≤ Σ hi`, both

@@ -68,17 +68,28 @@ pub fn csr(member: &str, bytes: &[u8], n: u64, targets: u64, what: &str) -> Resu
     Ok(out)
 }
 
+/// A checked TO1 file of `uint64` values below a bound, read in place
+/// (no copy: a model's targets are its largest array).
+#[derive(Debug, Clone, Copy)]
+pub struct Targets<'a>(&'a [u8]);
+
+impl Targets<'_> {
+    /// Value `i` (below the bound, so it fits a `u32`).
+    pub fn get(&self, i: usize) -> u32 {
+        u64_at(self.0, i) as u32
+    }
+}
+
 /// A TO1 file of `n` `uint64` values, each below `bound` (`what` names
-/// them), as `u32` (the caller bounded `bound` to `u32::MAX`).
-pub fn indices_u64(
+/// them; the caller bounded `bound` to `u32::MAX`).
+pub fn indices_u64<'a>(
     member: &str,
-    bytes: &[u8],
+    bytes: &'a [u8],
     n: u64,
     bound: u64,
     what: &str,
-) -> Result<Vec<u32>, Fail> {
+) -> Result<Targets<'a>, Fail> {
     check_len(member, bytes, n * 8, &format!("{n} uint64 values"))?;
-    let mut out = Vec::with_capacity(n as usize);
     for i in 0..n as usize {
         let v = u64_at(bytes, i);
         if v >= bound {
@@ -87,9 +98,8 @@ pub fn indices_u64(
             ))
             .member(member));
         }
-        out.push(v as u32);
     }
-    Ok(out)
+    Ok(Targets(bytes))
 }
 
 /// A TO1 file of `n` `uint32` values, each below `bound`.
@@ -181,34 +191,56 @@ fn rational(b: &[u8]) -> Result<f64, String> {
     Ok(n / d)
 }
 
-/// The `n` branch probabilities of `branch-to-probability.bin`.
-pub fn probabilities(member: &str, bytes: &[u8], n: u64, ty: ProbType) -> Result<Vec<Prob>, Fail> {
-    let width = ty.bytes();
-    check_len(
-        member,
-        bytes,
-        n * width,
-        &format!("{n} values of {} bytes", width),
-    )?;
-    let mut out = Vec::with_capacity(n as usize);
-    for (i, b) in bytes.chunks_exact(width as usize).enumerate() {
-        let at = |e: String| Fail::new(format!("branch {i}: {e}")).member(member);
+/// The branch probabilities of `branch-to-probability.bin`, decoded in
+/// place, one at a time.
+#[derive(Debug, Clone, Copy)]
+pub struct Probs<'a> {
+    bytes: &'a [u8],
+    ty: ProbType,
+    width: usize,
+}
+
+impl Probs<'_> {
+    /// Branch `i`'s probability (`i` below the count the file was checked
+    /// for); an error for a rational that does not fit or divides by 0.
+    pub fn get(&self, i: usize) -> Result<Prob, String> {
+        let b = &self.bytes[i * self.width..(i + 1) * self.width];
         let f = |b: &[u8]| {
             let mut w = [0u8; 8];
             w.copy_from_slice(b);
             f64::from_le_bytes(w)
         };
-        out.push(match ty {
+        Ok(match self.ty {
             ProbType::Double => Prob::Point(f(b)),
             ProbType::DoubleInterval => Prob::Interval(f(&b[..8]), f(&b[8..])),
-            ProbType::Rational { .. } => Prob::Point(rational(b).map_err(at)?),
+            ProbType::Rational { .. } => Prob::Point(rational(b)?),
             ProbType::RationalInterval { .. } => {
                 let (lo, hi) = b.split_at(b.len() / 2);
-                Prob::Interval(rational(lo).map_err(at)?, rational(hi).map_err(at)?)
+                Prob::Interval(rational(lo)?, rational(hi)?)
             }
-        });
+        })
     }
-    Ok(out)
+}
+
+/// The `n` branch probabilities of `branch-to-probability.bin`, of type `ty`.
+pub fn probabilities<'a>(
+    member: &str,
+    bytes: &'a [u8],
+    n: u64,
+    ty: ProbType,
+) -> Result<Probs<'a>, Fail> {
+    let width = ty.bytes();
+    check_len(
+        member,
+        bytes,
+        n * width,
+        &format!("{n} values of {width} bytes"),
+    )?;
+    Ok(Probs {
+        bytes,
+        ty,
+        width: width as usize,
+    })
 }
 
 /// `values` as little-endian `uint64`s.

@@ -150,16 +150,16 @@ fn build(
             )))
         }
     };
-    let (targets, probs) = if nb > 0 {
-        let t = need(BRANCH_TO_TARGET, "the branches' target states")?;
-        let p = need(BRANCH_TO_PROBABILITY, "the branches' probabilities")?;
+    let (t, p) = if nb > 0 {
         (
-            arrays::indices_u64(BRANCH_TO_TARGET, t, nb, n, "states")?,
-            arrays::probabilities(BRANCH_TO_PROBABILITY, p, nb, ix.prob)?,
+            need(BRANCH_TO_TARGET, "the branches' target states")?,
+            need(BRANCH_TO_PROBABILITY, "the branches' probabilities")?,
         )
     } else {
-        (Vec::new(), Vec::new())
+        (&[][..], &[][..])
     };
+    let targets = arrays::indices_u64(BRANCH_TO_TARGET, t, nb, n, "states")?;
+    let probs = arrays::probabilities(BRANCH_TO_PROBABILITY, p, nb, ix.prob)?;
     // Initial states.
     let words = n.div_ceil(64) as usize;
     let init_bits = if ix.initial_states > 0 {
@@ -233,11 +233,11 @@ fn build(
             if ix.prob.is_interval() {
                 let mut t = Vec::with_capacity(bs.len());
                 for k in bs {
-                    let (lo, hi) = match probs[k] {
+                    let (lo, hi) = match probs.get(k).map_err(|e| at(format!("branch {k}: {e}")))? {
                         Prob::Interval(lo, hi) => (lo, hi),
                         Prob::Point(p) => (p, p),
                     };
-                    t.push((targets[k], lo, hi));
+                    t.push((targets.get(k), lo, hi));
                 }
                 if t.is_empty() {
                     return Err(at("the choice has no branches".into()));
@@ -247,14 +247,16 @@ fn build(
                     .map_err(|e| Fail::new(e.to_string()))?;
             } else {
                 for k in bs {
-                    let Prob::Point(p) = probs[k] else {
+                    let Prob::Point(p) =
+                        probs.get(k).map_err(|e| at(format!("branch {k}: {e}")))?
+                    else {
                         return Err(at("an interval in an exact model".into()));
                     };
                     if !(p >= 0.0 && p.is_finite()) {
                         return Err(at(format!("branch {k} has the probability {p}")));
                     }
                     if p > 0.0 {
-                        b.transition(targets[k], p);
+                        b.transition(targets.get(k), p);
                     }
                 }
                 b.close_distribution(action)
