@@ -357,6 +357,32 @@ fn a_bad_index_is_refused() {
         &with(&|i| i["transition-system"]["#initial-states"] = 2.into()),
         "#initial-states is 2",
     );
+    assert_error(
+        &with(&|i| i["transition-system"]["#initial-states"] = 0.into()),
+        "no initial state",
+    );
+    assert_error(
+        &with(&|i| {
+            i["transition-system"]["branch-probability-type"] =
+                serde_json::json!({"type": "rational", "size": 1u64 << 40})
+        }),
+        "not supported (at most 4096)",
+    );
+    // Counts no data backs: refused before anything is allocated for them.
+    let mut huge = Spec::default();
+    huge.index["transition-system"]["#states"] = (u64::from(u32::MAX) - 2).into();
+    huge.skip = vec!["state-to-choices.bin"];
+    let opts = LoadOptions {
+        max_states: None,
+        ..LoadOptions::default()
+    };
+    let e = umb::load_bytes("huge.umb", &build(&huge), &opts).unwrap_err();
+    assert!(e.to_string().contains("#choices is 2"), "{e}");
+    let mut s = Spec::default();
+    s.index["transition-system"]["#branches"] = 1.into();
+    s.targets.truncate(1);
+    s.probs.truncate(1);
+    assert_error(&build(&s), "#choices is 2 but #branches only 1");
 }
 
 #[test]

@@ -21,6 +21,7 @@ pub const TARGETS: &[(&str, usize)] = &[
     ("formula", 512),
     ("model_prism", 4096),
     ("model_drn", 4096),
+    ("model_umb", 16384),
     ("model_json", 4096),
     ("binding", 4096),
     ("dbc", 8192),

@@ -32,7 +32,7 @@ pub fn csr(member: &str, bytes: &[u8], n: u64, targets: u64, what: &str) -> Resu
     check_len(
         member,
         bytes,
-        (n + 1) * 8,
+        (n + 1).saturating_mul(8),
         &format!("{n} + 1 uint64 offsets, one per {what} and the end"),
     )?;
     let len = n as usize + 1;
@@ -89,7 +89,12 @@ pub fn indices_u64<'a>(
     bound: u64,
     what: &str,
 ) -> Result<Targets<'a>, Fail> {
-    check_len(member, bytes, n * 8, &format!("{n} uint64 values"))?;
+    check_len(
+        member,
+        bytes,
+        n.saturating_mul(8),
+        &format!("{n} uint64 values"),
+    )?;
     for i in 0..n as usize {
         let v = u64_at(bytes, i);
         if v >= bound {
@@ -110,7 +115,12 @@ pub fn indices_u32(
     bound: u64,
     what: &str,
 ) -> Result<Vec<u32>, Fail> {
-    check_len(member, bytes, n * 4, &format!("{n} uint32 values"))?;
+    check_len(
+        member,
+        bytes,
+        n.saturating_mul(4),
+        &format!("{n} uint32 values"),
+    )?;
     let mut out = Vec::with_capacity(n as usize);
     for (i, c) in bytes.chunks_exact(4).enumerate() {
         let v = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
@@ -233,7 +243,7 @@ pub fn probabilities<'a>(
     check_len(
         member,
         bytes,
-        n * width,
+        n.saturating_mul(width),
         &format!("{n} values of {width} bytes"),
     )?;
     Ok(Probs {

@@ -15,6 +15,10 @@ pub const FORMAT_VERSION: u64 = 0;
 /// The format revision shieldc writes (`format-revision`; any is read).
 pub const FORMAT_REVISION: u64 = 1;
 
+/// The widest rational (interval) read, in bits; its numerators and
+/// denominators must fit 64 bits anyway.
+pub const MAX_RATIONAL_BITS: u64 = 4096;
+
 /// The type of the branch probabilities (`branch-probability-type`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ProbType {
@@ -182,6 +186,9 @@ fn prob_type(v: &Value) -> Result<ProbType, Fail> {
         "double" => Err(wrong("64")),
         "double-interval" if size == 128 => Ok(ProbType::DoubleInterval),
         "double-interval" => Err(wrong("128")),
+        "rational" | "rational-interval" if size > MAX_RATIONAL_BITS => Err(bad(format!(
+            "{at}: a {ty} of {size} bits is not supported (at most {MAX_RATIONAL_BITS})"
+        ))),
         "rational" if size.is_multiple_of(128) => Ok(ProbType::Rational { bits: size }),
         "rational" => Err(wrong("a multiple of 128")),
         "rational-interval" if size.is_multiple_of(256) => {

@@ -18,7 +18,7 @@
 //! other annotations are skipped. Continuous time, games, observations,
 //! xz/bzip2/zstd compression and other format versions are refused.
 //!
-//! Written ([`write`]): a gzip-compressed tar that `umbi` reads: `double`
+//! Written ([`write()`]): a gzip-compressed tar that `umbi` reads: `double`
 //! (or `double-interval`) probabilities bit for bit, every action name
 //! (the unlabelled `""` as `__NOLABEL__`, as in DRN),
 //! every label but `init` (the initial states) as an atomic proposition

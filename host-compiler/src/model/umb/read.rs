@@ -37,27 +37,36 @@ pub(super) fn ap_member(id: &str) -> String {
 /// The largest size of each member the index calls for.
 fn member_limits(ix: &Index) -> HashMap<String, u64> {
     let mut m = HashMap::new();
-    m.insert(STATE_TO_CHOICES.to_string(), (ix.states + 1) * 8);
+    m.insert(
+        STATE_TO_CHOICES.to_string(),
+        (ix.states + 1).saturating_mul(8),
+    );
     m.insert(
         STATE_IS_INITIAL.to_string(),
         arrays::bitset_bytes(ix.states),
     );
-    m.insert(CHOICE_TO_BRANCHES.to_string(), (ix.choices + 1) * 8);
-    m.insert(BRANCH_TO_TARGET.to_string(), ix.branches * 8);
+    m.insert(
+        CHOICE_TO_BRANCHES.to_string(),
+        (ix.choices + 1).saturating_mul(8),
+    );
+    m.insert(BRANCH_TO_TARGET.to_string(), ix.branches.saturating_mul(8));
     m.insert(
         BRANCH_TO_PROBABILITY.to_string(),
-        ix.branches * ix.prob.bytes(),
+        ix.branches.saturating_mul(ix.prob.bytes()),
     );
     if ix.choice_actions > 0 {
-        m.insert(ACTION_VALUES.to_string(), ix.choices * 4);
-        m.insert(ACTION_MAPPING.to_string(), (ix.choice_actions + 1) * 8);
+        m.insert(ACTION_VALUES.to_string(), ix.choices.saturating_mul(4));
+        m.insert(
+            ACTION_MAPPING.to_string(),
+            (ix.choice_actions + 1).saturating_mul(8),
+        );
         m.insert(ACTION_STRINGS.to_string(), MAX_STRINGS);
     }
     for ap in &ix.aps {
         m.insert(ap_member(&ap.id), arrays::bitset_bytes(ix.states));
     }
     if let Some(v) = &ix.valuations {
-        m.insert(VALUATIONS.to_string(), ix.states * v.bytes);
+        m.insert(VALUATIONS.to_string(), ix.states.saturating_mul(v.bytes));
     }
     m
 }
@@ -122,6 +131,31 @@ fn build(
         get(m).ok_or_else(|| Fail::new(format!("the archive has no {m} ({why})")))
     };
     let (n, nc, nb) = (ix.states, ix.choices, ix.branches);
+    // The branch arrays first: what is allocated below is bounded by data
+    // present (every choice needs a branch; a missing state-to-choices.bin
+    // means one choice per state).
+    if nc > nb {
+        return Err(Fail::new(format!(
+            "#choices is {nc} but #branches only {nb}: every choice needs a branch"
+        ))
+        .member(index::MEMBER));
+    }
+    if ix.initial_states == 0 {
+        return Err(
+            Fail::new("the model has no initial state (#initial-states is 0)")
+                .member(index::MEMBER),
+        );
+    }
+    let (t, p) = if nb > 0 {
+        (
+            need(BRANCH_TO_TARGET, "the branches' target states")?,
+            need(BRANCH_TO_PROBABILITY, "the branches' probabilities")?,
+        )
+    } else {
+        (&[][..], &[][..])
+    };
+    let targets = arrays::indices_u64(BRANCH_TO_TARGET, t, nb, n, "states")?;
+    let probs = arrays::probabilities(BRANCH_TO_PROBABILITY, p, nb, ix.prob)?;
     let state_choices = match get(STATE_TO_CHOICES) {
         Some(b) => arrays::csr(STATE_TO_CHOICES, b, n, nc, "state")?,
         None if nc == n => (0..=n as u32).collect(),
@@ -150,24 +184,12 @@ fn build(
             )))
         }
     };
-    let (t, p) = if nb > 0 {
-        (
-            need(BRANCH_TO_TARGET, "the branches' target states")?,
-            need(BRANCH_TO_PROBABILITY, "the branches' probabilities")?,
-        )
-    } else {
-        (&[][..], &[][..])
-    };
-    let targets = arrays::indices_u64(BRANCH_TO_TARGET, t, nb, n, "states")?;
-    let probs = arrays::probabilities(BRANCH_TO_PROBABILITY, p, nb, ix.prob)?;
     // Initial states.
-    let words = n.div_ceil(64) as usize;
-    let init_bits = if ix.initial_states > 0 {
-        let b = need(STATE_IS_INITIAL, "#initial-states is not 0")?;
-        arrays::bitset(STATE_IS_INITIAL, b, n)?
-    } else {
-        vec![0; words]
-    };
+    let init_bits = arrays::bitset(
+        STATE_IS_INITIAL,
+        need(STATE_IS_INITIAL, "#initial-states is not 0")?,
+        n,
+    )?;
     let initial_count: u64 = init_bits.iter().map(|w| u64::from(w.count_ones())).sum();
     if initial_count != ix.initial_states {
         return Err(Fail::new(format!(
@@ -175,9 +197,6 @@ fn build(
             ix.initial_states
         ))
         .member(STATE_IS_INITIAL));
-    }
-    if initial_count == 0 {
-        return Err(Fail::new("the model has no initial state").member(index::MEMBER));
     }
     // Actions.
     let mut b = MdpBuilder::new(Vec::new(), options.fix_deadlocks);
@@ -349,7 +368,7 @@ fn valuations(v: &StateValuations, bytes: &[u8], n: u64) -> Result<Option<Valuat
     arrays::check_len(
         VALUATIONS,
         bytes,
-        n * v.bytes,
+        n.saturating_mul(v.bytes),
         &format!("{n} valuations of {} bytes", v.bytes),
     )?;
     let names: Vec<String> = v
