@@ -103,7 +103,12 @@ impl Header {
         } else {
             0
         };
-        HEADER_LEN + self.body_len as usize + sig
+        // Saturating: on a 32-bit target a body length near `u32::MAX`
+        // would wrap (and panic with overflow checks); `usize::MAX` is
+        // longer than any region, so the loader says `Truncated`.
+        HEADER_LEN
+            .saturating_add(self.body_len as usize)
+            .saturating_add(sig)
     }
 
     /// The 32 header bytes, with the header CRC filled in.

@@ -285,8 +285,14 @@ impl<'a> Table<'a> {
         let Some(bytes) = region.get(..end) else {
             return Err(TableError::Truncated);
         };
-        let body_end = crate::HEADER_LEN + header.body_len as usize;
-        let body_bytes = &bytes[crate::HEADER_LEN..body_end];
+        // `get`, not indexing: on a 32-bit target a header whose body length
+        // is close to `u32::MAX` makes `table_len` (and `body_end`) wrap, so
+        // `body_end < HEADER_LEN` is possible here; indexing would panic
+        // (found by the C interface's no-panic check, `cargo xtask ffi`).
+        let body_end = crate::HEADER_LEN.wrapping_add(header.body_len as usize);
+        let Some(body_bytes) = bytes.get(crate::HEADER_LEN..body_end) else {
+            return Err(TableError::Truncated);
+        };
         if crc32(body_bytes) != header.body_crc {
             return Err(TableError::BodyCrc);
         }
@@ -421,7 +427,11 @@ impl<'a> Table<'a> {
 
         // Preference orders are permutations starting with their own action.
         for p in 0..k {
-            let row = &b.fallback_order[p * k..(p + 1) * k];
+            // `get`: the length was checked above, but indexing would leave
+            // a panic path in the loader (the C interface links none).
+            let Some(row) = b.fallback_order.get(p * k..(p + 1) * k) else {
+                return Err(TableError::BadDimensions);
+            };
             let mut seen = 0u32;
             for &a in row {
                 if a as usize >= k {
@@ -429,7 +439,7 @@ impl<'a> Table<'a> {
                 }
                 seen |= 1 << a;
             }
-            if seen != all || row[0] as usize != p {
+            if seen != all || row.first().map(|&a| a as usize) != Some(p) {
                 return Err(TableError::BadFallback);
             }
         }

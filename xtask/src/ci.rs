@@ -11,6 +11,9 @@
 //!    written (`cargo xtask readme`; `cargo xtask demo` among them);
 //! 6. `cross`: shield-core for the four Cortex-M targets;
 //! 7. `qemu`: on-target tests on the emulated Cortex-M4F and M3;
+//!    then `ffi`: the C interface (`xtask/src/ffi.rs`): the checked-in
+//!    `shield.h` is cbindgen's output, and the C test program gives the
+//!    Rust API's decisions on the host and under QEMU;
 //! 8. `fuzz`: every libFuzzer target for a short time (`SHIELD_FUZZ_SECONDS`,
 //!    default 10 s each) from the seed corpora.
 
@@ -25,7 +28,7 @@ type Stage = fn() -> Result<(), String>;
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
-    let stages: [(&str, Stage); 9] = [
+    let stages: [(&str, Stage); 10] = [
         ("setup", setup),
         ("fmt", fmt),
         ("clippy", clippy),
@@ -34,6 +37,7 @@ pub fn run_all() -> Result<(), String> {
         ("readme", crate::readme::run_all),
         ("cross", crate::cross::run),
         ("qemu", crate::qemu::run),
+        ("ffi", crate::ffi::run_stage),
         ("fuzz", fuzz_short),
     ];
     for (name, stage) in stages {
@@ -55,7 +59,8 @@ pub fn run_all() -> Result<(), String> {
 /// Installs missing system packages and Python oracles.
 pub fn setup() -> Result<(), String> {
     crate::toolchain::ensure_debian_tools()?;
-    println!("setup: Arm toolchain route, lld and qemu-system-arm present");
+    crate::toolchain::ensure_arm_c_compiler()?;
+    println!("setup: Arm toolchain route, lld, qemu-system-arm and arm-none-eabi-gcc present");
     ensure_python_oracles();
     Ok(())
 }

@@ -9,6 +9,7 @@ mod bench;
 mod ci;
 mod cross;
 mod demo;
+mod ffi;
 mod fuzz;
 mod python;
 mod qemu;
@@ -20,10 +21,12 @@ mod util;
 const USAGE: &str = "usage: cargo xtask <task>
 
 tasks:
-  ci      everything: setup, fmt, clippy, host tests, cross-checks, QEMU tests
+  ci      everything: setup, fmt, clippy, host tests, cross-checks, QEMU tests, C interface
   setup   install missing system packages and Python oracles
   cross   build shield-core for thumbv6m/7m/7em/8m
   qemu    on-target tests under QEMU (Cortex-M4F and M3)
+  ffi     the C interface (shield-ffi): header check, C test program on the host
+          and as firmware under QEMU (M4F, M3); ffi --bless rewrites shield.h
   python  build the Python wheel into target/python-venv and run its pytest suite
   fuzz    run the libFuzzer targets: fuzz [--seconds N] [TARGET...];
           fuzz --write-seeds rewrites the generated table loader seeds
@@ -42,6 +45,7 @@ fn main() -> ExitCode {
         "setup" => ci::setup(),
         "cross" => cross::run(),
         "qemu" => qemu::run(),
+        "ffi" => ffi::run_cli(&args[1..]),
         "python" => python::run_stage(),
         "fuzz" => fuzz::run_cli(&args[1..]),
         "bench" => bench::run_cli(&args[1..]),

@@ -196,7 +196,7 @@ fn report(board: Board, outcomes: &[Outcome]) -> (usize, usize) {
     (p, f)
 }
 
-fn ensure_qemu() -> Result<(), String> {
+pub(crate) fn ensure_qemu() -> Result<(), String> {
     if BOARDS
         .iter()
         .any(|b| toolchain::route_for(b.target) == toolchain::Route::DebianBuildStd)
@@ -261,7 +261,12 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
 
 /// `qemu-system-arm` for `board` running `elf` with `table` and `script`
 /// loaded into their regions.
-fn qemu(board: Board, elf: &Path, table: Option<&Path>, script: Option<&Path>) -> Command {
+pub(crate) fn qemu(
+    board: Board,
+    elf: &Path,
+    table: Option<&Path>,
+    script: Option<&Path>,
+) -> Command {
     let mut cmd = Command::new("qemu-system-arm");
     cmd.args(["-machine", board.machine, "-cpu", board.cpu])
         .args(["-nographic", "-monitor", "none", "-serial", "none"])
@@ -281,7 +286,7 @@ fn qemu(board: Board, elf: &Path, table: Option<&Path>, script: Option<&Path>) -
 
 /// Runs `cmd` to completion (killed after [`QEMU_TIMEOUT`]), returning its
 /// exit status and stdout.
-fn run_qemu(mut cmd: Command, stdout_file: &Path) -> Result<(i32, String), String> {
+pub(crate) fn run_qemu(mut cmd: Command, stdout_file: &Path) -> Result<(i32, String), String> {
     let out = std::fs::File::create(stdout_file)
         .map_err(|e| format!("{}: {e}", stdout_file.display()))?;
     let mut child = cmd

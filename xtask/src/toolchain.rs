@@ -74,11 +74,36 @@ pub fn missing_for(target: &str) -> Vec<&'static str> {
         .collect()
 }
 
+/// The C cross-compiler of the C interface's QEMU test firmware (`cargo
+/// xtask ffi`) and its package.
+const ARM_C_TOOLS: [(&str, &str); 1] = [("/usr/bin/arm-none-eabi-gcc", "gcc-arm-none-eabi")];
+
+/// The Arm C compiler `cargo xtask ffi` links its C test firmware with.
+pub const ARM_CC: &str = ARM_C_TOOLS[0].0;
+
 /// Makes sure the tools of the Debian route (and QEMU) are present,
 /// installing the missing packages with `apt-get` when running as root on
 /// Debian. Returns an error naming what to install otherwise.
 pub fn ensure_debian_tools() -> Result<(), String> {
-    let missing: Vec<&str> = DEBIAN_TOOLS
+    ensure_packages(
+        &DEBIAN_TOOLS,
+        "Arm build (core from source, lld, QEMU)",
+        ", or a rustup toolchain with the thumbv* targets installed",
+    )
+}
+
+/// Makes sure Debian's `gcc-arm-none-eabi` (the C compiler of the C
+/// interface's test firmware) is present, installing it like
+/// [`ensure_debian_tools`].
+pub fn ensure_arm_c_compiler() -> Result<(), String> {
+    ensure_packages(&ARM_C_TOOLS, "C test firmware of shield-ffi", "")
+}
+
+/// Installs the packages of `tools` whose files are missing (`why` says
+/// what they are for; `otherwise` is appended to the error without root
+/// or apt-get).
+fn ensure_packages(tools: &[(&str, &str)], why: &str, otherwise: &str) -> Result<(), String> {
+    let missing: Vec<&str> = tools
         .iter()
         .filter(|(path, _)| !Path::new(path).exists())
         .map(|(_, pkg)| *pkg)
@@ -93,14 +118,13 @@ pub fn ensure_debian_tools() -> Result<(), String> {
     let has_apt = Path::new("/usr/bin/apt-get").exists();
     if !(is_root && has_apt) {
         return Err(format!(
-            "the Arm build needs {} (Debian: `sudo apt-get install {}`), \
-             or a rustup toolchain with the thumbv* targets installed",
+            "the {why} needs {} (Debian: `sudo apt-get install {}`){otherwise}",
             missing.join(", "),
             missing.join(" ")
         ));
     }
     println!(
-        "toolchain: installing {} with apt-get (Arm build route: core from source, lld, QEMU)",
+        "toolchain: installing {} with apt-get ({why})",
         missing.join(", ")
     );
     let apt = |args: &[&str]| {
@@ -141,6 +165,12 @@ pub fn firmware_target_dir() -> PathBuf {
 /// A `cargo build --target <target>` command in the firmware workspace,
 /// set up for the target's route. Add `-p`, `--features`, `--release`.
 pub fn cargo_build(target: &str) -> Result<Command, String> {
+    cargo_build_in(target, &firmware_dir(), &firmware_target_dir())
+}
+
+/// [`cargo_build`] in the workspace at `dir`, building into `target_dir`
+/// (`cargo xtask ffi` builds the root workspace's `shield-ffi` this way).
+pub fn cargo_build_in(target: &str, dir: &Path, target_dir: &Path) -> Result<Command, String> {
     let route = route_for(target);
     let mut cmd;
     match route {
@@ -172,8 +202,7 @@ pub fn cargo_build(target: &str) -> Result<Command, String> {
     for var in ["CARGO_TARGET_DIR", "CARGO_MANIFEST_DIR", "CARGO_PKG_NAME"] {
         cmd.env_remove(var);
     }
-    cmd.current_dir(firmware_dir())
-        .env("CARGO_TARGET_DIR", firmware_target_dir());
+    cmd.current_dir(dir).env("CARGO_TARGET_DIR", target_dir);
     Ok(cmd)
 }
 
