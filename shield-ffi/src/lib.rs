@@ -305,7 +305,7 @@ fn loaded(handle: *const ShieldHandle) -> Result<*mut Inner, ShieldStatus> {
     if handle.is_null() {
         return Err(ShieldStatus::NullPointer);
     }
-    if (handle as usize) % align_of::<ShieldHandle>() != 0 {
+    if !handle.is_aligned() {
         return Err(ShieldStatus::Misaligned);
     }
     let inner = handle as *mut Inner;
@@ -322,7 +322,7 @@ fn loaded(handle: *const ShieldHandle) -> Result<*mut Inner, ShieldStatus> {
     };
     if magic != MAGIC {
         Err(ShieldStatus::NotLoaded)
-    } else if this != inner as *const Inner {
+    } else if !ptr::eq(this, inner) {
         Err(ShieldStatus::HandleMoved)
     } else {
         Ok(inner)
@@ -393,7 +393,7 @@ pub unsafe extern "C" fn shield_load(
     if handle.is_null() {
         return ShieldStatus::NullPointer;
     }
-    if (handle as usize) % align_of::<ShieldHandle>() != 0 {
+    if !handle.is_aligned() {
         return ShieldStatus::Misaligned;
     }
     if !table.is_null() && len <= isize::MAX as usize {

@@ -133,11 +133,12 @@ fn truncated_and_corrupt_tables() {
     assert_eq!(load(&flipped(0)), ShieldStatus::TableBadMagic);
     assert_eq!(load(&flipped(9)), ShieldStatus::TableHeaderCrc);
     assert_eq!(load(&flipped(40)), ShieldStatus::TableBodyCrc);
-    // A header (valid CRC) claiming a body of almost 4 GiB: its length
-    // wraps on a 32-bit target (the QEMU run of `cargo xtask ffi` checks
-    // that case); truncated everywhere.
+    // A signed header (valid CRC) claiming a body of almost 4 GiB, 64
+    // bytes in all: its table length wraps to 64 on a 32-bit target (the
+    // QEMU run of `cargo xtask ffi` checks that case); truncated everywhere.
     let mut header = shield_core::Header::parse(&bytes).unwrap();
-    header.body_len = 0xffff_fff0;
+    header.flags |= shield_core::header::flags::SIGNED;
+    header.body_len = 0xffff_ffe0;
     let mut huge = bytes[..64].to_vec();
     huge[..shield_core::HEADER_LEN].copy_from_slice(&header.to_bytes());
     assert_eq!(load(&huge), ShieldStatus::TableTruncated);

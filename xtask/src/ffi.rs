@@ -278,12 +278,14 @@ fn scenario_header(bytes: &[u8], table: &Table<'_>, steps: &[scenario::Step]) ->
         let _ = write!(h, " 0x{b:02x},");
     }
     h.push_str("\n};\n\n");
-    // The table's first 64 bytes under a header (valid CRC) claiming a body
-    // of 0xffff_fff0 bytes: on a 32-bit target the table length wraps;
-    // the loader must say `Truncated`, not panic.
+    // The table's first 64 bytes under a signed header (valid CRC)
+    // claiming a body of 0xffff_ffe0 bytes: on a 32-bit target the table
+    // length 32 + body + 64 wraps to exactly 64; the loader must say
+    // `Truncated`, not panic.
     h.push_str(
-        "/* The table's first 64 bytes under a header (valid CRC) claiming a \
-         0xfffffff0-byte body. */\nstatic const uint8_t SCENARIO_HUGE_BODY_TABLE[] = {",
+        "/* The table's first 64 bytes under a signed header (valid CRC) claiming a \
+         0xffffffe0-byte body: 64 bytes in all, modulo 2^32. */\n\
+         static const uint8_t SCENARIO_HUGE_BODY_TABLE[] = {",
     );
     for (i, b) in huge_body(bytes).iter().enumerate() {
         if i % 16 == 0 {
@@ -309,12 +311,14 @@ fn scenario_header(bytes: &[u8], table: &Table<'_>, steps: &[scenario::Step]) ->
     h
 }
 
-/// The first 64 bytes of `table` with a header claiming a body of
-/// `0xffff_fff0` bytes (header CRC recomputed).
+/// The first 64 bytes of `table` with a header that has the signature flag
+/// and claims a body of `0xffff_ffe0` bytes (header CRC recomputed): its
+/// table length `32 + body + 64` is 64 modulo 2^32.
 fn huge_body(table: &[u8]) -> Vec<u8> {
     let mut out = table[..64.min(table.len())].to_vec();
     if let Ok(mut h) = shield_core::Header::parse(table) {
-        h.body_len = 0xffff_fff0;
+        h.flags |= shield_core::header::flags::SIGNED;
+        h.body_len = 0xffff_ffe0;
         out[..shield_core::HEADER_LEN].copy_from_slice(&h.to_bytes());
     }
     out

@@ -232,8 +232,9 @@ static void run_bad_input(void) {
     table_copy[len / 2u + 16u] ^= 0x20u;
     CHECK_STATUS(shield_load(table_copy, len, &handle), SHIELD_STATUS_TABLE_BODY_CRC);
     CHECK_STATUS(shield_reset(&handle), SHIELD_STATUS_NOT_LOADED);
-    /* A header (valid CRC) claiming a 0xfffffff0-byte body: the length
-     * wraps on a 32-bit target; truncated, no panic. */
+    /* A signed header (valid CRC) claiming a 0xffffffe0-byte body, 64 bytes
+     * in all: the table length wraps to 64 on a 32-bit target; truncated,
+     * no panic. */
     CHECK_STATUS(shield_load(SCENARIO_HUGE_BODY_TABLE, sizeof SCENARIO_HUGE_BODY_TABLE, &handle),
                  SHIELD_STATUS_TABLE_TRUNCATED);
 
