@@ -103,12 +103,14 @@ impl Header {
         } else {
             0
         };
-        // Saturating: on a 32-bit target a body length near `u32::MAX`
-        // would wrap (and panic with overflow checks); `usize::MAX` is
-        // longer than any region, so the loader says `Truncated`.
+        // Wrapping, explicitly: on a 32-bit target a body length near
+        // `u32::MAX` wraps the sum (a release build wraps anyway; a debug
+        // build would panic). `Table::from_prefix` rejects such a header as
+        // `Truncated` when it slices the body (its end wraps below the
+        // header's). Saturating instead cost 88 B of gateway flash.
         HEADER_LEN
-            .saturating_add(self.body_len as usize)
-            .saturating_add(sig)
+            .wrapping_add(self.body_len as usize)
+            .wrapping_add(sig)
     }
 
     /// The 32 header bytes, with the header CRC filled in.

@@ -285,12 +285,16 @@ impl<'a> Table<'a> {
         let Some(bytes) = region.get(..end) else {
             return Err(TableError::Truncated);
         };
-        // `get`, not indexing: on a 32-bit target a header whose body length
-        // is close to `u32::MAX` makes `table_len` (and `body_end`) wrap, so
-        // `body_end < HEADER_LEN` is possible here; indexing would panic
-        // (found by the C interface's no-panic check, `cargo xtask ffi`).
+        // Checked splits, not indexing: on a 32-bit target a header whose
+        // body length is close to `u32::MAX` makes `table_len` (and
+        // `body_end`) wrap, so `body_end < HEADER_LEN` is possible here and
+        // indexing would panic (found by the C interface's no-panic check,
+        // `cargo xtask ffi`). Header and body, then the signature.
         let body_end = crate::HEADER_LEN.wrapping_add(header.body_len as usize);
-        let Some(body_bytes) = bytes.get(crate::HEADER_LEN..body_end) else {
+        let Some((signed, signature)) = bytes.split_at_checked(body_end) else {
+            return Err(TableError::Truncated);
+        };
+        let Some(body_bytes) = signed.get(crate::HEADER_LEN..) else {
             return Err(TableError::Truncated);
         };
         if crc32(body_bytes) != header.body_crc {
@@ -308,7 +312,7 @@ impl<'a> Table<'a> {
             _ => return Err(TableError::Malformed),
         };
         let signature = if header.flags & flags::SIGNED != 0 {
-            Some(&bytes[body_end..])
+            Some(signature)
         } else {
             None
         };
@@ -324,13 +328,18 @@ impl<'a> Table<'a> {
             body,
             signature,
             security,
-            signed: &bytes[..body_end],
+            signed,
         };
         table.validate()?;
         Ok(table)
     }
 
     /// Checks every invariant the step path relies on. O(table size), no allocation.
+    ///
+    /// Called once, from [`Table::from_prefix`]; inlined there (as LLVM did
+    /// on its own before the loader lost its panic paths): out of line it
+    /// costs the gateway 76 B of flash, over its 32 KiB budget on M4F.
+    #[inline(always)]
     fn validate(&self) -> Result<(), TableError> {
         let b = &self.body;
         let fl = self.header.flags;
