@@ -86,13 +86,13 @@ fn step(op: u32, arg: u32, values: Vec<i32>, proposed: u32) -> Step {
     }
 }
 
-/// A valuation of `table`'s encoder: mostly in range, sometimes one value
-/// just outside a range.
+/// A valuation of `table`'s encoder: mostly in range, each value just
+/// outside its range one time in 24.
 fn valuation(table: &Table<'_>, rng: &mut Rng) -> Vec<i32> {
     table
         .encoder()
         .variables()
-        .map(|(_, lo, hi)| match rng.below(12) {
+        .map(|(_, lo, hi)| match rng.below(48) {
             0 => lo.saturating_sub(1),
             1 => hi.saturating_add(1),
             _ => {
@@ -103,62 +103,95 @@ fn valuation(table: &Table<'_>, rng: &mut Rng) -> Vec<i32> {
         .collect()
 }
 
+/// The scenario being built: the steps so far and a shield that has run
+/// them, so that the builder can reset a shield that is out of the model
+/// (which is sticky after an unknown state) before most observations.
+struct Builder<'t, 'a> {
+    steps: Vec<Step>,
+    shield: Shield<'t, 'a>,
+    rng: Rng,
+}
+
+impl Builder<'_, '_> {
+    /// Adds `st`; before an observation, a reset first when the shield is
+    /// out of the model, three times in four.
+    fn push(&mut self, st: Step) {
+        let observes = st.op == OP_OBSERVE_INDEX || st.op == OP_OBSERVE_VALUATION;
+        if observes && self.shield.verdict() == Verdict::OutOfModel && self.rng.below(4) != 0 {
+            let p = self.rng.below(self.shield.table().num_actions() + 1);
+            self.push_raw(step(OP_RESET, 0, vec![], p));
+        }
+        self.push_raw(st);
+    }
+
+    fn push_raw(&mut self, st: Step) {
+        match st.op {
+            OP_OBSERVE_INDEX => self.shield.observe(st.arg),
+            OP_OBSERVE_VALUATION => self.shield.observe_valuation(&st.values),
+            OP_RESET => self.shield.reset(),
+            OP_MODE if st.arg == 0 => self.shield.set_mode(Mode::Enforce),
+            OP_MODE if st.arg == 1 => self.shield.set_mode(Mode::MonitorOnly),
+            _ => {}
+        }
+        self.steps.push(st);
+    }
+}
+
 /// The scenario for `table`: the state before any observation, every
 /// state in turn (with every proposal, `K` included), an out-of-range
-/// state, monitor mode and an invalid mode, valuations (reachable,
-/// out-of-range, of the wrong lengths), then a random run mixing all of
-/// them with resets.
+/// state (sticky), monitor mode and an invalid mode, valuations
+/// (reachable, out-of-range, of the wrong lengths), then a random run
+/// mixing all of them; out of the model, most observations are preceded
+/// by a reset, so that most steps decide in a known state.
 pub fn steps(table: &Table<'_>) -> Vec<Step> {
     let s = table.num_states();
     let k = table.num_actions();
     let v = table.encoder().num_variables();
-    let mut rng = Rng(0x5eed_0019_ff1c_0de5);
-    let mut out = vec![step(OP_NONE, 0, vec![], 0)];
+    let mut b = Builder {
+        steps: Vec::new(),
+        shield: Shield::new(table),
+        rng: Rng(0x5eed_0019_ff1c_0de5),
+    };
+    b.push_raw(step(OP_NONE, 0, vec![], 0));
     for st in 0..s {
-        out.push(step(OP_OBSERVE_INDEX, st, vec![], st % (k + 1)));
+        b.push_raw(step(OP_OBSERVE_INDEX, st, vec![], st % (k + 1)));
     }
-    out.push(step(OP_RESET, 0, vec![], 0));
-    out.push(step(OP_OBSERVE_INDEX, s, vec![], 0));
-    out.push(step(OP_OBSERVE_INDEX, 0, vec![], k.min(1)));
-    out.push(step(OP_RESET, 0, vec![], k));
-    out.push(step(OP_MODE, 1, vec![], k - 1));
+    b.push_raw(step(OP_RESET, 0, vec![], 0));
+    b.push_raw(step(OP_OBSERVE_INDEX, 0, vec![], 0));
+    b.push_raw(step(OP_OBSERVE_INDEX, s, vec![], 0));
+    b.push_raw(step(OP_OBSERVE_INDEX, 0, vec![], k.min(1)));
+    b.push_raw(step(OP_RESET, 0, vec![], k));
+    b.push_raw(step(OP_MODE, 1, vec![], k - 1));
     for _ in 0..4 {
-        let st = rng.below(s);
-        let p = rng.below(k + 1);
-        out.push(step(OP_OBSERVE_INDEX, st, vec![], p));
+        let st = b.rng.below(s);
+        let p = b.rng.below(k + 1);
+        b.push(step(OP_OBSERVE_INDEX, st, vec![], p));
     }
-    out.push(step(OP_MODE, 7, vec![], 0));
-    out.push(step(OP_MODE, 0, vec![], 0));
-    out.push(step(OP_RESET, 0, vec![], 0));
-    for i in 0..40 {
-        if i % 5 == 4 {
-            out.push(step(OP_RESET, 0, vec![], rng.below(k + 1)));
-        }
-        let values = valuation(table, &mut rng);
-        out.push(step(OP_OBSERVE_VALUATION, 0, values, rng.below(k + 1)));
+    b.push_raw(step(OP_MODE, 7, vec![], 0));
+    b.push_raw(step(OP_MODE, 0, vec![], 0));
+    b.push_raw(step(OP_RESET, 0, vec![], 0));
+    for _ in 0..40 {
+        let values = valuation(table, &mut b.rng);
+        let p = b.rng.below(k + 1);
+        b.push(step(OP_OBSERVE_VALUATION, 0, values, p));
     }
     for n in [v + 1, v.saturating_sub(1), 0] {
-        out.push(step(OP_RESET, 0, vec![], 0));
-        out.push(step(OP_OBSERVE_VALUATION, 0, vec![0; n], 0));
+        b.push_raw(step(OP_RESET, 0, vec![], 0));
+        b.push_raw(step(OP_OBSERVE_VALUATION, 0, vec![0; n], 0));
     }
-    out.push(step(OP_RESET, 0, vec![], 0));
+    b.push_raw(step(OP_RESET, 0, vec![], 0));
     for _ in 0..80 {
-        let p = rng.below(k + 1);
-        let st = match rng.below(16) {
+        let p = b.rng.below(k + 1);
+        let st = match b.rng.below(16) {
             0 => step(OP_RESET, 0, vec![], p),
-            1 => step(OP_MODE, rng.below(2), vec![], p),
-            2 => step(OP_OBSERVE_INDEX, s + rng.below(3), vec![], p),
-            3..=9 => step(OP_OBSERVE_INDEX, rng.below(s), vec![], p),
-            _ => step(OP_OBSERVE_VALUATION, 0, valuation(table, &mut rng), p),
+            1 => step(OP_MODE, b.rng.below(2), vec![], p),
+            2 => step(OP_OBSERVE_INDEX, s + b.rng.below(3), vec![], p),
+            3..=9 => step(OP_OBSERVE_INDEX, b.rng.below(s), vec![], p),
+            _ => step(OP_OBSERVE_VALUATION, 0, valuation(table, &mut b.rng), p),
         };
-        // Out of the model is sticky: reset before most steps then, so the
-        // run keeps visiting known states.
-        if st.op != OP_RESET && rng.below(3) == 0 {
-            out.push(step(OP_RESET, 0, vec![], p));
-        }
-        out.push(st);
+        b.push(st);
     }
-    out
+    b.steps
 }
 
 /// The name of a verdict in the lines.
