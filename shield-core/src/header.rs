@@ -103,7 +103,14 @@ impl Header {
         } else {
             0
         };
-        HEADER_LEN + self.body_len as usize + sig
+        // Wrapping, explicitly: on a 32-bit target a body length near
+        // `u32::MAX` wraps the sum (a release build wraps anyway; a debug
+        // build would panic). `Table::from_prefix` rejects such a header as
+        // `Truncated` when it slices the body (its end wraps below the
+        // header's). Saturating instead cost 88 B of gateway flash.
+        HEADER_LEN
+            .wrapping_add(self.body_len as usize)
+            .wrapping_add(sig)
     }
 
     /// The 32 header bytes, with the header CRC filled in.
