@@ -231,6 +231,9 @@ pub enum RxError {
     Overflow,
     /// The transfer's CRC does not match its payload.
     BadCrc,
+    /// A [`Router`] has no free stream for a new source node (all its
+    /// streams are taken by others within [`TRANSFER_TIMEOUT_US`]).
+    NoStream,
 }
 
 /// Reassembles the transfers of one stream (one data type from one source
@@ -269,6 +272,11 @@ impl<const N: usize> Reassembler<N> {
             crc: Crc16::plain(),
             last_us: 0,
         }
+    }
+
+    /// Whether a multi-frame transfer has begun and not ended.
+    pub const fn in_progress(&self) -> bool {
+        self.active
     }
 
     /// Takes one frame's data (`frame`, tail byte included) received at
@@ -350,6 +358,152 @@ impl<const N: usize> Reassembler<N> {
             return Err(RxError::BadCrc);
         }
         Ok(Some(&self.buf[..self.len]))
+    }
+}
+
+/// A transfer reassembled by a [`Router`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transfer<'a> {
+    /// The data type ID.
+    pub data_type: u16,
+    /// The source node ID.
+    pub source: u8,
+    /// The priority of its frames.
+    pub priority: u8,
+    /// Its transfer ID.
+    pub transfer_id: u8,
+    /// The serialized message.
+    pub payload: &'a [u8],
+}
+
+/// One reassembly stream of a [`Router`]: a data type from a source.
+#[derive(Debug, Clone)]
+struct Stream<const N: usize> {
+    /// `(subscription, source)` while in use.
+    key: Option<(usize, u8)>,
+    last_us: u64,
+    rx: Reassembler<N>,
+}
+
+/// Routes the frames of broadcast messages to bounded reassembly
+/// streams: `S` subscribed data types, `K` streams of `N` bytes each, one
+/// per (data type, source node) pair seen, so a gateway that observes a
+/// few message types from a few nodes reassembles their transfers
+/// interleaved on one bus without allocating.
+///
+/// Frames of data types not subscribed, service frames and anonymous
+/// messages are not routed (`None`). A new (data type, source) pair takes
+/// a stream that is free, between two transfers, or silent for longer
+/// than [`TRANSFER_TIMEOUT_US`]; with none (all `K` in the middle of a
+/// transfer), its frame is refused as [`RxError::NoStream`].
+///
+/// ```
+/// use shield_core::dronecan::{split, CanId, Router};
+///
+/// const SIG: u64 = 0x249C_2654_8A71_1966; // power.BatteryInfo
+/// let mut router = Router::<2, 4, 64>::new();
+/// router.subscribe(1092, SIG).unwrap();
+/// let payload = [7u8; 12];
+/// let id = CanId::message(16, 1092, 5);
+/// let mut done = None;
+/// split(&payload, SIG, 0, |f| {
+///     if let Some(r) = router.push(id, f, 0) {
+///         done = r.ok().map(|t| (t.source, t.payload.len()));
+///     }
+/// }).unwrap();
+/// assert_eq!(done, Some((5, 12)));
+/// ```
+#[derive(Debug, Clone)]
+pub struct Router<const S: usize, const K: usize, const N: usize> {
+    /// `(data type, signature)` per subscription.
+    subscriptions: heapless::Vec<(u16, u64), S>,
+    streams: [Stream<N>; K],
+}
+
+impl<const S: usize, const K: usize, const N: usize> Default for Router<S, K, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const S: usize, const K: usize, const N: usize> Router<S, K, N> {
+    /// No subscriptions, every stream free.
+    pub fn new() -> Self {
+        Router {
+            subscriptions: heapless::Vec::new(),
+            streams: core::array::from_fn(|_| Stream {
+                key: None,
+                last_us: 0,
+                rx: Reassembler::new(),
+            }),
+        }
+    }
+
+    /// Routes the messages of `data_type`, whose DSDL signature is
+    /// `signature`; `Err` when `S` data types are subscribed already (a
+    /// data type subscribed twice keeps its first signature).
+    pub fn subscribe(&mut self, data_type: u16, signature: u64) -> Result<(), (u16, u64)> {
+        if self.subscriptions.iter().any(|&(d, _)| d == data_type) {
+            return Ok(());
+        }
+        self.subscriptions.push((data_type, signature))
+    }
+
+    /// Takes one frame (identifier `id`, data with its tail byte) received
+    /// at `now_us`: `None` when it is not routed or continues a transfer,
+    /// `Some(Ok(transfer))` when it completes one, `Some(Err(e))` when it
+    /// is refused (the errors of [`Reassembler::push`], and
+    /// [`RxError::NoStream`]).
+    pub fn push(
+        &mut self,
+        id: CanId,
+        frame: &[u8],
+        now_us: u64,
+    ) -> Option<Result<Transfer<'_>, RxError>> {
+        let Kind::Message { data_type } = id.kind() else {
+            return None;
+        };
+        let sub = self
+            .subscriptions
+            .iter()
+            .position(|&(d, _)| d == data_type)?;
+        let signature = self.subscriptions[sub].1;
+        let key = Some((sub, id.source()));
+        let slot = match self.streams.iter().position(|s| s.key == key) {
+            Some(k) => k,
+            None => {
+                // A stream between two transfers holds nothing; one in the
+                // middle of a transfer is kept until that times out.
+                let free = self.streams.iter().position(|s| {
+                    s.key.is_none()
+                        || !s.rx.in_progress()
+                        || now_us.saturating_sub(s.last_us) > TRANSFER_TIMEOUT_US
+                });
+                let Some(k) = free else {
+                    return Some(Err(RxError::NoStream));
+                };
+                self.streams[k] = Stream {
+                    key,
+                    last_us: now_us,
+                    rx: Reassembler::new(),
+                };
+                k
+            }
+        };
+        let stream = &mut self.streams[slot];
+        stream.last_us = now_us;
+        let transfer_id = frame.last().map_or(0, |&t| TailByte(t).transfer_id());
+        Some(match stream.rx.push(frame, now_us, signature) {
+            Ok(None) => return None,
+            Ok(Some(payload)) => Ok(Transfer {
+                data_type,
+                source: id.source(),
+                priority: id.priority(),
+                transfer_id,
+                payload,
+            }),
+            Err(e) => Err(e),
+        })
     }
 }
 
@@ -605,6 +759,31 @@ mod tests {
         assert!(float16_to_f32(0x7E00).is_nan());
         assert_eq!(float16_to_f32(0x8000).to_bits(), (-0.0f32).to_bits());
         assert_eq!(float16_to_f32(0x4A40), 12.5);
+    }
+
+    #[test]
+    fn a_router_keeps_streams_in_transfer_and_reuses_idle_ones() {
+        let mut router = Router::<1, 1, 64>::new();
+        router.subscribe(1030, SIG).unwrap();
+        assert!(router.subscribe(1030, 0).is_ok());
+        let long = frames(&[1u8; 20], 0);
+        let (a, b) = (CanId::message(8, 1030, 1), CanId::message(8, 1030, 2));
+        assert_eq!(router.push(a, &long[0], 0), None);
+        // Node 2 finds the one stream in the middle of node 1's transfer.
+        assert_eq!(router.push(b, &long[0], 1), Some(Err(RxError::NoStream)));
+        for f in &long[1..3] {
+            assert_eq!(router.push(a, f, 2), None);
+        }
+        let done = router.push(a, &long[3], 3).unwrap().unwrap();
+        assert_eq!((done.source, done.payload), (1, &[1u8; 20][..]));
+        // Now idle, the stream serves node 2.
+        assert_eq!(router.push(b, &long[0], 4), None);
+        // Or after a silence past the timeout, even in the middle.
+        assert_eq!(router.push(a, &long[0], TRANSFER_TIMEOUT_US + 10), None);
+        // Other data types, services and anonymous frames are not routed.
+        assert_eq!(router.push(CanId::message(8, 1031, 1), &long[0], 0), None);
+        assert_eq!(router.push(CanId(1 << 7 | 3), &long[0], 0), None);
+        assert_eq!(router.push(CanId(1030 << 8), &long[0], 0), None);
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use std::process::Command;
 
 use serde_json::Value;
-use shield_core::dronecan::{split, CanId, Fields, FieldsMut, Kind, Reassembler};
+use shield_core::dronecan::{split, CanId, Fields, FieldsMut, Kind, Reassembler, Router};
 
 /// The oracle's lines, or `None` (with a SKIP line) when it cannot run.
 fn oracle(seed: u64, count: u32) -> Option<Vec<Value>> {
@@ -136,4 +136,75 @@ fn transfers_agree_with_pydronecan() {
         }
     }
     assert!(multi > 100, "multi-frame transfers are exercised: {multi}");
+}
+
+/// Transfers of several nodes interleaved frame by frame on one bus are
+/// each reassembled by the router, and frames of other data types pass by.
+#[test]
+fn interleaved_transfers_are_routed_to_their_streams() {
+    let Some(cases) = oracle(7, 300) else {
+        return;
+    };
+    let mut router = Router::<2, 4, 256>::new();
+    router
+        .subscribe(1092, cases[1]["signature"].as_u64().unwrap())
+        .unwrap();
+    let mut checked = 0;
+    for group in cases.chunks(3) {
+        // Battery transfers only are subscribed; RawCommand frames are
+        // other traffic in between.
+        let keys: Vec<(u64, u64)> = group
+            .iter()
+            .map(|c| (c["dtid"].as_u64().unwrap(), c["node"].as_u64().unwrap()))
+            .collect();
+        if (1..keys.len()).any(|i| keys[..i].contains(&keys[i])) {
+            continue;
+        }
+        let lists: Vec<Vec<(u32, Vec<u8>)>> = group
+            .iter()
+            .map(|c| {
+                c["frames"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|f| {
+                        (
+                            f["id"].as_u64().unwrap() as u32,
+                            hex(f["data"].as_str().unwrap()),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let longest = lists.iter().map(Vec::len).max().unwrap();
+        let mut done = vec![None; group.len()];
+        for k in 0..longest {
+            for (i, list) in lists.iter().enumerate() {
+                let Some((id, data)) = list.get(k) else {
+                    continue;
+                };
+                let r = router.push(CanId(*id), data, k as u64 * 10);
+                let battery = group[i]["kind"] == "battery";
+                match r {
+                    None => assert!(!battery || k + 1 < list.len(), "{}", group[i]),
+                    Some(Ok(t)) => {
+                        assert!(battery && k + 1 == list.len());
+                        assert_eq!(u64::from(t.source), group[i]["node"].as_u64().unwrap());
+                        let voltage = Fields(t.payload).float16(16).unwrap();
+                        done[i] = Some(f64::from(voltage));
+                    }
+                    Some(Err(e)) => panic!("{e:?} for {}", group[i]),
+                }
+            }
+        }
+        for (i, c) in group.iter().enumerate() {
+            if c["kind"] == "battery" {
+                assert_eq!(done[i], c["voltage"].as_f64(), "{c}");
+                checked += 1;
+            } else {
+                assert_eq!(done[i], None);
+            }
+        }
+    }
+    assert!(checked > 100, "{checked}");
 }
