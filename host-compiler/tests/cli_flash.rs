@@ -391,3 +391,69 @@ fn table_larger_than_a_slot_is_refused() {
     assert_refused(&o, &format!("the slot image is {} bytes", len + 16));
     assert!(stderr(&o).contains("16384 bytes"), "{}", stderr(&o));
 }
+
+#[test]
+fn chip_list_names_every_board_and_checks_its_layout() {
+    let o = shieldc()
+        .args(["flash", "--chip", "list"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    for bd in host_compiler::flash::layout::BOARDS {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(bd.name))
+            .unwrap_or_else(|| panic!("{} is not listed:\n{out}", bd.name));
+        assert!(line.contains(bd.chip), "{line}");
+        assert!(line.contains("ok: slots on whole sectors"), "{line}");
+    }
+    // Without `list`, a table is needed.
+    let o = shieldc()
+        .args(["flash", "--chip", "STM32F407VGTx"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("the known chips"), "{}", stderr(&o));
+}
+
+/// The `ORIGIN` and `LENGTH` of a region of a linker script.
+fn region(script: &str, name: &str) -> (u64, u64) {
+    let line = script
+        .lines()
+        .find(|l| l.trim_start().starts_with(&format!("{name} ")) && l.contains("ORIGIN"))
+        .unwrap_or_else(|| panic!("no region {name}"));
+    let field = |key: &str| {
+        let rest = line
+            .split(key)
+            .nth(1)
+            .unwrap()
+            .trim_start_matches([' ', '=']);
+        let word: String = rest
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric())
+            .collect();
+        match word.strip_suffix('K') {
+            Some(k) => k.parse::<u64>().unwrap() * 1024,
+            None => u64::from_str_radix(word.trim_start_matches("0x"), 16).unwrap(),
+        }
+    };
+    (field("ORIGIN"), field("LENGTH"))
+}
+
+/// The board table `shieldc flash` uses is the firmware's own memory map:
+/// the protected region is FLASH and the SECURITY record after it, and the
+/// slots are TABLE_A and TABLE_B (`firmware/boards/memory/stm32f407.x`).
+#[test]
+fn the_gateway_board_is_the_firmware_memory_map() {
+    let script =
+        std::fs::read_to_string(repo().join("firmware/boards/memory/stm32f407.x")).unwrap();
+    let bd = host_compiler::flash::layout::board("stm32f407-gateway").unwrap();
+    let (flash, _) = region(&script, "FLASH");
+    let (security, security_len) = region(&script, "SECURITY");
+    let (a, a_len) = region(&script, "TABLE_A");
+    let (b, b_len) = region(&script, "TABLE_B");
+    assert_eq!(bd.firmware, flash..security + security_len);
+    assert_eq!((bd.slot_a, bd.slot_b), (a, b));
+    assert_eq!((bd.slot_size, bd.slot_size), (a_len, b_len));
+}

@@ -10,10 +10,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use host_compiler::flash::check::{self, Request};
-use host_compiler::flash::layout::{parse_number, Overrides};
+use host_compiler::flash::layout::{check_board, parse_number, Overrides, BOARDS};
 use host_compiler::flash::plan::{self, FlashPlan, SlotState};
 use host_compiler::flash::probe::{self, Connection};
-use host_compiler::flash::FlashError;
+use host_compiler::flash::{fmt_range, FlashError};
 use shield_core::slot::{self, SlotId};
 
 /// A slot named on the command line.
@@ -41,9 +41,12 @@ fn number(text: &str) -> Result<u64, String> {
 /// Arguments of `shieldc flash`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The table to write (output of `shieldc compile`).
-    pub table: PathBuf,
-    /// The chip, as probe-rs names it (e.g. STM32F407VGTx).
+    /// The table to write (output of `shieldc compile`; not with `--chip
+    /// list`).
+    pub table: Option<PathBuf>,
+    /// The chip, as probe-rs names it (e.g. STM32F407VGTx), or `list`: the
+    /// chips of the known boards, each board's layout checked against its
+    /// chip.
     #[arg(long)]
     pub chip: String,
     /// The debug probe, `VID:PID[:SERIAL]` in hex (default: the only one connected).
@@ -95,8 +98,52 @@ fn print_plan(plan: &FlashPlan, json: bool, result: &str) -> miette::Result<()> 
     Ok(())
 }
 
+/// `shieldc flash --chip list`: every known board with its chip and
+/// layout, each checked against the chip (exit code 2 if one fails).
+fn list_chips() -> ExitCode {
+    let mut all_ok = true;
+    println!("board              chip            firmware (protected)     slot A      slot B      slot size  layout");
+    for bd in BOARDS {
+        let verdict = match check_board(bd) {
+            Ok(()) => "ok: slots on whole sectors, in flash, off the firmware".to_string(),
+            Err(e) => {
+                all_ok = false;
+                format!("REFUSED: {e}")
+            }
+        };
+        println!(
+            "{:<18} {:<15} {:<24} {:#010x}  {:#010x}  {:>6} KiB  {verdict}",
+            bd.name,
+            bd.chip,
+            fmt_range(&bd.firmware),
+            bd.slot_a,
+            bd.slot_b,
+            bd.slot_size / 1024,
+        );
+    }
+    println!(
+        "other chips: give the layout with --slot-a/--slot-b/--slot-size and the firmware \
+         with --firmware ELF"
+    );
+    if all_ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    }
+}
+
 /// Runs `shieldc flash`.
 pub fn run(args: Args) -> miette::Result<ExitCode> {
+    if args.chip.eq_ignore_ascii_case("list") {
+        return Ok(list_chips());
+    }
+    let chip = args.chip.clone();
+    let Some(table) = args.table.clone() else {
+        return Err(miette::miette!(
+            "give the table to write (the output of `shieldc compile`), or `--chip list` \
+             for the known chips"
+        ));
+    };
     // Parse the selector first: a typo must not wait for USB enumeration.
     let selector = args
         .probe
@@ -105,8 +152,8 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         .transpose()?;
     let forced = args.slot.map(SlotId::from);
     let checked = check::check(Request {
-        table: args.table.clone(),
-        chip: args.chip.clone(),
+        table,
+        chip,
         board: args.board.clone(),
         overrides: Overrides {
             slot_a: args.slot_a,

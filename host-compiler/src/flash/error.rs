@@ -67,6 +67,17 @@ pub enum FlashError {
         /// The matching names, as probe-rs lists them.
         matches: String,
     },
+    /// A known board's firmware region is not in its chip's flash.
+    #[error("the firmware region {range} of board {board} is not in the flash of {chip}")]
+    #[diagnostic(code(shieldc::flash::firmware_outside_flash))]
+    FirmwareOutsideFlash {
+        /// The board.
+        board: String,
+        /// Its firmware region.
+        range: String,
+        /// The chip.
+        chip: String,
+    },
     /// `--board` names no known board.
     #[error("unknown board `{board}`")]
     #[diagnostic(code(shieldc::flash::unknown_board), help("known boards: {known}"))]

@@ -65,6 +65,28 @@ pub fn default_board(chip: &str) -> Option<&'static BoardLayout> {
     BOARDS.iter().find(|b| b.chip.eq_ignore_ascii_case(chip))
 }
 
+/// Checks a known board's own layout against its chip as probe-rs
+/// describes it: each slot lies in flash on whole erase sectors and over
+/// no part of the board's firmware region, the slots do not overlap, and
+/// the firmware region is in flash. `shieldc flash --chip list` runs it for
+/// every board; a table write runs the same checks on the layout in use.
+pub fn check_board(bd: &'static BoardLayout) -> Result<(), FlashError> {
+    let layout = SlotLayout::resolve(bd.chip, Some(bd), &Overrides::default())?;
+    let target = super::target::lookup(bd.chip)?;
+    for id in [SlotId::A, SlotId::B] {
+        layout.check_firmware(id)?;
+        super::target::check_slot(&target, id, layout.slot(id))?;
+    }
+    if !super::target::in_flash(&target, &bd.firmware) {
+        return Err(FlashError::FirmwareOutsideFlash {
+            board: bd.name.to_string(),
+            range: fmt_range(&bd.firmware),
+            chip: bd.chip.to_string(),
+        });
+    }
+    Ok(())
+}
+
 /// A flash range the table must not overwrite, and where it came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Protected {
@@ -257,6 +279,37 @@ mod tests {
             board("nope"),
             Err(FlashError::UnknownBoard { .. })
         ));
+    }
+
+    /// A board whose own layout is wrong is refused by the check that
+    /// `--chip list` runs.
+    #[test]
+    fn board_layouts_are_checked_against_their_chip() {
+        assert!(BOARDS.iter().all(|bd| check_board(bd).is_ok()));
+        const GOOD: BoardLayout = BoardLayout {
+            name: "test",
+            chip: "STM32F407VGTx",
+            slot_a: 0x080C_0000,
+            slot_b: 0x080E_0000,
+            slot_size: 0x2_0000,
+            firmware: 0x0800_0000..0x080C_0000,
+        };
+        static GOOD_BOARD: BoardLayout = GOOD;
+        assert!(check_board(&GOOD_BOARD).is_ok());
+        static OVER_FIRMWARE: BoardLayout = BoardLayout {
+            firmware: 0x0800_0000..0x080D_0000,
+            ..GOOD
+        };
+        assert!(matches!(
+            check_board(&OVER_FIRMWARE),
+            Err(FlashError::OverlapsFirmware { .. })
+        ));
+        static OFF_SECTOR: BoardLayout = BoardLayout {
+            slot_a: 0x080C_1000,
+            slot_size: 0x1_0000,
+            ..GOOD
+        };
+        assert!(check_board(&OFF_SECTOR).is_err());
     }
 
     #[test]
