@@ -27,6 +27,7 @@ pub const TARGETS: &[(&str, usize)] = &[
     ("dbc", 8192),
     ("candump", 4096),
     ("slcan", 1024),
+    ("dronecan", 2048),
 ];
 
 /// Parses the arguments of `cargo xtask fuzz` and runs the targets.
