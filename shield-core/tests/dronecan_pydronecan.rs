@@ -46,6 +46,21 @@ fn hex(s: &str) -> Vec<u8> {
         .collect()
 }
 
+/// The frames of an oracle case: identifier and data (tail byte included).
+fn frames_of(case: &Value) -> Vec<(u32, Vec<u8>)> {
+    case["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            (
+                f["id"].as_u64().unwrap() as u32,
+                hex(f["data"].as_str().unwrap()),
+            )
+        })
+        .collect()
+}
+
 #[test]
 fn transfers_agree_with_pydronecan() {
     let Some(cases) = oracle(20261222, 400) else {
@@ -55,17 +70,7 @@ fn transfers_agree_with_pydronecan() {
     let mut multi = 0;
     for case in &cases {
         let signature = case["signature"].as_u64().unwrap();
-        let frames: Vec<(u32, Vec<u8>)> = case["frames"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|f| {
-                (
-                    f["id"].as_u64().unwrap() as u32,
-                    hex(f["data"].as_str().unwrap()),
-                )
-            })
-            .collect();
+        let frames = frames_of(case);
         multi += usize::from(frames.len() > 1);
         // The identifier.
         let dtid = case["dtid"].as_u64().unwrap() as u16;
@@ -160,22 +165,7 @@ fn interleaved_transfers_are_routed_to_their_streams() {
         if (1..keys.len()).any(|i| keys[..i].contains(&keys[i])) {
             continue;
         }
-        let lists: Vec<Vec<(u32, Vec<u8>)>> = group
-            .iter()
-            .map(|c| {
-                c["frames"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|f| {
-                        (
-                            f["id"].as_u64().unwrap() as u32,
-                            hex(f["data"].as_str().unwrap()),
-                        )
-                    })
-                    .collect()
-            })
-            .collect();
+        let lists: Vec<Vec<(u32, Vec<u8>)>> = group.iter().map(frames_of).collect();
         let longest = lists.iter().map(Vec::len).max().unwrap();
         let mut done = vec![None; group.len()];
         for k in 0..longest {
