@@ -670,6 +670,62 @@ impl FieldsMut<'_> {
     }
 }
 
+/// `uavcan.equipment.esc.RawCommand` (data type 1030): `int14[<=20] cmd`,
+/// the ESC setpoints a DroneCAN gateway rewrites. As the message's last
+/// field the array has no length prefix: its length is the payload's bits
+/// divided by 14.
+///
+/// ```
+/// use shield_core::dronecan::RawCommand;
+///
+/// let cmd = RawCommand::decode(&[0xE8, 0x0F, 0xFF, 0xFF, 0xF7, 0xC0, 0x00]);
+/// assert_eq!(cmd.as_slice(), &[1000, -1, 8191, 0]);
+/// let mut out = [0u8; RawCommand::MAX_PAYLOAD];
+/// let n = RawCommand::encode(&cmd, &mut out).unwrap();
+/// assert_eq!(out[..n], [0xE8, 0x0F, 0xFF, 0xFF, 0xF7, 0xC0, 0x00]);
+/// ```
+pub struct RawCommand;
+
+impl RawCommand {
+    /// The data type ID.
+    pub const DATA_TYPE: u16 = 1030;
+    /// The DSDL signature.
+    pub const SIGNATURE: u64 = 0x217F_5C87_D7EC_951D;
+    /// The most setpoints a message holds.
+    pub const MAX_CMDS: usize = 20;
+    /// The longest payload, in bytes (20 × 14 bits).
+    pub const MAX_PAYLOAD: usize = 35;
+
+    /// The setpoints of a payload (at most [`Self::MAX_CMDS`]; bits past
+    /// the last whole setpoint are padding).
+    pub fn decode(payload: &[u8]) -> heapless::Vec<i16, 20> {
+        let f = Fields(payload);
+        (0..(payload.len() * 8 / 14).min(Self::MAX_CMDS))
+            .filter_map(|k| f.int(14 * k, 14).map(|v| v as i16))
+            .collect()
+    }
+
+    /// Writes `cmds` (each within −8192..=8191) into `out`: the payload's
+    /// length, or `None` if a setpoint is out of range, there are more
+    /// than [`Self::MAX_CMDS`], or `out` is too short.
+    pub fn encode(cmds: &[i16], out: &mut [u8]) -> Option<usize> {
+        let len = (cmds.len() * 14).div_ceil(8);
+        if cmds.len() > Self::MAX_CMDS
+            || out.len() < len
+            || cmds.iter().any(|&c| !(-8192..=8191).contains(&c))
+        {
+            return None;
+        }
+        let out = &mut out[..len];
+        out.fill(0);
+        let mut w = FieldsMut(out);
+        for (k, &c) in cmds.iter().enumerate() {
+            w.set_int(14 * k, 14, i64::from(c));
+        }
+        Some(len)
+    }
+}
+
 /// An IEEE half-precision value as an `f32` (exact: every half is a
 /// single).
 pub fn float16_to_f32(h: u16) -> f32 {
@@ -746,6 +802,22 @@ mod tests {
         }
         assert!(!FieldsMut(&mut [0u8; 2]).set_uint(10, 8, 1));
         assert_eq!(Fields(&[0x80]).int(0, 1), None);
+    }
+
+    #[test]
+    fn raw_commands_refuse_what_they_cannot_hold() {
+        let mut out = [0u8; RawCommand::MAX_PAYLOAD];
+        assert_eq!(RawCommand::encode(&[8192], &mut out), None);
+        assert_eq!(RawCommand::encode(&[-8193], &mut out), None);
+        assert_eq!(RawCommand::encode(&[0; 21], &mut out), None);
+        assert_eq!(RawCommand::encode(&[1, 2], &mut out[..3]), None);
+        let full = [-8192i16; 20];
+        assert_eq!(RawCommand::encode(&full, &mut out), Some(35));
+        assert_eq!(RawCommand::decode(&out).as_slice(), &full[..]);
+        assert_eq!(RawCommand::encode(&[], &mut out), Some(0));
+        assert!(RawCommand::decode(&[]).is_empty());
+        // Bits past the last whole setpoint are padding.
+        assert_eq!(RawCommand::decode(&[0xFF]).len(), 0);
     }
 
     #[test]

@@ -7,7 +7,9 @@
 use std::process::Command;
 
 use serde_json::Value;
-use shield_core::dronecan::{split, CanId, Fields, FieldsMut, Kind, Reassembler, Router};
+use shield_core::dronecan::{
+    split, CanId, Fields, FieldsMut, Kind, RawCommand, Reassembler, Router,
+};
 
 /// The oracle's lines, or `None` (with a SKIP line) when it cannot run.
 fn oracle(seed: u64, count: u32) -> Option<Vec<Value>> {
@@ -109,12 +111,20 @@ fn transfers_agree_with_pydronecan() {
                 for (k, &c) in cmd.iter().enumerate() {
                     assert_eq!(f.int(14 * k, 14), Some(c));
                 }
+                let decoded = RawCommand::decode(&payload);
+                assert!(decoded
+                    .iter()
+                    .map(|&c| i64::from(c))
+                    .eq(cmd.iter().copied()));
                 // Encoded and split here: pydronecan's frames.
                 let mut mine = vec![0u8; (cmd.len() * 14).div_ceil(8)];
                 let mut w = FieldsMut(&mut mine);
                 for (k, &c) in cmd.iter().enumerate() {
                     assert!(w.set_int(14 * k, 14, c));
                 }
+                let mut typed = [0u8; RawCommand::MAX_PAYLOAD];
+                let n = RawCommand::encode(&decoded, &mut typed).unwrap();
+                assert_eq!(typed[..n], mine[..]);
                 let mut out = Vec::new();
                 split(
                     &mine,
