@@ -238,6 +238,11 @@ fn affine_grid_over_radar_tracks() {
     let text = r#"
 dbc = "toyota_adas.dbc"
 
+[[message]]
+name = "TRACK_A_0"
+checksum = { signal = "CHECKSUM", algorithm = "toyota" }
+counter = { signal = "COUNTER" }
+
 [[affine]]
 name = "grid"
 signals = ["TRACK_A_0.LONG_DIST", "TRACK_A_0.LAT_DIST"]

@@ -94,6 +94,9 @@ fn a_compiled_table_runs_over_a_trace_through_its_binding() {
 [[message]]
 name = "ACC_CONTROL"
 checksum = {{ signal = "CHECKSUM", algorithm = "toyota" }}
+[[message]]
+name = "SPEED"
+checksum = {{ signal = "CHECKSUM", algorithm = "toyota" }}
 [[variable]]
 name = "speed"
 range = [0, 2]

@@ -204,6 +204,9 @@ unknown_frames = "drop"
 [[message]]
 name = "ACC_CONTROL"
 checksum = {{ signal = "CHECKSUM", algorithm = "toyota" }}
+[[message]]
+name = "SPEED"
+checksum = {{ signal = "CHECKSUM", algorithm = "toyota" }}
 [[variable]]
 name = "speed"
 range = [0, 2]

@@ -77,6 +77,12 @@ pub struct MessageDecl {
     /// A counter field.
     #[serde(default)]
     pub counter: Option<Spanned<FieldDecl>>,
+    /// DBC signals of the message whose names look like a checksum or a
+    /// counter but are not one (see `docs/binding-format.md`, "Checksums
+    /// and counters of the DBC"): the compiler does not require a
+    /// `checksum` or `counter` for them.
+    #[serde(default)]
+    pub not_protection: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
 /// A checksum or counter field of a message.

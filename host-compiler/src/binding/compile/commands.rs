@@ -129,16 +129,48 @@ impl<'b> Compiler<'b> {
                 return Err(self.err(span(&c.send), format!("`send` has no value for action `{name}`"), "here", Some("every action the shield may emit needs the command value that represents it".into())));
             };
             let x = *v.get_ref();
-            let raw = ((x - r.offset) / r.factor).round();
-            if !raw.is_finite() || (raw as i128) < range.0 || (raw as i128) > range.1 {
-                return Err(self.err(
-                    span(v),
-                    format!("{x} cannot be encoded in the command signal"),
-                    "out of range",
-                    None,
-                ));
-            }
-            let raw = raw as i64;
+            let raw =
+                send_raw(x, r.factor, r.offset, range).map_err(|e| {
+                    let sig = signal_name(&c.signal);
+                    let scale = format!("factor {:?}, offset {:?}", r.factor, r.offset);
+                    let shown = |p: f64| format!("{:?}", rounded(p, r.factor, r.offset));
+                    match e {
+                        SendError::OutOfRange { lo, hi } => {
+                            self.err(
+                                span(v),
+                                format!(
+                            "send = {x:?} for `{name}` cannot be encoded in {sig}: its values \
+                             are {} to {} ({}-bit {}, {scale})",
+                            shown(lo),
+                            shown(hi),
+                            r.layout.len,
+                            if r.layout.signed { "signed" } else { "unsigned" }
+                        ),
+                                "out of range",
+                                None,
+                            )
+                        }
+                        SendError::Inexact { below, above } => {
+                            let nearest: Vec<String> =
+                                below.into_iter().chain(above).map(shown).collect();
+                            self.err(
+                                span(v),
+                                format!(
+                                    "send = {x:?} for `{name}` is not a value of {sig} ({scale}): \
+                                 the nearest {} {}",
+                                    if nearest.len() == 1 { "is" } else { "are" },
+                                    nearest.join(" and ")
+                                ),
+                                "not encodable",
+                                Some(
+                                    "the gateway writes raw values: give a value raw * factor + \
+                                 offset that the signal can carry"
+                                        .into(),
+                                ),
+                            )
+                        }
+                    }
+                })?;
             let bin = bin_of(raw, &raw_thr, descending);
             let bins_of_action: Vec<usize> = bin_action
                 .iter()
@@ -167,5 +199,118 @@ impl<'b> Compiler<'b> {
             send.push(raw);
         }
         Ok((r.message, r.layout, descending, raw_thr, bin_action, send))
+    }
+}
+
+/// Why a `send` value has no raw value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum SendError {
+    /// Outside the signal's physical range `lo..=hi` (or not finite).
+    OutOfRange { lo: f64, hi: f64 },
+    /// Between two values of the signal (`None`: none on that side).
+    Inexact {
+        below: Option<f64>,
+        above: Option<f64>,
+    },
+}
+
+/// The raw value whose physical value `raw * factor + offset` is `x`: exact
+/// up to the rounding of that formula in `f64` (4 units of the last place
+/// of its largest term: the DBC's decimal factor and offset and the value
+/// itself are rounded to binary, so `1644 * 0.005 - 7.22` is
+/// `1.0000000000000009`), within the raw range `lo..=hi`. `factor` is
+/// finite and non-zero.
+pub(super) fn send_raw(
+    x: f64,
+    factor: f64,
+    offset: f64,
+    (lo, hi): (i128, i128),
+) -> Result<i64, SendError> {
+    let (p_lo, p_hi) = {
+        let (a, b) = (phys(lo, factor, offset), phys(hi, factor, offset));
+        (a.min(b), a.max(b))
+    };
+    let out = SendError::OutOfRange { lo: p_lo, hi: p_hi };
+    if !x.is_finite() {
+        return Err(out);
+    }
+    let est = (x - offset) / factor;
+    if !est.is_finite() || est < lo as f64 - 2.0 || est > hi as f64 + 2.0 {
+        return Err(out);
+    }
+    let base = est.floor() as i128;
+    let near = |raw: i128| {
+        let p = phys(raw, factor, offset);
+        let m = (raw as f64 * factor).abs().max(offset.abs()).max(x.abs());
+        (p - x).abs() <= 4.0 * f64::EPSILON * m
+    };
+    let candidates = (base - 2..=base + 2).filter(|r| (lo..=hi).contains(r));
+    if let Some(raw) = candidates.clone().find(|&r| near(r)) {
+        return i64::try_from(raw).map_err(|_| out);
+    }
+    if x < p_lo || x > p_hi {
+        return Err(out);
+    }
+    let values = candidates.map(|r| phys(r, factor, offset));
+    let below = values.clone().filter(|&p| p < x).reduce(f64::max);
+    let above = values.filter(|&p| p > x).reduce(f64::min);
+    Err(SendError::Inexact { below, above })
+}
+
+/// How the binding names the command signal, for messages.
+fn signal_name(s: &Spanned<SignalRef>) -> String {
+    match s.get_ref() {
+        SignalRef::Name(n) => format!("`{}`", n.rsplit('.').next().unwrap_or(n)),
+        SignalRef::Inline(_) => "the command signal".into(),
+    }
+}
+
+/// `p` with as many decimals as the DBC factor and offset have (so that
+/// `-301 * 0.01` shows as `-3.01`, not `-3.0100000000000002`).
+pub(super) fn rounded(p: f64, factor: f64, offset: f64) -> f64 {
+    let decimals = |v: f64| {
+        (0..=17usize)
+            .find(|&d| format!("{v:.d$}").parse::<f64>() == Ok(v))
+            .unwrap_or(17)
+    };
+    let d = decimals(factor).max(decimals(offset));
+    format!("{p:.d$}").parse().unwrap_or(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn send_values_encode_up_to_the_rounding_of_the_formula() {
+        let i16r = (-32768, 32767);
+        assert_eq!(send_raw(-3.0, 0.001, 0.0, i16r), Ok(-3000));
+        assert_eq!(send_raw(-3.01, 0.001, 0.0, i16r), Ok(-3010));
+        assert_eq!(send_raw(-3.01, 0.01, 0.0, i16r), Ok(-301));
+        // VW ACS_Sollbeschl: 1644 * 0.005 - 7.22 = 1.0000000000000009.
+        assert_eq!(send_raw(1.0, 0.005, -7.22, (0, 2047)), Ok(1644));
+        assert_eq!(
+            send_raw(-3.005, 0.01, 0.0, i16r),
+            Err(SendError::Inexact {
+                below: Some(-301.0 * 0.01),
+                above: Some(-3.0)
+            })
+        );
+        assert!(matches!(
+            send_raw(-40.0, 0.001, 0.0, i16r),
+            Err(SendError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            send_raw(f64::NAN, 0.001, 0.0, i16r),
+            Err(SendError::OutOfRange { .. })
+        ));
+        // Negative factor.
+        assert_eq!(send_raw(2.0, -0.5, 0.0, (-128, 127)), Ok(-4));
+        assert!(matches!(
+            send_raw(0.2, -0.5, 0.0, (-128, 127)),
+            Err(SendError::Inexact { .. })
+        ));
+        assert_eq!(rounded(-301.0 * 0.01, 0.01, 0.0), -3.01);
+        assert_eq!(format!("{:?}", rounded(-3.0, 0.01, 0.0)), "-3.0");
     }
 }

@@ -5,8 +5,12 @@ use super::*;
 
 impl<'b> Compiler<'b> {
     /// The index of the message with identifier key `key`, added if new.
-    pub(super) fn message(&mut self, key: u32, len: u8) -> u8 {
+    /// `at`: where the binding names it (kept from the first caller).
+    pub(super) fn message(&mut self, key: u32, len: u8, at: Option<Range<usize>>) -> u8 {
         if let Some(i) = self.messages.iter().position(|m| m.key == key) {
+            if self.origins[i].at.is_none() {
+                self.origins[i].at = at;
+            }
             return i as u8;
         }
         self.messages.push(MessageSpec {
@@ -15,11 +19,12 @@ impl<'b> Compiler<'b> {
             checksum: None,
             counter: None,
         });
+        self.origins.push(Origin { decl: None, at });
         (self.messages.len() - 1) as u8
     }
 
     pub(super) fn messages(&mut self) -> Result<(), BindingFileError> {
-        for decl in &self.b.file.message {
+        for (di, decl) in self.b.file.message.iter().enumerate() {
             let (key, len) = match (&decl.name, &decl.id) {
                 (Some(name), None) => {
                     let dbc = self.dbc_for(span(name))?;
@@ -90,7 +95,13 @@ impl<'b> Compiler<'b> {
                     None,
                 ));
             }
-            let m = self.message(key, len);
+            let at = decl
+                .name
+                .as_ref()
+                .map(|n| n.span())
+                .or(decl.id.as_ref().map(|i| i.span()));
+            let m = self.message(key, len, at);
+            self.origins[m as usize].decl = Some(di);
             if let Some(c) = &decl.checksum {
                 let layout = self.field(m, c)?;
                 let alg = c.get_ref().algorithm.as_ref().ok_or_else(|| {

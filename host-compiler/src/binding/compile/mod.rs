@@ -10,6 +10,7 @@
 
 mod commands;
 mod messages;
+mod protection;
 mod signals;
 mod variables;
 
@@ -170,7 +171,20 @@ struct Resolved {
 struct Compiler<'b> {
     b: &'b LoadedBinding,
     messages: Vec<MessageSpec>,
+    /// Where each message of `messages` comes from (same index).
+    origins: Vec<Origin>,
     signals: Vec<SignalSpec>,
+}
+
+/// Where the binding file names a message: its `[[message]]` entry, and
+/// the first place that pulled it in (for diagnostics).
+#[derive(Debug, Clone, Default)]
+struct Origin {
+    /// Index of the message's `[[message]]` entry, if it has one.
+    decl: Option<usize>,
+    /// The span of that entry's `name`/`id`, or of the first signal
+    /// reference into the message.
+    at: Option<Range<usize>>,
 }
 
 impl LoadedBinding {
@@ -195,6 +209,7 @@ impl LoadedBinding {
         let spec_parts = Compiler {
             b: self,
             messages: Vec::new(),
+            origins: Vec::new(),
             signals: Vec::new(),
         }
         .run(target)?;
@@ -486,6 +501,7 @@ impl<'b> Compiler<'b> {
         }
         let variables = self.in_encoder_order(target, variables)?;
         let command = self.command(target)?;
+        self.check_protection(command.0)?;
         Ok(Parts {
             options,
             messages: self.messages,

@@ -132,7 +132,7 @@ impl<'b> Compiler<'b> {
                         None,
                     ));
                 }
-                let m = self.message(msg.key, msg.len);
+                let m = self.message(msg.key, msg.len, at);
                 Ok(Resolved {
                     message: m,
                     layout,
@@ -179,7 +179,7 @@ impl<'b> Compiler<'b> {
                         None,
                     ));
                 }
-                let m = self.message(key, len);
+                let m = self.message(key, len, at);
                 Ok(Resolved {
                     message: m,
                     layout,
