@@ -20,6 +20,8 @@
 //! no output must leave the test passing without a bless.
 
 use std::collections::BTreeMap;
+mod cli_support;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -278,15 +280,7 @@ fn shared_cases() -> Option<Vec<(String, PathBuf, String)>> {
                 if states > SHARED_LIMIT {
                     continue;
                 }
-                let consts: Vec<String> = set["values"]
-                    .as_array()
-                    .map(|vs| {
-                        vs.iter()
-                            .map(|v| format!("{}={}", v["name"].as_str().unwrap_or(""), v["value"]))
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                let consts = consts.join(",");
+                let consts = cli_support::qvbs_consts(set);
                 out.push((
                     format!("shared/{prism}/{consts}"),
                     dir.join(family).join(prism),

@@ -13,6 +13,8 @@
 //! 82979). We follow Storm's PRISM semantics, so for these sets the test
 //! asserts Storm's count, listed in `STORM_COUNTS`.
 
+mod cli_support;
+
 use std::path::{Path, PathBuf};
 
 use host_compiler::model::{self, LoadOptions};
@@ -69,15 +71,7 @@ fn cases(family: &str) -> Option<Vec<Case>> {
             .as_array()
             .expect("open parameters")
         {
-            let consts: Vec<String> = set["values"]
-                .as_array()
-                .map(|vs| {
-                    vs.iter()
-                        .map(|v| format!("{}={}", v["name"].as_str().unwrap_or(""), v["value"]))
-                        .collect()
-                })
-                .unwrap_or_default();
-            let consts = consts.join(",");
+            let consts = cli_support::qvbs_consts(set);
             let published = set["states"][0]["number"].as_u64().expect("state count");
             let expected = STORM_COUNTS
                 .iter()

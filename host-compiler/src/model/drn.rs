@@ -497,14 +497,9 @@ fn read_block(
     let mut state: Option<u32> = None;
     let mut state_span = (0usize, 0usize);
     let mut choice: Option<OpenChoice> = None;
-    // Blocks after the first are given their builder at their first state
-    // line; the first block's starts at state 0.
-    let mut b = first.then(|| MdpBuilder::starting_at(0, fix_deadlocks));
-    if let Some(b) = &mut b {
-        // A transition line is at least 8 bytes (`\t\t0 : 1\n`); the
-        // reservation is address space, touched only as it is used.
-        b.reserve(range.len() / 24, range.len() / 8);
-    }
+    // The builder starts at the block's first state line (state 0 in the
+    // first block, which the order check ensures).
+    let mut b: Option<MdpBuilder> = None;
     let reserve_len = range.len();
     fn close_choice(
         r: &Reader,
@@ -612,6 +607,8 @@ fn read_block(
             }
             let b = b.get_or_insert_with(|| {
                 let mut b = MdpBuilder::starting_at(id, fix_deadlocks);
+                // A transition line is at least 8 bytes (`\t\t0 : 1\n`);
+                // the reservation is address space, touched only as used.
                 b.reserve(reserve_len / 24, reserve_len / 8);
                 b
             });

@@ -74,3 +74,18 @@ pub fn compile_acc(binding: &str, out: &Path) -> Output {
         &out.to_string_lossy(),
     ])
 }
+
+/// The open parameters of one QVBS parameter set (an entry of an
+/// `index.json`'s `open-parameter-values`) as a `--const` value,
+/// `K=4,N=2` (empty for none).
+pub fn qvbs_consts(set: &serde_json::Value) -> String {
+    set["values"]
+        .as_array()
+        .map(|vs| {
+            vs.iter()
+                .map(|v| format!("{}={}", v["name"].as_str().unwrap_or(""), v["value"]))
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .unwrap_or_default()
+}

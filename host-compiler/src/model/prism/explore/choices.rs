@@ -8,7 +8,7 @@
 //! [`super::single`].
 
 use super::super::ast::ModelType;
-use super::super::compile::eval_error;
+use super::super::compile::{eval_error, CCommand, CUpdate, Program};
 use super::super::expr::Packed;
 use super::guards::GuardIndex;
 use super::guards::Write;
@@ -46,13 +46,7 @@ impl Explorer<'_> {
         }
         let mut groups = Vec::new();
         for m in 0..prog.modules.len() as u32 {
-            let cmds: Vec<u32> = prog
-                .unlabelled
-                .iter()
-                .copied()
-                .filter(|&c| prog.commands[c as usize].module == m)
-                .collect();
-            groups.push((0, GuardIndex::new(prog, &cmds)));
+            groups.push((0, GuardIndex::unlabelled(prog, m)));
         }
         for (a, mods) in prog.sync.iter().enumerate() {
             groups.push((a as u32 + 1, GuardIndex::new(prog, &mods[0])));
@@ -233,7 +227,6 @@ impl Explorer<'_> {
         sc.update_writes.clear();
         sc.writes.clear();
         sc.cmd_updates.clear();
-        let view = Packed(&self.cur);
         for &c in &sc.selected {
             let cmd = &prog.commands[c as usize];
             sc.cmd_updates.push(sc.probs.len());
@@ -242,19 +235,8 @@ impl Explorer<'_> {
             for (k, u) in cmd.updates.iter().enumerate() {
                 let p = match fixed {
                     Some(ps) => ps[k].value(),
-                    None => u
-                        .prob
-                        .eval(&view)
-                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?,
+                    None => update_probability(prog, cmd, u, &self.cur)?,
                 };
-                if fixed.is_none() && !(p >= 0.0 && p.is_finite()) {
-                    return Err(ModelError::BadProbability {
-                        message: format!("an update of this command has probability {p}"),
-                        state: state_string(prog, &self.cur),
-                        src: prog.src.clone(),
-                        span: cmd.span.source_span(),
-                    });
-                }
                 sum += p;
                 sc.probs.push(p);
                 let start = sc.writes.len() as u32;
@@ -382,22 +364,10 @@ impl Explorer<'_> {
                     ));
                 }
                 let cmd = &prog.commands[c as usize];
-                let view = Packed(&self.cur);
                 let mut sum = 0.0;
                 let mut positive = Vec::new();
                 for (k, u) in cmd.updates.iter().enumerate() {
-                    let p = u
-                        .prob
-                        .eval(&view)
-                        .map_err(|e| eval_error(&prog.src, e, state_string(prog, &self.cur)))?;
-                    if !(p >= 0.0 && p.is_finite()) {
-                        return Err(ModelError::BadProbability {
-                            message: format!("an update of this command has probability {p}"),
-                            state: state_string(prog, &self.cur),
-                            src: prog.src.clone(),
-                            span: cmd.span.source_span(),
-                        });
-                    }
+                    let p = update_probability(prog, cmd, u, &self.cur)?;
                     sum += p;
                     if p > 0.0 {
                         positive.push(k);
@@ -557,4 +527,28 @@ pub(super) fn merge_sorted(t: &mut Vec<(u32, f64)>) {
         }
     }
     t.truncate(w + 1);
+}
+
+/// The probability of update `u` of `cmd` in the state `cur`, evaluated
+/// and checked to be non-negative and finite (the sum is checked by the
+/// caller, over the whole command).
+fn update_probability(
+    prog: &Program,
+    cmd: &CCommand,
+    u: &CUpdate,
+    cur: &[u64],
+) -> Result<f64, ModelError> {
+    let p = u
+        .prob
+        .eval(&Packed(cur))
+        .map_err(|e| eval_error(&prog.src, e, state_string(prog, cur)))?;
+    if !(p >= 0.0 && p.is_finite()) {
+        return Err(ModelError::BadProbability {
+            message: format!("an update of this command has probability {p}"),
+            state: state_string(prog, cur),
+            src: prog.src.clone(),
+            span: cmd.span.source_span(),
+        });
+    }
+    Ok(p)
 }

@@ -25,6 +25,17 @@ pub(super) struct GuardIndex {
 pub(super) const MAX_INDEX_BITS: u32 = 12;
 
 impl GuardIndex {
+    /// The index of module `m`'s unlabelled commands.
+    pub(super) fn unlabelled(prog: &Program, m: u32) -> Self {
+        let cmds: Vec<u32> = prog
+            .unlabelled
+            .iter()
+            .copied()
+            .filter(|&c| prog.commands[c as usize].module == m)
+            .collect();
+        Self::new(prog, &cmds)
+    }
+
     pub(super) fn new(prog: &Program, cmds: &[u32]) -> Self {
         use super::super::expr::BExpr;
         let atoms = |c: u32| -> Vec<(super::super::expr::VarRef, u64)> {

@@ -205,15 +205,7 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         recent: RecentSuccessors::default(),
         const_probs,
         unlabelled: (0..prog.modules.len() as u32)
-            .map(|m| {
-                let cmds: Vec<u32> = prog
-                    .unlabelled
-                    .iter()
-                    .copied()
-                    .filter(|&c| prog.commands[c as usize].module == m)
-                    .collect();
-                GuardIndex::new(prog, &cmds)
-            })
+            .map(|m| GuardIndex::unlabelled(prog, m))
             .collect(),
         sync: prog
             .sync
