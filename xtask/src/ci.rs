@@ -28,6 +28,8 @@ type Stage = fn() -> Result<(), String>;
 pub fn run_all() -> Result<(), String> {
     let started = Instant::now();
     let mut timings = Vec::new();
+    limit_disk_use();
+    report_disk("start");
     let stages: [(&str, Stage); 10] = [
         ("setup", setup),
         ("fmt", fmt),
@@ -43,7 +45,9 @@ pub fn run_all() -> Result<(), String> {
     for (name, stage) in stages {
         println!("\n==> xtask ci: {name}");
         let t = Instant::now();
-        stage().map_err(|e| format!("stage `{name}` failed: {e}"))?;
+        let result = stage();
+        report_disk(name);
+        result.map_err(|e| format!("stage `{name}` failed: {e}"))?;
         timings.push((name, t.elapsed()));
     }
     println!(
@@ -54,6 +58,65 @@ pub fn run_all() -> Result<(), String> {
         println!("    {name:<8} {d:.1?}");
     }
     Ok(())
+}
+
+/// Settings for every build of the run that keep its disk use down: no
+/// incremental state (a CI build is never rebuilt in place) and line
+/// tables only in dev builds (the Python stage's and the README's).
+/// A setting the caller made is kept.
+fn limit_disk_use() {
+    for (var, value) in [
+        ("CARGO_INCREMENTAL", "0"),
+        ("CARGO_PROFILE_DEV_DEBUG", "line-tables-only"),
+    ] {
+        if std::env::var_os(var).is_none() {
+            // Single-threaded here: no stage has started.
+            std::env::set_var(var, value);
+        }
+    }
+}
+
+/// Prints the free disk and the size of the build directories after a
+/// stage, so that a run that fills the disk shows which stage did.
+fn report_disk(stage: &str) {
+    let root = crate::util::repo_root();
+    let dirs = [
+        crate::bench::target_dir(),
+        crate::toolchain::firmware_target_dir(),
+        root.join("fuzz").join("target"),
+    ];
+    let mut sizes = Vec::new();
+    for dir in dirs.iter().filter(|d| d.is_dir()) {
+        let out = std::process::Command::new("du")
+            .arg("-sm")
+            .arg(dir)
+            .output();
+        if let Ok(out) = out {
+            let text = String::from_utf8_lossy(&out.stdout);
+            if let Some(mb) = text.split_whitespace().next() {
+                sizes.push(format!("{} {mb} MiB", dir.display()));
+            }
+        }
+    }
+    let free = std::process::Command::new("df")
+        .args(["-Pm"])
+        .arg(&root)
+        .output()
+        .ok()
+        .and_then(|out| {
+            let text = String::from_utf8_lossy(&out.stdout).into_owned();
+            let line = text.lines().nth(1)?.to_owned();
+            line.split_whitespace().nth(3).map(str::to_owned)
+        })
+        .unwrap_or_else(|| "?".into());
+    println!(
+        "xtask ci: disk after {stage}: {free} MiB free; {}",
+        if sizes.is_empty() {
+            "no build directories yet".into()
+        } else {
+            sizes.join(", ")
+        }
+    );
 }
 
 /// Installs missing system packages and Python oracles.
