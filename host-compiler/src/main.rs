@@ -52,6 +52,9 @@ enum Command {
     Keygen(cli::keygen::Args),
     /// Sign a table with a secret key.
     Sign(cli::sign::Args),
+    /// Write the fail-safe record of a table's binding (for a gateway
+    /// without a valid table).
+    FailSafeRecord(cli::failsafe::Args),
     /// Multi-agent shields: coalition regions and per-agent tables.
     Multi(cli::multi::Args),
 }
@@ -78,6 +81,7 @@ fn main() -> ExitCode {
         Command::Compile(a) => cli::compile::run(a),
         Command::Solve(a) => cli::solve::run(a),
         Command::Inspect(a) => cli::inspect::run(a),
+        Command::FailSafeRecord(a) => cli::failsafe::run(a),
         Command::Check(a) => cli::check::run(a),
         Command::Explain(a) => cli::explain::run(a),
         Command::Monitor(a) => cli::monitor::run(a),

@@ -442,8 +442,9 @@ fn region(script: &str, name: &str) -> (u64, u64) {
 }
 
 /// The board table `shieldc flash` uses is the firmware's own memory map:
-/// the protected region is FLASH and the SECURITY record after it, and the
-/// slots are TABLE_A and TABLE_B (`firmware/boards/memory/stm32f407.x`).
+/// the protected region is FLASH, the FAILSAFE record and the SECURITY
+/// record after it, and the slots are TABLE_A and TABLE_B
+/// (`firmware/boards/memory/stm32f407.x`).
 #[test]
 fn the_gateway_board_is_the_firmware_memory_map() {
     let script =
@@ -454,6 +455,14 @@ fn the_gateway_board_is_the_firmware_memory_map() {
     let (a, a_len) = region(&script, "TABLE_A");
     let (b, b_len) = region(&script, "TABLE_B");
     assert_eq!(bd.firmware, flash..security + security_len);
+    let (flash_start, flash_len) = (flash, region(&script, "FLASH").1);
+    let (failsafe, failsafe_len) = region(&script, "FAILSAFE");
+    assert_eq!(failsafe, flash_start + flash_len, "FAILSAFE follows FLASH");
+    assert_eq!(
+        failsafe + failsafe_len,
+        security,
+        "SECURITY follows FAILSAFE"
+    );
     assert_eq!((bd.slot_a, bd.slot_b), (a, b));
     assert_eq!((bd.slot_size, bd.slot_size), (a_len, b_len));
 }

@@ -47,6 +47,7 @@ pub mod dronecan;
 mod ed25519;
 pub mod encoder;
 mod error;
+pub mod failsafe;
 pub mod header;
 pub mod security;
 mod shield;

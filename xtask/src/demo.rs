@@ -125,7 +125,7 @@ fn run_on_qemu(table_path: &Path, trace_path: &Path, emitted_path: &Path) -> Res
     let run = gateway::run_paced(
         board,
         &elf,
-        [Some(&slot_a), None, None],
+        [Some(&slot_a), None, None, None],
         &steps,
         (&work, "demo-acc"),
         &[],

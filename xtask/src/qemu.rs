@@ -90,6 +90,9 @@ pub const SLOT_B_ADDR: u32 = 0x0004_0000;
 /// `SECURITY` (the gateway's anti-rollback record) in
 /// `firmware/boards/memory/mps2.x`.
 pub const SECURITY_ADDR: u32 = 0x0009_0000;
+/// `FAILSAFE` (the vehicle's fail-safe record) in
+/// `firmware/boards/memory/mps2.x`.
+pub const FAILSAFE_ADDR: u32 = 0x0009_1000;
 /// `SCRIPT` in `firmware/boards/memory/mps2.x`.
 const SCRIPT_ADDR: u32 = 0x0005_0000;
 /// Length of the `SCRIPT` region.

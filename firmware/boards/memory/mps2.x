@@ -24,6 +24,10 @@ MEMORY
    * for one run; zeros = erased).
    * QEMU: -device loader,file=record.bin,addr=0x00090000 */
   SECURITY : ORIGIN = 0x00090000, LENGTH = 4K
+  /* The fail-safe record (`shield_core::failsafe`, from `shieldc
+   * fail-safe-record`): the frames sent without a valid table.
+   * QEMU: -device loader,file=failsafe.bin,addr=0x00091000 */
+  FAILSAFE : ORIGIN = 0x00091000, LENGTH = 4K
   RAM     : ORIGIN = 0x20000000, LENGTH = 64K
 }
 
@@ -31,6 +35,8 @@ __shield_slot_a_start = ORIGIN(TABLE_A);
 __shield_slot_a_end = ORIGIN(TABLE_A) + LENGTH(TABLE_A);
 __shield_slot_b_start = ORIGIN(TABLE_B);
 __shield_slot_b_end = ORIGIN(TABLE_B) + LENGTH(TABLE_B);
+__shield_failsafe_start = ORIGIN(FAILSAFE);
+__shield_failsafe_end = ORIGIN(FAILSAFE) + LENGTH(FAILSAFE);
 __shield_security_start = ORIGIN(SECURITY);
 __shield_security_end = ORIGIN(SECURITY) + LENGTH(SECURITY);
 __test_script_start = ORIGIN(SCRIPT);

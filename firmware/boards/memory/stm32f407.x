@@ -1,8 +1,13 @@
 /* STM32F407VG: 1 MiB flash in sectors of 16/64/128 KiB, 128 KiB SRAM1+2. */
 MEMORY
 {
-  /* Sectors 0-8 (4 x 16 + 64 + 4 x 128 KiB): the firmware image. */
-  FLASH   : ORIGIN = 0x08000000, LENGTH = 640K
+  /* Sectors 0-7 (4 x 16 + 64 + 3 x 128 KiB): the firmware image. */
+  FLASH   : ORIGIN = 0x08000000, LENGTH = 512K
+  /* Sector 8: the fail-safe record (`shield_core::failsafe`, from `shieldc
+   * fail-safe-record`), the frames sent without a valid table. Written
+   * once per vehicle (`shieldc flash --fail-safe-record`), never by the
+   * firmware and never by a table update. */
+  FAILSAFE : ORIGIN = 0x08080000, LENGTH = 128K
   /* Sector 9: the gateway's anti-rollback record, a log of 16-byte counter
    * records of the highest table security version accepted
    * (`shield_core::security::record`), appended by the firmware (never
@@ -19,6 +24,8 @@ MEMORY
   RAM     : ORIGIN = 0x20000000, LENGTH = 128K
 }
 
+__shield_failsafe_start = ORIGIN(FAILSAFE);
+__shield_failsafe_end = ORIGIN(FAILSAFE) + LENGTH(FAILSAFE);
 __shield_security_start = ORIGIN(SECURITY);
 __shield_security_end = ORIGIN(SECURITY) + LENGTH(SECURITY);
 __shield_slot_a_start = ORIGIN(TABLE_A);

@@ -41,6 +41,13 @@ pub fn slot_b() -> &'static [u8] {
     linker_region!(__shield_slot_b_start, __shield_slot_b_end)
 }
 
+/// The fail-safe record region (`FAILSAFE` in `memory.x`): the record
+/// `shieldc fail-safe-record` writes (`shield_core::failsafe`), or erased
+/// flash. The gateway reads it only when it has no valid table.
+pub fn failsafe_record() -> &'static [u8] {
+    linker_region!(__shield_failsafe_start, __shield_failsafe_end)
+}
+
 /// The region of slot A seen as a bare table, without a slot header: where
 /// the on-target tests of shield-core (`qemu-tests`) place the table they
 /// check. Load it with `shield_core::Table::from_prefix`. The gateway uses

@@ -2,79 +2,88 @@
 //! table.
 //!
 //! With a valid table, the fail-safe command comes from the table (its
-//! fail-safe action, re-encoded by the binding). Without one — no table
-//! flashed, a corrupted table, or a table without a valid binding — the
-//! gateway cannot know the vehicle from the table, so this module holds the
-//! one vehicle fact the firmware is built with: which frame carries the
-//! actuator command, and the command that is safe to send instead. Every
-//! such frame is replaced by the fail-safe command; every other frame is
-//! forwarded unchanged, so the bus keeps working.
+//! fail-safe action, written by the binding). Without one — no table
+//! flashed, a corrupted or badly signed table, a table without a valid
+//! binding — the firmware knows nothing of the vehicle, so it takes the
+//! vehicle facts from the **fail-safe record** (`shield_core::failsafe`) in
+//! the board's `FAILSAFE` flash region, written once per vehicle by
+//! `shieldc fail-safe-record` and never touched by table updates: which
+//! frames carry the shielded commands, and the exact bytes (checksum and
+//! counter included) to send in their place. The firmware itself holds no
+//! vehicle fact.
 //!
-//! The constants describe the bundled example binding (Toyota ACC_CONTROL,
-//! id 835, `ACCEL_CMD` at `7|16@0-` in mm/s², Toyota checksum in byte 7):
-//! brake at -1.5 m/s². Change them together with the vehicle binding.
+//! * A valid record (structure, CRC, and — when the firmware is built with
+//!   `SHIELD_PUBLIC_KEY` — a signature by one of the built-in keys, and the
+//!   product id of `SHIELD_PRODUCT_ID`): every frame the record names is
+//!   replaced by the record's frame; every other frame is forwarded
+//!   unchanged, so the rest of the vehicle keeps working.
+//! * No valid record either: the gateway cannot tell a command from any
+//!   other frame, so it forwards **nothing**: the actuators see no command
+//!   and fall back to their own timeout behaviour, instead of receiving an
+//!   unshielded command. (`docs/firmware.md`, "Fail-safe semantics".)
 
+use defmt::{error, info};
 use shield_boards::can::CanFrame;
-use shield_core::binding::{ByteOrder, ChecksumKind, ChecksumSpec, Frame, Layout};
+use shield_core::failsafe::{FailSafeError, FailSafeRecord, Replacer};
 
-/// Identifier of the command frame (standard id).
-pub const COMMAND_ID: u32 = 835;
-/// Data length of the command frame.
-const COMMAND_LEN: u8 = 8;
-/// Where the command value is stored.
-const COMMAND_LAYOUT: Layout = Layout {
-    start: 7,
-    len: 16,
-    order: ByteOrder::Motorola,
-    signed: true,
-};
-/// The fail-safe command value (raw): -1500 mm/s², i.e. brake.
-const FAIL_SAFE_RAW: i64 = -1500;
-/// The command frame's checksum.
-const COMMAND_CHECKSUM: Option<ChecksumSpec> = Some(ChecksumSpec {
-    layout: Layout {
-        start: 63,
-        len: 8,
-        order: ByteOrder::Motorola,
-        signed: false,
-    },
-    kind: ChecksumKind::Toyota,
-    init: 0,
-});
+use crate::boot::{PRODUCT_ID, PUBLIC_KEYS};
 
-/// The gateway without a table: command frames replaced by the fail-safe
-/// command, everything else forwarded.
+/// The gateway without a table.
 pub struct FailSafe {
-    /// `None` only if the constants did not make a frame; command frames
-    /// are then dropped rather than forwarded.
-    command: Option<CanFrame>,
+    /// The replacer over the checked record, or why there is none (then
+    /// nothing is forwarded).
+    record: Result<Replacer<'static>, FailSafeError>,
     /// Command frames replaced so far.
     pub replaced: u32,
+    /// Frames dropped because there is no valid record.
+    pub blocked: u32,
 }
 
 impl FailSafe {
-    /// Builds the fail-safe command frame from the constants above.
+    /// Reads and checks the board's fail-safe record, logging the outcome.
+    #[inline(never)]
     pub fn new() -> Self {
-        let mut data = [0u8; 8];
-        COMMAND_LAYOUT.insert(&mut data, FAIL_SAFE_RAW as u64);
-        if let Some(cs) = COMMAND_CHECKSUM {
-            cs.apply(COMMAND_ID, &mut data, COMMAND_LEN);
+        let record = check(shield_boards::regions::failsafe_record());
+        match &record {
+            Ok(r) => info!(
+                "fail-safe record: {=usize} frame(s){=str}",
+                r.num_frames(),
+                if r.is_signed() {
+                    ", signature verified"
+                } else {
+                    ""
+                }
+            ),
+            Err(e) => error!("no valid fail-safe record ({}): no frame is forwarded", e),
         }
-        let command = Frame::new(COMMAND_ID, false, &data[..COMMAND_LEN as usize]).map(CanFrame);
         FailSafe {
-            command,
+            record: record.map(Replacer::new),
             replaced: 0,
+            blocked: 0,
         }
     }
 
     /// The frame to send for a received `frame` (`None`: drop it).
     pub fn process(&mut self, frame: &CanFrame) -> Option<CanFrame> {
-        let f = frame.inner();
-        if f.id() == COMMAND_ID && !f.is_extended() {
-            self.replaced = self.replaced.wrapping_add(1);
-            self.command
-        } else {
-            Some(*frame)
-        }
+        let Ok(replacer) = &mut self.record else {
+            self.blocked = self.blocked.wrapping_add(1);
+            return None;
+        };
+        let out = replacer.process(frame.inner()).map(CanFrame);
+        self.replaced = replacer.replaced();
+        out
     }
+}
+
+/// Parses the record and checks its signature (with built-in keys) and
+/// product id.
+fn check(region: &'static [u8]) -> Result<FailSafeRecord<'static>, FailSafeError> {
+    let record = FailSafeRecord::parse(region)?;
+    if !PUBLIC_KEYS.is_empty() {
+        record.verify_signature_by_id(PUBLIC_KEYS)?;
+    }
+    if let Some(product) = PRODUCT_ID {
+        record.check_product(product)?;
+    }
+    Ok(record)
 }

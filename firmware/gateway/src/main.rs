@@ -17,10 +17,11 @@
 //!   `DelayNs` paces the boot-fault blink.
 //! * Received and outgoing frames wait in `heapless` queues; no heap.
 //! * Logs are `defmt` (semihosting on QEMU, RTT on the board).
-//! * Faults never stop forwarding: without a valid (and, when built with
-//!   `SHIELD_PUBLIC_KEY`, correctly signed) table or binding, command
-//!   frames are replaced by the fail-safe command ([`failsafe`]) and all
-//!   other frames pass; a stale signal, an unknown state or a state outside
+//! * Without a valid (and, when built with `SHIELD_PUBLIC_KEY`, correctly
+//!   signed) table or binding, the command frames named by the vehicle's
+//!   fail-safe record are replaced by the record's frames ([`failsafe`])
+//!   and all other frames pass; without a valid record either, no frame is
+//!   forwarded; a stale signal, an unknown state or a state outside
 //!   the winning region sends the table's fail-safe action. Every fault is
 //!   logged and reported in the status frame ([`status`]).
 #![no_std]
@@ -275,8 +276,9 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
                 Mode::Shielded(gw) => info!("channel closed: {}", gw.stats()),
                 Mode::FailSafe(fs, _) => {
                     info!(
-                        "channel closed: {=u32} commands replaced (no table)",
-                        fs.replaced
+                        "channel closed: {=u32} commands replaced, {=u32} frames blocked (no table)",
+                        fs.replaced,
+                        fs.blocked
                     )
                 }
             }

@@ -233,4 +233,21 @@ pub struct CommandDecl {
     pub thresholds: Option<Spanned<Vec<f64>>>,
     /// The physical value written for each model action, by action name.
     pub send: Spanned<BTreeMap<String, Spanned<f64>>>,
+    /// `[[command.set]]`: further signals of the command frame that the
+    /// shield sets when it replaces the proposal, each with a value per
+    /// action (e.g. an acceleration limit beside the requested
+    /// acceleration). Every other signal keeps the controller's value.
+    #[serde(default)]
+    pub set: Vec<SetDecl>,
+}
+
+/// A `[[command.set]]` entry: a signal of the command's message and the
+/// physical value each emitted action writes into it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetDecl {
+    /// The signal (in the command signal's message).
+    pub signal: Spanned<SignalRef>,
+    /// The physical value written for each action, by action name.
+    pub send: Spanned<BTreeMap<String, Spanned<f64>>>,
 }

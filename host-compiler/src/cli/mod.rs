@@ -6,6 +6,7 @@ pub mod check;
 pub mod compile;
 pub mod explain;
 pub mod explore;
+pub mod failsafe;
 pub mod flash;
 pub mod inspect;
 pub mod keygen;

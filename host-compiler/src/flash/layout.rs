@@ -31,8 +31,9 @@ pub struct BoardLayout {
 ///
 /// `stm32f407-gateway`: the CAN gateway firmware on an STM32F407VG
 /// (1 MiB flash in sectors of 16/16/16/16/64/128×7 KiB). The firmware gets
-/// sectors 0–8 (640 KiB at 0x0800_0000) and its anti-rollback record
-/// sector 9 (`SECURITY` in `memory.x`), protected together as 768 KiB;
+/// sectors 0–7 (512 KiB at 0x0800_0000), the vehicle's fail-safe record
+/// sector 8 (`FAILSAFE`) and the anti-rollback record sector 9
+/// (`SECURITY` in `memory.x`), protected together as 768 KiB;
 /// slot A is sector 10 and slot B is sector 11, so each slot is erased by
 /// exactly one sector erase that touches nothing else.
 pub const BOARDS: &[BoardLayout] = &[BoardLayout {

@@ -254,6 +254,8 @@ impl<'a> BindingSpec<'a> {
                 thresholds: &[],
                 bin_action: heapless::Vec::new(),
                 send: &[],
+                sets: heapless::Vec::new(),
+                set_send: &[],
             },
         }
     }
@@ -279,6 +281,8 @@ impl<'a> BindingSpec<'a> {
         c.thresholds = r.bytes()?;
         read_vec(&mut r, &mut c.bin_action, Reader::u8)?;
         c.send = r.bytes()?;
+        read_vec(&mut r, &mut c.sets, Reader::layout)?;
+        c.set_send = r.bytes()?;
         if !r.bytes.is_empty() {
             return Err(BAD);
         }
@@ -292,7 +296,7 @@ impl<'a> BindingSpec<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::binding::BINDING_VERSION;
+    use crate::binding::{BINDING_VERSION, MAX_COMMAND_SETS};
     use crate::MAX_ACTIONS;
     use proptest::prelude::*;
     use std::vec::Vec;
@@ -403,7 +407,7 @@ mod tests {
         Vec<VariableSpec>,
         Vec<AffineSpec>,
         Vec<u8>,
-        (u8, Layout, bool, Vec<u8>),
+        (u8, Layout, bool, Vec<u8>, Vec<Layout>),
     );
 
     fn parts() -> impl Strategy<Value = Parts> {
@@ -419,6 +423,7 @@ mod tests {
                 layouts(),
                 any::<bool>(),
                 proptest::collection::vec(any::<u8>(), 0..=MAX_ACTIONS),
+                proptest::collection::vec(layouts(), 0..=MAX_COMMAND_SETS),
             ),
         )
     }
@@ -447,7 +452,9 @@ mod tests {
                 descending: p.6 .2,
                 thresholds: &blob[blob.len() / 3..blob.len() / 2],
                 bin_action: heapless::Vec::from_slice(&p.6 .3).unwrap(),
-                send: &blob[blob.len() / 2..],
+                send: &blob[blob.len() / 2..blob.len() * 3 / 4],
+                sets: heapless::Vec::from_slice(&p.6 .4).unwrap(),
+                set_send: &blob[blob.len() * 3 / 4..],
             },
         };
         postcard::to_stdvec(&spec).unwrap()

@@ -79,6 +79,8 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
             thresholds: &cmd_thresholds,
             bin_action,
             send: &send,
+            sets: heapless::Vec::new(),
+            set_send: &[],
         },
     };
     let binding = postcard::to_stdvec(&spec).expect("the example binding encodes");

@@ -11,6 +11,8 @@ use crate::{ActionId, Mode, Shield, Table, Verdict};
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Output {
     /// The frame to send on, if any (the input unchanged, or rewritten).
+    /// `None` for a dropped frame: an unknown identifier the binding drops,
+    /// or a command frame shorter than its message.
     pub frame: Option<Frame>,
     /// What happened.
     pub event: Event,
@@ -50,7 +52,8 @@ pub struct CommandEvent {
     pub action: ActionId,
     /// Whether the shield replaced the proposal.
     pub intervened: bool,
-    /// Whether the emitted frame differs from the received one.
+    /// Whether the emitted frame differs from the received one (false when
+    /// nothing is emitted: a command frame shorter than its message).
     pub rewritten: bool,
     /// The shield's verdict.
     pub verdict: Verdict,
@@ -303,31 +306,36 @@ impl<'t, 'a> Gateway<'t, 'a> {
         };
         let decision = self.shield.filter(proposed as u32);
 
-        // The emitted frame has the message's length (a short command frame
-        // is rebuilt at full length around the fail-safe value).
-        let mut out = *frame;
+        // A command frame shorter than its message is dropped: rebuilding it
+        // would invent the missing bytes, and a zero byte is a command of its
+        // own (a zero acceleration limit can mean -15 m/s², a zero counter
+        // breaks the receiver's sequence). The step above still happened, so
+        // the shield saw the state; the actuator sees no command and its own
+        // timeout takes over. Rewrites are made on top of the received
+        // frame's bytes: every signal the action does not set keeps the
+        // controller's value.
+        let short = frame.len() < msg.len;
         let mut data = *frame.padded();
-        if frame.len() < msg.len {
-            out = Frame::new(frame.id(), frame.is_extended(), &data[..msg.len as usize])
-                .unwrap_or(*frame);
-        }
         let own_counter = msg.counter.filter(|c| c.mode == CounterMode::Own);
         let rewrite = decision.intervened || own_counter.is_some();
         if decision.intervened {
-            let send = c.send_raw(decision.action);
-            c.layout.insert(&mut data, send);
+            c.write_action(&mut data, decision.action);
         }
         if let Some(counter) = own_counter {
-            counter.layout.insert(&mut data, self.counter as u64);
-            self.counter = self.counter.wrapping_add(1);
+            if !short {
+                counter.layout.insert(&mut data, self.counter as u64);
+                self.counter = self.counter.wrapping_add(1);
+            }
         }
         if rewrite {
             if let Some(cs) = &msg.checksum {
-                cs.apply(out.id(), &mut data, out.len());
+                cs.apply(frame.id(), &mut data, frame.len());
             }
         }
+        let mut out = *frame;
         out.set_padded(data);
-        let rewritten = out != *frame;
+        // (A short frame was counted as rejected by `process`.)
+        let rewritten = !short && out != *frame;
 
         let verdict = decision.verdict();
         self.stats.interventions = self
@@ -340,7 +348,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
             .wrapping_add((verdict != Verdict::Safe) as u32);
         self.stats.stale = self.stats.stale.wrapping_add(!fresh as u32);
         Output {
-            frame: Some(out),
+            frame: (!short).then_some(out),
             event: Event::Command(CommandEvent {
                 proposed,
                 action: decision.action,

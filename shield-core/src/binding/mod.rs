@@ -54,7 +54,8 @@ pub use gateway::{CommandEvent, Event, Gateway, Output, Stats};
 pub use layout::{ByteOrder, Layout};
 pub use spec::{
     AffineSpec, BindingSpec, CommandSpec, CounterMode, CounterSpec, MessageSpec, SignalSpec,
-    Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS, MAX_MESSAGES,
-    MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS,
+    MAX_COMMAND_SETS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE,
+    OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 pub use state::variable_values;

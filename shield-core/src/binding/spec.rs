@@ -24,7 +24,11 @@ use crate::{Table, MAX_ACTIONS};
 /// Version 2: the binding has no state map of its own; its variables are
 /// the table's state encoder's variables, in the encoder's order, and the
 /// gateway finds the row through the encoder (`Table::row_of`).
-pub const BINDING_VERSION: u8 = 2;
+///
+/// Version 3: an emitted action sets further signals of the command frame
+/// ([`CommandSpec::sets`]), and a command frame shorter than its message
+/// is dropped instead of being rebuilt around zero bytes.
+pub const BINDING_VERSION: u8 = 3;
 
 /// At most this many distinct CAN messages (identifiers) in a binding.
 pub const MAX_MESSAGES: usize = 16;
@@ -38,6 +42,9 @@ pub const MAX_AFFINE_MAPS: usize = 2;
 /// Inputs and outputs per affine map (the map is always evaluated as a full
 /// `AFFINE_DIM × AFFINE_DIM` product, unused entries are zero).
 pub const AFFINE_DIM: usize = 4;
+/// At most this many further signals of the command frame that an emitted
+/// action sets beside the command signal ([`CommandSpec::sets`]).
+pub const MAX_COMMAND_SETS: usize = 4;
 /// At most this many thresholds over all variables.
 pub const MAX_THRESHOLDS: usize = 1024;
 /// Fractional bits of the fixed-point affine maps: a weight `w` is stored
@@ -208,6 +215,18 @@ pub struct CommandSpec<'a> {
     /// the command signal when the shield emits that action.
     #[serde(borrow)]
     pub send: &'a [u8],
+    /// Further signals of the command frame that the shield sets when it
+    /// replaces the proposal (an upper acceleration limit beside the
+    /// requested acceleration, a request flag): each emitted action writes
+    /// its own value into every one of them, on top of the received
+    /// frame's bytes. The host refuses sets that overlap the command
+    /// signal, each other, or the message's checksum and counter.
+    pub sets: heapless::Vec<Layout, MAX_COMMAND_SETS>,
+    /// `u64` little endian, `sets.len()` entries per table action
+    /// (action-major): entry `a * sets.len() + j` is the raw value written
+    /// into `sets[j]` when the shield emits action `a`.
+    #[serde(borrow)]
+    pub set_send: &'a [u8],
 }
 
 impl CommandSpec<'_> {
@@ -249,6 +268,26 @@ impl CommandSpec<'_> {
     #[inline(always)]
     pub fn send_raw(&self, action: u8) -> u64 {
         i64_at(self.send, action as usize) as u64
+    }
+
+    /// The raw value the gateway writes into `sets[j]` when the shield
+    /// emits `action` (0 out of range, which the loader excludes).
+    #[inline(always)]
+    pub fn set_raw(&self, action: u8, j: usize) -> u64 {
+        let i = (action as usize)
+            .wrapping_mul(self.sets.len())
+            .wrapping_add(j);
+        i64_at(self.set_send, i) as u64
+    }
+
+    /// Writes the emitted `action` into `data`: the command signal's value
+    /// and the value of every further set signal.
+    #[inline(always)]
+    pub fn write_action(&self, data: &mut [u8; 8], action: u8) {
+        self.layout.insert(data, self.send_raw(action));
+        for (j, set) in self.sets.iter().enumerate() {
+            set.insert(data, self.set_raw(action, j));
+        }
     }
 }
 
@@ -415,6 +454,12 @@ impl<'a> BindingSpec<'a> {
             return Err(E::IndexOutOfRange);
         }
         if c.send.len() != k * 8 {
+            return Err(E::BadDimensions);
+        }
+        for set in &c.sets {
+            signal_ok(c.message, set)?;
+        }
+        if c.set_send.len() != k * c.sets.len() * 8 {
             return Err(E::BadDimensions);
         }
         Ok(())

@@ -493,19 +493,86 @@ fn own_counter_numbers_every_command_frame() {
 }
 
 #[test]
-fn short_command_frames_are_rebuilt_at_full_length() {
+fn short_command_frames_are_dropped_not_padded() {
     let (bytes, _) = example();
     let table = Table::from_bytes(&bytes).unwrap();
     let mut gw = Gateway::new(&table).unwrap();
     gw.process(&speed_frame(1000), 0);
     let out = gw.process(&Frame::new(835, false, &[0x07, 0xD0]).unwrap(), 1_000);
+    // The step happens (the shield observed the state), but no frame is
+    // built from invented bytes.
     let c = command(&out);
-    assert_eq!((c.proposed, c.action, c.intervened), (3, 0, true));
-    let f = out.frame.unwrap();
-    assert_eq!(f.data(), &[0xFA, 0x24, 0, 0, 0, 0, 0, 0x6C]);
+    assert_eq!((c.proposed, c.state, c.rewritten), (3, 0, false));
+    assert_eq!(out.frame, None);
+    assert_eq!(gw.stats().rejected, 1);
+    // The next full frame is shielded as usual.
+    let out = gw.process(&cmd_frame(2000), 2_000);
+    assert_eq!(out.frame, Some(cmd_frame(2000)));
     // Remote frames with the command's id are forwarded untouched.
     let r = Frame::remote(835, false, 8).unwrap();
-    assert_eq!(gw.process(&r, 2_000).frame, Some(r));
+    assert_eq!(gw.process(&r, 3_000).frame, Some(r));
+}
+
+#[test]
+fn an_emitted_action_sets_every_signal_of_the_command_on_the_received_bytes() {
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut spec = Gateway::new(&table).unwrap().binding().clone();
+    // A second signal of ACC_CONTROL (bytes 2..4, an upper acceleration
+    // limit in mm/s^2) and a 1-bit request flag at bit 32: brake sets the
+    // limit to -1500 and the flag, coast to 0 and clears it, accel to 1000.
+    spec.command.sets.push(be(23, 16, true)).unwrap();
+    spec.command.sets.push(le(32, 1, false)).unwrap();
+    let set_send: Vec<u8> = [-1500i64, 1, 0, 0, 1000, 0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    spec.command.set_send = &set_send;
+    let mut gw = Gateway::with_binding(&table, spec.clone()).unwrap();
+    gw.process(&speed_frame(1000), 0);
+    // The controller's frame: accel +2.0, limit +2.5, flag clear, and a
+    // byte 5 the binding knows nothing of.
+    let mut d = [0u8; 8];
+    be(7, 16, true).insert(&mut d, 2000);
+    be(23, 16, true).insert(&mut d, 2500);
+    d[5] = 0x5A;
+    TOYOTA.apply(835, &mut d, 8);
+    // Slow: allowed, so the frame passes bit for bit, its limit untouched.
+    let sent = Frame::new(835, false, &d).unwrap();
+    assert_eq!(gw.process(&sent, 500).frame, Some(sent));
+    gw.process(&speed_frame(3000), 600); // medium: accel is not allowed
+    let out = gw.process(&sent, 1_000);
+    let c = command(&out);
+    assert_eq!((c.proposed, c.action, c.intervened), (2, 1, true));
+    let f = *out.frame.unwrap().padded();
+    // coast: command 0, limit 0, flag clear; byte 5 kept; checksum redone.
+    assert_eq!(be(7, 16, true).decode(&f), 0);
+    assert_eq!(be(23, 16, true).decode(&f), 0);
+    assert_eq!(le(32, 1, false).decode(&f), 0);
+    assert_eq!(f[5], 0x5A);
+    assert!(TOYOTA.verify(835, &f, 8));
+    // Fast: the fail-safe brake sets the limit to -1500 and the flag.
+    gw.process(&speed_frame(6000), 2_000);
+    let out = gw.process(&Frame::new(835, false, &d).unwrap(), 3_000);
+    let f = *out.frame.unwrap().padded();
+    assert_eq!(be(7, 16, true).decode(&f), -1500);
+    assert_eq!(be(23, 16, true).decode(&f), -1500);
+    assert_eq!(le(32, 1, false).decode(&f), 1);
+    assert_eq!(f[5], 0x5A);
+    assert!(TOYOTA.verify(835, &f, 8));
+    // Values for every action and set, or the loader refuses the spec.
+    spec.command.set_send = &set_send[..40];
+    assert_eq!(
+        Gateway::with_binding(&table, spec.clone()).err(),
+        Some(BindingError::BadDimensions)
+    );
+    // A set outside the message is refused.
+    spec.command.set_send = &set_send;
+    spec.command.sets[1] = le(64, 1, false);
+    assert_eq!(
+        Gateway::with_binding(&table, spec).err(),
+        Some(BindingError::BadLayout)
+    );
 }
 
 #[test]

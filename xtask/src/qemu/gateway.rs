@@ -26,11 +26,12 @@ use std::time::{Duration, Instant};
 
 use ed25519_compact::{KeyPair, Seed};
 use shield_core::binding::{BindingSpec, Event, Frame, Gateway, Layout};
+use shield_core::failsafe::{FailSafeRecord, Replacer};
 use shield_core::slot::{self, SlotError, SlotId};
 use shield_core::{slcan, Security, Table, TableError};
 
 use super::tables::Rng;
-use super::{Board, SECURITY_ADDR, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
+use super::{Board, FAILSAFE_ADDR, SECURITY_ADDR, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
 
 /// Identifier of the gateway's status frame (`firmware/gateway/src/status.rs`).
 pub const STATUS_ID: u32 = 0x6F5;
@@ -84,6 +85,20 @@ impl TestKeys {
         }
         std::env::join_paths(files).map_err(|e| e.to_string())
     }
+}
+
+/// The fail-safe record of `table`'s binding (`shieldc fail-safe-record`),
+/// signed by `pair`, for the product the gateway is built for.
+pub fn failsafe_record(table: &[u8], pair: &KeyPair) -> Result<Vec<u8>, String> {
+    let t = Table::from_bytes(table).map_err(|e| e.to_string())?;
+    let frames = shield_core::failsafe::frames_for(&t).map_err(|e| e.to_string())?;
+    let id = shield_core::security::key_id(&pair.pk);
+    shield_core::failsafe::sign(&frames, TEST_PRODUCT_ID, id, |m| {
+        let mut out = [0u8; 64];
+        out.copy_from_slice(pair.sk.sign(m, None).as_ref());
+        out
+    })
+    .map_err(|e| e.to_string())
 }
 
 /// `table` signed with `pair` (what `shieldc compile --sign` writes): a
@@ -481,13 +496,14 @@ pub fn host_commands(table: &[u8], trace: &[Step]) -> Result<Vec<(usize, u8, boo
     Ok(out)
 }
 
-/// The SLCAN lines the host's gateway emits for `trace` (None: no valid
-/// table, so the fail-safe of last resort: command frames replaced by the
-/// fail-safe command, which is what the table's gateway sends before its
-/// first observation).
+/// The SLCAN lines the host's gateway emits for `trace` (`table` None: no
+/// valid table, so the fail-safe of last resort: the frames the fail-safe
+/// record `failsafe` names replaced by its frames, if the record passes
+/// the gateway's checks with `keys`; else nothing is forwarded).
 pub fn expected_lines(
     table: Option<&[u8]>,
-    reference: &[u8],
+    failsafe: Option<&[u8]>,
+    keys: &[[u8; 32]],
     trace: &[Step],
 ) -> Result<Vec<String>, String> {
     let line = |f: &Frame| {
@@ -509,22 +525,21 @@ pub fn expected_lines(
             }
         }
         None => {
-            let table = Table::from_bytes(reference).map_err(|e| e.to_string())?;
-            let command_key = BindingSpec::from_bytes(table.body().binding.unwrap_or(&[]))
-                .map_err(|e| e.to_string())?;
-            let cmd = command_key.messages[command_key.command.message as usize].key;
-            // The fail-safe command: what a gateway that has observed
-            // nothing emits for a command frame proposing something else
-            // than the fail-safe (here: any frame of the command message
-            // with a zero payload, i.e. `coast`).
-            let probe = Frame::new(cmd, false, &[0; 8]).ok_or("bad probe frame")?;
-            let mut gw = Gateway::new(&table).map_err(|e| e.to_string())?;
-            let fail_safe = gw.process(&probe, 0).frame.ok_or("no fail-safe frame")?;
-            for s in trace {
-                if s.frame.id() == cmd && !s.frame.is_extended() {
-                    out.push(line(&fail_safe));
-                } else {
-                    out.push(line(&s.frame));
+            // The firmware's fail-safe (`firmware/gateway/src/failsafe.rs`):
+            // the record checked as the gateway checks it, then
+            // `Replacer`; without a valid record nothing is forwarded.
+            let record = failsafe.and_then(|bytes| {
+                let r = FailSafeRecord::parse(bytes).ok()?;
+                r.verify_signature_by_id(keys).ok()?;
+                r.check_product(TEST_PRODUCT_ID).ok()?;
+                Some(r)
+            });
+            if let Some(record) = record {
+                let mut replacer = Replacer::new(record);
+                for s in trace {
+                    if let Some(f) = replacer.process(&s.frame) {
+                        out.push(line(&f));
+                    }
                 }
             }
         }
@@ -549,7 +564,7 @@ pub struct Run {
 pub fn run(
     board: Board,
     elf: &Path,
-    slots: [Option<&Path>; 3],
+    slots: [Option<&Path>; 4],
     trace: &[Step],
     dir: &Path,
     stem: &str,
@@ -575,7 +590,7 @@ pub fn run(
 pub fn run_paced(
     board: Board,
     elf: &Path,
-    slots: [Option<&Path>; 3],
+    slots: [Option<&Path>; 4],
     trace: &[Step],
     (dir, stem): (&Path, &str),
     extra_args: &[std::ffi::OsString],
@@ -605,7 +620,10 @@ pub fn run_paced(
         .args(["-semihosting-config", "enable=on,target=native"])
         .arg("-kernel")
         .arg(elf);
-    for (file, addr) in slots.iter().zip([TABLE_ADDR, SLOT_B_ADDR, SECURITY_ADDR]) {
+    for (file, addr) in slots
+        .iter()
+        .zip([TABLE_ADDR, SLOT_B_ADDR, SECURITY_ADDR, FAILSAFE_ADDR])
+    {
         if let Some(f) = file {
             cmd.arg("-device").arg(format!(
                 "loader,file={},addr={addr:#x},force-raw=on",

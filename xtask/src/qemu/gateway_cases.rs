@@ -12,6 +12,9 @@ pub(super) struct GatewayCase {
     /// The security version floor preloaded into the gateway's record
     /// region (None: erased, floor 0).
     pub(super) record: Option<u32>,
+    /// The fail-safe record preloaded into the `FAILSAFE` region (None:
+    /// erased): what the gateway sends without a valid table.
+    pub(super) failsafe: Option<Vec<u8>>,
     pub(super) trace: Vec<gateway::Step>,
     /// The boot status the firmware must report: (verdict, fault, active
     /// slot, sequence).
@@ -64,6 +67,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
     use fault::*;
     let (unsigned, binding) = gateway::test_table()?;
     let table = gateway::sign(&unsigned, &keys.trusted)?;
+    let failsafe = Some(gateway::failsafe_record(&unsigned, &keys.trusted)?);
     let foreign = gateway::sign(&unsigned, &keys.other)?;
     let unknown = gateway::sign(&gateway::unknown_state_table()?, &keys.trusted)?;
     let no_binding = gateway::sign(&shield_core::example_table(), &keys.trusted)?;
@@ -73,6 +77,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
     let mut cases = vec![
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "example table, SPEED/ACC_CONTROL trace (interventions, stale signal, violation)"
                 .into(),
             slots: [image(1, &table), None],
@@ -92,6 +97,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "A/B: slot B newer (sequence 2) → runs slot B".into(),
             slots: [image(1, &table), image(2, &table)],
             trace: short.clone(),
@@ -102,6 +108,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "A/B: torn update (slot B sequence 2 truncated) → previous shield in slot A keeps running".into(),
             slots: [image(1, &table), {
                 let full = shield_core::slot::image(2, &table);
@@ -115,6 +122,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "A/B: newer slot A signed with another key → runs slot B".into(),
             slots: [image(7, &foreign), image(6, &table)],
             trace: short.clone(),
@@ -125,6 +133,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: no table → fail-safe commands, forwarding continues".into(),
             slots: [None, None],
             trace: short.clone(),
@@ -140,6 +149,48 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: None,
+            name: "fault: no table and no fail-safe record → no frame is forwarded".into(),
+            slots: [None, None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, NO_TABLE, 0, 0),
+            faults: vec![NO_TABLE],
+            log: s(&[
+                "no valid fail-safe record (Missing): no frame is forwarded",
+                "frames blocked (no table)",
+            ]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            failsafe: Some(gateway::failsafe_record(&unsigned, &keys.other)?),
+            name: "fault: no table, fail-safe record signed with another key → no frame is forwarded"
+                .into(),
+            slots: [None, None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, NO_TABLE, 0, 0),
+            faults: vec![NO_TABLE],
+            log: s(&["no valid fail-safe record (UnknownKey)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            failsafe: {
+                let mut r = gateway::failsafe_record(&unsigned, &keys.trusted)?;
+                r[20] ^= 0x01;
+                Some(r)
+            },
+            name: "fault: no table, damaged fail-safe record → no frame is forwarded".into(),
+            slots: [None, None],
+            trace: short.clone(),
+            boot: (NO_SHIELD, NO_TABLE, 0, 0),
+            faults: vec![NO_TABLE],
+            log: s(&["no valid fail-safe record (BadCrc)"]),
+            fail_safe_at: vec![],
+        },
+        GatewayCase {
+            record: None,
+            failsafe: failsafe.clone(),
             name: "fault: corrupted table → fail-safe commands, forwarding continues".into(),
             slots: [
                 {
@@ -162,6 +213,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: unsigned table → rejected, fail-safe commands".into(),
             slots: [image(1, &unsigned), None],
             trace: short.clone(),
@@ -172,6 +224,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: table signed with another key → rejected, fail-safe commands".into(),
             slots: [image(1, &foreign), None],
             trace: short.clone(),
@@ -185,6 +238,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: signed table without a binding section → fail-safe commands".into(),
             slots: [image(1, &no_binding), None],
             trace: short.clone(),
@@ -195,6 +249,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: unreadable command frame (wrong checksum) → not an action".into(),
             slots: [image(1, &table), None],
             trace: gateway::unreadable_trace(&binding)?,
@@ -205,6 +260,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: stale signal → the table's fail-safe action".into(),
             slots: [image(1, &table), None],
             trace: gateway::stale_trace(&binding)?,
@@ -215,6 +271,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: unknown state (valuation not in the model) → the table's fail-safe action"
                 .into(),
             slots: [image(1, &unknown), None],
@@ -226,6 +283,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         },
         GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: "fault: outside the winning region after a violation → the table's fail-safe action"
                 .into(),
             slots: [image(1, &table), None],
@@ -273,6 +331,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         };
         cases.push(GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: format!("rejected: table byte {p} ({part}) changed"),
             slots: [image(1, &t), None],
             trace: short.clone(),
@@ -287,6 +346,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         img[p] ^= 0x01;
         cases.push(GatewayCase {
             record: None,
+            failsafe: failsafe.clone(),
             name: format!("rejected: slot header byte {p} changed"),
             slots: [Some(img), None],
             trace: short.clone(),
@@ -314,10 +374,12 @@ pub(super) fn rollback_cases(
     let v2 = gateway::release(unsigned, 2, product, &keys.trusted)?;
     let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let failsafe = Some(gateway::failsafe_record(unsigned, &keys.trusted)?);
     let case = |name: &str, slots, record, boot, log: &[&str]| GatewayCase {
         name: name.into(),
         slots,
         record,
+        failsafe: failsafe.clone(),
         trace: short.to_vec(),
         boot,
         faults: vec![boot.1],
@@ -504,6 +566,7 @@ pub(super) fn run_gateway_step_count(
             paths[0].as_deref(),
             paths[1].as_deref(),
             paths[2].as_deref(),
+            paths[3].as_deref(),
         ],
         &case.trace,
         dir,
@@ -565,8 +628,8 @@ pub(super) fn case_files(
     dir: &Path,
     stem: &str,
     case: &GatewayCase,
-) -> Result<[Option<PathBuf>; 3], String> {
-    let mut paths = [None, None, None];
+) -> Result<[Option<PathBuf>; 4], String> {
+    let mut paths = [None, None, None, None];
     for (k, slot) in case.slots.iter().enumerate() {
         if let Some(img) = slot {
             let p = dir.join(format!("{stem}.slot{}.bin", ["a", "b"][k]));
@@ -578,6 +641,11 @@ pub(super) fn case_files(
         let p = dir.join(format!("{stem}.record.bin"));
         write(&p, &gateway::record_image(floor))?;
         paths[2] = Some(p);
+    }
+    if let Some(record) = &case.failsafe {
+        let p = dir.join(format!("{stem}.failsafe.bin"));
+        write(&p, record)?;
+        paths[3] = Some(p);
     }
     Ok(paths)
 }
@@ -629,7 +697,12 @@ pub(super) fn run_gateway_case(
             case.boot
         ));
     }
-    let expected = gateway::expected_lines(chosen.as_deref(), reference, &case.trace)?;
+    let expected = gateway::expected_lines(
+        chosen.as_deref(),
+        case.failsafe.as_deref(),
+        &keys.gateway_keys(),
+        &case.trace,
+    )?;
     if let Some(t) = &chosen {
         let decisions = gateway::host_commands(t, &case.trace)?;
         let fail_safe = Table::from_bytes(t).map_err(|e| e.to_string())?.fail_safe();
@@ -652,6 +725,7 @@ pub(super) fn run_gateway_case(
             paths[0].as_deref(),
             paths[1].as_deref(),
             paths[2].as_deref(),
+            paths[3].as_deref(),
         ],
         &case.trace,
         dir,

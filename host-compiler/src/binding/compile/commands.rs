@@ -129,48 +129,7 @@ impl<'b> Compiler<'b> {
                 return Err(self.err(span(&c.send), format!("`send` has no value for action `{name}`"), "here", Some("every action the shield may emit needs the command value that represents it".into())));
             };
             let x = *v.get_ref();
-            let raw =
-                send_raw(x, r.factor, r.offset, range).map_err(|e| {
-                    let sig = signal_name(&c.signal);
-                    let scale = format!("factor {:?}, offset {:?}", r.factor, r.offset);
-                    let shown = |p: f64| format!("{:?}", rounded(p, r.factor, r.offset));
-                    match e {
-                        SendError::OutOfRange { lo, hi } => {
-                            self.err(
-                                span(v),
-                                format!(
-                            "send = {x:?} for `{name}` cannot be encoded in {sig}: its values \
-                             are {} to {} ({}-bit {}, {scale})",
-                            shown(lo),
-                            shown(hi),
-                            r.layout.len,
-                            if r.layout.signed { "signed" } else { "unsigned" }
-                        ),
-                                "out of range",
-                                None,
-                            )
-                        }
-                        SendError::Inexact { below, above } => {
-                            let nearest: Vec<String> =
-                                below.into_iter().chain(above).map(shown).collect();
-                            self.err(
-                                span(v),
-                                format!(
-                                    "send = {x:?} for `{name}` is not a value of {sig} ({scale}): \
-                                 the nearest {} {}",
-                                    if nearest.len() == 1 { "is" } else { "are" },
-                                    nearest.join(" and ")
-                                ),
-                                "not encodable",
-                                Some(
-                                    "the gateway writes raw values: give a value raw * factor + \
-                                 offset that the signal can carry"
-                                        .into(),
-                                ),
-                            )
-                        }
-                    }
-                })?;
+            let raw = self.encode_send(x, name, v, &c.signal, &r)?;
             let bin = bin_of(raw, &raw_thr, descending);
             let bins_of_action: Vec<usize> = bin_action
                 .iter()
@@ -200,6 +159,176 @@ impl<'b> Compiler<'b> {
         }
         Ok((r.message, r.layout, descending, raw_thr, bin_action, send))
     }
+}
+
+impl Compiler<'_> {
+    /// The raw value of physical value `x` (given for action `name` at
+    /// `at`) in signal `signal`, or a diagnostic naming the signal's range
+    /// or the nearest values it can carry.
+    fn encode_send(
+        &self,
+        x: f64,
+        name: &str,
+        at: &Spanned<f64>,
+        signal: &Spanned<SignalRef>,
+        r: &Resolved,
+    ) -> Result<i64, BindingFileError> {
+        send_raw(x, r.factor, r.offset, r.layout.raw_range()).map_err(|e| {
+            let sig = signal_name(signal);
+            let scale = format!("factor {:?}, offset {:?}", r.factor, r.offset);
+            let shown = |p: f64| format!("{:?}", rounded(p, r.factor, r.offset));
+            match e {
+                SendError::OutOfRange { lo, hi } => self.err(
+                    span(at),
+                    format!(
+                        "send = {x:?} for `{name}` cannot be encoded in {sig}: its values are \
+                         {} to {} ({}-bit {}, {scale})",
+                        shown(lo),
+                        shown(hi),
+                        r.layout.len,
+                        if r.layout.signed {
+                            "signed"
+                        } else {
+                            "unsigned"
+                        }
+                    ),
+                    "out of range",
+                    None,
+                ),
+                SendError::Inexact { below, above } => {
+                    let nearest: Vec<String> = below.into_iter().chain(above).map(shown).collect();
+                    self.err(
+                        span(at),
+                        format!(
+                            "send = {x:?} for `{name}` is not a value of {sig} ({scale}): the \
+                             nearest {} {}",
+                            if nearest.len() == 1 { "is" } else { "are" },
+                            nearest.join(" and ")
+                        ),
+                        "not encodable",
+                        Some(
+                            "the gateway writes raw values: give a value raw * factor + offset \
+                             that the signal can carry"
+                                .into(),
+                        ),
+                    )
+                }
+            }
+        })
+    }
+
+    /// The `[[command.set]]` signals of the command's message `message`
+    /// (whose command signal is at `command`) and their raw values, `sets`
+    /// per action, action-major. Every action the shield may emit needs a
+    /// value in every set; a set may not overlap the command signal,
+    /// another set, or the message's checksum or counter (a later write
+    /// would silently undo an earlier one).
+    pub(super) fn command_sets(
+        &mut self,
+        target: &BindingTarget,
+        message: u8,
+        command: Layout,
+    ) -> Result<(Vec<Layout>, Vec<i64>), BindingFileError> {
+        let decls = &self.b.file.command.get_ref().set;
+        if decls.len() > MAX_COMMAND_SETS {
+            return Err(self.b.capacity("command sets", MAX_COMMAND_SETS));
+        }
+        let msg = self.messages[message as usize];
+        let mut taken: Vec<(u64, String)> =
+            vec![(frame_bits(&command), "the command signal".to_string())];
+        if let Some(cs) = &msg.checksum {
+            taken.push((frame_bits(&cs.layout), "the message's checksum".into()));
+        }
+        if let Some(cn) = &msg.counter {
+            taken.push((frame_bits(&cn.layout), "the message's counter".into()));
+        }
+        let mut resolved = Vec::new();
+        for d in decls {
+            let r = self.resolve(&d.signal)?;
+            if r.message != message {
+                return Err(self.err(
+                    span(&d.signal),
+                    "a `[[command.set]]` signal must be in the command signal's message",
+                    "in another message",
+                    Some("the shield rewrites one frame per command".into()),
+                ));
+            }
+            if r.factor == 0.0 || !r.factor.is_finite() {
+                return Err(self.err(
+                    span(&d.signal),
+                    "a set signal's factor must be a non-zero number",
+                    "here",
+                    None,
+                ));
+            }
+            let bits = frame_bits(&r.layout);
+            if let Some((_, what)) = taken.iter().find(|(t, _)| t & bits != 0) {
+                return Err(self.err(
+                    span(&d.signal),
+                    format!("this signal shares bits with {what}"),
+                    "overlaps",
+                    Some("each bit of the command frame is written by one field".into()),
+                ));
+            }
+            taken.push((bits, signal_name(&d.signal)));
+            resolved.push(r);
+        }
+        let mut per_set = Vec::new();
+        for (d, r) in decls.iter().zip(&resolved) {
+            let map = d.send.get_ref();
+            if let Some(name) = map.keys().find(|n| !target.action_names.contains(n)) {
+                return Err(self.err(
+                    span(&d.send),
+                    format!("`send` names `{name}`, which is not an action of the table"),
+                    "here",
+                    Some(format!(
+                        "the table's actions are: {}",
+                        target.action_names.join(", ")
+                    )),
+                ));
+            }
+            let mut raws = Vec::new();
+            for (id, name) in target.action_names.iter().enumerate() {
+                let can_emit = target
+                    .emittable
+                    .as_ref()
+                    .is_none_or(|e| e.get(id).copied().unwrap_or(true));
+                let Some(v) = map.get(name) else {
+                    if can_emit {
+                        return Err(self.err(
+                            span(&d.send),
+                            format!("`send` of this set has no value for action `{name}`"),
+                            "here",
+                            Some("every action the shield may emit writes every set signal".into()),
+                        ));
+                    }
+                    // Never emitted: the entry is never read.
+                    raws.push(0);
+                    continue;
+                };
+                raws.push(self.encode_send(*v.get_ref(), name, v, &d.signal, r)?);
+            }
+            per_set.push(raws);
+        }
+        let mut set_send = Vec::new();
+        for a in 0..target.action_names.len() {
+            set_send.extend(per_set.iter().map(|raws| raws[a]));
+        }
+        Ok((resolved.iter().map(|r| r.layout).collect(), set_send))
+    }
+}
+
+/// The bits of the frame that `layout` occupies, as a mask over the 8
+/// data bytes (little endian).
+fn frame_bits(layout: &Layout) -> u64 {
+    let mut data = [0u8; 8];
+    let ones = if layout.len >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << layout.len) - 1
+    };
+    layout.insert(&mut data, ones);
+    u64::from_le_bytes(data)
 }
 
 /// Why a `send` value has no raw value.

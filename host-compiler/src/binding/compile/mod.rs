@@ -25,8 +25,8 @@ use nalgebra::{DMatrix, DVector};
 use shield_core::binding::{
     AffineSpec, BindingSpec, ByteOrder, ChecksumKind, ChecksumSpec, CommandSpec, CounterMode,
     CounterSpec, Layout, MessageSpec, SignalSpec, Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC,
-    BINDING_VERSION, MAX_AFFINE_MAPS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES,
-    OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    BINDING_VERSION, MAX_AFFINE_MAPS, MAX_COMMAND_SETS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS,
+    MAX_VARIABLES, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 use toml::Spanned;
 
@@ -226,11 +226,14 @@ impl LoadedBinding {
             command_thresholds,
             bin_action,
             send,
+            sets,
+            set_send,
         } = spec_parts;
         let le_i64 = |v: &[i64]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
         let thresholds = le_i64(&thresholds);
         let command_thresholds = le_i64(&command_thresholds);
         let send = le_i64(&send);
+        let set_send = le_i64(&set_send);
         let spec = BindingSpec {
             version: BINDING_VERSION,
             options,
@@ -251,6 +254,9 @@ impl LoadedBinding {
                 bin_action: heapless::Vec::from_slice(&bin_action)
                     .map_err(|_| self.capacity("command bins", 32))?,
                 send: &send,
+                sets: heapless::Vec::from_slice(&sets)
+                    .map_err(|_| self.capacity("command sets", MAX_COMMAND_SETS))?,
+                set_send: &set_send,
             },
         };
         spec.validate_for(target.variables.len(), target.action_names.len() as u32)
@@ -287,6 +293,9 @@ struct Parts {
     command_thresholds: Vec<i64>,
     bin_action: Vec<u8>,
     send: Vec<i64>,
+    sets: Vec<Layout>,
+    /// `sets.len()` raw values per action, action-major.
+    set_send: Vec<i64>,
 }
 
 fn span<T>(s: &Spanned<T>) -> Option<Range<usize>> {
@@ -502,6 +511,7 @@ impl<'b> Compiler<'b> {
         let variables = self.in_encoder_order(target, variables)?;
         let command = self.command(target)?;
         self.check_protection(command.0)?;
+        let (sets, set_send) = self.command_sets(target, command.0, command.1)?;
         Ok(Parts {
             options,
             messages: self.messages,
@@ -515,6 +525,8 @@ impl<'b> Compiler<'b> {
             command_thresholds: command.3,
             bin_action: command.4,
             send: command.5,
+            sets,
+            set_send,
         })
     }
 }
