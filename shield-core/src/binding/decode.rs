@@ -19,7 +19,7 @@
 //! The unit tests decode the same bytes with serde's derive and require
 //! identical results, accepted or rejected, on valid and on mutated input.
 
-use super::checksum::{ChecksumKind, ChecksumSpec};
+use super::checksum::{ChecksumKind, ChecksumSpec, DataIdMode, DATA_ID_LIST_LEN};
 use super::layout::{ByteOrder, Layout};
 use super::spec::{
     AffineSpec, BindingSpec, CommandSpec, CounterMode, CounterSpec, MessageSpec, SignalSpec,
@@ -128,17 +128,44 @@ impl<'a> Reader<'a> {
         })
     }
 
+    fn checksum_kind(&mut self) -> Result<ChecksumKind, BindingError> {
+        Ok(match self.variant(9)? {
+            0 => ChecksumKind::Toyota,
+            1 => ChecksumKind::Xor,
+            2 => ChecksumKind::Sum,
+            3 => ChecksumKind::E2eP1 {
+                data_id: self.u16()?,
+                mode: match self.variant(3)? {
+                    0 => DataIdMode::Both,
+                    1 => DataIdMode::Alt,
+                    _ => DataIdMode::Low,
+                },
+                counter: self.layout()?,
+            },
+            4 => {
+                let mut data_ids = [0u8; DATA_ID_LIST_LEN];
+                for d in data_ids.iter_mut() {
+                    *d = self.u8()?;
+                }
+                ChecksumKind::E2eP2 {
+                    data_ids,
+                    counter: self.layout()?,
+                }
+            }
+            5 => ChecksumKind::Honda,
+            6 => ChecksumKind::HyundaiNibble,
+            7 => ChecksumKind::HyundaiCrc8,
+            _ => ChecksumKind::Tesla,
+        })
+    }
+
     fn message(&mut self) -> Result<MessageSpec, BindingError> {
         let key = self.u32()?;
         let len = self.u8()?;
         let checksum = if self.bool_tag()? {
             Some(ChecksumSpec {
                 layout: self.layout()?,
-                kind: match self.variant(3)? {
-                    0 => ChecksumKind::Toyota,
-                    1 => ChecksumKind::Xor,
-                    _ => ChecksumKind::Sum,
-                },
+                kind: self.checksum_kind()?,
                 init: self.u8()?,
             })
         } else {
@@ -147,9 +174,12 @@ impl<'a> Reader<'a> {
         let counter = if self.bool_tag()? {
             Some(CounterSpec {
                 layout: self.layout()?,
-                mode: match self.variant(2)? {
+                mode: match self.variant(3)? {
                     0 => CounterMode::Keep,
-                    _ => CounterMode::Own,
+                    1 => CounterMode::Own,
+                    _ => CounterMode::Check {
+                        max_gap: self.u8()?,
+                    },
                 },
             })
         } else {
@@ -266,6 +296,11 @@ impl<'a> BindingSpec<'a> {
     pub fn decode_in_place(&mut self, bytes: &'a [u8]) -> Result<(), BindingError> {
         let mut r = Reader { bytes };
         self.version = r.u8()?;
+        // The version first: a section of another version has another
+        // layout, and the error must say so rather than "malformed".
+        if self.version != super::BINDING_VERSION {
+            return Err(BindingError::UnsupportedVersion(self.version));
+        }
         self.options = r.u8()?;
         read_vec(&mut r, &mut self.messages, Reader::message)?;
         read_vec(&mut r, &mut self.signals, Reader::signal)?;
@@ -282,9 +317,6 @@ impl<'a> BindingSpec<'a> {
         if !r.bytes.is_empty() {
             return Err(BAD);
         }
-        if self.version != super::BINDING_VERSION {
-            return Err(BindingError::UnsupportedVersion(self.version));
-        }
         Ok(())
     }
 }
@@ -300,6 +332,11 @@ mod tests {
     /// The reference: serde's derive through postcard, as `from_bytes` did
     /// before this module existed.
     fn serde_decode(bytes: &[u8]) -> Result<BindingSpec<'_>, BindingError> {
+        // The version byte is checked before the rest is read.
+        match bytes.first() {
+            Some(&v) if v != BINDING_VERSION => return Err(BindingError::UnsupportedVersion(v)),
+            _ => {}
+        }
         let (spec, rest): (BindingSpec<'_>, &[u8]) =
             postcard::take_from_bytes(bytes).map_err(|_| BindingError::Malformed)?;
         if !rest.is_empty() {
@@ -336,26 +373,43 @@ mod tests {
         (
             any::<u32>(),
             any::<u8>(),
+            proptest::option::of((layouts(), kinds(), any::<u8>())),
             proptest::option::of((layouts(), 0u8..3, any::<u8>())),
-            proptest::option::of((layouts(), any::<bool>())),
         )
             .prop_map(|(key, len, cs, ctr)| MessageSpec {
                 key,
                 len,
-                checksum: cs.map(|(layout, k, init)| ChecksumSpec {
+                checksum: cs.map(|(layout, kind, init)| ChecksumSpec { layout, kind, init }),
+                counter: ctr.map(|(layout, mode, max_gap)| CounterSpec {
                     layout,
-                    kind: [ChecksumKind::Toyota, ChecksumKind::Xor, ChecksumKind::Sum][k as usize],
-                    init,
-                }),
-                counter: ctr.map(|(layout, own)| CounterSpec {
-                    layout,
-                    mode: if own {
-                        CounterMode::Own
-                    } else {
-                        CounterMode::Keep
+                    mode: match mode {
+                        0 => CounterMode::Keep,
+                        1 => CounterMode::Own,
+                        _ => CounterMode::Check { max_gap },
                     },
                 }),
             })
+    }
+
+    fn kinds() -> impl Strategy<Value = ChecksumKind> {
+        prop_oneof![
+            Just(ChecksumKind::Toyota),
+            Just(ChecksumKind::Xor),
+            Just(ChecksumKind::Sum),
+            (any::<u16>(), 0u8..3, layouts()).prop_map(|(data_id, m, counter)| {
+                ChecksumKind::E2eP1 {
+                    data_id,
+                    mode: [DataIdMode::Both, DataIdMode::Alt, DataIdMode::Low][m as usize],
+                    counter,
+                }
+            }),
+            (any::<[u8; DATA_ID_LIST_LEN]>(), layouts())
+                .prop_map(|(data_ids, counter)| ChecksumKind::E2eP2 { data_ids, counter }),
+            Just(ChecksumKind::Honda),
+            Just(ChecksumKind::HyundaiNibble),
+            Just(ChecksumKind::HyundaiCrc8),
+            Just(ChecksumKind::Tesla),
+        ]
     }
 
     fn variables() -> impl Strategy<Value = VariableSpec> {

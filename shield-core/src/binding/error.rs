@@ -31,6 +31,9 @@ pub enum BindingError {
     VariableMismatch,
     /// An affine map could overflow 64-bit arithmetic for some raw input.
     AffineOverflow,
+    /// A counter check's parameters are invalid: the counter is wider than
+    /// 8 bits or `max_gap` is not in `1..2^len`.
+    BadProtection,
 }
 
 impl fmt::Display for BindingError {
@@ -38,7 +41,10 @@ impl fmt::Display for BindingError {
         let s = match self {
             BindingError::Missing => "the table has no binding section",
             BindingError::Malformed => "malformed binding section",
-            BindingError::UnsupportedVersion(_) => "unsupported binding section version",
+            BindingError::UnsupportedVersion(_) => {
+                "unsupported binding section version (recompile the binding with this \
+                 shieldc; this runtime reads version"
+            }
             BindingError::BadMessage => "invalid or duplicate message identifier",
             BindingError::BadLayout => "a signal does not fit its message",
             BindingError::BadDimensions => "binding dimensions are inconsistent",
@@ -47,10 +53,17 @@ impl fmt::Display for BindingError {
                 "the binding's variables are not the table encoder's variables"
             }
             BindingError::AffineOverflow => "an affine map can overflow",
+            BindingError::BadProtection => {
+                "a counter check is wider than 8 bits or its max_gap is not in 1..2^len"
+            }
         };
         f.write_str(s)?;
         if let BindingError::UnsupportedVersion(v) = self {
-            write!(f, " {v}")?;
+            write!(
+                f,
+                " {}): the section is version {v}",
+                super::BINDING_VERSION
+            )?;
         }
         Ok(())
     }

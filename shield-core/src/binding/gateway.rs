@@ -3,7 +3,7 @@
 use super::frame::Frame;
 use super::spec::{BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY};
 use super::state::variable_values;
-use super::{BindingError, MAX_SIGNALS, MAX_VARIABLES};
+use super::{BindingError, CounterSpec, MAX_MESSAGES, MAX_SIGNALS, MAX_VARIABLES};
 use crate::{ActionId, Mode, Shield, Table, Verdict};
 
 /// What the gateway did with one frame.
@@ -31,8 +31,9 @@ pub enum Event {
         /// Index of the message in the binding.
         message: u8,
         /// Whether its signals were taken: false for a remote frame, a frame
-        /// shorter than the message, or a wrong checksum (the signals then
-        /// keep their old values and ages).
+        /// shorter than the message, a wrong checksum, or an alive counter
+        /// that did not advance as [`CounterMode::Check`] requires (the
+        /// signals then keep their old values and ages).
         accepted: bool,
     },
     /// A command frame: one step of the model.
@@ -80,7 +81,8 @@ pub struct Stats {
     pub not_safe: u32,
     /// Command frames decided with a stale or missing signal.
     pub stale: u32,
-    /// Frames of known messages that were rejected (length, checksum).
+    /// Frames of known messages that were rejected (length, checksum,
+    /// counter check).
     pub rejected: u32,
     /// Frames of unknown messages.
     pub unknown: u32,
@@ -135,6 +137,12 @@ pub struct Gateway<'t, 'a> {
     stale_episode: bool,
     /// The gateway's own counter ([`CounterMode::Own`]).
     counter: u32,
+    /// Per message with [`CounterMode::Check`]: the counter of the last
+    /// frame that passed its length and checksum checks (the reference the
+    /// next frame's counter must advance from).
+    last_counter: [u32; MAX_MESSAGES],
+    /// Bit `m`: message `m` has had such a frame since start.
+    counter_seen: u32,
     stats: Stats,
 }
 
@@ -167,6 +175,8 @@ impl<'t, 'a> Gateway<'t, 'a> {
             started: false,
             stale_episode: false,
             counter: 0,
+            last_counter: [0; MAX_MESSAGES],
+            counter_seen: 0,
             stats: Stats::default(),
         }
     }
@@ -227,11 +237,20 @@ impl<'t, 'a> Gateway<'t, 'a> {
         };
         let msg = self.spec.messages[m];
         let data = frame.padded();
-        let accepted = !frame.is_remote()
+        let intact = !frame.is_remote()
             && frame.len() >= msg.len
             && msg
                 .checksum
                 .is_none_or(|c| c.verify(frame.id(), data, frame.len()));
+        let accepted = match msg.counter {
+            Some(
+                c @ CounterSpec {
+                    mode: CounterMode::Check { max_gap },
+                    ..
+                },
+            ) => intact && self.check_counter(m, &c, max_gap, data),
+            _ => intact,
+        };
         if accepted {
             for (i, s) in self.spec.signals.iter().enumerate() {
                 if s.message as usize == m {
@@ -253,6 +272,56 @@ impl<'t, 'a> Gateway<'t, 'a> {
             };
         }
         self.command(frame, &msg, accepted, now_us)
+    }
+
+    /// The counter check of [`CounterMode::Check`] on an intact frame of
+    /// message `m` (right length, right checksum): whether it is accepted.
+    ///
+    /// Reasoning. The counter is the only part of a frame that tells a
+    /// new frame from an old one: a sender that hangs but keeps
+    /// transmitting its last frame (or a bus replaying a recorded frame)
+    /// produces frames with a right checksum. Let `c` be the reference
+    /// (the counter of the last intact frame) and `c'` this frame's; the
+    /// step `d = (c' - c) mod 2^len` is computed in wrapping arithmetic and
+    /// masked to the field, so the wrap `2^len - 1 -> 0` is the step 1.
+    ///
+    /// * `d = 0`: the same counter again. Frozen or repeated: rejected.
+    /// * `1 <= d <= max_gap`: the counter advanced; `d - 1` frames were
+    ///   lost on the way (the binding says how many it tolerates).
+    ///   Accepted.
+    /// * `d > max_gap`: the counter went backwards (modulo `2^len` a small
+    ///   step back is a large step forward) or jumped: a replayed or
+    ///   delayed frame, or a restarted sender. Rejected.
+    ///
+    /// Every intact frame becomes the reference, accepted or not. So a
+    /// frozen counter stays rejected for as long as it is frozen (the
+    /// reference does not move), and the signals of the message age until
+    /// they are stale and the shield is `OutOfModel`. A single replayed
+    /// frame is rejected, and so is the genuine frame after it (it is out
+    /// of the window of the replayed one); the one after that is accepted
+    /// again. A lost frame or a restarted sender costs one rejected frame
+    /// instead of up to `2^len` (had the reference stayed at the last
+    /// accepted frame, every frame would be rejected until the counter came
+    /// round to the old window). A sender that replays a whole recorded
+    /// sequence in order is not detected: a checksum and a counter are no
+    /// authentication.
+    ///
+    /// The first intact frame after start has no reference and is
+    /// accepted. The check costs the same instructions for every frame.
+    fn check_counter(&mut self, m: usize, c: &CounterSpec, max_gap: u8, data: &[u8; 8]) -> bool {
+        let bits = (c.layout.len as u32).clamp(1, 32);
+        let mask = u32::MAX >> (32 - bits);
+        let value = (c.layout.extract(data) as u32) & mask;
+        let bit = 1u32 << (m as u32 % 32);
+        let seen = self.counter_seen & bit != 0;
+        let reference = self.last_counter.get(m).copied().unwrap_or(0);
+        let step = value.wrapping_sub(reference) & mask;
+        let advanced = (step >= 1) & (step <= max_gap as u32);
+        if let Some(r) = self.last_counter.get_mut(m) {
+            *r = value;
+        }
+        self.counter_seen |= bit;
+        !seen | advanced
     }
 
     /// One model step on a command frame.

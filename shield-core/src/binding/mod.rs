@@ -44,7 +44,9 @@ mod state;
 #[cfg(test)]
 mod tests;
 
-pub use checksum::{ChecksumKind, ChecksumSpec};
+pub use checksum::{
+    ChecksumKind, ChecksumSpec, DataIdMode, CRC8_H2F_POLY, CRC8_SAE_J1850_POLY, DATA_ID_LIST_LEN,
+};
 pub use error::BindingError;
 #[cfg(feature = "std")]
 #[doc(hidden)]

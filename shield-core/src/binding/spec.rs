@@ -24,7 +24,13 @@ use crate::{Table, MAX_ACTIONS};
 /// Version 2: the binding has no state map of its own; its variables are
 /// the table's state encoder's variables, in the encoder's order, and the
 /// gateway finds the row through the encoder (`Table::row_of`).
-pub const BINDING_VERSION: u8 = 2;
+///
+/// Version 3: end-to-end protection: the checksum kinds of AUTOSAR E2E
+/// profiles 1 and 2 (with their data IDs), Honda, Hyundai and Tesla, and
+/// the counter check of received frames ([`CounterMode::Check`]). A runtime
+/// of version 2 would read such a section as malformed; the version byte
+/// makes the refusal explicit ([`BindingError::UnsupportedVersion`]).
+pub const BINDING_VERSION: u8 = 3;
 
 /// At most this many distinct CAN messages (identifiers) in a binding.
 pub const MAX_MESSAGES: usize = 16;
@@ -93,7 +99,8 @@ pub struct MessageSpec {
     pub len: u8,
     /// A checksum verified on input and recomputed on rewritten frames.
     pub checksum: Option<ChecksumSpec>,
-    /// A counter field (only meaningful on the command message).
+    /// A counter field: numbered by the gateway or kept on the command
+    /// message, checked on received frames ([`CounterMode::Check`]).
     pub counter: Option<CounterSpec>,
 }
 
@@ -117,6 +124,25 @@ pub enum CounterMode {
     /// The gateway numbers every command frame it forwards itself (modulo
     /// `2^len`), rewriting the field and the checksum in every frame.
     Own,
+    /// Every received frame's alive counter is checked against the last
+    /// frame of the message the gateway took (on the command message the
+    /// controller's counter is then kept, as with [`Keep`](CounterMode::Keep)).
+    ///
+    /// With `c` the previous frame's counter and `c'` this frame's, the
+    /// step is `d = (c' - c) mod 2^len`. The frame is accepted when
+    /// `1 <= d <= max_gap` (the counter advanced, at most `max_gap - 1`
+    /// frames were lost; the wrap from `2^len - 1` to 0 is a step of 1) and
+    /// rejected when `d = 0` (the same counter again: a frozen sender or a
+    /// repeated frame) or `d > max_gap` (a step backwards or too far: a
+    /// replayed or stale frame). A rejected frame leaves the message's
+    /// signals with their old values and ages, so a sender whose counter
+    /// stays frozen goes stale after its timeout and the shield
+    /// `OutOfModel`. The first frame after start is accepted. See
+    /// `Gateway::process` for how the reference counter moves.
+    Check {
+        /// The largest accepted step, `1..2^len` (a 1-bit counter: 1).
+        max_gap: u8,
+    },
 }
 
 /// An observed signal.
@@ -313,10 +339,26 @@ impl<'a> BindingSpec<'a> {
                 if !c.layout.fits(m.len) || c.layout.len > 8 || c.layout.signed {
                     return Err(E::BadLayout);
                 }
+                if c.kind.needs_whole_byte() && !c.is_whole_byte(m.len) {
+                    return Err(E::BadLayout);
+                }
+                if let Some(ctr) = c.kind.counter() {
+                    if !ctr.fits(m.len) || ctr.len > 32 || ctr.signed {
+                        return Err(E::BadLayout);
+                    }
+                }
             }
             if let Some(c) = &m.counter {
                 if !c.layout.fits(m.len) || c.layout.len > 32 || c.layout.signed {
                     return Err(E::BadLayout);
+                }
+                if let CounterMode::Check { max_gap } = c.mode {
+                    // Counters of at most 8 bits: after a jump the check
+                    // resynchronises within one frame, and every step fits
+                    // `max_gap`'s byte.
+                    if c.layout.len > 8 || max_gap == 0 || max_gap as u32 >= 1 << c.layout.len {
+                        return Err(E::BadProtection);
+                    }
                 }
             }
         }

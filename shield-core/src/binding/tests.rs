@@ -545,3 +545,518 @@ fn the_gateway_finds_rows_through_the_tables_encoder() {
         Some(BindingError::VariableMismatch)
     );
 }
+
+// ---------------------------------------------------------------------------
+// End-to-end protection: checksum vectors and counter checks.
+// ---------------------------------------------------------------------------
+
+use super::checksum::crc8;
+
+/// A checksum spec with the field `layout`.
+fn cs(layout: Layout, kind: ChecksumKind) -> ChecksumSpec {
+    ChecksumSpec {
+        layout,
+        kind,
+        init: 0,
+    }
+}
+
+#[test]
+fn crc8_check_values_of_the_catalogue() {
+    // The "check" of a CRC: its value for the ASCII bytes "123456789"
+    // (Greg Cook's CRC catalogue; AUTOSAR SWS CRC Library, 7.2.1 and
+    // 7.2.2): CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xorout 0xFF) 0x4B,
+    // CRC-8/AUTOSAR = 8H2F (poly 0x2F, init 0xFF, xorout 0xFF) 0xDF.
+    let msg = b"123456789";
+    assert_eq!(crc8(CRC8_SAE_J1850_POLY, 0xFF, msg) ^ 0xFF, 0x4B);
+    assert_eq!(crc8(CRC8_H2F_POLY, 0xFF, msg) ^ 0xFF, 0xDF);
+    // The vectors tell the polynomials apart.
+    assert_ne!(crc8(CRC8_H2F_POLY, 0xFF, msg) ^ 0xFF, 0x4B);
+    assert_ne!(crc8(CRC8_SAE_J1850_POLY, 0xFF, msg) ^ 0xFF, 0xDF);
+    // AUTOSAR's further SAE-J1850 examples (SWS CRC Library, table of
+    // 8-bit SAE-J1850 results): 00 00 00 00 -> 0x59, F2 01 83 -> 0x37.
+    assert_eq!(crc8(CRC8_SAE_J1850_POLY, 0xFF, &[0, 0, 0, 0]) ^ 0xFF, 0x59);
+    assert_eq!(
+        crc8(CRC8_SAE_J1850_POLY, 0xFF, &[0xF2, 0x01, 0x83]) ^ 0xFF,
+        0x37
+    );
+    // And 8H2F: 00 00 00 00 -> 0x12, F2 01 83 -> 0xC2.
+    assert_eq!(crc8(CRC8_H2F_POLY, 0xFF, &[0, 0, 0, 0]) ^ 0xFF, 0x12);
+    assert_eq!(crc8(CRC8_H2F_POLY, 0xFF, &[0xF2, 0x01, 0x83]) ^ 0xFF, 0xC2);
+}
+
+/// AUTOSAR E2E profile 1 in its standard layout: CRC in byte 0, counter
+/// in the low nibble of byte 1.
+fn p1(data_id: u16, mode: DataIdMode) -> ChecksumSpec {
+    cs(
+        le(0, 8, false),
+        ChecksumKind::E2eP1 {
+            data_id,
+            mode,
+            counter: le(8, 4, false),
+        },
+    )
+}
+
+#[test]
+fn e2e_profile_1_matches_the_published_frames() {
+    // The frames of the `autosar-e2e` package's profile 1 tests (data ID
+    // 0x123, 8 bytes, CRC byte 0, counter low nibble of byte 1, the rest
+    // zero), which reproduce the AUTOSAR E2E protocol specification's
+    // example: (mode, counter, CRC).
+    for (mode, counter, crc) in [
+        (DataIdMode::Both, 0u8, 0xCCu8),
+        (DataIdMode::Both, 1, 0x91),
+        (DataIdMode::Alt, 0, 0xCE),
+        (DataIdMode::Alt, 1, 0x02),
+        (DataIdMode::Low, 0, 0xCE),
+        (DataIdMode::Low, 1, 0x93),
+    ] {
+        let spec = p1(0x123, mode);
+        let mut d = [0u8; 8];
+        d[1] = counter;
+        assert_eq!(spec.compute(0, &d, 8), crc, "{mode:?} counter {counter}");
+        d[0] = crc;
+        assert!(spec.verify(0x7FF, &d, 8));
+        // Any other data ID, or one more bit, fails.
+        assert!(!p1(0x224, mode).verify(0, &d, 8), "{mode:?}");
+        d[5] ^= 0x10;
+        assert!(!spec.verify(0, &d, 8));
+    }
+    // The package's negative check: the frame of counter 0 with a data bit
+    // set in byte 1.
+    let bad = [0xCC, 0x10, 0, 0, 0, 0, 0, 0];
+    assert!(!p1(0x123, DataIdMode::Both).verify(0, &bad, 8));
+    // LOW ignores the high byte; BOTH does not.
+    let low = [0xCE, 0, 0, 0, 0, 0, 0, 0];
+    assert!(p1(0x0F23, DataIdMode::Low).verify(0, &low, 8));
+    assert!(!p1(0x0F23, DataIdMode::Both).verify(0, &low, 8));
+}
+
+#[test]
+fn e2e_profile_1_skips_the_crc_byte_wherever_it_is() {
+    // A CRC in byte 7 (Motorola start 63): the CRC of the first seven
+    // bytes, the same bytes in the same order as with the CRC in front.
+    let front = p1(0x123, DataIdMode::Both);
+    let back = cs(
+        be(63, 8, false),
+        ChecksumKind::E2eP1 {
+            data_id: 0x123,
+            mode: DataIdMode::Both,
+            counter: le(8, 4, false),
+        },
+    );
+    let body = [0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77];
+    let mut a = [0u8; 8];
+    a[1..].copy_from_slice(&body);
+    let mut b = [0u8; 8];
+    b[..7].copy_from_slice(&body);
+    assert_eq!(front.compute(0, &a, 8), back.compute(0, &b, 8));
+    // A shorter frame covers only its own bytes.
+    assert_eq!(
+        front.compute(0, &a, 4),
+        crc8(CRC8_SAE_J1850_POLY, 0, &[0x23, 0x01, 0x11, 0x22, 0x33])
+    );
+}
+
+/// AUTOSAR E2E profile 2: CRC in byte 0, counter in the low nibble of
+/// byte 1.
+fn p2(data_ids: [u8; 16]) -> ChecksumSpec {
+    cs(
+        le(0, 8, false),
+        ChecksumKind::E2eP2 {
+            data_ids,
+            counter: le(8, 4, false),
+        },
+    )
+}
+
+#[test]
+fn e2e_profile_2_matches_the_published_frames() {
+    // The `autosar-e2e` package's profile 2 tests: a zero frame with
+    // counter 1 and an all-zero data-ID list has CRC 0x45; the frame
+    // 02 02 03 04 05 06 07 (counter 2) with the list 0, 1, ..., 15 has CRC
+    // 0xBC.
+    let zero = p2([0; 16]);
+    assert!(zero.verify(0, &[0x45, 0x01, 0, 0, 0, 0, 0, 0], 8));
+    let list: [u8; 16] = core::array::from_fn(|i| i as u8);
+    let counting = p2(list);
+    let frame = [0xBC, 0x02, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07];
+    assert!(counting.verify(0, &frame, 8));
+    // The data ID is the list's entry at the counter: another entry there
+    // fails, other entries do not matter.
+    let mut other = list;
+    other[2] = 0x77;
+    assert!(!p2(other).verify(0, &frame, 8));
+    let mut other = list;
+    other[3] = 0x77;
+    assert!(p2(other).verify(0, &frame, 8));
+    // The same computation by hand: 8H2F over bytes 1..8, then the data ID
+    // byte, final XOR 0xFF.
+    let mut bytes = frame[1..].to_vec();
+    bytes.push(list[2]);
+    assert_eq!(crc8(CRC8_H2F_POLY, 0xFF, &bytes) ^ 0xFF, 0xBC);
+    // A J1850 polynomial would give another CRC.
+    assert_ne!(crc8(CRC8_SAE_J1850_POLY, 0xFF, &bytes) ^ 0xFF, 0xBC);
+}
+
+/// opendbc's `honda_checksum`, transcribed as written there (address
+/// nibbles, data nibbles with the last byte's low nibble dropped).
+fn honda_reference(address: u32, d: &[u8]) -> u8 {
+    let mut s: i32 = 0;
+    let extended = address > 0x7FF;
+    let mut a = address;
+    while a != 0 {
+        s += (a & 0xF) as i32;
+        a >>= 4;
+    }
+    for (i, &b) in d.iter().enumerate() {
+        let x = if i == d.len() - 1 { b >> 4 } else { b };
+        s += (x & 0xF) as i32 + (x >> 4) as i32;
+    }
+    s = 8 - s;
+    if extended {
+        s += 3;
+    }
+    (s & 0xF) as u8
+}
+
+/// panda's `hyundai_compute_checksum` (nibble-sum branch), transcribed
+/// for EMS16 (0x260) and SCC12 (0x421).
+fn hyundai_nibble_reference(addr: u32, d: &[u8; 8]) -> u8 {
+    let mut chksum: u32 = 0;
+    for (i, &byte) in d.iter().enumerate() {
+        let mut b = byte;
+        if (addr == 0x260 || addr == 0x421) && i == 7 {
+            b &= if addr == 0x421 { 0x0F } else { 0xF0 };
+        }
+        chksum += (b % 16) as u32 + (b / 16) as u32;
+    }
+    ((16 - (chksum % 16)) % 16) as u8
+}
+
+/// crcmod's non-reflected CRC-8 as openpilot's `hyundai_checksum` calls
+/// it: `xorOut ^ crc8(data, xorOut ^ initCrc)`.
+fn hyundai_crc8_reference(data: &[u8]) -> u8 {
+    let (init_crc, xor_out) = (0xFDu8, 0xDFu8);
+    let mut crc = xor_out ^ init_crc;
+    for &b in data {
+        crc ^= b;
+        for _ in 0..8 {
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ 0x1D
+            } else {
+                crc << 1
+            };
+        }
+    }
+    xor_out ^ crc
+}
+
+proptest! {
+    #[test]
+    fn honda_checksum_is_opendbcs(
+        id in prop_oneof![0u32..0x800, 0x800u32..0x2000_0000],
+        len in 1u8..=8,
+        data in any::<[u8; 8]>(),
+    ) {
+        // The checksum in the low nibble of the last byte, as in every
+        // Honda DBC (`CHECKSUM : (8*len-5)|4@0+`).
+        let mut d = data;
+        for b in d.iter_mut().skip(len as usize) {
+            *b = 0;
+        }
+        let spec = cs(be(8 * len - 5, 4, false), ChecksumKind::Honda);
+        prop_assert_eq!(spec.compute(id, &d, len), honda_reference(id, &d[..len as usize]));
+    }
+
+    #[test]
+    fn hyundai_nibble_checksum_is_pandas(data in any::<[u8; 8]>()) {
+        // EMS16: `Checksum : 56|4@1+`; SCC12: `CR_VSM_ChkSum : 60|4@1+`.
+        let ems16 = cs(le(56, 4, false), ChecksumKind::HyundaiNibble);
+        prop_assert_eq!(ems16.compute(0x260, &data, 8), hyundai_nibble_reference(0x260, &data));
+        let scc12 = cs(le(60, 4, false), ChecksumKind::HyundaiNibble);
+        prop_assert_eq!(scc12.compute(0x421, &data, 8), hyundai_nibble_reference(0x421, &data));
+        let mut fixed = data;
+        scc12.apply(0x421, &mut fixed, 8);
+        prop_assert!(scc12.verify(0x421, &fixed, 8));
+    }
+
+    #[test]
+    fn hyundai_crc8_is_openpilots(data in any::<[u8; 8]>()) {
+        // LKAS11: `CF_Lkas_Chksum : 48|8@1+` (byte 6); openpilot computes
+        // the CRC of bytes 0..6 and 7.
+        let lkas11 = cs(le(48, 8, false), ChecksumKind::HyundaiCrc8);
+        let mut rest = data[..6].to_vec();
+        rest.push(data[7]);
+        prop_assert_eq!(lkas11.compute(0x340, &data, 8), hyundai_crc8_reference(&rest));
+    }
+}
+
+#[test]
+fn honda_and_hyundai_by_hand() {
+    // Honda, id 0x1FA (nibbles 1 + 15 + 10 = 26), data 00 00 00 00 00 00 00
+    // 30 (the last byte's high nibble 3): 8 - 29 = -21 = 11 (mod 16).
+    let honda = cs(be(59, 4, false), ChecksumKind::Honda);
+    let mut d = [0, 0, 0, 0, 0, 0, 0, 0x30];
+    assert_eq!(honda.compute(0x1FA, &d, 8), 11);
+    // The same frame on an extended id of the same nibbles: 3 more.
+    assert_eq!(honda.compute(0x1_01FA, &d, 8), (11 + 3 - 1) & 0xF);
+    honda.apply(0x1FA, &mut d, 8);
+    assert_eq!(d[7], 0x3B);
+    // Hyundai SCC12 (0x421), bytes 12 34 00 00 00 00 00 05 (the alive
+    // counter 5 in the low nibble of byte 7): nibbles 1+2+3+4+5 = 15, so
+    // the checksum is 1, stored in the high nibble of byte 7.
+    let scc12 = cs(le(60, 4, false), ChecksumKind::HyundaiNibble);
+    let mut d = [0x12, 0x34, 0, 0, 0, 0, 0, 0x05];
+    scc12.apply(0x421, &mut d, 8);
+    assert_eq!(d[7], 0x15);
+    assert!(scc12.verify(0x421, &d, 8));
+    // An empty message's Hyundai CRC is crcmod's `initCrc`, 0xFD.
+    assert_eq!(hyundai_crc8_reference(&[]), 0xFD);
+    let lkas = cs(le(0, 8, false), ChecksumKind::HyundaiCrc8);
+    assert_eq!(lkas.compute(0x340, &[0; 8], 1), 0xFD);
+}
+
+#[test]
+fn tesla_checksum_by_hand() {
+    // opendbc's `tesla_checksum`: (id & 0xFF) + (id >> 8 & 0xFF) + every
+    // byte except the checksum byte. DAS_steeringControl (0x488, 4 bytes,
+    // `DAS_steeringControlChecksum : 31|8@0+`, byte 3): 0x88 + 0x04 + 0x12 +
+    // 0x34 + 0x56 = 0x128 -> 0x28.
+    let tesla = cs(be(31, 8, false), ChecksumKind::Tesla);
+    let mut d = [0x12, 0x34, 0x56, 0xEE, 0, 0, 0, 0];
+    assert_eq!(tesla.compute(0x488, &d, 4), 0x28);
+    tesla.apply(0x488, &mut d, 4);
+    assert_eq!(d[3], 0x28);
+    // The undocumented trick it replaces: `sum` with init = the id bytes.
+    let sum = ChecksumSpec {
+        layout: be(31, 8, false),
+        kind: ChecksumKind::Sum,
+        init: 0x88 + 0x04,
+    };
+    assert_eq!(sum.compute(0x488, &d, 4), 0x28);
+    assert!(tesla.verify(0x488, &d, 4));
+    d[0] ^= 1;
+    assert!(!tesla.verify(0x488, &d, 4));
+}
+
+#[test]
+fn whole_byte_kinds_need_a_whole_byte_field() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let base = BindingSpec::from_bytes(&binding).unwrap();
+    for kind in [ChecksumKind::HyundaiCrc8, ChecksumKind::Tesla] {
+        let mut spec = base.clone();
+        spec.messages[0].checksum = Some(cs(be(63, 8, false), kind));
+        assert!(spec.validate(&table).is_ok());
+        spec.messages[0].checksum = Some(cs(be(62, 8, false), kind));
+        assert_eq!(spec.validate(&table), Err(BindingError::BadLayout));
+        spec.messages[0].checksum = Some(cs(be(63, 4, false), kind));
+        assert_eq!(spec.validate(&table), Err(BindingError::BadLayout));
+    }
+    // A profile 2 counter must fit the message.
+    let mut spec = base.clone();
+    spec.messages[0].len = 2;
+    spec.signals.clear();
+    spec.messages[0].checksum = Some(cs(
+        le(0, 8, false),
+        ChecksumKind::E2eP2 {
+            data_ids: [0; 16],
+            counter: le(16, 4, false),
+        },
+    ));
+    assert_eq!(spec.validate_for(1, 3), Err(BindingError::BadLayout));
+}
+
+/// The example gateway with a 4-bit alive counter checked on SPEED (in
+/// byte 4, bits 3..0: Motorola start 35; the speed is in bytes 5 and 6).
+fn counter_gateway<'t>(table: &'t Table<'t>, binding: &'t [u8], max_gap: u8) -> Gateway<'t, 't> {
+    let mut spec = BindingSpec::from_bytes(binding).unwrap();
+    spec.messages[0].counter = Some(CounterSpec {
+        layout: be(35, 4, false),
+        mode: CounterMode::Check { max_gap },
+    });
+    Gateway::with_binding(table, spec).unwrap()
+}
+
+/// A SPEED frame of 10 km/h with alive counter `n` and the right checksum.
+fn speed_counted(n: u8) -> Frame {
+    let mut d = [0u8; 8];
+    be(47, 16, false).insert(&mut d, 1000);
+    be(35, 4, false).insert(&mut d, n as u64);
+    TOYOTA.apply(0xB4, &mut d, 8);
+    Frame::new(0xB4, false, &d).unwrap()
+}
+
+fn accepted(out: &Output) -> bool {
+    match out.event {
+        Event::Observation { accepted, .. } => accepted,
+        other => panic!("expected an observation, got {other:?}"),
+    }
+}
+
+/// Feeds counters `seq` and returns which frames were accepted.
+fn run_counters(gw: &mut Gateway<'_, '_>, seq: &[u8]) -> Vec<bool> {
+    seq.iter()
+        .enumerate()
+        .map(|(i, &n)| accepted(&gw.process(&speed_counted(n), i as u64 * 10_000)))
+        .collect()
+}
+
+#[test]
+fn counter_check_accepts_increments_and_the_wrap() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = counter_gateway(&table, &binding, 1);
+    // The first frame after start (any value), then +1 with the wrap.
+    let seq = [13, 14, 15, 0, 1, 2];
+    assert_eq!(run_counters(&mut gw, &seq), [true; 6]);
+    assert_eq!(gw.stats().rejected, 0);
+}
+
+#[test]
+fn counter_check_allows_the_gap_and_no_more() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    // max_gap 2: one lost frame is fine (3 -> 5, and 15 -> 1 across the
+    // wrap), two are not (5 -> 8).
+    let mut gw = counter_gateway(&table, &binding, 2);
+    let got = run_counters(&mut gw, &[3, 5, 8, 9, 11, 13, 15, 1]);
+    assert_eq!(got, [true, true, false, true, true, true, true, true]);
+    // max_gap 1: the lost frame rejects the next one; the one after is in
+    // sequence again.
+    let mut gw = counter_gateway(&table, &binding, 1);
+    let got = run_counters(&mut gw, &[3, 5, 6, 7]);
+    assert_eq!(got, [true, false, true, true]);
+    assert_eq!(gw.stats().rejected, 1);
+}
+
+#[test]
+fn counter_check_rejects_a_frozen_counter_until_it_moves() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = counter_gateway(&table, &binding, 3);
+    let got = run_counters(&mut gw, &[4, 5, 5, 5, 5, 6]);
+    assert_eq!(got, [true, true, false, false, false, true]);
+    assert_eq!(gw.stats().rejected, 3);
+}
+
+#[test]
+fn counter_check_rejects_replayed_frames() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = counter_gateway(&table, &binding, 2);
+    // 7, 8, then a recorded frame 6 replayed (a step back = +14): rejected;
+    // the genuine 9 is 3 past the replayed 6: rejected; 10 is accepted.
+    let got = run_counters(&mut gw, &[7, 8, 6, 9, 10, 11]);
+    assert_eq!(got, [true, true, false, false, true, true]);
+    // A step back by one (8 -> 7) is a step of 15: rejected.
+    let mut gw = counter_gateway(&table, &binding, 2);
+    assert_eq!(run_counters(&mut gw, &[8, 7]), [true, false]);
+}
+
+#[test]
+fn a_rejected_counter_keeps_the_old_value_and_age() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = counter_gateway(&table, &binding, 1);
+    assert!(accepted(&gw.process(&speed_counted(1), 0)));
+    // The frozen frame with another speed (and a right checksum): its
+    // value is not taken.
+    let mut d = *speed_counted(1).padded();
+    be(47, 16, false).insert(&mut d, 6000);
+    TOYOTA.apply(0xB4, &mut d, 8);
+    let frozen = Frame::new(0xB4, false, &d).unwrap();
+    let out = gw.process(&frozen, 10_000);
+    assert!(!accepted(&out));
+    // The frame is forwarded unchanged all the same (the gateway only
+    // decides what it observes).
+    assert_eq!(out.frame, Some(frozen));
+    assert_eq!(gw.signal_value(0), Some(1000));
+    // A corrupted frame does not move the reference: 2 after it is still
+    // the next frame.
+    let mut bad = *speed_counted(5).padded();
+    bad[7] ^= 0xFF;
+    assert!(!accepted(
+        &gw.process(&Frame::new(0xB4, false, &bad).unwrap(), 20_000)
+    ));
+    assert!(accepted(&gw.process(&speed_counted(2), 30_000)));
+    assert_eq!(gw.stats().rejected, 2);
+}
+
+#[test]
+fn a_frozen_sensor_goes_stale_and_the_shield_out_of_model() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut gw = counter_gateway(&table, &binding, 1);
+    // Fresh: counters advance every 10 ms.
+    for i in 0..5u8 {
+        gw.process(&speed_counted(i), i as u64 * 10_000);
+    }
+    let c = command(&gw.process(&cmd_frame(0), 45_000));
+    assert!(c.fresh);
+    assert_eq!(c.verdict, Verdict::Safe);
+    // Then the sender freezes at counter 4 and keeps transmitting with a
+    // right checksum. Within the 100 ms timeout the shield still decides
+    // on the last good value; past it the signal is stale.
+    for k in 1..=20u64 {
+        let out = gw.process(&speed_counted(4), 40_000 + k * 10_000);
+        assert!(!accepted(&out));
+    }
+    let c = command(&gw.process(&cmd_frame(0), 100_000));
+    assert!(c.fresh, "still within the timeout of the last good frame");
+    let c = command(&gw.process(&cmd_frame(0), 250_000));
+    assert!(!c.fresh);
+    assert_eq!(c.state, NO_STATE);
+    assert_eq!(c.verdict, Verdict::OutOfModel);
+    assert_eq!(gw.stats().rejected, 20);
+}
+
+#[test]
+fn counter_checks_are_validated() {
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let base = BindingSpec::from_bytes(&binding).unwrap();
+    for (len, max_gap, ok) in [
+        (4, 0, false),
+        (4, 1, true),
+        (4, 15, true),
+        (4, 16, false),
+        (1, 1, true),
+        (1, 2, false),
+        (8, 255, true),
+        (9, 1, false),
+    ] {
+        let mut spec = base.clone();
+        spec.messages[0].counter = Some(CounterSpec {
+            layout: le(0, len, false),
+            mode: CounterMode::Check { max_gap },
+        });
+        let want = if ok {
+            Ok(())
+        } else {
+            Err(BindingError::BadProtection)
+        };
+        assert_eq!(spec.validate(&table), want, "len {len} max_gap {max_gap}");
+    }
+}
+
+#[test]
+fn an_old_binding_version_is_refused_by_name() {
+    let (_, binding) = example();
+    let mut old = binding.clone();
+    old[0] = 2;
+    let err = BindingSpec::from_bytes(&old).unwrap_err();
+    assert_eq!(err, BindingError::UnsupportedVersion(2));
+    let text = std::format!("{err}");
+    assert!(
+        text.contains("reads version 3") && text.contains("the section is version 2"),
+        "{text}"
+    );
+    // Even when the rest of the bytes would not decode.
+    assert_eq!(
+        BindingSpec::from_bytes(&[2, 0xFF]),
+        Err(BindingError::UnsupportedVersion(2))
+    );
+}
