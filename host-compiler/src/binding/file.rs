@@ -91,15 +91,31 @@ pub struct MessageDecl {
 pub struct FieldDecl {
     /// The field: a signal name of the message (DBC) or an inline layout.
     pub signal: Spanned<FieldSignal>,
-    /// Checksum algorithm: `"toyota"`, `"xor"` or `"sum"`.
+    /// Checksum algorithm: `"toyota"`, `"xor"`, `"sum"`, `"autosar_p1"`,
+    /// `"autosar_p2"` (alias `"volkswagen_mqb"`), `"honda"`,
+    /// `"hyundai_nibble"`, `"hyundai_crc8"` or `"tesla"`.
     #[serde(default)]
     pub algorithm: Option<Spanned<String>>,
     /// Initial value of `xor` and `sum`.
     #[serde(default)]
-    pub init: Option<u8>,
-    /// Counter mode: `"keep"` (default) or `"own"`.
+    pub init: Option<Spanned<u8>>,
+    /// The 16-bit data ID of `autosar_p1`.
+    #[serde(default)]
+    pub data_id: Option<Spanned<i64>>,
+    /// How `autosar_p1` includes the data ID: `"both"` (default), `"alt"`
+    /// or `"low"`.
+    #[serde(default)]
+    pub data_id_mode: Option<Spanned<String>>,
+    /// The 16 data-ID bytes of `autosar_p2`, indexed by the counter (VW
+    /// MQB's "magic bytes").
+    #[serde(default)]
+    pub data_id_list: Option<Spanned<Vec<Spanned<i64>>>>,
+    /// Counter mode: `"keep"` (default), `"own"` or `"check"`.
     #[serde(default)]
     pub mode: Option<Spanned<String>>,
+    /// The largest counter step `"check"` accepts (`1..2^length`).
+    #[serde(default)]
+    pub max_gap: Option<Spanned<i64>>,
 }
 
 /// A field of a known message: its DBC signal name or a layout.

@@ -207,7 +207,9 @@ impl<'b> Compiler<'b> {
                 let example = match kind {
                     Protection::Checksum => format!(
                         "checksum = {{ signal = \"{}\", algorithm = \"toyota\" }}` (or the \
-                         message's algorithm, \"xor\" or \"sum\"",
+                         message's algorithm: \"xor\", \"sum\", \"autosar_p1\", \
+                         \"autosar_p2\", \"honda\", \"hyundai_nibble\", \"hyundai_crc8\", \
+                         \"tesla\"; see docs/binding-format.md",
                         sig.name
                     ),
                     Protection::Counter => format!(
@@ -237,8 +239,15 @@ impl<'b> Compiler<'b> {
                     },
                     Some(format!(
                         "add `{example}) to {entry}, or, if `{}` is no {noun}, \
-                         `not_protection = [\"{}\"]`",
-                        sig.name, sig.name
+                         `not_protection = [\"{}\"]`{}",
+                        sig.name,
+                        sig.name,
+                        if kind == Protection::Counter && i as u8 != command {
+                            "; `mode = \"check\", max_gap = 1` also rejects frames whose \
+                             counter is frozen or replayed"
+                        } else {
+                            ""
+                        }
                     )),
                 ));
             }
