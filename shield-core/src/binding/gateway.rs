@@ -95,8 +95,10 @@ pub struct Stats {
 /// messages, [`MAX_SIGNALS`] signals, [`MAX_VARIABLES`] variables and
 /// [`MAX_AFFINE_MAPS`](super::MAX_AFFINE_MAPS) affine maps of
 /// [`AFFINE_DIM`](super::AFFINE_DIM)² weights. Its size is
-/// `size_of::<Gateway>()` (about 1.3 KiB on a 32-bit target, most of it the
-/// decoded descriptors); the large arrays stay in the table.
+/// `size_of::<Gateway>()` (about 1.8 KiB, most of it the decoded
+/// descriptors: binding format 3 added 456 B, the 16-byte AUTOSAR data-ID
+/// list in every message descriptor and the per-message counter-check
+/// state); the large arrays stay in the table.
 ///
 /// Protocol: pass every received frame to [`process`](Gateway::process)
 /// with a monotonic timestamp in microseconds and send on the frame it
