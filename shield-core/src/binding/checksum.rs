@@ -155,8 +155,9 @@ pub struct ChecksumSpec {
 
 /// One bit-serial CRC-8 step over `byte`, MSB first (not reflected), without
 /// a data-dependent branch: the polynomial is XORed in under a mask made
-/// from the register's top bit.
-#[inline(always)]
+/// from the register's top bit. Out of line: unrolled into every caller it
+/// cost kilobytes of flash.
+#[inline(never)]
 fn crc8_byte(crc: u8, byte: u8, poly: u8) -> u8 {
     let mut c = crc ^ byte;
     for _ in 0..8 {
@@ -239,7 +240,9 @@ impl ChecksumSpec {
     }
 
     /// The checksum of a frame with identifier `id` and `len` data bytes
-    /// (`data` zero-padded to 8 bytes).
+    /// (`data` zero-padded to 8 bytes). One copy in the image (verified on
+    /// input, applied on output), not inlined into each caller.
+    #[inline(never)]
     pub fn compute(&self, id: u32, data: &[u8; 8], len: u8) -> u8 {
         let len = len.min(8) as usize;
         let mut cleared = *data;
