@@ -141,6 +141,7 @@ fn run_on_qemu(table_path: &Path, trace_path: &Path, emitted_path: &Path) -> Res
     let (status, bus): (Vec<&String>, Vec<&String>) = run
         .lines
         .iter()
+        .filter(|l| gateway::parse_health(l).is_none())
         .partition(|l| gateway::parse_status(l).is_some());
     let host: Vec<String> = read_trace(emitted_path)?
         .iter()
@@ -235,6 +236,7 @@ fn read_trace(path: &Path) -> Result<Vec<gateway::Step>, String> {
         steps.push(gateway::Step {
             pause_ms: pause_us / 1000,
             frame,
+            bus: gateway::CONTROLLER,
         });
     }
     Ok(steps)

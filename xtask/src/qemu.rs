@@ -18,18 +18,26 @@
 //!    decisions through the encoder step 3 also compares with the tables
 //!    by model states for random models and the examples;
 //! 5. prints the firmware's flash and RAM footprint;
-//! 6. runs the gateway (built with a test public key) on the simulated CAN
-//!    bus: the end-to-end trace, A/B slot selection (a torn newer slot, a
+//! 6. runs the gateway (built with a test public key) between the two
+//!    simulated CAN buses (controller bus on UART0, vehicle bus on UART2,
+//!    both compared frame for frame): the end-to-end trace, A/B slot selection (a torn newer slot, a
 //!    newer valid slot, a newer slot signed with another key), every fault
 //!    case (no table, corrupt, unsigned, foreign key, stale signal, unknown
 //!    state, outside the winning region) and tables with single bytes
 //!    changed, comparing every emitted frame with the host gateway, and
 //!    checking the status frames, the defmt log and the RAM/flash budgets
-//!    (32 KiB flash for the whole image, signature verification included;
+//!    (40 KiB flash for the whole image, signature verification included;
 //!    8 KiB RAM);
 //! 7. runs the gateway's example trace once more under the instruction
 //!    trace and repeats the constant-time check of step 4 on the gateway
-//!    image itself, printing its counts.
+//!    image itself, printing its counts;
+//! 8. measures the per-frame path (`decide` with everything it calls) of
+//!    the example binding and of `examples/acc` under the instruction
+//!    trace and fails when the worst frame exceeds its budget
+//!    (`gateway_cases::PER_FRAME_MAX`).
+//!
+//! `SHIELD_QEMU_BOARDS=mps2-an386` and `SHIELD_QEMU_ONLY=gateway:,per-frame`
+//! (substrings of test names) restrict a run for quick iteration.
 //!
 //! It prints `N passed, N failed` per board and in total, and fails when
 //! any test failed.
@@ -138,27 +146,45 @@ pub fn run() -> Result<(), String> {
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let mut outcomes = Vec::new();
         for case in &cases {
-            outcomes.push(Outcome {
-                name: format!("shield-check: {}", case.name),
-                result: run_check(board, &dir, case),
-            });
+            let name = format!("shield-check: {}", case.name);
+            if selected(&name) {
+                outcomes.push(Outcome {
+                    result: run_check(board, &dir, case),
+                    name,
+                });
+            }
         }
         for case in cases.iter().filter(|c| c.count_steps) {
-            outcomes.push(Outcome {
-                name: format!("step-count: {}", case.name),
-                result: run_step_count(board, &dir, case),
-            });
+            let name = format!("step-count: {}", case.name);
+            if selected(&name) {
+                outcomes.push(Outcome {
+                    result: run_step_count(board, &dir, case),
+                    name,
+                });
+            }
         }
         for case in &encoder_cases.count {
+            let name = format!("step-count-valuation: {}", case.name);
+            if selected(&name) {
+                outcomes.push(Outcome {
+                    result: valuations::run_step_count(board, &dir, case),
+                    name,
+                });
+            }
+        }
+        if selected("footprint of the test firmware") {
             outcomes.push(Outcome {
-                name: format!("step-count-valuation: {}", case.name),
-                result: valuations::run_step_count(board, &dir, case),
+                name: "footprint of the test firmware".into(),
+                result: report_footprint(board),
             });
         }
-        outcomes.push(Outcome {
-            name: "footprint of the test firmware".into(),
-            result: report_footprint(board),
-        });
+        if selected("watchdog") {
+            outcomes.push(Outcome {
+                name: "watchdog: a stalled loop resets the core (CMSDK APB watchdog → NMI → reset)"
+                    .into(),
+                result: run_watchdog_check(board, &dir),
+            });
+        }
         outcomes.extend(gateway_tests(board, &dir, &keys));
         let (p, f) = report(board, &outcomes);
         passed += p;
@@ -166,10 +192,26 @@ pub fn run() -> Result<(), String> {
     }
     println!("\nqemu: all boards in {:.1?}", started.elapsed());
     println!("qemu: {passed} passed, {failed} failed");
+    if let Ok(only) = std::env::var("SHIELD_QEMU_ONLY") {
+        if !only.is_empty() {
+            println!("qemu: restricted run (SHIELD_QEMU_ONLY={only}): not the whole stage");
+        }
+    }
     if failed == 0 {
         Ok(())
     } else {
         Err(format!("{failed} on-target test(s) failed"))
+    }
+}
+
+/// Whether the test `name` runs: `SHIELD_QEMU_ONLY` (comma-separated
+/// substrings of test names, e.g. `gateway:` or `per-frame`) restricts
+/// the run for quick iteration; unset, every test runs. A restricted run
+/// says so in its summary and is no substitute for the full stage.
+pub(crate) fn selected(name: &str) -> bool {
+    match std::env::var("SHIELD_QEMU_ONLY") {
+        Ok(only) if !only.is_empty() => only.split(',').any(|o| name.contains(o)),
+        _ => true,
     }
 }
 
@@ -325,4 +367,24 @@ pub(crate) fn run_qemu(mut cmd: Command, stdout_file: &Path) -> Result<(i32, Str
 fn tail(s: &str, n: usize) -> String {
     let lines: Vec<&str> = s.lines().collect();
     lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+/// Runs `watchdog-check` (`firmware/qemu-tests/src/bin/watchdog_check.rs`):
+/// the CMSDK APB watchdog does not fire while fed, and once the loop
+/// stalls its interrupt (QEMU's MPS2 wire it to the NMI) resets the core
+/// through the same path as the gateway's handler; the second boot reports
+/// how long after the stall.
+fn run_watchdog_check(board: Board, dir: &Path) -> Result<String, String> {
+    let elf = toolchain::firmware_binary(board.target, "watchdog-check");
+    let (code, stdout) = run_qemu(qemu(board, &elf, None, None), &dir.join("watchdog.out"))?;
+    let lines: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("watchdog:"))
+        .collect();
+    let fed = lines.iter().any(|l| l.contains("fed for"));
+    let reset = lines.iter().find(|l| l.contains("reset "));
+    match (code, fed, reset) {
+        (0, true, Some(r)) => Ok(r.trim_start_matches("watchdog: ").to_string()),
+        _ => Err(format!("exit {code}; output:\n{}", tail(&stdout, 10))),
+    }
 }

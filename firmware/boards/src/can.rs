@@ -70,3 +70,13 @@ impl embedded_can::Frame for CanFrame {
         self.0.data()
     }
 }
+
+/// What a CAN port reports about its controller's health (the gateway's
+/// health frame).
+pub trait BusHealth {
+    /// How often the controller has gone bus-off since boot. Polled by the
+    /// service loop, which counts a bus-off it sees (the controller
+    /// recovers by itself: bxCAN's automatic bus-off management). Ports
+    /// without error confinement (SLCAN) always say 0.
+    fn bus_off_count(&mut self) -> u32;
+}

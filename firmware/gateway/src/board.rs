@@ -1,12 +1,12 @@
 //! The board the gateway runs on (selected by feature).
 
 #[cfg(feature = "mps2")]
-pub use shield_boards::mps2::{init, Parts};
+pub use shield_boards::mps2::{init, Parts, PortError};
 
 /// Whether a port error means the host closed the channel (QEMU: SLCAN `C`).
 #[cfg(feature = "mps2")]
-pub fn is_close(e: &shield_boards::mps2::PortError) -> bool {
-    *e == shield_boards::mps2::PortError::Closed
+pub fn is_close(e: &PortError) -> bool {
+    *e == PortError::Closed
 }
 
 /// Ends the session after `C` (QEMU: exit status 0).
@@ -25,7 +25,7 @@ pub fn halt() -> ! {
 use defmt_rtt as _;
 
 #[cfg(feature = "stm32f407")]
-pub use shield_boards::stm32f4::Parts;
+pub use shield_boards::stm32f4::{Parts, PortError};
 
 /// Brings up the board (resets via `halt` if its peripherals were taken).
 #[cfg(feature = "stm32f407")]
@@ -38,7 +38,7 @@ pub fn init(core: cortex_m::Peripherals) -> shield_boards::stm32f4::Parts {
 
 /// bxCAN has no "close": the session never ends on a real bus.
 #[cfg(feature = "stm32f407")]
-pub fn is_close(_: &shield_boards::stm32f4::PortError) -> bool {
+pub fn is_close(_: &PortError) -> bool {
     false
 }
 

@@ -16,7 +16,20 @@
 //!   SysTick clock gives the time stamps for signal staleness, and its
 //!   `DelayNs` paces the boot-fault blink.
 //! * Received and outgoing frames wait in `heapless` queues; no heap.
-//! * Logs are `defmt` (semihosting on QEMU, RTT on the board).
+//! * Logs are `defmt` (UART1 on QEMU, RTT on the board). Logging never
+//!   waits for a reader: on the board `defmt-rtt` is built with its
+//!   `disable-blocking-mode` feature, so a debug probe that switches the
+//!   RTT channel to blocking mode and then detaches cannot stall the
+//!   gateway: defmt-rtt 1.3 then writes its ring buffer without looking at
+//!   the reader, so log bytes nobody read in time are overwritten (the
+//!   oldest messages are lost, never waited for). The gateway never calls
+//!   `defmt::flush`, the one call that still waits in blocking mode. On
+//!   QEMU the UART drains at its baud rate whether anyone listens or not.
+//! * Two buses: every frame received on the controller bus goes through the
+//!   gateway and out on the vehicle bus, and the other way round ([`serve`]).
+//! * An independent watchdog resets the gateway when the service loop
+//!   stops for [`WATCHDOG_MS`] (IWDG on the STM32F407, the CMSDK APB
+//!   watchdog on the MPS2 boards).
 //! * Faults never stop forwarding: without a valid (and, when built with
 //!   `SHIELD_PUBLIC_KEY`, correctly signed) table or binding, command
 //!   frames are replaced by the fail-safe command ([`failsafe`]) and all
@@ -43,7 +56,8 @@ use shield_core::{Table, Verdict};
 
 use boot::Boot;
 use failsafe::FailSafe;
-use status::{Fault, Reporter};
+use shield_boards::can::BusHealth;
+use status::{Fault, Health, Reporter};
 
 /// Frames buffered in each direction.
 const QUEUE: usize = 16;
@@ -66,6 +80,23 @@ defmt::timestamp!("{=u32:ms}", shield_boards::millis());
 fn SysTick() {
     #[cfg(feature = "stm32f407")]
     shield_boards::clock::tick();
+}
+
+/// The MPS2 watchdog's interrupt: QEMU wires the CMSDK watchdog's
+/// interrupt to the NMI and leaves its reset output unconnected, so the
+/// first expiry (the service loop stopped feeding it for [`WATCHDOG_MS`])
+/// resets the core here. A real MPS2 also resets through `RESEN` one
+/// period later; the STM32F407's IWDG resets the chip by itself.
+///
+/// SAFETY (cortex-m-rt makes an NMI handler `unsafe fn`: it can preempt
+/// any critical section): the handler touches no state the interrupted
+/// code may hold. The defmt logger refuses re-entry (a log interrupted
+/// here loses this message), and the handler never returns.
+#[cfg(feature = "mps2")]
+#[exception]
+unsafe fn NonMaskableInt() {
+    error!("watchdog expired: the service loop stalled, resetting");
+    cortex_m::peripheral::SCB::sys_reset()
 }
 
 #[entry]
@@ -171,91 +202,121 @@ struct Status {
     /// Commands replaced so far (interventions, or fail-safe replacements
     /// without a table).
     replaced: u32,
-    /// A status frame that did not fit into the outgoing queue yet.
-    pending: Option<CanFrame>,
+    /// A status frame and its health frame that did not fit into the
+    /// controller bus's outgoing queue yet (sent in this order).
+    pending: [Option<CanFrame>; 2],
+    /// The health frame's counters.
+    health: Health,
 }
 
+/// The controller bus (index 0 of the queues) and the vehicle bus (1).
+const CONTROLLER: usize = 0;
+/// See [`CONTROLLER`].
+const VEHICLE: usize = 1;
+
+/// How long the service loop may go without feeding the watchdog before
+/// the gateway resets (milliseconds). One turn of the loop takes
+/// microseconds; the longest legitimate wait is a status frame's
+/// transmission.
+pub const WATCHDOG_MS: u32 = 1000;
+
 /// Receives, decides and transmits forever (QEMU: until the host closes
-/// the channel).
+/// both channels).
+///
+/// Every frame received on one bus goes through the gateway (or the
+/// fail-safe without a table) and what comes out is sent on the other
+/// bus: frames the binding does not shield cross unchanged in both
+/// directions, shielded command frames cross rewritten (or dropped, as the
+/// binding says). Status and health frames go out on the controller bus.
 #[inline(never)]
 fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Reporter) -> ! {
-    let mut rx: Deque<CanFrame, QUEUE> = Deque::new();
-    let mut tx: Deque<CanFrame, QUEUE> = Deque::new();
-    let mut closing = false;
+    let mut rx: [Deque<CanFrame, QUEUE>; 2] = [Deque::new(), Deque::new()];
+    let mut tx: [Deque<CanFrame, QUEUE>; 2] = [Deque::new(), Deque::new()];
+    let mut closed = [false; 2];
     let (verdict, fault) = match mode {
         Mode::Shielded(gw) => (status::verdict_code(gw.shield().verdict()), Fault::None),
         Mode::FailSafe(_, fault) => (status::NO_SHIELD, *fault),
     };
+    let health = Health::default();
     let mut status = Status {
         lit_until: None,
         verdict,
         fault,
         replaced: 0,
         // The first status goes out before any other frame.
-        pending: reporter.due(verdict, fault, 0, parts.clock.now_ms()),
+        pending: [
+            reporter.due(verdict, fault, 0, parts.clock.now_ms()),
+            health.frame(),
+        ],
+        health,
     };
     let mut uptime_us: u64 = 0;
     let mut last_ms = parts.clock.now_ms();
+    parts.watchdog.start(WATCHDOG_MS);
     loop {
+        parts.watchdog.feed();
         // 1. Receive while there is room.
-        while !closing && !rx.is_full() {
-            match parts.can.receive() {
-                Ok(frame) => {
-                    let _ = rx.push_back(frame);
-                }
-                Err(nb::Error::WouldBlock) => break,
-                Err(nb::Error::Other(e)) => {
-                    if board::is_close(&e) {
-                        closing = true;
-                    } else {
-                        warn!("receive error: {=str}", error_name(&e));
-                    }
-                }
-            }
-        }
+        receive(
+            &mut parts.controller,
+            &mut rx[CONTROLLER],
+            &mut closed[CONTROLLER],
+        );
+        receive(&mut parts.vehicle, &mut rx[VEHICLE], &mut closed[VEHICLE]);
+        status.health.bus_off = [
+            parts.controller.bus_off_count(),
+            parts.vehicle.bus_off_count(),
+        ];
 
-        // 2. Decide, while the outgoing queue has room.
+        // 2. Decide, while the outgoing queues have room.
         let ms = parts.clock.now_ms();
         uptime_us += ms.wrapping_sub(last_ms) as u64 * 1000;
         last_ms = ms;
-        // A status frame waiting for room goes first; a new one is due
-        // after a frame that changed the verdict or fault, or periodically.
+        // Status and health frames waiting for room go first; new ones are
+        // due after a frame that changed the verdict or fault, or
+        // periodically. The buses take turns, one frame each.
         loop {
-            if let Some(s) = status.pending {
-                if tx.push_back(s).is_err() {
-                    break;
-                }
-                status.pending = None;
-            }
-            if tx.is_full() {
-                break;
-            }
-            if let Some(frame) = rx.pop_front() {
-                if let Some(f) = decide(mode, &frame, uptime_us, ms, &mut status) {
-                    let _ = tx.push_back(f);
+            for slot in 0..2 {
+                if let Some(s) = status.pending[slot] {
+                    if tx[CONTROLLER].push_back(s).is_err() {
+                        break;
+                    }
+                    status.pending[slot] = None;
                 }
             }
-            status.pending = status
-                .pending
-                .or_else(|| reporter.due(status.verdict, status.fault, status.replaced, ms));
-            if rx.is_empty() && status.pending.is_none() {
+            let mut progress = false;
+            for from in [CONTROLLER, VEHICLE] {
+                let to = 1 - from;
+                if tx[to].is_full() {
+                    continue;
+                }
+                if let Some(frame) = rx[from].pop_front() {
+                    progress = true;
+                    if let Some(f) = decide(mode, &frame, uptime_us, ms, &mut status) {
+                        // Cannot fail: `tx[to]` had room.
+                        if tx[to].push_back(f).is_err() {
+                            status.health.dropped = status.health.dropped.wrapping_add(1);
+                        }
+                    }
+                }
+            }
+            if status.pending == [None, None] {
+                if let Some(s) = reporter.due(status.verdict, status.fault, status.replaced, ms) {
+                    status.pending = [Some(s), status.health.frame()];
+                    progress = true;
+                }
+            }
+            if !progress {
                 break;
             }
         }
 
-        // 3. Transmit what the port takes.
-        while let Some(frame) = tx.front() {
-            match parts.can.transmit(frame) {
-                Ok(_) => {
-                    tx.pop_front();
-                }
-                Err(nb::Error::WouldBlock) => break,
-                Err(nb::Error::Other(e)) => {
-                    warn!("transmit error, frame dropped: {=str}", error_name(&e));
-                    tx.pop_front();
-                }
-            }
-        }
+        // 3. Transmit what the ports take.
+        transmit(
+            &mut parts.controller,
+            &mut tx[CONTROLLER],
+            &mut status.health,
+        );
+        transmit(&mut parts.vehicle, &mut tx[VEHICLE], &mut status.health);
 
         // 4. The intervention indicator.
         let lit = status
@@ -266,10 +327,18 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
         }
         indicate(&mut parts.led, lit);
 
-        if closing && rx.is_empty() && tx.is_empty() && status.pending.is_none() {
+        let drained = rx.iter().chain(tx.iter()).all(|q| q.is_empty());
+        if closed == [true, true] && drained && status.pending == [None, None] {
             info!(
                 "stack high-water in service {=u32} B",
                 shield_boards::stack::high_water()
+            );
+            info!(
+                "health: bus-off {=u32}/{=u32}, {=u32} frames dropped, {=u32} re-queued",
+                status.health.bus_off[0],
+                status.health.bus_off[1],
+                status.health.dropped,
+                status.health.requeued
             );
             match mode {
                 Mode::Shielded(gw) => info!("channel closed: {}", gw.stats()),
@@ -281,6 +350,66 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
                 }
             }
             board::end_session();
+        }
+    }
+}
+
+/// Moves what `port` has received into `rx` while there is room (`closed`:
+/// the host closed this channel; QEMU only).
+fn receive<P: Can<Frame = CanFrame, Error = board::PortError>>(
+    port: &mut P,
+    rx: &mut Deque<CanFrame, QUEUE>,
+    closed: &mut bool,
+) {
+    while !*closed && !rx.is_full() {
+        match port.receive() {
+            Ok(frame) => {
+                let _ = rx.push_back(frame);
+            }
+            Err(nb::Error::WouldBlock) => break,
+            Err(nb::Error::Other(e)) => {
+                if board::is_close(&e) {
+                    *closed = true;
+                } else {
+                    warn!("receive error: {=str}", error_name(&e));
+                }
+            }
+        }
+    }
+}
+
+/// Hands the frames of `tx` to `port` while it takes them.
+///
+/// bxCAN's transmit may put a frame into the mailbox of a pending frame of
+/// lower priority and hand that one back (`Ok(Some(displaced))`): it was
+/// not sent, so it goes back to the front of the queue (there is room: the
+/// frame just handed over left it) and is sent as soon as a mailbox is
+/// free. Nothing is dropped silently: a frame that cannot be queued again
+/// or that the port refuses is counted in the health frame and logged.
+fn transmit<P: Can<Frame = CanFrame>>(
+    port: &mut P,
+    tx: &mut Deque<CanFrame, QUEUE>,
+    health: &mut Health,
+) {
+    while let Some(frame) = tx.front() {
+        match port.transmit(frame) {
+            Ok(displaced) => {
+                tx.pop_front();
+                if let Some(d) = displaced {
+                    if tx.push_front(d).is_ok() {
+                        health.requeued = health.requeued.wrapping_add(1);
+                    } else {
+                        health.dropped = health.dropped.wrapping_add(1);
+                        warn!("displaced frame could not be queued again: dropped");
+                    }
+                }
+            }
+            Err(nb::Error::WouldBlock) => break,
+            Err(nb::Error::Other(e)) => {
+                warn!("transmit error, frame dropped: {=str}", error_name(&e));
+                health.dropped = health.dropped.wrapping_add(1);
+                tx.pop_front();
+            }
         }
     }
 }

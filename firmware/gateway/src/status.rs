@@ -16,6 +16,19 @@
 //! frame whose verdict or fault differs from the last status sent, and
 //! every [`STATUS_PERIOD_MS`] otherwise. `docs/firmware.md` has the same
 //! table; the QEMU tests decode it.
+//!
+//! Each status frame is followed by a health frame, standard identifier
+//! [`HEALTH_ID`], 8 data bytes, little-endian:
+//!
+//! | byte | field |
+//! |-----:|-------|
+//! | 0 | bus-off events of the controller bus (saturating at 255) |
+//! | 1 | bus-off events of the vehicle bus (saturating at 255) |
+//! | 2-3 | frames dropped: a transmit error, or a displaced frame that could not be queued again (saturating) |
+//! | 4-5 | frames displaced from a transmit mailbox by a frame of higher priority and queued again (wrapping) |
+//! | 6-7 | 0 (reserved) |
+//!
+//! Both go out on the controller bus.
 
 use shield_boards::can::CanFrame;
 use shield_core::binding::Frame;
@@ -24,6 +37,9 @@ use shield_core::Verdict;
 /// Identifier of the status frame (standard id). Pick one that is free on
 /// your bus; it must not be the id of a message of the binding.
 pub const STATUS_ID: u32 = 0x6F5;
+/// Identifier of the health frame (standard id), sent after each status
+/// frame; like [`STATUS_ID`], it must be free on your bus.
+pub const HEALTH_ID: u32 = 0x6F6;
 /// The status frame goes out at least this often (milliseconds).
 pub const STATUS_PERIOD_MS: u32 = 1000;
 
@@ -164,5 +180,38 @@ impl Reporter {
             iv[1],
         ];
         Frame::new(STATUS_ID, false, &data).map(CanFrame)
+    }
+}
+
+/// The counters of the health frame.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Health {
+    /// Bus-off events of the controller bus and of the vehicle bus.
+    pub bus_off: [u32; 2],
+    /// Frames dropped (transmit errors, displaced frames that did not fit
+    /// into their queue again).
+    pub dropped: u32,
+    /// Frames displaced from a mailbox and queued again.
+    pub requeued: u32,
+}
+
+impl Health {
+    /// The health frame (layout in the module documentation); `None`
+    /// cannot happen but is passed on rather than panicking.
+    pub fn frame(&self) -> Option<CanFrame> {
+        let sat8 = |v: u32| v.min(255) as u8;
+        let dropped = (self.dropped.min(u16::MAX as u32) as u16).to_le_bytes();
+        let requeued = (self.requeued as u16).to_le_bytes();
+        let data = [
+            sat8(self.bus_off[0]),
+            sat8(self.bus_off[1]),
+            dropped[0],
+            dropped[1],
+            requeued[0],
+            requeued[1],
+            0,
+            0,
+        ];
+        Frame::new(HEALTH_ID, false, &data).map(CanFrame)
     }
 }

@@ -1,12 +1,15 @@
 //! `shieldc simulate`: run a table's CAN binding over a candump log with
-//! the same `shield-core` gateway code as the firmware.
+//! the same `shield-core` gateway code as the firmware, as the two-bus
+//! interposer it is: a log of two interfaces (`can0`, `can1`) is a trace of
+//! both buses and every frame's output goes out on the other interface; a
+//! log of one interface is a single-bus trace (output on the same one).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use miette::{miette, IntoDiagnostic, WrapErr};
 
-use host_compiler::binding::simulate::simulate;
+use host_compiler::binding::simulate::{simulate_buses, Buses, SimError};
 use host_compiler::binding::{self, BindingTarget};
 use host_compiler::candump;
 use shield_core::binding::Event;
@@ -23,9 +26,17 @@ pub struct Args {
     /// firmware, so no model is needed.
     #[arg(long)]
     pub binding: Option<PathBuf>,
-    /// The candump log to replay.
+    /// The candump log to replay. Its interface column is the bus of each
+    /// frame: with two interfaces, the frames of one go out on the other
+    /// (the gateway between the controller bus and the vehicle bus); with
+    /// one, on the same interface (a single-bus trace).
     #[arg(long)]
     pub trace: PathBuf,
+    /// The two buses, as `CONTROLLER,VEHICLE` interface names (e.g.
+    /// `can0,can1`); a frame of another interface is an error. Default: the
+    /// interfaces the log names (at most two).
+    #[arg(long, value_name = "CONTROLLER,VEHICLE")]
+    pub buses: Option<String>,
     /// Write the emitted frames here as a candump log.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -73,12 +84,26 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
     } else {
         Mode::Enforce
     };
-    let report = simulate(&table, &trace, mode).map_err(|e| {
-        miette!("{e}").wrap_err(if args.binding.is_none() {
+    let buses = match &args.buses {
+        None => Buses::FromLog,
+        Some(text) => match text.split_once(',') {
+            Some((a, b)) if !a.is_empty() && !b.is_empty() && a != b && !b.contains(',') => {
+                Buses::Pair(a.to_string(), b.to_string())
+            }
+            _ => {
+                return Err(miette!(
+                    "--buses {text}: expected two different interface names, `CONTROLLER,VEHICLE`"
+                ))
+            }
+        },
+    };
+    let report = simulate_buses(&table, &trace, mode, &buses).map_err(|e| match e {
+        SimError::Binding(_) => miette!("{e}").wrap_err(if args.binding.is_none() {
             "the table has no usable binding section (give one with --binding)"
         } else {
             "the binding does not fit the table"
-        })
+        }),
+        _ => miette!("{}: {e}", args.trace.display()),
     })?;
 
     let name = |a: u8| match table.action_name(a) {
@@ -149,6 +174,15 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         "summary: {} interventions in {} command frames ({pct:.1}%); verdicts: {safe} safe, {violated} violated, {out_of_model} out of model ({} with stale signals)",
         s.interventions, s.commands, s.stale
     );
+    if report.buses.len() == 2 {
+        let on = |bus: &str| report.emitted.iter().filter(|e| e.interface == bus).count();
+        let (a, b) = (&report.buses[0], &report.buses[1]);
+        println!(
+            "summary: two buses: {} frames sent on {b} (from {a}), {} on {a} (from {b})",
+            on(b),
+            on(a)
+        );
+    }
     if let Some(out) = &args.out {
         std::fs::write(out, candump::format(&report.emitted))
             .into_diagnostic()

@@ -14,8 +14,15 @@ pub(super) fn report_footprint(board: Board) -> Result<String, String> {
 }
 
 /// Flash budget of the whole gateway image (without the table), Ed25519
-/// signature verification included: the issue's target.
-pub(super) const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
+/// signature verification included. It was 32 KiB (issue 24's target)
+/// until the gateway became a two-bus interposer (issue 23): the second
+/// port, the per-bus queues and the health frame, the CMSDK watchdog and
+/// bus-off counting do not fit into the 36 B the M4F image had left
+/// (32 732 B), so the budget is 40 KiB, which leaves room for the
+/// data-driven fail-safe record the same issue adds. Every board the
+/// gateway targets has far more flash (STM32F407: 1 MiB; the gateway's
+/// FLASH region is 640 KiB), so this guards growth, not a device limit.
+pub(super) const GATEWAY_FLASH_MAX: u64 = 40 * 1024;
 /// Symbols of the signature verifier (mangled-name fragments): salty, its
 /// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
 /// `ed25519` module and the gateway's `boot::verify`, into which LTO

@@ -111,3 +111,102 @@ pub fn footprint(elf: &[u8]) -> Result<Footprint, String> {
     }
     Ok(fp)
 }
+
+/// The function symbols of `elf` (Thumb bit cleared, sized ones only).
+pub fn functions(elf: &[u8]) -> Result<Vec<Range>, String> {
+    let file = object::File::parse(elf).map_err(|e| format!("not an ELF file: {e}"))?;
+    let mut v: Vec<Range> = file
+        .symbols()
+        .filter(|s| s.kind() == object::SymbolKind::Text && s.size() > 0)
+        .map(|s| {
+            let start = s.address() & !1;
+            Range {
+                start,
+                end: start + s.size(),
+            }
+        })
+        .collect();
+    v.sort_by_key(|r| r.start);
+    v.dedup();
+    Ok(v)
+}
+
+/// The bytes of `elf` at the addresses of `range` (from its sections).
+fn bytes_at(file: &object::File<'_>, range: Range) -> Option<Vec<u8>> {
+    file.sections().find_map(|s| {
+        let (start, size) = (s.address(), s.size());
+        if range.start >= start && range.end <= start + size {
+            let data = s.data().ok()?;
+            let from = (range.start - start) as usize;
+            data.get(from..from + range.len() as usize)
+                .map(<[u8]>::to_vec)
+        } else {
+            None
+        }
+    })
+}
+
+/// The targets of the Thumb-2 `BL` and `B.W` instructions in `code`,
+/// which starts at address `base`. Literal pools decoded as instructions
+/// may add spurious targets; callers keep only function entries.
+fn branch_targets(code: &[u8], base: u64) -> Vec<u64> {
+    let half = |i: usize| u16::from_le_bytes([code[i], code[i + 1]]);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i + 1 < code.len() {
+        let h1 = half(i);
+        let wide = matches!(h1 >> 11, 0b11101..=0b11111);
+        if wide && i + 3 < code.len() {
+            let h2 = half(i + 2);
+            // BL (T1): 11110 S imm10, 11 J1 1 J2 imm11; B.W (T4): 10 J1 1 J2.
+            let is_bl_or_bw = h1 >> 11 == 0b11110 && (h2 >> 12) & 1 == 1 && h2 >> 15 == 1;
+            if is_bl_or_bw {
+                let s = ((h1 >> 10) & 1) as u32;
+                let imm10 = (h1 & 0x3FF) as u32;
+                let j1 = ((h2 >> 13) & 1) as u32;
+                let j2 = ((h2 >> 11) & 1) as u32;
+                let imm11 = (h2 & 0x7FF) as u32;
+                let i1 = !(j1 ^ s) & 1;
+                let i2 = !(j2 ^ s) & 1;
+                let imm = (s << 24) | (i1 << 23) | (i2 << 22) | (imm10 << 12) | (imm11 << 1);
+                // Sign-extend 25 bits.
+                let offset = ((imm << 7) as i32) >> 7;
+                let target = (base as i64 + i as i64 + 4 + offset as i64) as u64;
+                out.push(target);
+            }
+            i += 4;
+        } else {
+            i += 2;
+        }
+    }
+    out
+}
+
+/// The functions reachable from `root` through direct calls and tail
+/// branches (`BL`, `B.W`), `root` included: what one call of `root` may
+/// execute, short of indirect calls (the gateway makes none on its frame
+/// path; an indirect call would show as instructions outside these
+/// functions, which the per-frame count then misses — see its test).
+pub fn reachable(elf: &[u8], root: Range) -> Result<Vec<Range>, String> {
+    let file = object::File::parse(elf).map_err(|e| format!("not an ELF file: {e}"))?;
+    let all = functions(elf)?;
+    let mut seen = vec![root];
+    let mut todo = vec![root];
+    while let Some(f) = todo.pop() {
+        let Some(code) = bytes_at(&file, f) else {
+            continue;
+        };
+        for t in branch_targets(&code, f.start) {
+            if f.contains(t) {
+                continue;
+            }
+            if let Some(g) = all.iter().find(|g| g.start == t) {
+                if !seen.contains(g) {
+                    seen.push(*g);
+                    todo.push(*g);
+                }
+            }
+        }
+    }
+    Ok(seen)
+}

@@ -1,16 +1,27 @@
 //! End-to-end tests of the gateway firmware in QEMU.
 //!
-//! The simulated CAN bus is UART0 in SLCAN framing, connected to a Unix
-//! socket (`-chardev socket,server=on,wait=on` + `-serial chardev:can`):
-//! the host connects, writes SLCAN lines and reads the frames the firmware
-//! sends on. The firmware's defmt log goes out on UART1, which QEMU writes
-//! to a file (second `-serial file:...`); the host decodes it with
+//! The two simulated CAN buses are UART0 (the controller bus) and UART2
+//! (the vehicle bus) in SLCAN framing, each connected to a Unix socket
+//! (`-chardev socket,server=on,wait=on` + `-serial chardev:...`): the host
+//! connects to both, writes each trace frame as an SLCAN line on its bus
+//! ([`Step::bus`]) and reads the frames the firmware sends on the other
+//! bus. The firmware's defmt log goes out on UART1, which QEMU writes to a
+//! file (the second `-serial file:...`); the host decodes it with
 //! `defmt-decoder` and the ELF's string table.
 //!
-//! Every frame the firmware emits (except its own status frames, checked
-//! separately) is compared bit for bit with what
+//! Every frame the firmware emits on either bus (except its own status and
+//! health frames, checked separately) is compared bit for bit with what
 //! `shield_core::binding::Gateway` — the code `shieldc simulate` runs —
-//! emits on the host for the same frames, time stamps and table.
+//! emits on the host for the same frames, time stamps and table, sent on
+//! the other bus than the one it came from.
+//!
+//! The order across buses: the gateway's state depends on the order in
+//! which it sees frames of both buses, and the firmware polls its two
+//! UARTs in turn. So that it sees them in trace order, the host writes a
+//! run of frames of one bus, then waits, before the first frame of the
+//! other bus, until everything sent so far has come out (the host knows
+//! how many frames each bus must carry); a trace whose frame before a bus
+//! switch emits nothing is refused (its order could not be enforced).
 //!
 //! The gateway under test is built with a test public key
 //! ([`TestKeys`]); its tables are signed, placed in slot images
@@ -34,6 +45,13 @@ use super::{Board, SECURITY_ADDR, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
 
 /// Identifier of the gateway's status frame (`firmware/gateway/src/status.rs`).
 pub const STATUS_ID: u32 = 0x6F5;
+/// Identifier of the gateway's health frame (`firmware/gateway/src/status.rs`).
+pub const HEALTH_ID: u32 = 0x6F6;
+/// The controller bus (UART0): the side of the controller whose commands
+/// are shielded.
+pub const CONTROLLER: u8 = 0;
+/// The vehicle bus (UART2): the actuators' and sensors' side.
+pub const VEHICLE: u8 = 1;
 
 /// The key pairs of the tests: the two the gateway is built with (the
 /// first one for tables without a security section, the rotated one
@@ -249,6 +267,40 @@ pub fn parse_status(line: &str) -> Option<Status> {
     })
 }
 
+/// Whether an SLCAN line is the gateway's own status or health frame.
+pub fn is_own_frame(line: &str) -> bool {
+    line.starts_with(&format!("t{STATUS_ID:03X}8"))
+        || line.starts_with(&format!("t{HEALTH_ID:03X}8"))
+}
+
+/// A decoded health frame (layout in `firmware/gateway/src/status.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Health {
+    /// Bus-off events of the controller and of the vehicle bus.
+    pub bus_off: [u8; 2],
+    /// Frames dropped.
+    pub dropped: u16,
+    /// Displaced frames queued again.
+    pub requeued: u16,
+}
+
+/// The health frame in an SLCAN line, if it is one.
+pub fn parse_health(line: &str) -> Option<Health> {
+    let rest = line.strip_prefix(&format!("t{HEALTH_ID:03X}8"))?;
+    if rest.len() != 16 {
+        return None;
+    }
+    let b: Vec<u8> = (0..8)
+        .map(|i| u8::from_str_radix(&rest[2 * i..2 * i + 2], 16))
+        .collect::<Result<_, _>>()
+        .ok()?;
+    Some(Health {
+        bus_off: [b[0], b[1]],
+        dropped: u16::from_le_bytes([b[2], b[3]]),
+        requeued: u16::from_le_bytes([b[4], b[5]]),
+    })
+}
+
 /// One frame of a trace, sent after `pause_ms` of silence.
 #[derive(Debug, Clone, Copy)]
 pub struct Step {
@@ -257,6 +309,9 @@ pub struct Step {
     pub pause_ms: u64,
     /// The frame.
     pub frame: Frame,
+    /// The bus it arrives on ([`CONTROLLER`] or [`VEHICLE`]); what the
+    /// gateway makes of it goes out on the other one.
+    pub bus: u8,
 }
 
 /// Pauses at least this long are really waited out, so that the firmware's
@@ -319,9 +374,23 @@ fn test_table_with(entries: Option<&[u8]>) -> Result<(Vec<u8>, Vec<u8>), String>
     Ok((bytes, binding))
 }
 
-/// A trace step: `frame` after `pause_ms` milliseconds.
+/// A trace step: `frame` on the controller bus after `pause_ms`
+/// milliseconds.
 fn step(pause_ms: u64, frame: Frame) -> Step {
-    Step { pause_ms, frame }
+    Step {
+        pause_ms,
+        frame,
+        bus: CONTROLLER,
+    }
+}
+
+/// A trace step: `frame` on the vehicle bus after `pause_ms` milliseconds.
+fn vstep(pause_ms: u64, frame: Frame) -> Step {
+    Step {
+        pause_ms,
+        frame,
+        bus: VEHICLE,
+    }
 }
 
 /// Builds frames of the example binding (Toyota SPEED and ACC_CONTROL).
@@ -378,21 +447,31 @@ pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let mut rng = Rng::new(0x6a7e);
     let mut t = vec![step(1, f.command(1000)?)];
     let speeds = [500, 1500, 3000, 4500]; // 5..45 km/h in 0.01 km/h
+                                          // Sensor frames arrive on the vehicle bus, commands on the controller
+                                          // bus, unknown frames on either (forwarded both ways).
     for _ in 0..60 {
-        let frame = match rng.below(10) {
-            0..=3 => f.speed(speeds[rng.below(4) as usize], false)?,
-            4 => f.speed(1500, true)?, // wrong checksum: rejected
-            5 => Frame::new(0x123, false, &rng.next_u64().to_le_bytes()).ok_or("frame")?,
-            _ => f.command(rng.below(4000) as i64 - 2000)?,
+        let s = match rng.below(10) {
+            0..=3 => vstep(1, f.speed(speeds[rng.below(4) as usize], false)?),
+            4 => vstep(1, f.speed(1500, true)?), // wrong checksum: rejected
+            5 => {
+                let frame =
+                    Frame::new(0x123, false, &rng.next_u64().to_le_bytes()).ok_or("frame")?;
+                if rng.below(2) == 0 {
+                    step(1, frame)
+                } else {
+                    vstep(1, frame)
+                }
+            }
+            _ => step(1, f.command(rng.below(4000) as i64 - 2000)?),
         };
-        t.push(step(1, frame));
+        t.push(s);
     }
-    t.push(step(1, f.speed(6000, false)?)); // 60 km/h: fast
+    t.push(vstep(1, f.speed(6000, false)?)); // 60 km/h: fast
     t.push(step(1, f.command(-200)?)); // violated: fail-safe
-    t.push(step(1, f.speed(1000, false)?));
+    t.push(vstep(1, f.speed(1000, false)?));
     t.push(step(1, f.command(1000)?)); // still violated (bad prefix read)
     t.push(step(STALE_PAUSE_MS, f.command(1000)?)); // stale: out of model
-    t.push(step(1, f.speed(1000, false)?));
+    t.push(vstep(1, f.speed(1000, false)?));
     t.push(step(1, f.command(1000)?)); // out of model (latched)
     Ok(t)
 }
@@ -402,13 +481,19 @@ pub fn example_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 pub fn short_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let f = Frames::new(binding)?;
     let mut t = vec![step(1, f.command(1000)?)];
-    for (speed, cmd) in [(500, 1000), (1500, -200), (3000, 1000), (500, 0)] {
-        t.push(step(1, f.speed(speed, false)?));
+    for (k, (speed, cmd)) in [(500, 1000), (1500, -200), (3000, 1000), (500, 0)]
+        .into_iter()
+        .enumerate()
+    {
+        t.push(vstep(1, f.speed(speed, false)?));
         t.push(step(1, f.command(cmd)?));
-        t.push(step(
-            1,
-            Frame::new(0x123, false, &[1, 2, 3]).ok_or("frame")?,
-        ));
+        // An unknown frame, in turn from either bus (forwarded both ways).
+        let unknown = Frame::new(0x123, false, &[1, 2, 3]).ok_or("frame")?;
+        t.push(if k % 2 == 0 {
+            step(1, unknown)
+        } else {
+            vstep(1, unknown)
+        });
     }
     Ok(t)
 }
@@ -418,10 +503,10 @@ pub fn short_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 pub fn stale_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let f = Frames::new(binding)?;
     Ok(vec![
-        step(1, f.speed(500, false)?),
+        vstep(1, f.speed(500, false)?),
         step(1, f.command(1000)?),              // accel allowed when slow
         step(STALE_PAUSE_MS, f.command(1000)?), // stale: fail-safe
-        step(1, f.speed(500, false)?),
+        vstep(1, f.speed(500, false)?),
         step(1, f.command(1000)?), // still out of model (latched)
     ])
 }
@@ -431,9 +516,9 @@ pub fn stale_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 pub fn unknown_state_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let f = Frames::new(binding)?;
     Ok(vec![
-        step(1, f.speed(500, false)?),
+        vstep(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
-        step(1, f.speed(3000, false)?), // valuation 1: not a model state
+        vstep(1, f.speed(3000, false)?), // valuation 1: not a model state
         step(1, f.command(1000)?),
         step(1, f.command(0)?),
     ])
@@ -444,7 +529,7 @@ pub fn unknown_state_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 pub fn unreadable_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let f = Frames::new(binding)?;
     Ok(vec![
-        step(1, f.speed(500, false)?),
+        vstep(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
         step(1, f.bad_command(1000)?),
         step(1, f.command(1000)?),
@@ -456,11 +541,11 @@ pub fn unreadable_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
 pub fn violation_trace(binding: &[u8]) -> Result<Vec<Step>, String> {
     let f = Frames::new(binding)?;
     Ok(vec![
-        step(1, f.speed(500, false)?),
+        vstep(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
-        step(1, f.speed(6000, false)?), // 60 km/h
+        vstep(1, f.speed(6000, false)?), // 60 km/h
         step(1, f.command(1000)?),
-        step(1, f.speed(500, false)?),
+        vstep(1, f.speed(500, false)?),
         step(1, f.command(1000)?),
     ])
 }
@@ -481,20 +566,23 @@ pub fn host_commands(table: &[u8], trace: &[Step]) -> Result<Vec<(usize, u8, boo
     Ok(out)
 }
 
-/// The SLCAN lines the host's gateway emits for `trace` (None: no valid
-/// table, so the fail-safe of last resort: command frames replaced by the
-/// fail-safe command, which is what the table's gateway sends before its
-/// first observation).
-pub fn expected_lines(
+/// The SLCAN line of a frame (without `\r`).
+pub fn line_of(f: &Frame) -> String {
+    let mut buf = [0u8; slcan::MAX_LINE];
+    let n = slcan::encode(f, &mut buf);
+    String::from_utf8_lossy(&buf[..n.saturating_sub(1)]).into_owned()
+}
+
+/// What the host's gateway emits for each step of `trace`, as an SLCAN
+/// line (None: dropped); it goes out on the other bus than the step's.
+/// `table` None: no valid table, so the fail-safe of last resort: command
+/// frames replaced by the fail-safe command, which is what the table's
+/// gateway sends before its first observation.
+pub fn expected_outputs(
     table: Option<&[u8]>,
     reference: &[u8],
     trace: &[Step],
-) -> Result<Vec<String>, String> {
-    let line = |f: &Frame| {
-        let mut buf = [0u8; slcan::MAX_LINE];
-        let n = slcan::encode(f, &mut buf);
-        String::from_utf8_lossy(&buf[..n.saturating_sub(1)]).into_owned()
-    };
+) -> Result<Vec<Option<String>>, String> {
     let mut out = Vec::new();
     match table {
         Some(bytes) => {
@@ -503,9 +591,7 @@ pub fn expected_lines(
             let mut now_us = 0u64;
             for s in trace {
                 now_us += s.pause_ms * 1000;
-                if let Some(f) = gw.process(&s.frame, now_us).frame {
-                    out.push(line(&f));
-                }
+                out.push(gw.process(&s.frame, now_us).frame.as_ref().map(line_of));
             }
         }
         None => {
@@ -522,9 +608,9 @@ pub fn expected_lines(
             let fail_safe = gw.process(&probe, 0).frame.ok_or("no fail-safe frame")?;
             for s in trace {
                 if s.frame.id() == cmd && !s.frame.is_extended() {
-                    out.push(line(&fail_safe));
+                    out.push(Some(line_of(&fail_safe)));
                 } else {
-                    out.push(line(&s.frame));
+                    out.push(Some(line_of(&s.frame)));
                 }
             }
         }
@@ -532,10 +618,25 @@ pub fn expected_lines(
     Ok(out)
 }
 
+/// The frames each bus must carry for `trace` given the per-step outputs
+/// `outputs` ([`expected_outputs`]): `[controller bus, vehicle bus]`.
+pub fn per_bus(trace: &[Step], outputs: &[Option<String>]) -> [Vec<String>; 2] {
+    let mut buses = [Vec::new(), Vec::new()];
+    for (s, o) in trace.iter().zip(outputs) {
+        if let Some(line) = o {
+            buses[1 - s.bus as usize].push(line.clone());
+        }
+    }
+    buses
+}
+
 /// What one gateway run produced.
 pub struct Run {
-    /// SLCAN lines the firmware sent (without `\r`).
+    /// SLCAN lines the firmware sent (without `\r`): the controller bus's,
+    /// then the vehicle bus's.
     pub lines: Vec<String>,
+    /// The same per bus: `[controller bus, vehicle bus]`.
+    pub buses: [Vec<String>; 2],
     /// The decoded defmt log, one message per entry.
     pub log: Vec<String>,
     /// QEMU's exit status.
@@ -543,23 +644,26 @@ pub struct Run {
 }
 
 /// Runs the gateway `elf` on `board` with the slot images `slots` (A, B,
-/// and the security record region; None: erased) loaded, feeding `trace` over the simulated bus and
-/// closing with `C`. `extra_args` go to QEMU as they are (the instruction
-/// trace of the gateway's step-count test).
+/// and the security record region; None: erased) loaded, feeding `trace` over the simulated buses and
+/// closing both with `C`. `emits[i]`: whether trace step `i` makes the
+/// gateway emit a frame (the host's [`expected_outputs`]), which the host
+/// uses to keep the order across buses (see the module documentation).
+/// `extra_args` go to QEMU as they are (the instruction trace of the
+/// gateway's step-count test).
 pub fn run(
     board: Board,
     elf: &Path,
     slots: [Option<&Path>; 3],
-    trace: &[Step],
+    (trace, emits): (&[Step], &[bool]),
     dir: &Path,
     stem: &str,
     extra_args: &[std::ffi::OsString],
 ) -> Result<Run, String> {
-    run_paced(
+    run_inner(
         board,
         elf,
         slots,
-        trace,
+        (trace, Some(emits)),
         (dir, stem),
         extra_args,
         REAL_PAUSE_MS,
@@ -571,7 +675,8 @@ pub fn run(
 /// gaps back to back and the ~100 ms gaps between sensor cycles waited,
 /// so that the firmware's clock sees a radar dropout go stale as the
 /// trace's time stamps do). `(dir, stem)` name the run's files. The run
-/// may take 60 s plus the waited pauses.
+/// may take 60 s plus the waited pauses. The trace must be on one bus
+/// (no order across buses to keep).
 pub fn run_paced(
     board: Board,
     elf: &Path,
@@ -581,27 +686,106 @@ pub fn run_paced(
     extra_args: &[std::ffi::OsString],
     real_pause_ms: u64,
 ) -> Result<Run, String> {
+    if trace.windows(2).any(|w| w[0].bus != w[1].bus) {
+        return Err("run_paced: the trace uses both buses; use `run`".into());
+    }
+    run_inner(
+        board,
+        elf,
+        slots,
+        (trace, None),
+        (dir, stem),
+        extra_args,
+        real_pause_ms,
+    )
+}
+
+/// How long the host waits for the firmware to emit what it sent before a
+/// bus switch.
+const SYNC_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// Lines read from one bus, and how many of them are not the gateway's own.
+#[derive(Default)]
+struct Received {
+    bytes: Vec<u8>,
+    /// Complete lines that are not status or health frames.
+    forwarded: usize,
+    /// Length of the complete lines counted so far.
+    scanned: usize,
+}
+
+impl Received {
+    fn push(&mut self, chunk: &[u8]) {
+        self.bytes.extend_from_slice(chunk);
+        while let Some(end) = self.bytes[self.scanned..].iter().position(|&b| b == b'\r') {
+            let line = String::from_utf8_lossy(&self.bytes[self.scanned..self.scanned + end])
+                .trim()
+                .to_string();
+            if !line.is_empty() && !is_own_frame(&line) {
+                self.forwarded += 1;
+            }
+            self.scanned += end + 1;
+        }
+    }
+}
+
+/// The run behind [`run`] and [`run_paced`]; `emits` None: no
+/// synchronisation at bus switches (single-bus traces).
+fn run_inner(
+    board: Board,
+    elf: &Path,
+    slots: [Option<&Path>; 3],
+    (trace, emits): (&[Step], Option<&[bool]>),
+    (dir, stem): (&Path, &str),
+    extra_args: &[std::ffi::OsString],
+    real_pause_ms: u64,
+) -> Result<Run, String> {
+    use std::sync::{Arc, Mutex};
+    if let Some(e) = emits {
+        if e.len() != trace.len() {
+            return Err("emits and trace differ in length".into());
+        }
+        for i in 1..trace.len() {
+            if trace[i].bus != trace[i - 1].bus && !e[i - 1] {
+                return Err(format!(
+                    "trace step {} emits nothing right before a switch of buses: the order \
+                     across buses could not be enforced",
+                    i - 1
+                ));
+            }
+        }
+    }
     let defmt_path = dir.join(format!("{stem}.defmt.bin"));
     let _ = std::fs::remove_file(&defmt_path);
     // In the temporary directory: a Unix socket path must stay under 108
     // bytes, which a deep checkout's target directory may not.
-    let socket = std::env::temp_dir().join(format!(
-        "shield-{}-{}-{stem}.can.sock",
-        std::process::id(),
-        board.machine
-    ));
-    let _ = std::fs::remove_file(&socket);
+    let sockets: Vec<std::path::PathBuf> = ["ctl", "veh"]
+        .iter()
+        .map(|bus| {
+            std::env::temp_dir().join(format!(
+                "shield-{}-{}-{stem}.{bus}.sock",
+                std::process::id(),
+                board.machine
+            ))
+        })
+        .collect();
+    for s in &sockets {
+        let _ = std::fs::remove_file(s);
+    }
     let mut cmd = Command::new("qemu-system-arm");
     cmd.args(["-machine", board.machine, "-cpu", board.cpu])
-        .args(["-display", "none", "-monitor", "none"])
-        .arg("-chardev")
-        .arg(format!(
-            "socket,id=can,path={},server=on,wait=on",
-            socket.display()
-        ))
-        .args(["-serial", "chardev:can"])
+        .args(["-display", "none", "-monitor", "none"]);
+    for (i, s) in sockets.iter().enumerate() {
+        cmd.arg("-chardev").arg(format!(
+            "socket,id=can{i},path={},server=on,wait=on",
+            s.display()
+        ));
+    }
+    // UART0: controller bus, UART1: defmt log, UART2: vehicle bus.
+    cmd.args(["-serial", "chardev:can0"])
         .arg("-serial")
         .arg(format!("file:{}", defmt_path.display()))
+        .args(["-serial", "chardev:can1"])
         .args(["-semihosting-config", "enable=on,target=native"])
         .arg("-kernel")
         .arg(elf);
@@ -621,48 +805,110 @@ pub fn run_paced(
         .spawn()
         .map_err(|e| format!("could not start qemu-system-arm: {e}"))?;
     let mut stdout = child.stdout.take().ok_or("no stdout")?;
-    // QEMU creates the socket, then waits for this connection before it
-    // starts the guest.
+    // QEMU creates each socket, then waits for its connection before it
+    // creates the next one and starts the guest.
     let connect_by = Instant::now() + Duration::from_secs(20);
-    let stream = loop {
-        match UnixStream::connect(&socket) {
-            Ok(s) => break s,
-            Err(_) if Instant::now() < connect_by => std::thread::sleep(Duration::from_millis(20)),
-            Err(e) => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(format!("cannot connect to QEMU's CAN socket: {e}"));
+    let mut streams = Vec::new();
+    for s in &sockets {
+        let stream = loop {
+            match UnixStream::connect(s) {
+                Ok(st) => break st,
+                Err(_) if Instant::now() < connect_by => {
+                    std::thread::sleep(Duration::from_millis(20))
+                }
+                Err(e) => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Err(format!("cannot connect to QEMU's CAN socket: {e}"));
+                }
             }
-        }
-    };
-    let mut bus_in = stream.try_clone().map_err(|e| e.to_string())?;
-    let mut bus_out = stream;
-    let mut batches: Vec<(u64, Vec<u8>)> = vec![(0, Vec::new())];
-    for s in trace {
-        if s.pause_ms >= real_pause_ms {
-            batches.push((s.pause_ms, Vec::new()));
+        };
+        streams.push(stream);
+    }
+    let received: [Arc<Mutex<Received>>; 2] = Default::default();
+    let mut writers = Vec::new();
+    let mut readers = Vec::new();
+    for (i, st) in streams.into_iter().enumerate() {
+        writers.push(st.try_clone().map_err(|e| e.to_string())?);
+        let sink = Arc::clone(&received[i]);
+        let mut st = st;
+        readers.push(std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            loop {
+                match st.read(&mut buf) {
+                    Ok(0) | Err(_) => break,
+                    Ok(n) => {
+                        if let Ok(mut r) = sink.lock() {
+                            r.push(&buf[..n]);
+                        }
+                    }
+                }
+            }
+        }));
+    }
+    // The writer's plan: runs of SLCAN bytes per bus; before each run, the
+    // pause to wait out and the number of frames each bus must have
+    // carried (None: do not wait).
+    struct Batch {
+        pause_ms: u64,
+        wait_for: Option<[usize; 2]>,
+        bus: usize,
+        bytes: Vec<u8>,
+    }
+    let mut batches: Vec<Batch> = Vec::new();
+    let mut carried = [0usize; 2];
+    for (i, s) in trace.iter().enumerate() {
+        let switch = i > 0 && trace[i - 1].bus != s.bus;
+        let pause = s.pause_ms >= real_pause_ms;
+        if i == 0 || switch || pause {
+            batches.push(Batch {
+                pause_ms: if pause { s.pause_ms } else { 0 },
+                wait_for: emits.map(|_| carried),
+                bus: s.bus as usize,
+                bytes: Vec::new(),
+            });
         }
         let mut buf = [0u8; slcan::MAX_LINE];
         let n = slcan::encode(&s.frame, &mut buf);
-        if let Some((_, b)) = batches.last_mut() {
-            b.extend_from_slice(&buf[..n]);
+        if let Some(b) = batches.last_mut() {
+            b.bytes.extend_from_slice(&buf[..n]);
+        }
+        if emits.is_some_and(|e| e[i]) {
+            carried[1 - s.bus as usize] += 1;
         }
     }
+    let final_wait = emits.map(|_| carried);
+    let counts = received.clone();
     let writer = std::thread::spawn(move || -> std::io::Result<()> {
+        let wait = |target: [usize; 2]| {
+            let until = Instant::now() + SYNC_TIMEOUT;
+            while Instant::now() < until {
+                let done =
+                    (0..2).all(|b| counts[b].lock().map_or(true, |r| r.forwarded >= target[b]));
+                if done {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        };
         // Let the firmware boot and validate its table first.
         std::thread::sleep(Duration::from_millis(200));
-        for (pause, bytes) in batches {
-            std::thread::sleep(Duration::from_millis(pause));
-            bus_in.write_all(&bytes)?;
-            bus_in.flush()?;
+        for b in batches {
+            if let Some(target) = b.wait_for {
+                wait(target);
+            }
+            std::thread::sleep(Duration::from_millis(b.pause_ms));
+            writers[b.bus].write_all(&b.bytes)?;
+            writers[b.bus].flush()?;
         }
-        bus_in.write_all(b"C\r")?;
-        bus_in.flush()
-    });
-    let reader = std::thread::spawn(move || {
-        let mut s = Vec::new();
-        let _ = bus_out.read_to_end(&mut s);
-        s
+        if let Some(target) = final_wait {
+            wait(target);
+        }
+        for w in writers.iter_mut() {
+            w.write_all(b"C\r")?;
+            w.flush()?;
+        }
+        Ok(())
     });
     let log_reader = std::thread::spawn(move || {
         let mut s = Vec::new();
@@ -689,20 +935,30 @@ pub fn run_paced(
         }
     };
     let _ = writer.join();
-    let out = reader.join().map_err(|_| "reader thread panicked")?;
+    for r in readers {
+        r.join().map_err(|_| "reader thread panicked")?;
+    }
     let _ = log_reader.join();
     let defmt_bytes =
         std::fs::read(&defmt_path).map_err(|e| format!("{}: {e}", defmt_path.display()))?;
-    let _ = std::fs::remove_file(&socket);
-    let text = String::from_utf8_lossy(&out);
-    let lines = text
-        .split(['\r', '\n'])
-        .filter(|l| !l.is_empty())
-        .map(str::to_string)
-        .collect();
+    for s in &sockets {
+        let _ = std::fs::remove_file(s);
+    }
+    let buses: [Vec<String>; 2] = [0, 1].map(|b| {
+        let bytes = received[b]
+            .lock()
+            .map(|r| r.bytes.clone())
+            .unwrap_or_default();
+        String::from_utf8_lossy(&bytes)
+            .split(['\r', '\n'])
+            .filter(|l| !l.is_empty())
+            .map(str::to_string)
+            .collect()
+    });
     let log = decode_defmt(&super::elf::read(elf)?, &defmt_bytes)?;
     Ok(Run {
-        lines,
+        lines: buses.concat(),
+        buses,
         log,
         status: status.code().unwrap_or(-1),
     })

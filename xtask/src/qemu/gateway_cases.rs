@@ -428,6 +428,9 @@ pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) 
     let elf = toolchain::firmware_binary(board.target, "shield-gateway");
     let mut peak_ram = 0u64;
     for (i, case) in cases.iter().enumerate() {
+        if !selected(&format!("gateway: {}", case.name)) {
+            continue;
+        }
         let stem = format!("gateway{i}");
         let result = run_gateway_case(board, dir, &elf, &stem, case, &reference, keys);
         if let Ok((_, ram)) = &result {
@@ -438,11 +441,37 @@ pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) 
             result: result.map(|(detail, _)| detail),
         });
     }
-    if let Some(first) = cases.first() {
+    if let Some(first) = cases
+        .first()
+        .filter(|c| selected(&format!("gateway step-count: {}", c.name)))
+    {
         out.push(Outcome {
             name: format!("gateway step-count: {}", first.name),
             result: run_gateway_step_count(board, dir, &elf, first, keys),
         });
+    }
+    for (name, setup) in [
+        (
+            "example binding (Toyota SPEED/ACC_CONTROL), end-to-end trace",
+            PerFrame::Example,
+        ),
+        (
+            "examples/acc binding, examples/acc/trace.candump",
+            PerFrame::Acc,
+        ),
+    ] {
+        let name = format!("gateway per-frame: {name}");
+        if selected(&name) {
+            out.push(Outcome {
+                result: setup.case(dir, keys).and_then(|(table, trace)| {
+                    run_gateway_frame_count(board, dir, &elf, &table, &trace, keys)
+                }),
+                name,
+            });
+        }
+    }
+    if !selected("gateway footprint") {
+        return out;
     }
     out.push(Outcome {
         name: "gateway footprint".into(),
@@ -497,6 +526,10 @@ pub(super) fn run_gateway_step_count(
         "-D".into(),
         log.clone().into(),
     ];
+    let emits: Vec<bool> = gateway::expected_outputs(Some(&table), &table, &case.trace)?
+        .iter()
+        .map(Option::is_some)
+        .collect();
     let run = gateway::run(
         board,
         elf_path,
@@ -505,7 +538,7 @@ pub(super) fn run_gateway_step_count(
             paths[1].as_deref(),
             paths[2].as_deref(),
         ],
-        &case.trace,
+        (&case.trace, &emits),
         dir,
         stem,
         &args,
@@ -629,7 +662,9 @@ pub(super) fn run_gateway_case(
             case.boot
         ));
     }
-    let expected = gateway::expected_lines(chosen.as_deref(), reference, &case.trace)?;
+    let outputs = gateway::expected_outputs(chosen.as_deref(), reference, &case.trace)?;
+    let emits: Vec<bool> = outputs.iter().map(Option::is_some).collect();
+    let expected = gateway::per_bus(&case.trace, &outputs);
     if let Some(t) = &chosen {
         let decisions = gateway::host_commands(t, &case.trace)?;
         let fail_safe = Table::from_bytes(t).map_err(|e| e.to_string())?.fail_safe();
@@ -653,7 +688,7 @@ pub(super) fn run_gateway_case(
             paths[1].as_deref(),
             paths[2].as_deref(),
         ],
-        &case.trace,
+        (&case.trace, &emits),
         dir,
         stem,
         &[],
@@ -665,38 +700,64 @@ pub(super) fn run_gateway_case(
             run.status
         ));
     }
-    let (status, bus): (Vec<&String>, Vec<&String>) = run
-        .lines
-        .iter()
-        .partition(|l| gateway::parse_status(l).is_some());
-    let status: Vec<gateway::Status> = status
+    let status: Vec<gateway::Status> = run.buses[0]
         .iter()
         .filter_map(|l| gateway::parse_status(l))
         .collect();
-    if bus.len() != expected.len() || bus.iter().zip(&expected).any(|(a, b)| *a != b) {
-        let first = bus
-            .iter()
-            .zip(&expected)
-            .position(|(a, b)| *a != b)
-            .unwrap_or(bus.len().min(expected.len()));
+    let health: Vec<gateway::Health> = run.buses[0]
+        .iter()
+        .filter_map(|l| gateway::parse_health(l))
+        .collect();
+    if run.buses[1].iter().any(|l| gateway::is_own_frame(l)) {
+        return Err("a status or health frame went out on the vehicle bus".into());
+    }
+    if health.len() != status.len() {
         return Err(format!(
-            "emitted frames differ from the host gateway at frame {first} \
-             (target {} frames, host {}): target {:?}, host {:?}; log:\n{log_text}",
-            bus.len(),
-            expected.len(),
-            bus.get(first),
-            expected.get(first)
+            "{} status frames but {} health frames (one follows each status frame)",
+            status.len(),
+            health.len()
         ));
     }
+    if let Some(h) = health
+        .iter()
+        .find(|h| h.dropped != 0 || h.bus_off != [0, 0])
+    {
+        return Err(format!(
+            "the health frame reports a loss on a simulated bus: {h:?}"
+        ));
+    }
+    let names = ["controller bus", "vehicle bus"];
+    for b in 0..2 {
+        let bus: Vec<&String> = run.buses[b]
+            .iter()
+            .filter(|l| !gateway::is_own_frame(l))
+            .collect();
+        let want = &expected[b];
+        if bus.len() != want.len() || bus.iter().zip(want).any(|(a, b)| *a != b) {
+            let first = bus
+                .iter()
+                .zip(want)
+                .position(|(a, b)| *a != b)
+                .unwrap_or(bus.len().min(want.len()));
+            return Err(format!(
+                "frames emitted on the {} differ from the host gateway at frame {first} \
+                 (target {} frames, host {}): target {:?}, host {:?}; log:\n{log_text}",
+                names[b],
+                bus.len(),
+                want.len(),
+                bus.get(first),
+                want.get(first)
+            ));
+        }
+    }
     // The first frame on the bus is the boot status.
-    let first = run
-        .lines
+    let first = run.buses[0]
         .first()
         .and_then(|l| gateway::parse_status(l))
         .ok_or_else(|| {
             format!(
-                "the first frame is not a status frame: {:?}",
-                run.lines.first()
+                "the first frame on the controller bus is not a status frame: {:?}",
+                run.buses[0].first()
             )
         })?;
     let (verdict, fault, active, sequence) = case.boot;
@@ -750,9 +811,11 @@ pub(super) fn run_gateway_case(
     }
     Ok((
         format!(
-            "{} frames bit-identical to the host gateway, {} status frames (last: verdict {}, \
+            "{} + {} frames (controller → vehicle bus + vehicle → controller bus) bit-identical \
+             to the host gateway, {} status frames (last: verdict {}, \
              fault {}, {} interventions); {} defmt messages; RAM in service {ram} B, at boot {peak} B",
-            expected.len(),
+            expected[1].len(),
+            expected[0].len(),
             status.len(),
             last.verdict,
             last.fault,
@@ -761,4 +824,180 @@ pub(super) fn run_gateway_case(
         ),
         peak,
     ))
+}
+
+/// The bindings whose per-frame cost the qemu stage measures.
+#[derive(Debug, Clone, Copy)]
+enum PerFrame {
+    /// The gateway tests' table (`shield_core::binding::example`, signal
+    /// timeouts of the tests) on the end-to-end trace (both buses, a stale
+    /// signal, a violation).
+    Example,
+    /// `examples/acc` compiled by the release `shieldc`, on its recorded
+    /// trace with every pause cut to 1 ms (40 s of real time would take
+    /// minutes under the instruction trace; the example's stale path is
+    /// covered by the other case).
+    Acc,
+}
+
+impl PerFrame {
+    /// The signed table and the trace.
+    fn case(
+        self,
+        dir: &Path,
+        keys: &gateway::TestKeys,
+    ) -> Result<(Vec<u8>, Vec<gateway::Step>), String> {
+        match self {
+            PerFrame::Example => {
+                let (unsigned, binding) = gateway::test_table()?;
+                Ok((
+                    gateway::sign(&unsigned, &keys.trusted)?,
+                    gateway::example_trace(&binding)?,
+                ))
+            }
+            PerFrame::Acc => {
+                let shieldc = crate::bench::release_shieldc()?;
+                let root = crate::util::repo_root().join("examples/acc");
+                let out = dir.join("per-frame-acc.bin");
+                let status = Command::new(&shieldc)
+                    .arg("compile")
+                    .arg(root.join("shield.toml"))
+                    .arg("-o")
+                    .arg(&out)
+                    .stdout(Stdio::null())
+                    .status()
+                    .map_err(|e| format!("could not start {}: {e}", shieldc.display()))?;
+                if !status.success() {
+                    return Err(format!(
+                        "shieldc compile examples/acc/shield.toml: {status}"
+                    ));
+                }
+                let table = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+                let text = std::fs::read_to_string(root.join("trace.candump"))
+                    .map_err(|e| format!("examples/acc/trace.candump: {e}"))?;
+                let mut trace = Vec::new();
+                for (i, line) in text.lines().enumerate() {
+                    let line = line.trim();
+                    if line.is_empty() || line.starts_with('#') {
+                        continue;
+                    }
+                    let bad = || format!("examples/acc/trace.candump:{}: {line}", i + 1);
+                    let frame_text = line.split_whitespace().nth(2).ok_or_else(bad)?;
+                    let (id, data) = frame_text.split_once('#').ok_or_else(bad)?;
+                    let bytes = (0..data.len() / 2)
+                        .map(|k| u8::from_str_radix(data.get(2 * k..2 * k + 2).unwrap_or("?"), 16))
+                        .collect::<Result<Vec<u8>, _>>()
+                        .map_err(|_| bad())?;
+                    let id = u32::from_str_radix(id, 16).map_err(|_| bad())?;
+                    let frame =
+                        shield_core::binding::Frame::new(id, id > 0x7FF, &bytes).ok_or_else(bad)?;
+                    trace.push(gateway::Step {
+                        pause_ms: 1,
+                        frame,
+                        bus: gateway::CONTROLLER,
+                    });
+                }
+                Ok((gateway::sign(&table, &keys.trusted)?, trace))
+            }
+        }
+    }
+}
+
+/// The most instructions the gateway may execute for one received frame
+/// (`decide`: the binding's decoding, the shield's step, the re-encoding
+/// and the frame's logs), per board: the measured worst frame of the
+/// example bindings (M4F: 2 875, a command frame of `examples/acc` with
+/// an intervention and its log) plus about 20 % (docs/firmware.md,
+/// "Timing"). The SLCAN or bxCAN port's own work is not included.
+pub(super) const PER_FRAME_MAX: [(&str, u64); 2] = [("cortex-m4", 3_500), ("cortex-m3", 3_500)];
+
+/// The per-frame instruction count: runs `trace` through the gateway
+/// under QEMU's instruction trace, restricted (`-dfilter`) to the
+/// gateway's per-frame function `decide` and every function it can call
+/// (its call graph, [`elf::reachable`]), counts each call of `decide`
+/// with its callees, and checks the worst one against [`PER_FRAME_MAX`].
+fn run_gateway_frame_count(
+    board: Board,
+    dir: &Path,
+    elf_path: &Path,
+    table: &[u8],
+    trace: &[gateway::Step],
+    _keys: &gateway::TestKeys,
+) -> Result<String, String> {
+    let elf_bytes = elf::read(elf_path)?;
+    let decide = elf::function(&elf_bytes, "14shield_gateway6decide")?;
+    let reach = elf::reachable(&elf_bytes, decide)?;
+    let stem = "gateway-per-frame";
+    let slot = dir.join(format!("{stem}.slota.bin"));
+    write(&slot, &shield_core::slot::image(1, table))?;
+    let emits: Vec<bool> = gateway::expected_outputs(Some(table), table, trace)?
+        .iter()
+        .map(Option::is_some)
+        .collect();
+    let log = dir.join(format!("{stem}.trace.log"));
+    let _ = std::fs::remove_file(&log);
+    let ranges: Vec<String> = reach
+        .iter()
+        .map(|r| format!("{:#x}+{:#x}", r.start, r.len()))
+        .collect();
+    let args: Vec<std::ffi::OsString> = vec![
+        "-singlestep".into(),
+        "-d".into(),
+        "exec,nochain".into(),
+        "-dfilter".into(),
+        ranges.join(",").into(),
+        "-D".into(),
+        log.clone().into(),
+    ];
+    let run = gateway::run(
+        board,
+        elf_path,
+        [Some(&slot), None, None],
+        (trace, &emits),
+        dir,
+        stem,
+        &args,
+    )?;
+    if run.status != 0 {
+        return Err(format!(
+            "the traced gateway exited with {}; log:\n{}",
+            run.status,
+            run.log.join("\n")
+        ));
+    }
+    let text = std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let _ = std::fs::remove_file(&log);
+    let (calls, _outside) = trace::count_root_calls(&text, decide);
+    if calls.len() != trace.len() {
+        return Err(format!(
+            "{} calls of decide for {} received frames",
+            calls.len(),
+            trace.len()
+        ));
+    }
+    let (worst_at, worst) = calls
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by_key(|&(_, n)| n)
+        .unwrap_or((0, 0));
+    let mut sorted = calls.clone();
+    sorted.sort_unstable();
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0);
+    let budget = PER_FRAME_MAX
+        .iter()
+        .find(|(cpu, _)| *cpu == board.cpu)
+        .map_or(0, |(_, b)| *b);
+    let summary = format!(
+        "worst frame {worst} instructions (trace frame {worst_at}, id {:#x}), median {median}, \
+         over {} frames; {} functions on the frame path; budget {budget}",
+        trace[worst_at].frame.id(),
+        calls.len(),
+        reach.len()
+    );
+    println!("  gateway per-frame path on {}: {summary}", board.cpu);
+    if worst > budget {
+        return Err(format!("over the per-frame budget: {summary}"));
+    }
+    Ok(summary)
 }

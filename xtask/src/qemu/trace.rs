@@ -162,3 +162,66 @@ mod tests {
         assert_eq!(calls.counts[1], vec![2]);
     }
 }
+
+/// The instructions of every call of `root` in an execution trace of
+/// `root` and its callees: a call starts at `root`'s entry and ends with
+/// the last instruction inside `root` before its next entry (its return),
+/// so what the caller executes in between (logged when it runs one of the
+/// callees too) is not counted. Also returns the number of trace lines
+/// outside every call (0 when the caller never runs a traced function).
+pub fn count_root_calls(log: &str, root: Range) -> (Vec<u64>, u64) {
+    let mut calls = Vec::new();
+    // Lines since the entry, and lines up to the last one inside `root`.
+    let mut current: Option<(u64, u64)> = None;
+    let mut outside = 0u64;
+    let close = |c: Option<(u64, u64)>, calls: &mut Vec<u64>, outside: &mut u64| {
+        if let Some((all, upto)) = c {
+            calls.push(upto);
+            *outside += all - upto;
+        }
+    };
+    for pc in log.lines().filter_map(pc_of) {
+        if pc == root.start {
+            close(current.take(), &mut calls, &mut outside);
+            current = Some((1, 1));
+            continue;
+        }
+        match current.as_mut() {
+            Some((all, upto)) => {
+                *all += 1;
+                if root.contains(pc) {
+                    *upto = *all;
+                }
+            }
+            None => outside += 1,
+        }
+    }
+    close(current, &mut calls, &mut outside);
+    (calls, outside)
+}
+
+#[cfg(test)]
+mod root_tests {
+    use super::*;
+
+    #[test]
+    fn counts_a_root_call_up_to_its_return() {
+        let root = Range {
+            start: 0x100,
+            end: 0x110,
+        };
+        let line = |pc: u64| format!("Trace 0: 0x1 [00000000/{pc:08x}/00000110/ff200000] x\n");
+        let mut log = String::new();
+        // Before the first call (2 lines outside), a call into a callee and
+        // back, returning; the caller then runs the callee (outside); a
+        // second call.
+        for pc in [
+            0x300, 0x302, 0x100, 0x102, 0x300, 0x302, 0x104, 0x106, 0x300, 0x100, 0x102,
+        ] {
+            log.push_str(&line(pc));
+        }
+        let (calls, outside) = count_root_calls(&log, root);
+        assert_eq!(calls, vec![6, 2]);
+        assert_eq!(outside, 3);
+    }
+}

@@ -2,9 +2,16 @@
 //! FPGA images, as QEMU models them (`-machine mps2-an385` / `mps2-an386`).
 //!
 //! Both images have the same peripherals at the same addresses; the drivers
-//! here are the few the firmware needs: the CMSDK APB UART (the simulated
-//! CAN bus, in SLCAN framing), the FPGA I/O LEDs (the intervention
-//! indicator) and semihosting exit.
+//! here are the few the firmware needs: the CMSDK APB UART (the two
+//! simulated CAN buses, in SLCAN framing, and the defmt log), the CMSDK APB
+//! watchdog, the FPGA I/O LEDs (the intervention indicator) and semihosting
+//! exit.
+//!
+//! | UART | address | QEMU `-serial` | use |
+//! |---|---|---|---|
+//! | UART0 | `0x4000_4000` | first | controller bus (SLCAN) |
+//! | UART1 | `0x4000_5000` | second | defmt log (feature `defmt-uart`) |
+//! | UART2 | `0x4000_6000` | third | vehicle bus (SLCAN) |
 
 #[cfg(feature = "defmt-uart")]
 mod defmt_uart;
@@ -12,18 +19,22 @@ mod fpga_clock;
 mod led;
 mod mmio;
 mod uart;
+mod watchdog;
 
 pub use fpga_clock::{millis, FpgaClock};
 pub use led::Led;
 pub use uart::Uart;
+pub use watchdog::{Watchdog, WATCHDOG};
 
 /// The core clock of both FPGA images (SYSCLK), in Hz.
 pub const CORE_HZ: u32 = 25_000_000;
 
-/// Base address of UART0 (the SLCAN channel).
+/// Base address of UART0 (the controller bus, SLCAN).
 pub const UART0: usize = 0x4000_4000;
 /// Base address of UART1 (the defmt log, feature `defmt-uart`).
 pub const UART1: usize = 0x4000_5000;
+/// Base address of UART2 (the vehicle bus, SLCAN).
+pub const UART2: usize = 0x4000_6000;
 
 /// Ends the QEMU run with an exit status (semihosting `SYS_EXIT`).
 pub fn exit(code: i32) -> ! {
@@ -35,21 +46,30 @@ pub use slcan_port::{PortError, SlcanPort};
 
 /// The peripherals the gateway uses on an MPS2 board.
 pub struct Parts {
-    /// The simulated CAN bus: SLCAN over UART0.
-    pub can: SlcanPort,
+    /// The controller bus (the side of the controller whose commands are
+    /// shielded): SLCAN over UART0.
+    pub controller: SlcanPort,
+    /// The vehicle bus (the actuators' side): SLCAN over UART2.
+    pub vehicle: SlcanPort,
     /// The intervention indicator: user LED 0.
     pub led: Led,
     /// The millisecond clock (FPGA I/O counter).
     pub clock: FpgaClock,
+    /// The CMSDK APB watchdog, not started yet.
+    pub watchdog: Watchdog,
 }
 
-/// Brings up UART0 (SLCAN), LED 0 and the millisecond clock. Call once.
+/// Brings up UART0 and UART2 (SLCAN), LED 0 and the millisecond clock.
+/// Call once. The watchdog is started separately ([`Watchdog::start`]),
+/// once the boot is done.
 /// (The core peripherals are taken to keep one owner for them; the MPS2
 /// boards need none of them.)
 pub fn init(_core: cortex_m::Peripherals) -> Parts {
     Parts {
-        can: SlcanPort::new(Uart::new(UART0, CORE_HZ, 115_200)),
+        controller: SlcanPort::new(Uart::new(UART0, CORE_HZ, 115_200)),
+        vehicle: SlcanPort::new(Uart::new(UART2, CORE_HZ, 115_200)),
         led: Led::new(0),
         clock: FpgaClock::start(),
+        watchdog: Watchdog::new(),
     }
 }

@@ -12,7 +12,7 @@ use embedded_can::ErrorKind;
 use shield_core::slcan::{encode, Decoder, SlcanError, MAX_LINE};
 
 use super::Uart;
-use crate::can::CanFrame;
+use crate::can::{BusHealth, CanFrame};
 
 /// What can go wrong on the SLCAN channel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,5 +76,12 @@ impl embedded_can::nb::Can for SlcanPort {
             }
         }
         Err(nb::Error::WouldBlock)
+    }
+}
+
+impl BusHealth for SlcanPort {
+    /// A simulated bus has no error confinement: never bus-off.
+    fn bus_off_count(&mut self) -> u32 {
+        0
     }
 }
