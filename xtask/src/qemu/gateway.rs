@@ -665,7 +665,33 @@ pub fn run(
         slots,
         (trace, Some(emits)),
         (dir, stem),
-        extra_args,
+        (extra_args, None),
+        REAL_PAUSE_MS,
+    )
+}
+
+/// [`run`] with QEMU's log (`-d log_items`, with `-D` and `-dfilter` in
+/// `extra_args`) switched on through the monitor only once the gateway
+/// has booted (its boot status frame came out) and before the first trace
+/// frame is sent: the boot's signature check, which on the Cortex-M3 runs
+/// millions of instructions through the `memcpy`/`memset` helpers the
+/// frame path uses too, stays out of the log.
+pub fn run_logged_after_boot(
+    board: Board,
+    elf: &Path,
+    slots: [Option<&Path>; 3],
+    (trace, emits): (&[Step], &[bool]),
+    (dir, stem): (&Path, &str),
+    extra_args: &[std::ffi::OsString],
+    log_items: &str,
+) -> Result<Run, String> {
+    run_inner(
+        board,
+        elf,
+        slots,
+        (trace, Some(emits)),
+        (dir, stem),
+        (extra_args, Some(log_items)),
         REAL_PAUSE_MS,
     )
 }
@@ -695,7 +721,7 @@ pub fn run_paced(
         slots,
         (trace, None),
         (dir, stem),
-        extra_args,
+        (extra_args, None),
         real_pause_ms,
     )
 }
@@ -737,7 +763,7 @@ fn run_inner(
     slots: [Option<&Path>; 3],
     (trace, emits): (&[Step], Option<&[bool]>),
     (dir, stem): (&Path, &str),
-    extra_args: &[std::ffi::OsString],
+    (extra_args, log_after_boot): (&[std::ffi::OsString], Option<&str>),
     real_pause_ms: u64,
 ) -> Result<Run, String> {
     use std::sync::{Arc, Mutex};
@@ -798,6 +824,20 @@ fn run_inner(
         }
     }
     cmd.args(extra_args);
+    let monitor = std::env::temp_dir().join(format!(
+        "shield-{}-{}-{stem}.mon.sock",
+        std::process::id(),
+        board.machine
+    ));
+    let _ = std::fs::remove_file(&monitor);
+    if log_after_boot.is_some() {
+        cmd.arg("-chardev")
+            .arg(format!(
+                "socket,id=mon,path={},server=on,wait=off",
+                monitor.display()
+            ))
+            .args(["-mon", "chardev=mon,mode=readline"]);
+    }
     let mut child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -879,6 +919,7 @@ fn run_inner(
     }
     let final_wait = emits.map(|_| carried);
     let counts = received.clone();
+    let log_command = log_after_boot.map(|items| (monitor.clone(), format!("log {items}\n")));
     let writer = std::thread::spawn(move || -> std::io::Result<()> {
         let wait = |target: [usize; 2]| {
             let until = Instant::now() + SYNC_TIMEOUT;
@@ -893,6 +934,26 @@ fn run_inner(
         };
         // Let the firmware boot and validate its table first.
         std::thread::sleep(Duration::from_millis(200));
+        if let Some((path, command)) = &log_command {
+            // Booted: the boot status frame is out on the controller bus.
+            let until = Instant::now() + SYNC_TIMEOUT;
+            while Instant::now() < until && counts[0].lock().map_or(true, |r| r.bytes.is_empty()) {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let mut mon = UnixStream::connect(path)?;
+            mon.write_all(command.as_bytes())?;
+            mon.flush()?;
+            // The banner's prompt, then the prompt after the command: it ran.
+            mon.set_read_timeout(Some(Duration::from_secs(10)))?;
+            let mut seen = Vec::new();
+            let mut buf = [0u8; 256];
+            while String::from_utf8_lossy(&seen).matches("(qemu)").count() < 2 {
+                match mon.read(&mut buf) {
+                    Ok(0) | Err(_) => break,
+                    Ok(n) => seen.extend_from_slice(&buf[..n]),
+                }
+            }
+        }
         for b in batches {
             if let Some(target) = b.wait_for {
                 wait(target);
@@ -944,6 +1005,7 @@ fn run_inner(
     for s in &sockets {
         let _ = std::fs::remove_file(s);
     }
+    let _ = std::fs::remove_file(&monitor);
     let buses: [Vec<String>; 2] = [0, 1].map(|b| {
         let bytes = received[b]
             .lock()

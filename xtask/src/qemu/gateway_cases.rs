@@ -906,9 +906,9 @@ impl PerFrame {
 /// The most instructions the gateway may execute for one received frame
 /// (`decide`: the binding's decoding, the shield's step, the re-encoding
 /// and the frame's logs), per board: the measured worst frame of the
-/// example bindings (M4F: 2 875, a command frame of `examples/acc` with
-/// an intervention and its log) plus about 20 % (docs/firmware.md,
-/// "Timing"). The SLCAN or bxCAN port's own work is not included.
+/// example bindings (M4F: 2 875, a command frame of `examples/acc`) plus
+/// about 20 % (docs/firmware.md, "Per-frame instruction budget"). The
+/// SLCAN or bxCAN port's own work is not included.
 pub(super) const PER_FRAME_MAX: [(&str, u64); 2] = [("cortex-m4", 3_500), ("cortex-m3", 3_500)];
 
 /// The per-frame instruction count: runs `trace` through the gateway
@@ -940,23 +940,25 @@ fn run_gateway_frame_count(
         .iter()
         .map(|r| format!("{:#x}+{:#x}", r.start, r.len()))
         .collect();
+    // The log is switched on once the gateway has booted (the boot's
+    // signature check would fill gigabytes on the M3, whose portable
+    // field arithmetic runs through memcpy/memset, which the frame path
+    // uses too).
     let args: Vec<std::ffi::OsString> = vec![
         "-singlestep".into(),
-        "-d".into(),
-        "exec,nochain".into(),
         "-dfilter".into(),
         ranges.join(",").into(),
         "-D".into(),
         log.clone().into(),
     ];
-    let run = gateway::run(
+    let run = gateway::run_logged_after_boot(
         board,
         elf_path,
         [Some(&slot), None, None],
         (trace, &emits),
-        dir,
-        stem,
+        (dir, stem),
         &args,
+        "exec,nochain",
     )?;
     if run.status != 0 {
         return Err(format!(

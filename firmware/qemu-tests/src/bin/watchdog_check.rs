@@ -65,7 +65,8 @@ fn main() -> ! {
             "watchdog: reset {} ms after the loop stopped feeding (period {} ms)",
             m[1], PERIOD_MS
         );
-        mps2::exit(if m[1] >= PERIOD_MS && m[1] <= 3 * PERIOD_MS {
+        // The millisecond clock ticks on its own: allow one tick early.
+        mps2::exit(if m[1] + 1 >= PERIOD_MS && m[1] <= 3 * PERIOD_MS {
             0
         } else {
             1
