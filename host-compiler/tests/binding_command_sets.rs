@@ -185,7 +185,7 @@ fn sets_must_be_exact_complete_and_in_the_command_frame() {
             "send = { brake = -3.005, coast = 0.0, accel = 1.0 }\n\n[[command.set]]\nsignal = \"ACC_CONTROL.BRAKE_REQ\"",
         ),
         &[
-            "send = -3.005 for `brake` is not a value of ACC_CONTROL.ACCEL_MAX",
+            "send = -3.005 for `brake` is not a value of `ACCEL_MAX`",
             "the nearest are -3.01 and -3.0",
         ],
     );

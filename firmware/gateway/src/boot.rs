@@ -10,6 +10,7 @@
 
 use defmt::{error, info, warn};
 use shield_boards::security_record as record_region;
+use shield_core::failsafe::{FailSafeError, FailSafeRecord};
 use shield_core::security::record;
 use shield_core::slot::{self, SlotError, SlotHeader, SlotId};
 use shield_core::{Table, TableError};
@@ -26,6 +27,11 @@ pub struct Boot {
     pub info: BootInfo,
     /// Why there is no table ([`Fault::None`] when there is one).
     pub fault: Fault,
+    /// The vehicle's fail-safe record, checked at boot (signature
+    /// included) in this shallow frame so that the Ed25519 verifier's stack
+    /// does not add to the service loop's; used only without a valid
+    /// table ([`crate::failsafe`]).
+    pub failsafe: Result<FailSafeRecord<'static>, FailSafeError>,
 }
 
 /// Loads and checks both slots and chooses one. O(table size) plus one
@@ -45,7 +51,8 @@ pub fn boot() -> Boot {
         check(SlotId::A, shield_boards::regions::slot_a(), floor),
         check(SlotId::B, shield_boards::regions::slot_b(), floor),
     ];
-    let boot = select(&checked);
+    let mut boot = select(&checked);
+    boot.failsafe = crate::failsafe::check_region();
     // Only a verified signature makes a security version trustworthy: a
     // development build (no keys) refuses tables below the floor but never
     // raises it.
@@ -132,6 +139,7 @@ fn select(checked: &[Result<SlotHeader, SlotError>; 2]) -> Boot {
             sequence,
         },
         fault,
+        failsafe: Err(FailSafeError::Missing),
     }
 }
 

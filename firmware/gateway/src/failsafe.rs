@@ -22,7 +22,7 @@
 //!   and fall back to their own timeout behaviour, instead of receiving an
 //!   unshielded command. (`docs/firmware.md`, "Fail-safe semantics".)
 
-use defmt::{error, info};
+use defmt::{error, info, warn};
 use shield_boards::can::CanFrame;
 use shield_core::failsafe::{FailSafeError, FailSafeRecord, Replacer};
 
@@ -40,21 +40,10 @@ pub struct FailSafe {
 }
 
 impl FailSafe {
-    /// Reads and checks the board's fail-safe record, logging the outcome.
-    #[inline(never)]
-    pub fn new() -> Self {
-        let record = check(shield_boards::regions::failsafe_record());
-        match &record {
-            Ok(r) => info!(
-                "fail-safe record: {=usize} frame(s){=str}",
-                r.num_frames(),
-                if r.is_signed() {
-                    ", signature verified"
-                } else {
-                    ""
-                }
-            ),
-            Err(e) => error!("no valid fail-safe record ({}): no frame is forwarded", e),
+    /// The fail-safe over the record [`check_region`] gave at boot.
+    pub fn new(record: Result<FailSafeRecord<'static>, FailSafeError>) -> Self {
+        if let Err(e) = &record {
+            error!("no valid fail-safe record ({}): no frame is forwarded", e);
         }
         FailSafe {
             record: record.map(Replacer::new),
@@ -73,6 +62,29 @@ impl FailSafe {
         self.replaced = replacer.replaced();
         out
     }
+}
+
+/// Reads and checks the board's fail-safe record (at boot, every time, so
+/// that the log says whether the vehicle has one), logging the outcome.
+#[inline(never)]
+pub fn check_region() -> Result<FailSafeRecord<'static>, FailSafeError> {
+    let record = check(shield_boards::regions::failsafe_record());
+    match &record {
+        Ok(r) => info!(
+            "fail-safe record: {=usize} frame(s){=str}",
+            r.num_frames(),
+            if r.is_signed() {
+                ", signature verified"
+            } else {
+                ""
+            }
+        ),
+        Err(e) => warn!(
+            "no valid fail-safe record ({}): without a valid table no frame is forwarded",
+            e
+        ),
+    }
+    record
 }
 
 /// Parses the record and checks its signature (with built-in keys) and

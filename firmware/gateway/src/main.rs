@@ -162,7 +162,7 @@ fn start(boot: &Boot) -> Mode<'_, 'static> {
             "no valid shield table ({}): fail-safe commands only",
             boot.fault
         );
-        return Mode::FailSafe(FailSafe::new(), boot.fault);
+        return Mode::FailSafe(FailSafe::new(boot.failsafe), boot.fault);
     };
     match make_gateway(table) {
         Ok(gw) => {
@@ -179,7 +179,7 @@ fn start(boot: &Boot) -> Mode<'_, 'static> {
                 "table has no usable binding ({}): fail-safe commands only",
                 e
             );
-            Mode::FailSafe(FailSafe::new(), Fault::BadBinding)
+            Mode::FailSafe(FailSafe::new(boot.failsafe), Fault::BadBinding)
         }
     }
 }

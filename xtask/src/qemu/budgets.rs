@@ -34,8 +34,14 @@ pub(super) const VERIFIER_SYMBOLS: &[&str] = &[
     "4boot6verify",
 ];
 /// RAM budget of the gateway: static RAM plus the stack high-water mark,
-/// at boot (table, signature and binding checked) and in service.
-pub(super) const GATEWAY_RAM_MAX: u64 = 8 * 1024;
+/// at boot (table, signature and binding checked) and in service. It was
+/// 8 KiB until issue 23: binding format 3's message descriptors (AUTOSAR
+/// data-ID lists, counter-check state: +456 B of `Gateway`), the four
+/// per-bus queues and the boot-time check of the signed fail-safe record
+/// took the Cortex-M3 boot peak to 8.4 KiB (M4F: 7.2 KiB), so the budget is
+/// 12 KiB. The boards have 64 KiB (MPS2) and 128 KiB (STM32F407) of RAM:
+/// this guards growth, not a device limit.
+pub(super) const GATEWAY_RAM_MAX: u64 = 12 * 1024;
 /// Code budget of the step path (`observe` + `filter`).
 pub(super) const STEP_CODE_MAX: u64 = 2 * 1024;
 

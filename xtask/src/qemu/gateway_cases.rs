@@ -143,7 +143,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         GatewayCase {
             record: None,
             failsafe: failsafe.clone(),
-            name: "fault: no table → fail-safe commands, forwarding continues".into(),
+            name: "fault: no table → the fail-safe record's commands, forwarding continues".into(),
             slots: [None, None],
             trace: short.clone(),
             boot: (NO_SHIELD, NO_TABLE, 0, 0),
@@ -151,6 +151,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             log: s(&[
                 "slot A: empty",
                 "no valid shield table (NoTable)",
+                "fail-safe record: 1 frame(s), signature verified",
                 "replaced by the fail-safe",
                 "channel closed",
             ]),
@@ -185,8 +186,10 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
         GatewayCase {
             record: None,
             failsafe: {
+                // A payload byte (before the CRC and the signature).
                 let mut r = gateway::failsafe_record(&unsigned, &keys.trusted)?;
-                r[20] ^= 0x01;
+                let at = r.len() - 64 - 4 - 1;
+                r[at] ^= 0x01;
                 Some(r)
             },
             name: "fault: no table, damaged fail-safe record → no frame is forwarded".into(),
@@ -709,7 +712,7 @@ pub(super) fn run_gateway_case(
     let paths = case_files(dir, stem, case)?;
     let (mut chosen, active, sequence, mut boot_fault) = host_boot(case, keys);
     // A chosen table without a usable binding: the firmware runs the
-    // built-in fail-safe.
+    // fail-safe of last resort (the fail-safe record).
     let unusable = chosen.as_deref().is_some_and(|t| {
         Table::from_bytes(t).map_or(true, |table| {
             shield_core::binding::Gateway::new(&table).is_err()
