@@ -3,7 +3,7 @@
 use super::frame::Frame;
 use super::spec::{BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY};
 use super::state::variable_values;
-use super::{BindingError, MAX_SIGNALS, MAX_VARIABLES};
+use super::{BindingError, CounterSpec, MAX_MESSAGES, MAX_SIGNALS, MAX_VARIABLES};
 use crate::{ActionId, Mode, Shield, Table, Verdict};
 
 /// What the gateway did with one frame.
@@ -11,6 +11,8 @@ use crate::{ActionId, Mode, Shield, Table, Verdict};
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Output {
     /// The frame to send on, if any (the input unchanged, or rewritten).
+    /// `None` for a dropped frame: an unknown identifier the binding drops,
+    /// or a command frame shorter than its message.
     pub frame: Option<Frame>,
     /// What happened.
     pub event: Event,
@@ -31,8 +33,9 @@ pub enum Event {
         /// Index of the message in the binding.
         message: u8,
         /// Whether its signals were taken: false for a remote frame, a frame
-        /// shorter than the message, or a wrong checksum (the signals then
-        /// keep their old values and ages).
+        /// shorter than the message, a wrong checksum, or an alive counter
+        /// that did not advance as [`CounterMode::Check`] requires (the
+        /// signals then keep their old values and ages).
         accepted: bool,
     },
     /// A command frame: one step of the model.
@@ -50,7 +53,8 @@ pub struct CommandEvent {
     pub action: ActionId,
     /// Whether the shield replaced the proposal.
     pub intervened: bool,
-    /// Whether the emitted frame differs from the received one.
+    /// Whether the emitted frame differs from the received one (false when
+    /// nothing is emitted: a command frame shorter than its message).
     pub rewritten: bool,
     /// The shield's verdict.
     pub verdict: Verdict,
@@ -80,7 +84,8 @@ pub struct Stats {
     pub not_safe: u32,
     /// Command frames decided with a stale or missing signal.
     pub stale: u32,
-    /// Frames of known messages that were rejected (length, checksum).
+    /// Frames of known messages that were rejected (length, checksum,
+    /// counter check).
     pub rejected: u32,
     /// Frames of unknown messages.
     pub unknown: u32,
@@ -93,8 +98,10 @@ pub struct Stats {
 /// messages, [`MAX_SIGNALS`] signals, [`MAX_VARIABLES`] variables and
 /// [`MAX_AFFINE_MAPS`](super::MAX_AFFINE_MAPS) affine maps of
 /// [`AFFINE_DIM`](super::AFFINE_DIM)² weights. Its size is
-/// `size_of::<Gateway>()` (about 1.3 KiB on a 32-bit target, most of it the
-/// decoded descriptors); the large arrays stay in the table.
+/// `size_of::<Gateway>()` (about 1.8 KiB, most of it the decoded
+/// descriptors: binding format 3 added 456 B, the 16-byte AUTOSAR data-ID
+/// list in every message descriptor and the per-message counter-check
+/// state); the large arrays stay in the table.
 ///
 /// Protocol: pass every received frame to [`process`](Gateway::process)
 /// with a monotonic timestamp in microseconds and send on the frame it
@@ -135,6 +142,12 @@ pub struct Gateway<'t, 'a> {
     stale_episode: bool,
     /// The gateway's own counter ([`CounterMode::Own`]).
     counter: u32,
+    /// Per message with [`CounterMode::Check`]: the counter of the last
+    /// frame that passed its length and checksum checks (the reference the
+    /// next frame's counter must advance from).
+    last_counter: [u32; MAX_MESSAGES],
+    /// Bit `m`: message `m` has had such a frame since start.
+    counter_seen: u32,
     stats: Stats,
 }
 
@@ -167,6 +180,8 @@ impl<'t, 'a> Gateway<'t, 'a> {
             started: false,
             stale_episode: false,
             counter: 0,
+            last_counter: [0; MAX_MESSAGES],
+            counter_seen: 0,
             stats: Stats::default(),
         }
     }
@@ -227,11 +242,20 @@ impl<'t, 'a> Gateway<'t, 'a> {
         };
         let msg = self.spec.messages[m];
         let data = frame.padded();
-        let accepted = !frame.is_remote()
+        let intact = !frame.is_remote()
             && frame.len() >= msg.len
             && msg
                 .checksum
                 .is_none_or(|c| c.verify(frame.id(), data, frame.len()));
+        let accepted = match msg.counter {
+            Some(
+                c @ CounterSpec {
+                    mode: CounterMode::Check { max_gap },
+                    ..
+                },
+            ) => intact && self.check_counter(m, &c, max_gap, data),
+            _ => intact,
+        };
         if accepted {
             for (i, s) in self.spec.signals.iter().enumerate() {
                 if s.message as usize == m {
@@ -253,6 +277,56 @@ impl<'t, 'a> Gateway<'t, 'a> {
             };
         }
         self.command(frame, &msg, accepted, now_us)
+    }
+
+    /// The counter check of [`CounterMode::Check`] on an intact frame of
+    /// message `m` (right length, right checksum): whether it is accepted.
+    ///
+    /// Reasoning. The counter is the only part of a frame that tells a
+    /// new frame from an old one: a sender that hangs but keeps
+    /// transmitting its last frame (or a bus replaying a recorded frame)
+    /// produces frames with a right checksum. Let `c` be the reference
+    /// (the counter of the last intact frame) and `c'` this frame's; the
+    /// step `d = (c' - c) mod 2^len` is computed in wrapping arithmetic and
+    /// masked to the field, so the wrap `2^len - 1 -> 0` is the step 1.
+    ///
+    /// * `d = 0`: the same counter again. Frozen or repeated: rejected.
+    /// * `1 <= d <= max_gap`: the counter advanced; `d - 1` frames were
+    ///   lost on the way (the binding says how many it tolerates).
+    ///   Accepted.
+    /// * `d > max_gap`: the counter went backwards (modulo `2^len` a small
+    ///   step back is a large step forward) or jumped: a replayed or
+    ///   delayed frame, or a restarted sender. Rejected.
+    ///
+    /// Every intact frame becomes the reference, accepted or not. So a
+    /// frozen counter stays rejected for as long as it is frozen (the
+    /// reference does not move), and the signals of the message age until
+    /// they are stale and the shield is `OutOfModel`. A single replayed
+    /// frame is rejected, and so is the genuine frame after it (it is out
+    /// of the window of the replayed one); the one after that is accepted
+    /// again. A lost frame or a restarted sender costs one rejected frame
+    /// instead of up to `2^len` (had the reference stayed at the last
+    /// accepted frame, every frame would be rejected until the counter came
+    /// round to the old window). A sender that replays a whole recorded
+    /// sequence in order is not detected: a checksum and a counter are no
+    /// authentication.
+    ///
+    /// The first intact frame after start has no reference and is
+    /// accepted. The check costs the same instructions for every frame.
+    fn check_counter(&mut self, m: usize, c: &CounterSpec, max_gap: u8, data: &[u8; 8]) -> bool {
+        let bits = (c.layout.len as u32).clamp(1, 32);
+        let mask = u32::MAX >> (32 - bits);
+        let value = (c.layout.extract(data) as u32) & mask;
+        let bit = 1u32 << (m as u32 % 32);
+        let seen = self.counter_seen & bit != 0;
+        let reference = self.last_counter.get(m).copied().unwrap_or(0);
+        let step = value.wrapping_sub(reference) & mask;
+        let advanced = (step >= 1) & (step <= max_gap as u32);
+        if let Some(r) = self.last_counter.get_mut(m) {
+            *r = value;
+        }
+        self.counter_seen |= bit;
+        !seen | advanced
     }
 
     /// One model step on a command frame.
@@ -303,31 +377,36 @@ impl<'t, 'a> Gateway<'t, 'a> {
         };
         let decision = self.shield.filter(proposed as u32);
 
-        // The emitted frame has the message's length (a short command frame
-        // is rebuilt at full length around the fail-safe value).
-        let mut out = *frame;
+        // A command frame shorter than its message is dropped: rebuilding it
+        // would invent the missing bytes, and a zero byte is a command of its
+        // own (a zero acceleration limit can mean -15 m/s², a zero counter
+        // breaks the receiver's sequence). The step above still happened, so
+        // the shield saw the state; the actuator sees no command and its own
+        // timeout takes over. Rewrites are made on top of the received
+        // frame's bytes: every signal the action does not set keeps the
+        // controller's value.
+        let short = frame.len() < msg.len;
         let mut data = *frame.padded();
-        if frame.len() < msg.len {
-            out = Frame::new(frame.id(), frame.is_extended(), &data[..msg.len as usize])
-                .unwrap_or(*frame);
-        }
         let own_counter = msg.counter.filter(|c| c.mode == CounterMode::Own);
         let rewrite = decision.intervened || own_counter.is_some();
         if decision.intervened {
-            let send = c.send_raw(decision.action);
-            c.layout.insert(&mut data, send);
+            c.write_action(&mut data, decision.action);
         }
         if let Some(counter) = own_counter {
-            counter.layout.insert(&mut data, self.counter as u64);
-            self.counter = self.counter.wrapping_add(1);
+            if !short {
+                counter.layout.insert(&mut data, self.counter as u64);
+                self.counter = self.counter.wrapping_add(1);
+            }
         }
         if rewrite {
             if let Some(cs) = &msg.checksum {
-                cs.apply(out.id(), &mut data, out.len());
+                cs.apply(frame.id(), &mut data, frame.len());
             }
         }
+        let mut out = *frame;
         out.set_padded(data);
-        let rewritten = out != *frame;
+        // (A short frame was counted as rejected by `process`.)
+        let rewritten = !short && out != *frame;
 
         let verdict = decision.verdict();
         self.stats.interventions = self
@@ -340,7 +419,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
             .wrapping_add((verdict != Verdict::Safe) as u32);
         self.stats.stale = self.stats.stale.wrapping_add(!fresh as u32);
         Output {
-            frame: Some(out),
+            frame: (!short).then_some(out),
             event: Event::Command(CommandEvent {
                 proposed,
                 action: decision.action,

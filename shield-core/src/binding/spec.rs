@@ -24,7 +24,16 @@ use crate::{Table, MAX_ACTIONS};
 /// Version 2: the binding has no state map of its own; its variables are
 /// the table's state encoder's variables, in the encoder's order, and the
 /// gateway finds the row through the encoder (`Table::row_of`).
-pub const BINDING_VERSION: u8 = 2;
+///
+/// Version 3: end-to-end protection (the checksum kinds of AUTOSAR E2E
+/// profiles 1 and 2 with their data IDs, Honda, Hyundai and Tesla, and the
+/// counter check of received frames, [`CounterMode::Check`]); an emitted
+/// action sets further signals of the command frame
+/// ([`CommandSpec::sets`]); a command frame shorter than its message is
+/// dropped instead of being rebuilt around zero bytes. A runtime of
+/// version 2 would read such a section as malformed; the version byte
+/// makes the refusal explicit ([`BindingError::UnsupportedVersion`]).
+pub const BINDING_VERSION: u8 = 3;
 
 /// At most this many distinct CAN messages (identifiers) in a binding.
 pub const MAX_MESSAGES: usize = 16;
@@ -38,6 +47,9 @@ pub const MAX_AFFINE_MAPS: usize = 2;
 /// Inputs and outputs per affine map (the map is always evaluated as a full
 /// `AFFINE_DIM × AFFINE_DIM` product, unused entries are zero).
 pub const AFFINE_DIM: usize = 4;
+/// At most this many further signals of the command frame that an emitted
+/// action sets beside the command signal ([`CommandSpec::sets`]).
+pub const MAX_COMMAND_SETS: usize = 4;
 /// At most this many thresholds over all variables.
 pub const MAX_THRESHOLDS: usize = 1024;
 /// Fractional bits of the fixed-point affine maps: a weight `w` is stored
@@ -93,7 +105,8 @@ pub struct MessageSpec {
     pub len: u8,
     /// A checksum verified on input and recomputed on rewritten frames.
     pub checksum: Option<ChecksumSpec>,
-    /// A counter field (only meaningful on the command message).
+    /// A counter field: numbered by the gateway or kept on the command
+    /// message, checked on received frames ([`CounterMode::Check`]).
     pub counter: Option<CounterSpec>,
 }
 
@@ -117,6 +130,25 @@ pub enum CounterMode {
     /// The gateway numbers every command frame it forwards itself (modulo
     /// `2^len`), rewriting the field and the checksum in every frame.
     Own,
+    /// Every received frame's alive counter is checked against the last
+    /// frame of the message the gateway took (on the command message the
+    /// controller's counter is then kept, as with [`Keep`](CounterMode::Keep)).
+    ///
+    /// With `c` the previous frame's counter and `c'` this frame's, the
+    /// step is `d = (c' - c) mod 2^len`. The frame is accepted when
+    /// `1 <= d <= max_gap` (the counter advanced, at most `max_gap - 1`
+    /// frames were lost; the wrap from `2^len - 1` to 0 is a step of 1) and
+    /// rejected when `d = 0` (the same counter again: a frozen sender or a
+    /// repeated frame) or `d > max_gap` (a step backwards or too far: a
+    /// replayed or stale frame). A rejected frame leaves the message's
+    /// signals with their old values and ages, so a sender whose counter
+    /// stays frozen goes stale after its timeout and the shield
+    /// `OutOfModel`. The first frame after start is accepted. See
+    /// `Gateway::process` for how the reference counter moves.
+    Check {
+        /// The largest accepted step, `1..2^len` (a 1-bit counter: 1).
+        max_gap: u8,
+    },
 }
 
 /// An observed signal.
@@ -208,6 +240,18 @@ pub struct CommandSpec<'a> {
     /// the command signal when the shield emits that action.
     #[serde(borrow)]
     pub send: &'a [u8],
+    /// Further signals of the command frame that the shield sets when it
+    /// replaces the proposal (an upper acceleration limit beside the
+    /// requested acceleration, a request flag): each emitted action writes
+    /// its own value into every one of them, on top of the received
+    /// frame's bytes. The host refuses sets that overlap the command
+    /// signal, each other, or the message's checksum and counter.
+    pub sets: heapless::Vec<Layout, MAX_COMMAND_SETS>,
+    /// `u64` little endian, `sets.len()` entries per table action
+    /// (action-major): entry `a * sets.len() + j` is the raw value written
+    /// into `sets[j]` when the shield emits action `a`.
+    #[serde(borrow)]
+    pub set_send: &'a [u8],
 }
 
 impl CommandSpec<'_> {
@@ -249,6 +293,26 @@ impl CommandSpec<'_> {
     #[inline(always)]
     pub fn send_raw(&self, action: u8) -> u64 {
         i64_at(self.send, action as usize) as u64
+    }
+
+    /// The raw value the gateway writes into `sets[j]` when the shield
+    /// emits `action` (0 out of range, which the loader excludes).
+    #[inline(always)]
+    pub fn set_raw(&self, action: u8, j: usize) -> u64 {
+        let i = (action as usize)
+            .wrapping_mul(self.sets.len())
+            .wrapping_add(j);
+        i64_at(self.set_send, i) as u64
+    }
+
+    /// Writes the emitted `action` into `data`: the command signal's value
+    /// and the value of every further set signal.
+    #[inline(always)]
+    pub fn write_action(&self, data: &mut [u8; 8], action: u8) {
+        self.layout.insert(data, self.send_raw(action));
+        for (j, set) in self.sets.iter().enumerate() {
+            set.insert(data, self.set_raw(action, j));
+        }
     }
 }
 
@@ -313,10 +377,26 @@ impl<'a> BindingSpec<'a> {
                 if !c.layout.fits(m.len) || c.layout.len > 8 || c.layout.signed {
                     return Err(E::BadLayout);
                 }
+                if c.kind.needs_whole_byte() && !c.is_whole_byte(m.len) {
+                    return Err(E::BadLayout);
+                }
+                if let Some(ctr) = c.kind.counter() {
+                    if !ctr.fits(m.len) || ctr.len > 32 || ctr.signed {
+                        return Err(E::BadLayout);
+                    }
+                }
             }
             if let Some(c) = &m.counter {
                 if !c.layout.fits(m.len) || c.layout.len > 32 || c.layout.signed {
                     return Err(E::BadLayout);
+                }
+                if let CounterMode::Check { max_gap } = c.mode {
+                    // Counters of at most 8 bits: after a jump the check
+                    // resynchronises within one frame, and every step fits
+                    // `max_gap`'s byte.
+                    if c.layout.len > 8 || max_gap == 0 || max_gap as u32 >= 1 << c.layout.len {
+                        return Err(E::BadProtection);
+                    }
                 }
             }
         }
@@ -415,6 +495,12 @@ impl<'a> BindingSpec<'a> {
             return Err(E::IndexOutOfRange);
         }
         if c.send.len() != k * 8 {
+            return Err(E::BadDimensions);
+        }
+        for set in &c.sets {
+            signal_ok(c.message, set)?;
+        }
+        if c.set_send.len() != k * c.sets.len() * 8 {
             return Err(E::BadDimensions);
         }
         Ok(())

@@ -14,8 +14,15 @@ pub(super) fn report_footprint(board: Board) -> Result<String, String> {
 }
 
 /// Flash budget of the whole gateway image (without the table), Ed25519
-/// signature verification included: the issue's target.
-pub(super) const GATEWAY_FLASH_MAX: u64 = 32 * 1024;
+/// signature verification included. It was 32 KiB (issue 24's target)
+/// until the gateway became a two-bus interposer (issue 23): the second
+/// port, the per-bus queues and the health frame, the CMSDK watchdog and
+/// bus-off counting do not fit into the 36 B the M4F image had left
+/// (32 732 B), so the budget is 40 KiB, which leaves room for the
+/// data-driven fail-safe record the same issue adds. Every board the
+/// gateway targets has far more flash (STM32F407: 1 MiB; the gateway's
+/// FLASH region is 640 KiB), so this guards growth, not a device limit.
+pub(super) const GATEWAY_FLASH_MAX: u64 = 40 * 1024;
 /// Symbols of the signature verifier (mangled-name fragments): salty, its
 /// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
 /// `ed25519` module and the gateway's `boot::verify`, into which LTO
@@ -27,8 +34,14 @@ pub(super) const VERIFIER_SYMBOLS: &[&str] = &[
     "4boot6verify",
 ];
 /// RAM budget of the gateway: static RAM plus the stack high-water mark,
-/// at boot (table, signature and binding checked) and in service.
-pub(super) const GATEWAY_RAM_MAX: u64 = 8 * 1024;
+/// at boot (table, signature and binding checked) and in service. It was
+/// 8 KiB until issue 23: binding format 3's message descriptors (AUTOSAR
+/// data-ID lists, counter-check state: +456 B of `Gateway`), the four
+/// per-bus queues and the boot-time check of the signed fail-safe record
+/// took the Cortex-M3 boot peak to 8.4 KiB (M4F: 7.2 KiB), so the budget is
+/// 12 KiB. The boards have 64 KiB (MPS2) and 128 KiB (STM32F407) of RAM:
+/// this guards growth, not a device limit.
+pub(super) const GATEWAY_RAM_MAX: u64 = 12 * 1024;
 /// Code budget of the step path (`observe` + `filter`).
 pub(super) const STEP_CODE_MAX: u64 = 2 * 1024;
 
