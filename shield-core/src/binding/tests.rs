@@ -208,8 +208,28 @@ proptest! {
         let out = gw.process(&f, t as u64);
         if let Event::Command(c) = out.event {
             prop_assert!(c.action < 3);
-            prop_assert_eq!(out.frame.unwrap().len(), 8);
+            // A command frame shorter than its message (8 bytes) is
+            // dropped, never padded; a full one goes out at full length.
+            if data.len() < 8 {
+                prop_assert_eq!(out.frame, None);
+            } else {
+                prop_assert_eq!(out.frame.map(|f| f.len()), Some(8));
+            }
         }
+    }
+}
+
+#[test]
+fn every_short_command_frame_is_dropped() {
+    // The case the random test above reaches only by chance (id 835).
+    let (bytes, _) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    for len in 0..8usize {
+        let mut gw = Gateway::new(&table).unwrap();
+        let f = Frame::new(835, false, &[0u8; 8][..len]).unwrap();
+        let out = gw.process(&f, 0);
+        assert!(matches!(out.event, Event::Command(_)), "len {len}");
+        assert_eq!(out.frame, None, "len {len}");
     }
 }
 
