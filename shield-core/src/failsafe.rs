@@ -263,9 +263,20 @@ impl<'a> FailSafeRecord<'a> {
     /// frames of that identifier replaced before (used when the entry has
     /// no counter field). `None`: the record does not know the frame.
     pub fn replacement(&self, key: u32, data: &[u8; 8], count: u32) -> Option<(u8, [u8; 8])> {
-        let e = (0..self.num_frames())
-            .filter_map(|i| self.entry(i))
-            .find(|e| e.key == key)?;
+        let (_, e) = self.find(key)?;
+        self.payload(&e, data, count)
+    }
+
+    /// The index and entry of the frame with identifier `key`.
+    fn find(&self, key: u32) -> Option<(usize, Entry)> {
+        (0..self.num_frames())
+            .filter_map(|i| Some((i, self.entry(i)?)))
+            .find(|(_, e)| e.key == key)
+    }
+
+    /// Entry `e`'s payload for a replaced frame with data `data`, the
+    /// `count`-th of its identifier: its length and bytes.
+    fn payload(&self, e: &Entry, data: &[u8; 8], count: u32) -> Option<(u8, [u8; 8])> {
         let index = match e.counter {
             Some(layout) => layout.extract(data) as usize,
             None => count as usize,
@@ -348,14 +359,11 @@ impl<'a> Replacer<'a> {
         if frame.is_remote() {
             return Some(*frame);
         }
-        let key = frame.key();
-        let Some(i) = (0..self.record.num_frames())
-            .find(|&i| self.record.entry(i).is_some_and(|e| e.key == key))
-        else {
+        let Some((i, entry)) = self.record.find(frame.key()) else {
             return Some(*frame);
         };
         let count = self.counts.get(i).copied().unwrap_or(0);
-        let (len, data) = self.record.replacement(key, frame.padded(), count)?;
+        let (len, data) = self.record.payload(&entry, frame.padded(), count)?;
         if let Some(c) = self.counts.get_mut(i) {
             *c = c.wrapping_add(1);
         }
