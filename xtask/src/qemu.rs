@@ -51,6 +51,7 @@ mod script;
 pub(crate) mod tables;
 mod trace;
 pub(crate) mod valuations;
+mod vehicles;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -27,6 +27,9 @@ pub(super) struct GatewayCase {
     /// action (asserted on the host's decisions, which the target's frames
     /// must equal bit for bit).
     pub(super) fail_safe_at: Vec<usize>,
+    /// What must happen to particular trace frames (trace index,
+    /// expectation), checked on the host's decisions before the run.
+    pub(super) expect: Vec<(usize, vehicles::Expect)>,
 }
 
 /// Fault codes of the status frame (`firmware/gateway/src/status.rs`).
@@ -103,6 +106,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
                 "channel closed",
             ]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -114,6 +118,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE],
             log: s(&["running slot B (security version 0, sequence 2)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -128,6 +133,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE],
             log: s(&["slot B rejected", "running slot A (security version 0, sequence 1)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -139,6 +145,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE],
             log: s(&["slot A rejected", "running slot B (security version 0, sequence 6)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -156,6 +163,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
                 "channel closed",
             ]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -170,6 +178,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
                 "frames blocked (no table)",
             ]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -182,6 +191,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NO_TABLE],
             log: s(&["no valid fail-safe record (UnknownKey)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -199,6 +209,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NO_TABLE],
             log: s(&["no valid fail-safe record (BadCrc)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -222,6 +233,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
                 "replaced by the fail-safe",
             ]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -233,6 +245,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![BAD_SIGNATURE],
             log: s(&["slot A rejected: Table(Unsigned)", "no valid shield table (BadSignature)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -247,6 +260,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
                 "no valid shield table (BadSignature)",
             ]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -258,6 +272,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![BAD_BINDING],
             log: s(&["table has no usable binding (Missing)"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -269,6 +284,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE, UNREADABLE],
             log: s(&["unreadable command frame"]),
             fail_safe_at: vec![],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -280,6 +296,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE, STALE],
             log: s(&["stale signal: shield out of model"]),
             fail_safe_at: vec![2, 4],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -292,6 +309,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE, UNKNOWN_STATE],
             log: s(&["unknown state (valuation not in the model)"]),
             fail_safe_at: vec![3, 4],
+            expect: vec![],
         },
         GatewayCase {
             record: None,
@@ -304,6 +322,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![NONE, OUTSIDE],
             log: s(&["outside the winning region"]),
             fail_safe_at: vec![3, 5],
+            expect: vec![],
         },
     ];
     cases.extend(rollback_cases(keys, &unsigned, &short)?);
@@ -351,6 +370,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![expect],
             log: s(&["slot A rejected"]),
             fail_safe_at: vec![],
+            expect: vec![],
         });
     }
     for p in [4usize, 8, 12] {
@@ -366,6 +386,7 @@ pub(super) fn gateway_cases(keys: &gateway::TestKeys) -> Result<Vec<GatewayCase>
             faults: vec![CORRUPT],
             log: s(&["slot A rejected: BadHeader"]),
             fail_safe_at: vec![],
+            expect: vec![],
         });
     }
     Ok(cases)
@@ -397,6 +418,7 @@ pub(super) fn rollback_cases(
         faults: vec![boot.1],
         log: s(log),
         fail_safe_at: vec![],
+        expect: vec![],
     };
     Ok(vec![
         case(
@@ -479,7 +501,10 @@ pub(super) fn rollback_cases(
 /// The gateway tests ([`gateway_cases`]), then the gateway's footprint.
 pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) -> Vec<Outcome> {
     let mut out = Vec::new();
-    let cases = match gateway_cases(keys) {
+    let cases = match gateway_cases(keys).and_then(|mut c| {
+        c.extend(vehicles::vehicle_cases(dir, keys)?);
+        Ok(c)
+    }) {
         Ok(c) => c,
         Err(e) => {
             out.push(Outcome {
@@ -737,6 +762,7 @@ pub(super) fn run_gateway_case(
         &keys.gateway_keys(),
         &case.trace,
     )?;
+    vehicles::check_expectations(case, chosen.as_deref(), &outputs)?;
     let emits: Vec<bool> = outputs.iter().map(Option::is_some).collect();
     let expected = gateway::per_bus(&case.trace, &outputs);
     if let Some(t) = &chosen {
