@@ -559,6 +559,23 @@ pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) 
             });
         }
     }
+    match vehicles::per_frame_cases(dir, keys) {
+        Ok(list) => {
+            for (name, table, trace) in list {
+                let name = format!("gateway per-frame: {name}");
+                if selected(&name) {
+                    out.push(Outcome {
+                        result: run_gateway_frame_count(board, dir, &elf, &table, &trace, keys),
+                        name,
+                    });
+                }
+            }
+        }
+        Err(e) => out.push(Outcome {
+            name: "gateway per-frame: vehicle bindings".into(),
+            result: Err(e),
+        }),
+    }
     if !selected("gateway footprint") {
         return out;
     }
@@ -1006,10 +1023,12 @@ impl PerFrame {
 
 /// The most instructions the gateway may execute for one received frame
 /// (`decide`: the binding's decoding, the shield's step, the re-encoding
-/// and the frame's logs), per board: the measured worst frame of the
+/// and the frame's logs), per board: set at the measured worst frame of the
 /// example bindings (M4F: 2 875, a command frame of `examples/acc`) plus
-/// about 20 % (docs/firmware.md, "Per-frame instruction budget"). The
-/// SLCAN or bxCAN port's own work is not included.
+/// about 20 %; the vehicle bindings measured since (M3: 3 221, the
+/// Hyundai command after a violation) leave 8 % (docs/firmware.md,
+/// "Per-frame instruction budget"). The SLCAN or bxCAN port's own work is
+/// not included.
 pub(super) const PER_FRAME_MAX: [(&str, u64); 2] = [("cortex-m4", 3_500), ("cortex-m3", 3_500)];
 
 /// The per-frame instruction count: runs `trace` through the gateway

@@ -1110,6 +1110,36 @@ pub(super) fn vehicle_cases(
     Ok(cases)
 }
 
+/// A per-frame instruction count to run: its name, the signed table and
+/// the trace.
+pub(super) type PerFrameCase = (String, Vec<u8>, Vec<Step>);
+
+/// For the per-frame instruction count: each present vehicle's name, its
+/// signed table and its end-to-end trace.
+pub(super) fn per_frame_cases(
+    dir: &Path,
+    keys: &gateway::TestKeys,
+) -> Result<Vec<PerFrameCase>, String> {
+    let mut out = Vec::new();
+    for v in &VEHICLES {
+        let Some(dbc) = shared_dbc(v.dbc) else {
+            continue;
+        };
+        let unsigned = compile(v, &dbc, dir)?;
+        let parsed = Table::from_bytes(&unsigned).map_err(|e| e.to_string())?;
+        let trace = end_to_end_trace(&parsed, END_TO_END_SEED)?;
+        out.push((
+            format!("{} binding, its end-to-end trace", v.name),
+            gateway::sign(&unsigned, &keys.trusted)?,
+            trace.steps,
+        ));
+    }
+    Ok(out)
+}
+
+/// The seed of the vehicles' random end-to-end traces.
+const END_TO_END_SEED: u64 = 0x23_e2e;
+
 /// The cases of one vehicle.
 fn cases_of(
     v: &Vehicle,
@@ -1141,7 +1171,7 @@ fn cases_of(
         running(
             format!("{}: end-to-end trace (random cycles, refused, short and unknown frames, violation, collision, stale)", v.name),
             [image(1, &table), None],
-            end_to_end_trace(&parsed, 0x23_e2e)?,
+            end_to_end_trace(&parsed, END_TO_END_SEED)?,
             vec![NONE, OUTSIDE, STALE],
             &["running slot A", "outside the winning region"],
         ),
