@@ -567,53 +567,7 @@ fn hyundai_2015_c_can_with_nibble_checksums_and_counter_checks() {
     // CLU11 (0x4F1, speed; 4-bit CF_Clu_AliveCnt1), EMS16 (0x260, engine
     // torque; nibble Checksum and 2-bit AliveCounter), and the command
     // SCC12.aReqMax (0x421; nibble CR_VSM_ChkSum, CR_VSM_Alive kept).
-    let binding = dbc_line(&dbc)
-        + r#"
-[[message]]
-name = "SCC11"
-counter = { signal = "AliveCounterACC", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "CLU11"
-counter = { signal = "CF_Clu_AliveCnt1", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "EMS16"
-checksum = { signal = "Checksum", algorithm = "hyundai_nibble" }
-counter = { signal = "AliveCounter", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "SCC12"
-checksum = { signal = "CR_VSM_ChkSum", algorithm = "hyundai_nibble" }
-counter = { signal = "CR_VSM_Alive", mode = "keep" }
-
-[[variable]]
-name = "d"
-range = [0, 6]
-signal = "SCC11.ACC_ObjDist"
-thresholds = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]
-timeout_ms = 100
-
-[[variable]]
-name = "v"
-range = [0, 3]
-signal = "CLU11.CF_Clu_Vanz"
-thresholds = [30.0, 60.0, 90.0]
-timeout_ms = 100
-
-[[variable]]
-name = "moving"
-range = [0, 1]
-signal = "EMS16.TQI"
-thresholds = [10.0]
-timeout_ms = 100
-
-[command]
-signal = "SCC12.aReqMax"
-actions = ["brake", "coast", "accel"]
-thresholds = [-0.5, 0.5]
-send = { brake = -3.0, coast = 0.0, accel = 1.0 }
-"#;
+    let binding = dbc_line(&dbc) + include_str!("data/vehicles/hyundai_2015_ccan.binding.toml");
     let bytes = compile_production("hyundai", &binding);
     let table = Table::from_bytes(&bytes).unwrap();
     let mut gw = Gateway::new(&table).unwrap();
@@ -696,44 +650,7 @@ fn vw_pq_with_xor_checksums_and_counter_checks() {
     // command ACC_System.ACS_Sollbeschl (0x368; XOR CHECKSUM in byte 0 as
     // opendbc's volkswagen_pq_checksum, COUNTER kept). d and moving come
     // from inline signals of identifiers the file does not have.
-    let binding = dbc_line(&dbc)
-        + r#"
-[[message]]
-name = "Bremse_1"
-counter = { signal = "BR1_Zaehler", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "ACC_System"
-checksum = { signal = "CHECKSUM", algorithm = "xor" }
-counter = { signal = "COUNTER", mode = "keep" }
-
-[[variable]]
-name = "d"
-range = [0, 6]
-signal = { message = 0x6F0, start = 0, length = 8, byte_order = "intel" }
-thresholds = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
-timeout_ms = 100
-
-[[variable]]
-name = "v"
-range = [0, 3]
-signal = "Bremse_1.BR1_Rad_kmh"
-thresholds = [30.0, 60.0, 90.0]
-timeout_ms = 100
-
-[[variable]]
-name = "moving"
-range = [0, 1]
-signal = { message = 0x6F2, start = 0, length = 8, byte_order = "intel" }
-thresholds = [1.0]
-timeout_ms = 100
-
-[command]
-signal = "ACC_System.ACS_Sollbeschl"
-actions = ["brake", "coast", "accel"]
-thresholds = [-0.5, 0.5]
-send = { brake = -3.0, coast = 0.0, accel = 1.0 }
-"#;
+    let binding = dbc_line(&dbc) + include_str!("data/vehicles/vw_pq.binding.toml");
     let bytes = compile_production("vw", &binding);
     let table = Table::from_bytes(&bytes).unwrap();
     let mut gw = Gateway::new(&table).unwrap();

@@ -30,8 +30,9 @@ pub(super) struct Vehicle {
     pub(super) name: &'static str,
     /// File name in `../shared/data/dbc`.
     dbc: &'static str,
-    /// The binding file after its `dbc = ...` line; `TIMEOUT_MS` stands for
-    /// the tests' signal timeout.
+    /// The binding file after its `dbc = ...` line, shared with the host
+    /// tests (`host-compiler/tests/data/vehicles`), whose signal timeouts
+    /// of 100 ms are raised to the QEMU tests' timeout.
     binding: &'static str,
 }
 
@@ -44,54 +45,9 @@ pub(super) struct Vehicle {
 const HYUNDAI: Vehicle = Vehicle {
     name: "Hyundai 2015 C-CAN",
     dbc: "hyundai_2015_ccan.dbc",
-    binding: r#"unknown_frames = "pass"
-on_recovery = "reset"
-
-[[message]]
-name = "SCC11"
-counter = { signal = "AliveCounterACC", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "CLU11"
-counter = { signal = "CF_Clu_AliveCnt1", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "EMS16"
-checksum = { signal = "Checksum", algorithm = "hyundai_nibble" }
-counter = { signal = "AliveCounter", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "SCC12"
-checksum = { signal = "CR_VSM_ChkSum", algorithm = "hyundai_nibble" }
-counter = { signal = "CR_VSM_Alive", mode = "keep" }
-
-[[variable]]
-name = "d"
-range = [0, 6]
-signal = "SCC11.ACC_ObjDist"
-thresholds = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]
-timeout_ms = TIMEOUT_MS
-
-[[variable]]
-name = "v"
-range = [0, 3]
-signal = "CLU11.CF_Clu_Vanz"
-thresholds = [30.0, 60.0, 90.0]
-timeout_ms = TIMEOUT_MS
-
-[[variable]]
-name = "moving"
-range = [0, 1]
-signal = "EMS16.TQI"
-thresholds = [10.0]
-timeout_ms = TIMEOUT_MS
-
-[command]
-signal = "SCC12.aReqMax"
-actions = ["brake", "coast", "accel"]
-thresholds = [-0.5, 0.5]
-send = { brake = -3.0, coast = 0.0, accel = 1.0 }
-"#,
+    binding: include_str!(
+        "../../../host-compiler/tests/data/vehicles/hyundai_2015_ccan.binding.toml"
+    ),
 };
 
 /// VW PQ: Bremse_1 (wheel speed; 4-bit BR1_Zaehler checked, no checksum)
@@ -101,44 +57,7 @@ send = { brake = -3.0, coast = 0.0, accel = 1.0 }
 const VW_PQ: Vehicle = Vehicle {
     name: "VW PQ",
     dbc: "vw_pq.dbc",
-    binding: r#"unknown_frames = "pass"
-
-[[message]]
-name = "Bremse_1"
-counter = { signal = "BR1_Zaehler", mode = "check", max_gap = 1 }
-
-[[message]]
-name = "ACC_System"
-checksum = { signal = "CHECKSUM", algorithm = "xor" }
-counter = { signal = "COUNTER", mode = "keep" }
-
-[[variable]]
-name = "d"
-range = [0, 6]
-signal = { message = 0x6F0, start = 0, length = 8, byte_order = "intel" }
-thresholds = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
-timeout_ms = TIMEOUT_MS
-
-[[variable]]
-name = "v"
-range = [0, 3]
-signal = "Bremse_1.BR1_Rad_kmh"
-thresholds = [30.0, 60.0, 90.0]
-timeout_ms = TIMEOUT_MS
-
-[[variable]]
-name = "moving"
-range = [0, 1]
-signal = { message = 0x6F2, start = 0, length = 8, byte_order = "intel" }
-thresholds = [1.0]
-timeout_ms = TIMEOUT_MS
-
-[command]
-signal = "ACC_System.ACS_Sollbeschl"
-actions = ["brake", "coast", "accel"]
-thresholds = [-0.5, 0.5]
-send = { brake = -3.0, coast = 0.0, accel = 1.0 }
-"#,
+    binding: include_str!("../../../host-compiler/tests/data/vehicles/vw_pq.binding.toml"),
 };
 
 /// The vehicles besides the Toyota example.
@@ -1059,7 +978,8 @@ fn compile(v: &Vehicle, dbc: &Path, dir: &Path) -> Result<Vec<u8>, String> {
     let binding = dir.join(format!("vehicle-{slug}.binding.toml"));
     let timeout = (gateway::TEST_TIMEOUT_US / 1000).to_string();
     let text = format!("dbc = {:?}\n", dbc.display().to_string())
-        + &v.binding.replace("TIMEOUT_MS", &timeout);
+        + &v.binding
+            .replace("timeout_ms = 100", &format!("timeout_ms = {timeout}"));
     std::fs::write(&binding, text).map_err(|e| format!("{}: {e}", binding.display()))?;
     let model = crate::util::repo_root().join("examples/acc/acc.prism");
     let shield = dir.join(format!("vehicle-{slug}.shield.toml"));
@@ -1237,55 +1157,68 @@ fn cases_of(
         })
     };
     let verified = "fail-safe record: 1 frame(s), signature verified";
-    cases.push(without(
-        "no table",
-        [None, None],
-        None,
-        (NO_SHIELD, NO_TABLE, 0, 0),
-        &[verified, "replaced by the fail-safe"],
-    )?);
-    cases.push(without(
-        "corrupted table",
-        [image(1, &corrupt), None],
-        None,
-        (NO_SHIELD, CORRUPT, 0, 0),
-        &[verified, "slot A rejected"],
-    )?);
-    cases.push(without(
-        "unsigned table",
-        [image(1, &unsigned), None],
-        None,
-        (NO_SHIELD, BAD_SIGNATURE, 0, 0),
-        &["slot A rejected: Table(Unsigned)"],
-    )?);
-    cases.push(without(
-        "table signed with another key",
-        [image(1, &foreign), None],
-        None,
-        (NO_SHIELD, BAD_SIGNATURE, 0, 0),
-        &["slot A rejected: Table(BadSignature)"],
-    )?);
-    cases.push(without(
-        "signed table without a binding section",
-        [image(1, &no_binding), None],
-        None,
-        (NO_SHIELD, BAD_BINDING, 1, 1),
-        &["table has no usable binding"],
-    )?);
-    cases.push(without(
-        "security version 1 below the floor 2",
-        [image(5, &old), None],
-        Some(2),
-        (NO_SHIELD, ROLLED_BACK, 0, 0),
-        &["Table(RolledBack)"],
-    )?);
-    cases.push(without(
-        "table for another product",
-        [image(1, &other_product), None],
-        None,
-        (NO_SHIELD, WRONG_PRODUCT, 0, 0),
-        &["Table(WrongProduct)"],
-    )?);
+    // (what, slot A, security floor, boot status, log lines)
+    type Fault<'a> = (
+        &'a str,
+        Option<Vec<u8>>,
+        Option<u32>,
+        (u8, u8, u8, u16),
+        &'a [&'a str],
+    );
+    let faults: [Fault<'_>; 7] = [
+        (
+            "no table",
+            None,
+            None,
+            (NO_SHIELD, NO_TABLE, 0, 0),
+            &[verified, "replaced by the fail-safe"],
+        ),
+        (
+            "corrupted table",
+            image(1, &corrupt),
+            None,
+            (NO_SHIELD, CORRUPT, 0, 0),
+            &[verified, "slot A rejected"],
+        ),
+        (
+            "unsigned table",
+            image(1, &unsigned),
+            None,
+            (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            &["slot A rejected: Table(Unsigned)"],
+        ),
+        (
+            "table signed with another key",
+            image(1, &foreign),
+            None,
+            (NO_SHIELD, BAD_SIGNATURE, 0, 0),
+            &["slot A rejected: Table(BadSignature)"],
+        ),
+        (
+            "signed table without a binding section",
+            image(1, &no_binding),
+            None,
+            (NO_SHIELD, BAD_BINDING, 1, 1),
+            &["table has no usable binding"],
+        ),
+        (
+            "security version 1 below the floor 2",
+            image(5, &old),
+            Some(2),
+            (NO_SHIELD, ROLLED_BACK, 0, 0),
+            &["Table(RolledBack)"],
+        ),
+        (
+            "table for another product",
+            image(1, &other_product),
+            None,
+            (NO_SHIELD, WRONG_PRODUCT, 0, 0),
+            &["Table(WrongProduct)"],
+        ),
+    ];
+    for (what, slot_a, floor, boot, log) in faults {
+        cases.push(without(what, [slot_a, None], floor, boot, log)?);
+    }
     // No table and no record: nothing is forwarded (one bus: with no
     // output there is no order across buses to keep).
     let mut trace = record_trace(&parsed)?;
