@@ -35,25 +35,29 @@ pub fn run() -> Result<(), String> {
     Ok(())
 }
 
-/// The gateway for the real board: STM32F407 (bxCAN1), Cortex-M4F.
+/// The gateway for the real board: STM32F407 (bxCAN1), Cortex-M4F; first
+/// with `table-in-ram` (the table copied into the CCM RAM), then the
+/// default build, which is the one left in the target directory.
 pub fn build_real_board() -> Result<(), String> {
     let target = "thumbv7em-none-eabihf";
-    println!("cross: gateway firmware for stm32f407 (bxCAN)");
-    let mut cmd = toolchain::cargo_build(target)?;
-    cmd.args([
-        "--release",
-        "-p",
-        "shield-gateway",
-        "--no-default-features",
-        "--features",
-        "stm32f407",
-    ]);
-    toolchain::run(&mut cmd)?;
-    let elf = toolchain::firmware_binary(target, "shield-gateway");
-    let fp = crate::qemu::elf::footprint(&crate::qemu::elf::read(&elf)?)?;
-    println!(
-        "cross: stm32f407 gateway: flash {} B, static RAM {} B",
-        fp.flash, fp.static_ram
-    );
+    for features in ["stm32f407,table-in-ram", "stm32f407"] {
+        println!("cross: gateway firmware for stm32f407 (bxCAN), features {features}");
+        let mut cmd = toolchain::cargo_build(target)?;
+        cmd.args([
+            "--release",
+            "-p",
+            "shield-gateway",
+            "--no-default-features",
+            "--features",
+            features,
+        ]);
+        toolchain::run(&mut cmd)?;
+        let elf = toolchain::firmware_binary(target, "shield-gateway");
+        let fp = crate::qemu::elf::footprint(&crate::qemu::elf::read(&elf)?)?;
+        println!(
+            "cross: stm32f407 gateway ({features}): flash {} B, static RAM {} B",
+            fp.flash, fp.static_ram
+        );
+    }
     Ok(())
 }

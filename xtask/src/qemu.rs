@@ -190,6 +190,7 @@ pub fn run() -> Result<(), String> {
             });
         }
         outcomes.extend(gateway_tests(board, &dir, &keys));
+        outcomes.extend(table_in_ram_tests(board, &dir, &keys, &key_file));
         let (p, f) = report(board, &outcomes);
         passed += p;
         failed += f;
@@ -279,6 +280,20 @@ pub(crate) fn build_package(
     package: &str,
     key_file: &std::ffi::OsStr,
 ) -> Result<(), String> {
+    build_package_with(board, package, key_file, &[])
+}
+
+/// [`build_package`] with further features of the package (`extra`).
+pub(crate) fn build_package_with(
+    board: Board,
+    package: &str,
+    key_file: &std::ffi::OsStr,
+    extra: &[&str],
+) -> Result<(), String> {
+    let mut features = format!("{package}/{}", board.machine);
+    for f in extra {
+        features.push_str(&format!(",{package}/{f}"));
+    }
     let mut cmd = toolchain::cargo_build(board.target)?;
     if package == "shield-gateway" {
         cmd.env("SHIELD_PUBLIC_KEY", key_file)
@@ -289,7 +304,7 @@ pub(crate) fn build_package(
         "-p",
         package,
         "--features",
-        &format!("{package}/{}", board.machine),
+        &features,
     ]);
     toolchain::run(&mut cmd)
 }

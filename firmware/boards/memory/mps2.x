@@ -29,6 +29,10 @@ MEMORY
    * QEMU: -device loader,file=failsafe.bin,addr=0x00091000 */
   FAILSAFE : ORIGIN = 0x00091000, LENGTH = 4K
   RAM     : ORIGIN = 0x20000000, LENGTH = 64K
+  /* Where the gateway built with `table-in-ram` copies the verified table
+   * (`shield_boards::regions::table_ram`): SSRAM above `RAM`, no section
+   * is placed here. */
+  TABLE_RAM : ORIGIN = 0x20010000, LENGTH = 64K
 }
 
 __shield_slot_a_start = ORIGIN(TABLE_A);
@@ -41,3 +45,5 @@ __shield_security_start = ORIGIN(SECURITY);
 __shield_security_end = ORIGIN(SECURITY) + LENGTH(SECURITY);
 __test_script_start = ORIGIN(SCRIPT);
 __test_script_end = ORIGIN(SCRIPT) + LENGTH(SCRIPT);
+__shield_table_ram_start = ORIGIN(TABLE_RAM);
+__shield_table_ram_end = ORIGIN(TABLE_RAM) + LENGTH(TABLE_RAM);

@@ -1,4 +1,5 @@
-/* STM32F407VG: 1 MiB flash in sectors of 16/64/128 KiB, 128 KiB SRAM1+2. */
+/* STM32F407VG: 1 MiB flash in sectors of 16/64/128 KiB, 128 KiB SRAM1+2,
+ * 64 KiB CCM RAM. */
 MEMORY
 {
   /* Sectors 0-7 (4 x 16 + 64 + 3 x 128 KiB): the firmware image. */
@@ -22,6 +23,12 @@ MEMORY
   TABLE_A : ORIGIN = 0x080C0000, LENGTH = 128K
   TABLE_B : ORIGIN = 0x080E0000, LENGTH = 128K
   RAM     : ORIGIN = 0x20000000, LENGTH = 128K
+  /* The 64 KiB core-coupled RAM (CCM, on the D-bus only, no wait states,
+   * no cache in front of it): where the gateway built with `table-in-ram`
+   * copies the verified table (`shield_boards::regions::table_ram`), so
+   * that table reads do not go through the flash accelerator. No section
+   * is placed here. */
+  TABLE_RAM : ORIGIN = 0x10000000, LENGTH = 64K
 }
 
 __shield_failsafe_start = ORIGIN(FAILSAFE);
@@ -32,3 +39,5 @@ __shield_slot_a_start = ORIGIN(TABLE_A);
 __shield_slot_a_end = ORIGIN(TABLE_A) + LENGTH(TABLE_A);
 __shield_slot_b_start = ORIGIN(TABLE_B);
 __shield_slot_b_end = ORIGIN(TABLE_B) + LENGTH(TABLE_B);
+__shield_table_ram_start = ORIGIN(TABLE_RAM);
+__shield_table_ram_end = ORIGIN(TABLE_RAM) + LENGTH(TABLE_RAM);

@@ -1,4 +1,5 @@
-//! The flash regions named in the board's `memory.x`.
+//! The flash regions named in the board's `memory.x`, and the RAM region
+//! a table may be copied into (`TABLE_RAM`).
 
 /// Builds a `'static` slice over a region whose bounds the linker script
 /// defines.
@@ -60,4 +61,39 @@ pub fn table() -> &'static [u8] {
 #[cfg(feature = "mps2")]
 pub fn test_script() -> &'static [u8] {
     linker_region!(__test_script_start, __test_script_end)
+}
+
+/// The RAM region a verified table may be copied into (`TABLE_RAM` in
+/// `memory.x`: the STM32F407's 64 KiB core-coupled RAM, on MPS2 64 KiB of
+/// SSRAM above the firmware's `RAM`), so that the shield's table reads take
+/// the same time whatever they read (docs/firmware.md, "What is constant").
+/// No output section is placed there; only the gateway built with its
+/// `table-in-ram` feature uses it. Handed out once: later calls return
+/// `None`, so the one `&'static mut` never aliases.
+pub fn table_ram() -> Option<&'static mut [u8]> {
+    use core::sync::atomic::{AtomicBool, Ordering};
+    static TAKEN: AtomicBool = AtomicBool::new(false);
+    if TAKEN.swap(true, Ordering::AcqRel) {
+        return None;
+    }
+    extern "C" {
+        static __shield_table_ram_start: u8;
+        static __shield_table_ram_end: u8;
+    }
+    // SAFETY: the two symbols of the board's `memory.x` delimit a MEMORY
+    // region of RAM that no output section uses, so nothing else Rust owns
+    // lives there; `TAKEN` makes this the only reference ever made to it,
+    // hence `&'static mut`; any byte pattern is a valid `u8` (it holds
+    // whatever the RAM held at reset until the caller writes it, and the
+    // caller reads only what it wrote). The addresses are taken with
+    // `addr_of!` and the slice is built from the exposed address, as in
+    // `linker_region!`.
+    unsafe {
+        let start = core::ptr::addr_of!(__shield_table_ram_start) as usize;
+        let end = core::ptr::addr_of!(__shield_table_ram_end) as usize;
+        Some(core::slice::from_raw_parts_mut(
+            core::ptr::with_exposed_provenance_mut::<u8>(start),
+            end.saturating_sub(start),
+        ))
+    }
 }

@@ -52,6 +52,12 @@ pub fn boot() -> Boot {
         check(SlotId::B, shield_boards::regions::slot_b(), floor),
     ];
     let mut boot = select(&checked);
+    #[cfg(feature = "table-in-ram")]
+    {
+        boot.table = boot
+            .table
+            .map(|(id, header, table)| (id, header, crate::table_ram::place(table)));
+    }
     boot.failsafe = crate::failsafe::check_region();
     // Only a verified signature makes a security version trustworthy: a
     // development build (no keys) refuses tables below the floor but never

@@ -44,6 +44,8 @@ mod board;
 mod boot;
 mod failsafe;
 mod status;
+#[cfg(feature = "table-in-ram")]
+mod table_ram;
 
 use cortex_m_rt::{entry, exception};
 use defmt::{error, info, warn};

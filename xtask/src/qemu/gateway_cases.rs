@@ -1123,3 +1123,81 @@ fn run_gateway_frame_count(
     }
     Ok(summary)
 }
+
+/// The gateway built with `table-in-ram` (the verified table copied into
+/// the board's `TABLE_RAM` region and run from there): built after the
+/// other gateway tests, its ELF kept beside the default one
+/// (`shield-gateway-table-in-ram`) and the default build restored, then
+/// the end-to-end cases (the Toyota example's and each vehicle's) run on
+/// it frame for frame against the host like on the default build, the log
+/// must say that the table was copied, and the step-count check runs on it.
+pub(super) fn table_in_ram_tests(
+    board: Board,
+    dir: &Path,
+    keys: &gateway::TestKeys,
+    key_file: &std::ffi::OsStr,
+) -> Vec<Outcome> {
+    const PREFIX: &str = "gateway (table in RAM): ";
+    let mut out = Vec::new();
+    let cases = match gateway_cases(keys).and_then(|c| {
+        let mut chosen: Vec<GatewayCase> = c.into_iter().take(1).collect();
+        chosen.extend(
+            vehicles::vehicle_cases(dir, keys)?
+                .into_iter()
+                .filter(|v| v.name.contains("end-to-end")),
+        );
+        Ok(chosen)
+    }) {
+        Ok(c) => c,
+        Err(e) => {
+            out.push(Outcome {
+                name: format!("{PREFIX}test cases"),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
+    if !cases
+        .iter()
+        .any(|c| selected(&format!("{PREFIX}{}", c.name)))
+    {
+        return out;
+    }
+    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
+    let ram_elf = elf.with_file_name("shield-gateway-table-in-ram");
+    let built = build_package_with(board, "shield-gateway", key_file, &["table-in-ram"])
+        .and_then(|()| {
+            std::fs::copy(&elf, &ram_elf)
+                .map_err(|e| format!("{} → {}: {e}", elf.display(), ram_elf.display()))
+        })
+        .and_then(|_| build_package(board, "shield-gateway", key_file));
+    if let Err(e) = built {
+        out.push(Outcome {
+            name: format!("{PREFIX}build"),
+            result: Err(e),
+        });
+        return out;
+    }
+    for (i, case) in cases.into_iter().enumerate() {
+        let name = format!("{PREFIX}{}", case.name);
+        if !selected(&name) {
+            continue;
+        }
+        let mut case = case;
+        case.log.push("table copied into RAM at 0x".into());
+        let stem = format!("gateway-ram{i}");
+        let result = run_gateway_case(board, dir, &ram_elf, &stem, &case, keys)
+            .map(|(detail, _)| detail);
+        out.push(Outcome { name, result });
+        if i == 0 {
+            let name = format!("{PREFIX}step-count: {}", case.name);
+            if selected(&name) {
+                out.push(Outcome {
+                    result: run_gateway_step_count(board, dir, &ram_elf, &case, keys),
+                    name,
+                });
+            }
+        }
+    }
+    out
+}
