@@ -299,13 +299,7 @@ pub(crate) fn build_package_with(
         cmd.env("SHIELD_PUBLIC_KEY", key_file)
             .env("SHIELD_PRODUCT_ID", gateway::TEST_PRODUCT_ID.to_string());
     }
-    cmd.args([
-        "--release",
-        "-p",
-        package,
-        "--features",
-        &features,
-    ]);
+    cmd.args(["--release", "-p", package, "--features", &features]);
     toolchain::run(&mut cmd)
 }
 

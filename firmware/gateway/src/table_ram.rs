@@ -35,8 +35,7 @@ pub fn place(table: Table<'static>) -> Table<'static> {
     if len > available {
         warn!(
             "table of {=usize} B does not fit the {=usize} B table RAM: it runs from flash",
-            len,
-            available
+            len, available
         );
         return table;
     }
@@ -51,11 +50,18 @@ pub fn place(table: Table<'static>) -> Table<'static> {
     }
     match Table::from_bytes(copy) {
         Ok(t) => {
-            info!("table copied into RAM at {=usize:#x} ({=usize} B)", copy.as_ptr() as usize, len);
+            info!(
+                "table copied into RAM at {=usize:#x} ({=usize} B)",
+                copy.as_ptr() as usize,
+                len
+            );
             t
         }
         Err(e) => {
-            warn!("the table's copy in RAM does not load ({}): the table runs from flash", e);
+            warn!(
+                "the table's copy in RAM does not load ({}): the table runs from flash",
+                e
+            );
             table
         }
     }

@@ -1186,8 +1186,8 @@ pub(super) fn table_in_ram_tests(
         let mut case = case;
         case.log.push("table copied into RAM at 0x".into());
         let stem = format!("gateway-ram{i}");
-        let result = run_gateway_case(board, dir, &ram_elf, &stem, &case, keys)
-            .map(|(detail, _)| detail);
+        let result =
+            run_gateway_case(board, dir, &ram_elf, &stem, &case, keys).map(|(detail, _)| detail);
         out.push(Outcome { name, result });
         if i == 0 {
             let name = format!("{PREFIX}step-count: {}", case.name);
