@@ -532,6 +532,12 @@ fn cycle(
     Ok(())
 }
 
+/// A command frame on which the shield lets `action` through (or emits it)
+/// with a safe verdict.
+fn allowed(action: u8) -> Option<Expect> {
+    Some(Expect::Decision { action, safe: true })
+}
+
 /// The table's action ids the traces use.
 struct Actions {
     brake: u8,
@@ -570,10 +576,7 @@ fn frames_trace(table: &Table<'_>) -> Result<Trace, String> {
         &mut t,
         (&acc(6, 1, 1), true),
         a.accel,
-        Some(Expect::Decision {
-            action: a.accel,
-            safe: true,
-        }),
+        allowed(a.accel),
     )?;
     // Close and braking: only brake is allowed.
     cycle(&mut f, &mut t, (&acc(2, 1, 0), true), a.accel, brake(true))?;
@@ -623,10 +626,7 @@ fn frames_trace(table: &Table<'_>) -> Result<Trace, String> {
         &mut t,
         (&acc(4, 1, 0), true),
         a.accel,
-        Some(Expect::Decision {
-            action: a.accel,
-            safe: true,
-        }),
+        allowed(a.accel),
     )?;
     Ok(t)
 }
@@ -745,16 +745,7 @@ fn frozen_trace(table: &Table<'_>) -> Result<Trace, String> {
     let a = actions(table)?;
     let mut t = Trace::default();
     let far = acc(6, 1, 1);
-    cycle(
-        &mut f,
-        &mut t,
-        (&far, true),
-        a.accel,
-        Some(Expect::Decision {
-            action: a.accel,
-            safe: true,
-        }),
-    )?;
+    cycle(&mut f, &mut t, (&far, true), a.accel, allowed(a.accel))?;
     let frozen = *f
         .with_checked_counter()
         .first()
@@ -791,38 +782,36 @@ fn frozen_trace(table: &Table<'_>) -> Result<Trace, String> {
     Ok(t)
 }
 
-/// Far, then the valuation the unknown-state table has no row for
-/// ([`UNKNOWN_VALUATION`]): out of model, the table's fail-safe.
-fn unknown_state_trace(table: &Table<'_>) -> Result<Trace, String> {
+/// A valuation `(d, v, moving)` of the ACC model.
+type Valuation = (i32, i32, i32);
+
+/// Control cycles proposing `accel`, each a valuation `(d, v, moving)` and
+/// what must happen to its command frame; every sensor frame is expected
+/// to be taken.
+fn accel_cycles(table: &Table<'_>, steps: &[(Valuation, Option<Expect>)]) -> Result<Trace, String> {
     let mut f = Frames::new(table)?;
     let a = actions(table)?;
     let mut t = Trace::default();
-    cycle(
-        &mut f,
-        &mut t,
-        (&acc(6, 1, 1), true),
-        a.accel,
-        Some(Expect::Decision {
-            action: a.accel,
-            safe: true,
-        }),
-    )?;
-    let (d, v, m) = UNKNOWN_VALUATION;
-    cycle(
-        &mut f,
-        &mut t,
-        (&acc(d, v, m), true),
-        a.accel,
-        Some(Expect::FailSafe),
-    )?;
-    cycle(
-        &mut f,
-        &mut t,
-        (&acc(6, 1, 1), true),
-        a.accel,
-        Some(Expect::FailSafe),
-    )?;
+    for &((d, v, m), expect) in steps {
+        cycle(&mut f, &mut t, (&acc(d, v, m), true), a.accel, expect)?;
+    }
     Ok(t)
+}
+
+/// Far, then the valuation the unknown-state table has no row for
+/// ([`UNKNOWN_VALUATION`]): out of model, the table's fail-safe, and it
+/// stays so.
+fn unknown_state_trace(table: &Table<'_>) -> Result<Trace, String> {
+    let a = actions(table)?;
+    let fail_safe = Some(Expect::FailSafe);
+    accel_cycles(
+        table,
+        &[
+            ((6, 1, 1), allowed(a.accel)),
+            (UNKNOWN_VALUATION, fail_safe),
+            ((6, 1, 1), fail_safe),
+        ],
+    )
 }
 
 /// Far, then close (only `brake` is allowed), then moving again: `close
@@ -830,33 +819,22 @@ fn unknown_state_trace(table: &Table<'_>) -> Result<Trace, String> {
 /// the winning region; then close and moving (the violation is
 /// remembered).
 fn violation_trace(table: &Table<'_>) -> Result<Trace, String> {
-    let mut f = Frames::new(table)?;
     let a = actions(table)?;
-    let mut t = Trace::default();
-    let allowed = |action| Some(Expect::Decision { action, safe: true });
-    cycle(
-        &mut f,
-        &mut t,
-        (&acc(6, 1, 1), true),
-        a.accel,
-        allowed(a.accel),
-    )?;
-    cycle(
-        &mut f,
-        &mut t,
-        (&acc(2, 1, 0), true),
-        a.accel,
-        allowed(a.brake),
-    )?;
     let violated = Some(Expect::Violated);
-    // From a close state coasting reaches at most d = 3: a product state
-    // the compiler explored (a move it did not foresee, d = 4, would be
-    // out of model instead).
-    cycle(&mut f, &mut t, (&acc(3, 1, 1), true), a.accel, violated)?;
-    // Still outside: the DFA stays in its bad state (the valuation is
-    // another one the compiler explored after the violation).
-    cycle(&mut f, &mut t, (&acc(2, 0, 1), true), a.accel, violated)?;
-    Ok(t)
+    accel_cycles(
+        table,
+        &[
+            ((6, 1, 1), allowed(a.accel)),
+            ((2, 1, 0), allowed(a.brake)),
+            // From a close state coasting reaches at most d = 3: a product
+            // state the compiler explored (a move it did not foresee,
+            // d = 4, would be out of model instead).
+            ((3, 1, 1), violated),
+            // Still outside: the DFA stays in its bad state (another
+            // valuation the compiler explored after the violation).
+            ((2, 0, 1), violated),
+        ],
+    )
 }
 
 /// Control cycles and unknown frames for the cases without a table: each
@@ -883,7 +861,7 @@ fn record_trace(table: &Table<'_>) -> Result<Trace, String> {
 }
 
 /// The valuation `(d, v, moving)` the unknown-state table maps to no row.
-const UNKNOWN_VALUATION: (i32, i32, i32) = (5, 1, 1);
+const UNKNOWN_VALUATION: Valuation = (5, 1, 1);
 
 /// `table` with its state encoder replaced by a dense map that gives every
 /// valuation the row the table's own encoder gives it, except
@@ -1074,56 +1052,64 @@ fn cases_of(
     let record = gateway::failsafe_record(&unsigned, &keys.trusted)?;
     let image = |seq, t: &[u8]| Some(shield_core::slot::image(seq, t));
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-    let running = |name: String, slots, trace: Trace, faults: Vec<u8>, log: &[&str]| GatewayCase {
-        name,
-        slots,
-        record: None,
-        failsafe: Some(record.clone()),
-        trace: trace.steps,
-        boot: (OUT_OF_MODEL, NONE, 1, 1),
-        faults,
-        log: s(log),
-        fail_safe_at: vec![],
-        expect: trace.expect,
-    };
     let unknown = gateway::sign(&unknown_state_table(&unsigned)?, &keys.trusted)?;
-    let mut cases = vec![
-        running(
-            format!("{}: end-to-end trace (random cycles, refused, short and unknown frames, violation, collision, stale)", v.name),
-            [image(1, &table), None],
+    // The cases with a running table: (what, the table, the trace, fault
+    // codes some status frame must carry, log lines).
+    type Running<'a> = (&'a str, &'a [u8], Trace, Vec<u8>, &'a [&'a str]);
+    let running: [Running<'_>; 5] = [
+        (
+            "end-to-end trace (random cycles, refused, short and unknown frames, violation, \
+             collision, stale)",
+            &table,
             end_to_end_trace(&parsed, END_TO_END_SEED)?,
             vec![NONE, OUTSIDE, STALE],
             &["running slot A", "outside the winning region"],
         ),
-        running(
-            format!("{}: frames: replayed, frozen, bad-checksum, short and unknown frames, unreadable and short commands", v.name),
-            [image(1, &table), None],
+        (
+            "frames: replayed, frozen, bad-checksum, short and unknown frames, unreadable and \
+             short commands",
+            &table,
             frames_trace(&parsed)?,
             vec![NONE, UNREADABLE],
             &["intervened", "unreadable command frame"],
         ),
-        running(
-            format!("{}: fault: a sender's alive counter freezes → stale → the table's fail-safe action", v.name),
-            [image(1, &table), None],
+        (
+            "fault: a sender's alive counter freezes → stale → the table's fail-safe action",
+            &table,
             frozen_trace(&parsed)?,
             vec![NONE, STALE],
             &["stale signal: shield out of model"],
         ),
-        running(
-            format!("{}: fault: unknown state → the table's fail-safe action", v.name),
-            [image(1, &unknown), None],
+        (
+            "fault: unknown state → the table's fail-safe action",
+            &unknown,
             unknown_state_trace(&parsed)?,
             vec![NONE, UNKNOWN_STATE],
             &["unknown state (valuation not in the model)"],
         ),
-        running(
-            format!("{}: fault: outside the winning region after a violation → the table's fail-safe action", v.name),
-            [image(1, &table), None],
+        (
+            "fault: outside the winning region after a violation → the table's fail-safe action",
+            &table,
             violation_trace(&parsed)?,
             vec![NONE, OUTSIDE],
             &["outside the winning region"],
         ),
     ];
+    let mut cases: Vec<GatewayCase> = running
+        .into_iter()
+        .map(|(what, t, trace, faults, log)| GatewayCase {
+            name: format!("{}: {what}", v.name),
+            slots: [image(1, t), None],
+            record: None,
+            failsafe: Some(record.clone()),
+            trace: trace.steps,
+            boot: (OUT_OF_MODEL, NONE, 1, 1),
+            faults,
+            log: s(log),
+            fail_safe_at: vec![],
+            expect: trace.expect,
+        })
+        .collect();
     // The faults without a usable table: the vehicle's fail-safe record.
     let no_binding = gateway::sign(&shield_core::example_table(), &keys.trusted)?;
     let corrupt = {
