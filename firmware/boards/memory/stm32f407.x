@@ -6,7 +6,8 @@ MEMORY
   FLASH   : ORIGIN = 0x08000000, LENGTH = 512K
   /* Sector 8: the fail-safe record (`shield_core::failsafe`, from `shieldc
    * fail-safe-record`), the frames sent without a valid table. Written
-   * once per vehicle (`shieldc flash --fail-safe-record`), never by the
+   * once per vehicle with probe-rs (docs/firmware.md, "The fail-safe
+   * record"; `shieldc flash` does not write it), never by the
    * firmware and never by a table update. */
   FAILSAFE : ORIGIN = 0x08080000, LENGTH = 128K
   /* Sector 9: the gateway's anti-rollback record, a log of 16-byte counter
