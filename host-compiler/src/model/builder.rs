@@ -28,7 +28,7 @@ use super::distribution;
 use super::error::ModelError;
 use super::interval::{self, Choice, Patches};
 use super::mdp::{Label, Mdp};
-use super::probs::Interned;
+use super::probs::{InternCache, Interned, Probabilities};
 
 /// A state that had no choice and deadlocks were not to be fixed; the
 /// reader reports it with its own span.
@@ -99,6 +99,59 @@ impl MdpBuilder {
             states: first,
             ..Self::new(Vec::new(), fix_deadlocks)
         }
+    }
+
+    /// An empty builder for states built apart (e.g. on another thread)
+    /// and copied back state by state with [`Self::transition_from`] and
+    /// [`Self::close_choice`]: its states are numbered from `first` (so a
+    /// fixed deadlock's self-loop has the model's number), it has the same
+    /// actions, and its probabilities are kept by value
+    /// ([`Probabilities::raw`]), so that handles interned here are valid
+    /// there. Interval choices are not copied back by those methods.
+    pub fn fragment(&self, first: u32) -> MdpBuilder {
+        MdpBuilder {
+            mdp: Mdp {
+                state_choices: vec![0],
+                choice_trans: vec![0],
+                action_names: self.mdp.action_names.clone(),
+                prob: Probabilities::raw(),
+                ..Mdp::default()
+            },
+            action_index: self.action_index.clone(),
+            states: first,
+            fix_deadlocks: self.fix_deadlocks,
+            deadlocks: Vec::new(),
+            patches: Patches::new(),
+        }
+    }
+
+    /// Empties a builder made by [`Self::fragment`] (keeping its
+    /// allocations and actions) for states numbered from `first`.
+    pub fn reuse_fragment(&mut self, first: u32) {
+        let mdp = &mut self.mdp;
+        mdp.state_choices.truncate(1);
+        mdp.choice_trans.truncate(1);
+        mdp.choice_action.clear();
+        mdp.succ.clear();
+        mdp.prob.clear();
+        self.states = first;
+        self.deadlocks.clear();
+        self.patches.clear();
+    }
+
+    /// Appends a transition to `succ` with the probability of transition
+    /// `t` of `fragment` (a builder made by [`Self::fragment`]), looked up
+    /// through `cache` (see [`Probabilities::push_cached`]).
+    #[inline]
+    pub fn transition_from(
+        &mut self,
+        succ: u32,
+        fragment: &MdpBuilder,
+        t: usize,
+        cache: &mut InternCache,
+    ) {
+        self.mdp.succ.push(succ);
+        self.mdp.prob.push_cached(fragment.mdp.prob[t], cache);
     }
 
     /// Room for `n` states without reallocating the state array.

@@ -24,7 +24,7 @@ pub use builder::MdpBuilder;
 pub use error::ModelError;
 pub use interval::Intervals;
 pub use mdp::{Label, Mdp, Valuations};
-pub use probs::{ProbView, Probabilities};
+pub use probs::{InternCache, ProbView, Probabilities};
 
 use std::path::Path;
 use std::sync::Arc;

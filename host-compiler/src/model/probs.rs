@@ -89,6 +89,15 @@ impl Interned {
     }
 }
 
+/// Handles of values recently interned by one [`Probabilities`], for
+/// [`Probabilities::push_cached`]; use one cache with one object only
+/// (handles stay valid for the life of the object that made them).
+#[derive(Debug, Default)]
+pub struct InternCache {
+    /// Direct-mapped: a value's bits and its handle.
+    slots: [Option<(u64, Interned)>; 16],
+}
+
 /// A zeroed table.
 fn zeroed_table() -> Table {
     // `vec![0.0; n]` asks the allocator for zeroed memory (no writes).
@@ -260,6 +269,42 @@ impl Probabilities {
             raw.extend(index.iter().map(|&i| values[i as usize]));
             self.repr = Repr::Raw(raw);
         }
+    }
+
+    /// No transitions, and one `f64` per transition from the start (no
+    /// table): a handle [`Self::intern`]ed by any object may be pushed
+    /// ([`Self::push_interned`] appends its value). For a block of
+    /// transitions built apart and copied back with
+    /// [`Self::push_cached`].
+    pub fn raw() -> Probabilities {
+        Probabilities {
+            repr: Repr::Raw(Vec::new()),
+        }
+    }
+
+    /// Removes every transition, keeping the table and the allocation.
+    pub fn clear(&mut self) {
+        self.truncate(0);
+    }
+
+    /// Appends `p` as [`Self::push`] does, looking it up in `cache` first
+    /// (a few values this object interned before), so that a run of
+    /// recurring values is appended without hashing.
+    #[inline]
+    pub fn push_cached(&mut self, p: f64, cache: &mut InternCache) {
+        let bits = p.to_bits();
+        // A multiplicative hash of all the bits: probabilities differ
+        // mostly in the high mantissa bits.
+        let k = (bits.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 60) as usize;
+        let h = match cache.slots[k] {
+            Some((b, h)) if b == bits => h,
+            _ => {
+                let h = self.intern(p);
+                cache.slots[k] = Some((bits, h));
+                h
+            }
+        };
+        self.push_interned(h);
     }
 
     /// Room for `n` more transitions.

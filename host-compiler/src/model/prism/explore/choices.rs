@@ -13,7 +13,7 @@ use super::super::expr::Packed;
 use super::guards::GuardIndex;
 use super::guards::Write;
 use super::single::is_simple;
-use super::store::lookup;
+use super::store::{lookup, Interner};
 use super::{state_string, Explorer};
 use crate::model::distribution;
 use crate::model::error::ModelError;
@@ -25,7 +25,7 @@ use crate::model::interval::{self, Choice};
 /// fill gigabytes before `--max-states` could trip.
 pub const MAX_CHOICES_PER_STATE: u64 = 100_000;
 
-impl Explorer<'_> {
+impl<S: Interner> Explorer<'_, S> {
     /// The command groups of a *simple* program, in the order
     /// [`Self::state_choices`] visits them (each module's unlabelled
     /// commands, then each action), with their action numbers; `None` when
@@ -64,7 +64,7 @@ impl Explorer<'_> {
         let mut unused = 0;
         for (action, g) in groups {
             for &c in g.candidates(&self.cur) {
-                if self.flat[c as usize]
+                if self.t.flat[c as usize]
                     .guard
                     .eval(&self.cur)
                     .map_err(|e| self.eval_err(e))?
@@ -81,14 +81,9 @@ impl Explorer<'_> {
         let prog = self.prog;
         self.sc.dtmc.clear();
         let mut dtmc_choices = 0usize;
-        let unlabelled = std::mem::take(&mut self.unlabelled);
-        let r = self.unlabelled_choices(&unlabelled, &mut dtmc_choices);
-        self.unlabelled = unlabelled;
-        r?;
-        let sync = std::mem::take(&mut self.sync);
-        let r = self.sync_choices(&sync, &mut dtmc_choices);
-        self.sync = sync;
-        r?;
+        let t = self.t;
+        self.unlabelled_choices(&t.unlabelled, &mut dtmc_choices)?;
+        self.sync_choices(&t.sync, &mut dtmc_choices)?;
         if prog.model_type == ModelType::Dtmc && dtmc_choices > 0 {
             // PRISM/Storm: a DTMC picks uniformly among enabled commands.
             let mut all = std::mem::take(&mut self.sc.dtmc);
@@ -110,7 +105,7 @@ impl Explorer<'_> {
         for g in index {
             let b = g.bucket(&self.cur);
             for &c in g.buckets.get(b).map_or(&[][..], |x| x.as_slice()) {
-                if self.flat[c as usize]
+                if self.t.flat[c as usize]
                     .guard
                     .eval(&self.cur)
                     .map_err(|e| self.eval_err(e))?
@@ -134,7 +129,7 @@ impl Explorer<'_> {
             for (k, g) in mods.iter().enumerate() {
                 self.sc.enabled[k].clear();
                 for &c in g.candidates(&self.cur) {
-                    if self.flat[c as usize]
+                    if self.t.flat[c as usize]
                         .guard
                         .eval(&self.cur)
                         .map_err(|e| self.eval_err(e))?
@@ -209,7 +204,7 @@ impl Explorer<'_> {
         dtmc_choices: &mut usize,
     ) -> Result<(), ModelError> {
         if let [c] = self.sc.selected[..] {
-            if self.const_probs[c as usize].is_some() {
+            if self.t.const_probs[c as usize].is_some() {
                 return self.single_choice(action, c, dtmc_choices);
             }
         }
@@ -217,7 +212,7 @@ impl Explorer<'_> {
             .sc
             .selected
             .iter()
-            .find(|&&c| self.interval_cmds[c as usize])
+            .find(|&&c| self.t.interval_cmds[c as usize])
         {
             return self.interval_choice(action, ic);
         }
@@ -230,7 +225,7 @@ impl Explorer<'_> {
         for &c in &sc.selected {
             let cmd = &prog.commands[c as usize];
             sc.cmd_updates.push(sc.probs.len());
-            let fixed = self.const_probs[c as usize].as_deref();
+            let fixed = self.t.const_probs[c as usize].as_deref();
             let mut sum = 0.0;
             for (k, u) in cmd.updates.iter().enumerate() {
                 let p = match fixed {
@@ -241,7 +236,7 @@ impl Explorer<'_> {
                 sc.probs.push(p);
                 let start = sc.writes.len() as u32;
                 if p > 0.0 {
-                    for a in self.flat[c as usize].update(k) {
+                    for a in self.t.flat[c as usize].update(k) {
                         let x = a.value(prog, &self.cur)?;
                         sc.writes.push(Write {
                             word: a.word,
@@ -355,7 +350,7 @@ impl Explorer<'_> {
                 if c == ic {
                     continue;
                 }
-                if self.interval_cmds[c as usize] {
+                if self.t.interval_cmds[c as usize] {
                     return Err(cannot(
                         c,
                         "two synchronising commands have interval probabilities, and the \
@@ -428,7 +423,7 @@ impl Explorer<'_> {
                 }
                 self.next.copy_from_slice(&self.cur);
                 for &(c, ku) in fixed.iter().chain(std::iter::once(&(ic, k))) {
-                    for a in self.flat[c as usize].update(ku) {
+                    for a in self.t.flat[c as usize].update(ku) {
                         let x = a.value(prog, &self.cur)?;
                         let w = &mut self.next[a.word as usize];
                         *w = (*w & !(a.mask << a.shift)) | (((x - a.low) as u64) << a.shift);

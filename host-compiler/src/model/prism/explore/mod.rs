@@ -24,6 +24,7 @@
 mod choices;
 mod guards;
 mod labels;
+mod parallel;
 mod single;
 mod store;
 
@@ -33,7 +34,7 @@ use guards::{FlatCommand, GuardIndex, Write};
 use labels::annotate;
 pub(crate) use labels::predicate_bits;
 use single::constant_probabilities;
-use store::{copy_words, RecentSuccessors, StateStore, DENSE_MAX_SLOTS};
+use store::{copy_words, Interner, RecentSuccessors, StateStore, DENSE_MAX_SLOTS};
 
 use super::compile::{eval_error, InitSpec, Program};
 use super::expr::{EvalError, Packed};
@@ -41,7 +42,7 @@ use crate::model::builder::MdpBuilder;
 use crate::model::error::ModelError;
 use crate::model::mdp::{Label, Mdp, Valuations};
 use crate::model::probs::Interned;
-use crate::model::{ExploreProgress, LoadOptions, ProgressHook};
+use crate::model::LoadOptions;
 
 /// Largest number of valuations an `init ... endinit` block is checked on.
 const MAX_INIT_CANDIDATES: u128 = 1 << 26;
@@ -91,23 +92,9 @@ pub fn state_string(prog: &Program, s: &[u64]) -> String {
     out
 }
 
-struct Explorer<'p> {
-    prog: &'p Program,
-    store: StateStore,
-    limit: u64,
-    /// The model's rows, appended state by state.
-    b: MdpBuilder,
-    /// The initial states, in the order found (indices `0..k`: they are
-    /// interned first).
-    initial: Vec<u32>,
-    sc: Scratch,
-    cur: Vec<u64>,
-    /// The dense slot of `cur` (0 for a hashed index).
-    cur_slot: usize,
-    /// Whether [`Self::single_choice_word`] is used (see [`Paths`]).
-    one_word: bool,
-    next: Vec<u64>,
-    recent: RecentSuccessors,
+/// The parts of the explorer that every thread reads and none writes:
+/// the commands in flat form and their indices.
+struct Tables {
     /// Per command, its flat form.
     flat: Vec<FlatCommand>,
     /// Per command: its update probabilities when they are all constants
@@ -124,9 +111,41 @@ struct Explorer<'p> {
     interval_cmds: Vec<bool>,
 }
 
+/// The explorer of one thread: the sequential BFS has one, with the
+/// [`StateStore`] itself (`S`); each worker of the parallel BFS has one
+/// per block of states, with an [`store::Overlay`] on the store and a
+/// fragment builder (see [`parallel`]).
+struct Explorer<'p, S = StateStore> {
+    prog: &'p Program,
+    t: &'p Tables,
+    store: S,
+    limit: u64,
+    /// The model's rows, appended state by state.
+    b: MdpBuilder,
+    /// The initial states, in the order found (indices `0..k`: they are
+    /// interned first).
+    initial: Vec<u32>,
+    sc: Scratch,
+    cur: Vec<u64>,
+    /// The dense slot of `cur` (0 for a hashed index).
+    cur_slot: usize,
+    /// Whether [`Self::single_choice_word`] is used (see [`Paths`]).
+    one_word: bool,
+    next: Vec<u64>,
+    recent: RecentSuccessors,
+}
+
 /// Explores `prog` from its initial states.
 pub fn explore(prog: &Program, options: &LoadOptions) -> Result<Mdp, ModelError> {
-    explore_with(prog, options, Paths::FASTEST)
+    let threads = parallel::threads();
+    explore_with(
+        prog,
+        options,
+        Paths {
+            threads,
+            ..Paths::FASTEST
+        },
+    )
 }
 
 /// Which of the explorer's equivalent code paths to use. Every combination
@@ -139,14 +158,20 @@ struct Paths {
     simple: bool,
     /// [`Explorer::single_choice_word`] for one-word states.
     one_word: bool,
+    /// Threads of the parallel BFS (1: sequential; see [`parallel`]).
+    threads: usize,
+    /// The smallest frontier expanded in parallel.
+    parallel_from: u32,
 }
 
 impl Paths {
-    /// What [`explore`] uses.
+    /// What [`explore`] uses, on one thread.
     const FASTEST: Paths = Paths {
         dense_max: DENSE_MAX_SLOTS,
         simple: true,
         one_word: true,
+        threads: 1,
+        parallel_from: parallel::PARALLEL_FROM,
     };
 }
 
@@ -186,23 +211,9 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         .iter()
         .map(|c| c.updates.iter().any(|u| u.upper.is_some()))
         .collect();
-    let mut ex = Explorer {
-        prog,
+    let tables = Tables {
         interval_cmds,
-        store,
         flat,
-        cur_slot: 0,
-        limit,
-        one_word: paths.one_word,
-        b,
-        initial: Vec::new(),
-        sc: Scratch {
-            enabled: vec![Vec::new(); prog.modules.len()],
-            ..Scratch::default()
-        },
-        cur: vec![0; prog.words],
-        next: vec![0; prog.words],
-        recent: RecentSuccessors::default(),
         const_probs,
         unlabelled: (0..prog.modules.len() as u32)
             .map(|m| GuardIndex::unlabelled(prog, m))
@@ -217,35 +228,10 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
             })
             .collect(),
     };
-    // A dense lookup is cheaper than the scan of the recent successors.
-    ex.recent.enabled = !ex.store.is_dense();
+    let mut ex = Explorer::new(prog, &tables, store, b, limit, paths.one_word);
     let simple = ex.simple_groups().filter(|_| paths.simple);
     ex.initial_states()?;
-    let mut i = 0u32;
-    while i < ex.store.len {
-        copy_words(&mut ex.cur, ex.store.state(i));
-        ex.cur_slot = ex.store.slot(&ex.cur);
-        ex.recent.clear();
-        // States are expanded in index order, so the builder's state is `i`.
-        ex.b.begin_state();
-        match &simple {
-            Some(groups) => ex.simple_state_choices(groups)?,
-            None => ex.state_choices()?,
-        }
-        ex.b.end_state()?.map_err(|_| ModelError::Deadlock {
-            state: state_string(prog, &ex.cur),
-            src: prog.src.clone(),
-            span: prog.type_span.source_span(),
-        })?;
-        i += 1;
-        // Once per `EVERY` states, outside the per-choice work.
-        if i.is_multiple_of(ProgressHook::EVERY) {
-            options.progress.report(ExploreProgress {
-                expanded: u64::from(i),
-                found: u64::from(ex.store.len),
-            });
-        }
-    }
+    parallel::bfs(&mut ex, simple.as_deref(), options, paths)?;
     let n = ex.store.len;
     let Explorer {
         store, b, initial, ..
@@ -277,7 +263,80 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
     Ok(mdp)
 }
 
+impl<'p, S: Interner> Explorer<'p, S> {
+    /// An explorer interning into `store` and appending to `b`.
+    fn new(
+        prog: &'p Program,
+        t: &'p Tables,
+        store: S,
+        b: MdpBuilder,
+        limit: u64,
+        one_word: bool,
+    ) -> Self {
+        let mut ex = Explorer {
+            prog,
+            t,
+            store,
+            cur_slot: 0,
+            limit,
+            one_word,
+            b,
+            initial: Vec::new(),
+            sc: Scratch {
+                enabled: vec![Vec::new(); prog.modules.len()],
+                ..Scratch::default()
+            },
+            cur: vec![0; prog.words],
+            next: vec![0; prog.words],
+            recent: RecentSuccessors::default(),
+        };
+        // A dense lookup is cheaper than the scan of the recent successors.
+        ex.recent.enabled = !ex.store.is_dense();
+        ex
+    }
+
+    /// Appends the choices of the state in `self.cur` (dense slot
+    /// `self.cur_slot`) as the builder's next state: through the simple
+    /// expansion when `simple` holds the groups of a simple program.
+    fn expand(&mut self, simple: Option<&[(u32, GuardIndex)]>) -> Result<(), ModelError> {
+        self.recent.clear();
+        self.b.begin_state();
+        match simple {
+            Some(groups) => self.simple_state_choices(groups)?,
+            None => self.state_choices()?,
+        }
+        self.b.end_state()?.map_err(|_| ModelError::Deadlock {
+            state: state_string(self.prog, &self.cur),
+            src: self.prog.src.clone(),
+            span: self.prog.type_span.source_span(),
+        })
+    }
+}
+
 impl Explorer<'_> {
+    /// The deadlock error of stored state `i`.
+    fn deadlock(&self, i: u32) -> ModelError {
+        ModelError::Deadlock {
+            state: state_string(self.prog, self.store.state(i)),
+            src: self.prog.src.clone(),
+            span: self.prog.type_span.source_span(),
+        }
+    }
+
+    /// [`Self::expand`] of stored state `i`, which must be the builder's
+    /// next state.
+    fn expand_stored(
+        &mut self,
+        i: u32,
+        simple: Option<&[(u32, GuardIndex)]>,
+    ) -> Result<(), ModelError> {
+        copy_words(&mut self.cur, self.store.state(i));
+        self.cur_slot = self.store.slot(&self.cur);
+        self.expand(simple)
+    }
+}
+
+impl<S: Interner> Explorer<'_, S> {
     fn too_many_choices(&self, what: String, count: u128) -> ModelError {
         ModelError::TooManyChoices {
             what,
@@ -301,7 +360,9 @@ impl Explorer<'_> {
     fn eval_err(&self, e: EvalError) -> ModelError {
         eval_error(&self.prog.src, e, state_string(self.prog, &self.cur))
     }
+}
 
+impl Explorer<'_> {
     fn initial_states(&mut self) -> Result<(), ModelError> {
         let prog = self.prog;
         match &prog.init {
@@ -478,6 +539,7 @@ endmodule
                                 dense_max,
                                 simple,
                                 one_word,
+                                ..Paths::FASTEST
                             };
                             runs.push(format!("{:?}", explore_with(prog, &opts, paths)));
                         }
@@ -493,5 +555,194 @@ endmodule
             matches!(err, ModelError::OutOfBounds { ref var, .. } if var == "y"),
             "{err:?}"
         );
+    }
+
+    /// The sequential BFS and the parallel one on 2 and 3 threads, with
+    /// rounds from a frontier of `from` states on: the same MDP (rows,
+    /// probability bits, labels, valuations) and the same UMB bytes, or
+    /// the same error. Returns the sequential result and the counts of
+    /// [`parallel::COUNTS`] of the parallel runs.
+    fn compare_parallel(
+        prog: &Program,
+        opts: &LoadOptions,
+        from: u32,
+    ) -> (Result<Mdp, ModelError>, [u64; 3]) {
+        // A cap, so that a model that grows without bound fails the test.
+        let opts = &LoadOptions {
+            max_states: opts.max_states.or(Some(1 << 20)),
+            ..opts.clone()
+        };
+        let seq = explore_with(prog, opts, Paths::FASTEST);
+        parallel::COUNTS.with(|c| c.set([0; 3]));
+        for dense_max in [DENSE_MAX_SLOTS, 0] {
+            let one = Paths {
+                dense_max,
+                ..Paths::FASTEST
+            };
+            let seq = explore_with(prog, opts, one);
+            for threads in [2, 3] {
+                let paths = Paths {
+                    threads,
+                    parallel_from: from,
+                    ..one
+                };
+                let par = explore_with(prog, opts, paths);
+                match (&seq, &par) {
+                    (Ok(a), Ok(b)) => {
+                        assert_eq!(a, b, "{threads} threads, dense_max {dense_max}");
+                        assert_eq!(a.prob.distinct(), b.prob.distinct());
+                        assert!(
+                            crate::model::umb::write(a) == crate::model::umb::write(b),
+                            "UMB bytes differ ({threads} threads)"
+                        );
+                    }
+                    _ => assert_eq!(
+                        format!("{seq:?}"),
+                        format!("{par:?}"),
+                        "{threads} threads, dense_max {dense_max}"
+                    ),
+                }
+            }
+        }
+        let counts = parallel::COUNTS.with(|c| c.get());
+        (seq, counts)
+    }
+
+    /// A model whose frontier grows past the parallel threshold: two
+    /// modules (general path), a state-dependent probability, a DTMC-free
+    /// MDP with duplicate successors at the walls, and a two-word state
+    /// (two 31-bit and a 30-bit variable).
+    fn big_model(kind: &str, n: u32) -> String {
+        format!(
+            "{kind}
+const int N = {n};
+module a
+  x : [0..N] init 0;
+  big : [0..2000000000] init 0;
+  v : [0..2000000000] init 5;
+  [] x < N -> 0.5 : (x' = min(x + 2, N)) + 0.25 : (x' = max(x - 1, 0)) + 0.25 : (big' = min(big + 1000000000, 2000000000));
+  [go] true -> 0.5 : (x' = N - x) + 0.5 : (x' = x);
+endmodule
+module b
+  y : [-3..N] init 0;
+  w : [0..1000000000] init 0;
+  [go] y < N -> x / N : (y' = y + 1) + 1 - x / N : (y' = y - 1 < -3 ? -3 : y - 1);
+  [go] y = N -> true;
+  [] y > 0 -> 0.5 : (w' = 1000000000 - w) + 0.5 : (y' = y - 1);
+endmodule
+label \"top\" = x = N;
+"
+        )
+    }
+
+    /// The grid world of the benchmarks (simple program, one-word states,
+    /// dense index) at side `n`.
+    fn grid(n: u32) -> Program {
+        let text = include_str!("../../../../benches/models/grid.prism");
+        let consts = LoadOptions::parse_consts(&format!("N={n}")).expect("constants");
+        super::super::compile_str("grid.prism", text, &consts).expect("compiles")
+    }
+
+    #[test]
+    fn parallel_bfs_agrees_with_the_sequential_one() {
+        let small = super::super::compile_str("m.prism", MODEL, &[]).expect("compiles");
+        let (seq, _) = compare_parallel(&small, &LoadOptions::default(), 2);
+        assert!(seq.is_ok());
+        let g = grid(60);
+        let (seq, counts) = compare_parallel(&g, &LoadOptions::default(), 2);
+        assert_eq!(seq.expect("explores").num_states, 3600);
+        assert!(counts[0] > 10 && counts[1] > 3000, "{counts:?}");
+        // Small frontiers cut into small blocks: some states are expanded
+        // again after renumbering (the fallback is exercised).
+        let (seq, counts) = compare_parallel(&g, &LoadOptions::default(), 8);
+        assert!(seq.is_ok());
+        assert!(counts[0] > 0, "{counts:?}");
+        for kind in ["mdp", "dtmc"] {
+            let text = big_model(kind, 40);
+            let prog = super::super::compile_str("big.prism", &text, &[]).expect("compiles");
+            assert!(prog.words > 1, "two-word states");
+            let (seq, counts) = compare_parallel(&prog, &LoadOptions::default(), 4);
+            let mdp = seq.expect("explores");
+            assert!(mdp.num_states > 2000, "{kind}: {} states", mdp.num_states);
+            assert!(counts[1] > 1000, "{kind}: {counts:?}");
+            assert!(counts[2] > 0, "{kind}: no state expanded again: {counts:?}");
+        }
+        // The default threshold on a grid large enough to cross it.
+        let (seq, counts) =
+            compare_parallel(&grid(400), &LoadOptions::default(), parallel::PARALLEL_FROM);
+        assert_eq!(seq.expect("explores").num_states, 160_000);
+        assert!(counts[0] > 0, "{counts:?}");
+    }
+
+    /// Errors found by a worker are the sequential run's first error: the
+    /// state limit at several values (inside a round, at a block
+    /// boundary), an out-of-range value reached late, and a deadlock, with
+    /// and without `fix_deadlocks`.
+    #[test]
+    fn parallel_bfs_reports_the_sequential_errors() {
+        let g = grid(60);
+        for limit in [1, 100, 1000, 1234, 2000, 3599, 3600] {
+            let opts = LoadOptions {
+                max_states: Some(limit),
+                ..LoadOptions::default()
+            };
+            let (seq, counts) = compare_parallel(&g, &opts, 2);
+            assert_eq!(seq.is_ok(), limit >= 3600, "limit {limit}");
+            assert!(limit < 100 || counts[0] > 0, "{counts:?}");
+        }
+        // `x` leaves its range only in the far corner, after many rounds.
+        let text = include_str!("../../../../benches/models/grid.prism").replace(
+            "(x'=min(x+1,N-1))",
+            "(x'=x+(y=N-1?1:0)+(x<N-1?1:0)-(x=N-1&y<N-1?1:0))",
+        );
+        let consts = LoadOptions::parse_consts("N=60").expect("constants");
+        let bad = super::super::compile_str("grid.prism", &text, &consts).expect("compiles");
+        let (seq, counts) = compare_parallel(&bad, &LoadOptions::default(), 2);
+        assert!(
+            matches!(seq, Err(ModelError::OutOfBounds { ref var, .. }) if var == "x"),
+            "{seq:?}"
+        );
+        assert!(counts[0] > 0, "{counts:?}");
+        // Deadlocks: the states with `x = N` have no choice.
+        let dead = big_model("mdp", 40)
+            .replace("[go] true ->", "[go] x < N ->")
+            .replace("[] x < N ->", "[] x < N - 1 ->");
+        let prog = super::super::compile_str("dead.prism", &dead, &[]).expect("compiles");
+        let (seq, _) = compare_parallel(&prog, &LoadOptions::default(), 4);
+        assert!(matches!(seq, Err(ModelError::Deadlock { .. })), "{seq:?}");
+        let fixed = LoadOptions {
+            fix_deadlocks: true,
+            ..LoadOptions::default()
+        };
+        let (seq, counts) = compare_parallel(&prog, &fixed, 4);
+        let mdp = seq.expect("explores");
+        assert!(mdp.label("deadlock").is_some_and(|l| l.count() > 0));
+        assert!(counts[0] > 0, "{counts:?}");
+    }
+
+    /// The QComp models beside the checkout (skipped visibly without them).
+    #[test]
+    fn parallel_bfs_agrees_on_the_benchmark_models() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/prism");
+        let models = [
+            ("consensus/consensus.2.prism", "K=2"),
+            ("consensus/consensus.4.prism", "K=2"),
+            ("csma/csma.2-2.prism", ""),
+            ("csma/csma.3-2.prism", ""),
+            ("firewire/firewire.false.prism", "delay=3,deadline=200"),
+        ];
+        for (file, consts) in models {
+            let path = dir.join(file);
+            let Ok(text) = std::fs::read_to_string(&path) else {
+                println!("SKIP: {} is not present", path.display());
+                continue;
+            };
+            let consts = LoadOptions::parse_consts(consts).expect("constants");
+            let prog = super::super::compile_str(file, &text, &consts).expect("compiles");
+            let (seq, counts) = compare_parallel(&prog, &LoadOptions::default(), 16);
+            let mdp = seq.expect("explores");
+            assert!(counts[0] > 0, "{file}: {counts:?}");
+            println!("{file}: {} states, {counts:?}", mdp.num_states);
+        }
     }
 }

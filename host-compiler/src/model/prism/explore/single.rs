@@ -9,14 +9,14 @@ use super::super::ast::ModelType;
 use super::super::compile::Program;
 use super::super::kernel::Guard;
 use super::choices::{insertion_sort, SMALL_CHOICE};
-use super::store::{intern_successor, push_words};
+use super::store::{intern_successor, push_words, Interner};
 use super::Explorer;
 use crate::model::builder::MdpBuilder;
 use crate::model::distribution;
 use crate::model::error::ModelError;
 use crate::model::probs::Interned;
 
-impl Explorer<'_> {
+impl<S: Interner> Explorer<'_, S> {
     /// [`Self::choice`] for a choice of one command whose probabilities are
     /// constants (see [`constant_probabilities`]), the common case of
     /// single-module models: each update writes its successor directly, with
@@ -30,14 +30,14 @@ impl Explorer<'_> {
         dtmc_choices: &mut usize,
     ) -> Result<(), ModelError> {
         let prog = self.prog;
-        let Some(probs) = self.const_probs[c as usize].as_deref() else {
+        let Some(probs) = self.t.const_probs[c as usize].as_deref() else {
             return Ok(());
         };
         let small = prog.model_type == ModelType::Mdp && probs.len() <= SMALL_CHOICE;
         if small && prog.words == 1 && self.one_word {
             return self.single_choice_word(action, c);
         }
-        let flat = &self.flat[c as usize];
+        let flat = &self.t.flat[c as usize];
         let cur = &self.cur[..];
         let succ = &mut self.sc.succ_states;
         let slots = &mut self.sc.succ_slots;
@@ -131,10 +131,10 @@ impl Explorer<'_> {
     /// order: all assignments first, then the lookups in update order.
     pub(super) fn single_choice_word(&mut self, action: u32, c: u32) -> Result<(), ModelError> {
         let prog = self.prog;
-        let Some(probs) = self.const_probs[c as usize].as_deref() else {
+        let Some(probs) = self.t.const_probs[c as usize].as_deref() else {
             return Ok(());
         };
-        let flat = &self.flat[c as usize];
+        let flat = &self.t.flat[c as usize];
         let cur = &self.cur[..];
         let mut next = [0u64; SMALL_CHOICE];
         let mut slots = [0usize; SMALL_CHOICE];

@@ -146,6 +146,17 @@ impl StateStore {
         }
     }
 
+    /// An empty store holding nothing, to stand in for the real one while
+    /// that is shared with the workers of a round.
+    pub(super) fn placeholder(words: usize) -> Self {
+        StateStore {
+            words,
+            data: Vec::new(),
+            index: Index::Hash(HashTable::new()),
+            len: 0,
+        }
+    }
+
     /// Whether the index is dense (lookups are a few shifts and one load,
     /// cheaper than any cache in front of them).
     pub(super) fn is_dense(&self) -> bool {
@@ -264,6 +275,165 @@ impl StateStore {
     }
 }
 
+impl StateStore {
+    /// The index of `s` if it is stored (no insertion).
+    #[inline]
+    pub(super) fn find(&self, s: &[u64]) -> Option<u32> {
+        match &self.index {
+            Index::Dense { digits, slots, .. } => {
+                let v = slots[slot_number(digits, s)];
+                v.checked_sub(1)
+            }
+            Index::Hash1(table) => {
+                let key = s[0];
+                table.find(hash_state(s), |e| e.0 == key).map(|e| e.1)
+            }
+            Index::Hash(table) => {
+                let (w, data) = (self.words, &self.data);
+                table
+                    .find(hash_state(s), |&i| {
+                        &data[i as usize * w..i as usize * w + w] == s
+                    })
+                    .copied()
+            }
+        }
+    }
+
+    /// [`Self::find`] of `s` whose dense slot `k` is known (see
+    /// [`Self::intern_slot`]).
+    #[inline]
+    pub(super) fn find_slot(&self, k: usize, s: &[u64]) -> Option<u32> {
+        match &self.index {
+            Index::Dense { slots, .. } => slots[k].checked_sub(1),
+            _ => self.find(s),
+        }
+    }
+}
+
+/// Where the explorer's choice generation interns successors: the
+/// [`StateStore`] itself (the sequential BFS), or an [`Overlay`] on a
+/// read-only store (a worker of the parallel BFS). The methods are those
+/// of [`StateStore`] of the same names.
+pub(super) trait Interner {
+    /// See [`StateStore::is_dense`].
+    fn is_dense(&self) -> bool;
+    /// See [`StateStore::touch_slot`].
+    fn touch_slot(&self, k: usize);
+    /// See [`StateStore::intern_slot`].
+    fn intern_slot(&mut self, k: usize, s: &[u64], limit: u64) -> Result<u32, ()>;
+    /// See [`StateStore::intern`].
+    fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()>;
+}
+
+impl Interner for StateStore {
+    #[inline(always)]
+    fn is_dense(&self) -> bool {
+        StateStore::is_dense(self)
+    }
+    #[inline(always)]
+    fn touch_slot(&self, k: usize) {
+        StateStore::touch_slot(self, k)
+    }
+    #[inline(always)]
+    fn intern_slot(&mut self, k: usize, s: &[u64], limit: u64) -> Result<u32, ()> {
+        StateStore::intern_slot(self, k, s, limit)
+    }
+    #[inline(always)]
+    fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
+        StateStore::intern(self, s, limit)
+    }
+}
+
+/// The states a worker of the parallel BFS found that are not in the
+/// store it reads, in the order it first looked them up: the `k`-th has
+/// the *provisional* index `store.len + k`. Kept from round to round (the
+/// allocations are reused).
+#[derive(Default)]
+pub(super) struct NewStates {
+    /// The states back to back.
+    pub(super) data: Vec<u64>,
+    /// Their numbers `k`, keyed by the state.
+    table: HashTable<u32>,
+}
+
+impl NewStates {
+    /// Number of states.
+    pub(super) fn len(&self) -> u32 {
+        self.table.len() as u32
+    }
+
+    /// Removes every state, keeping the allocations.
+    pub(super) fn clear(&mut self) {
+        self.data.clear();
+        self.table.clear();
+    }
+}
+
+/// A [`StateStore`] that is not written (`base`, shared by the workers of
+/// one round of the parallel BFS) plus the worker's [`NewStates`]: a state
+/// of `base` has its own index, a new one its provisional index. The
+/// calling thread later interns the new states in their order, which
+/// gives their final indices (see `parallel` in the parent module).
+pub(super) struct Overlay<'s> {
+    pub(super) base: &'s StateStore,
+    pub(super) new: &'s mut NewStates,
+}
+
+impl Overlay<'_> {
+    /// The provisional index of `s`, which is not in `base`, adding it if
+    /// new; `Err(())` when `base` and the new states reach `limit` (the
+    /// final count can only be higher, and the calling thread checks the
+    /// limit exactly).
+    #[cold]
+    #[inline(never)]
+    fn local(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
+        let (w, first) = (self.base.words, self.base.len);
+        let new = &mut *self.new;
+        let next = new.table.len() as u32;
+        let data = &new.data;
+        match new.table.entry(
+            hash_state(s),
+            |&k| &data[k as usize * w..k as usize * w + w] == s,
+            |&k| hash_state(&data[k as usize * w..k as usize * w + w]),
+        ) {
+            hashbrown::hash_table::Entry::Occupied(o) => Ok(first + *o.get()),
+            hashbrown::hash_table::Entry::Vacant(v) => {
+                if u64::from(first) + u64::from(next) >= limit {
+                    return Err(());
+                }
+                v.insert(next);
+                push_words(&mut new.data, s);
+                Ok(first + next)
+            }
+        }
+    }
+}
+
+impl Interner for Overlay<'_> {
+    #[inline(always)]
+    fn is_dense(&self) -> bool {
+        self.base.is_dense()
+    }
+    #[inline(always)]
+    fn touch_slot(&self, k: usize) {
+        self.base.touch_slot(k)
+    }
+    #[inline(always)]
+    fn intern_slot(&mut self, k: usize, s: &[u64], limit: u64) -> Result<u32, ()> {
+        match self.base.find_slot(k, s) {
+            Some(i) => Ok(i),
+            None => self.local(s, limit),
+        }
+    }
+    #[inline(always)]
+    fn intern(&mut self, s: &[u64], limit: u64) -> Result<u32, ()> {
+        match self.base.find(s) {
+            Some(i) => Ok(i),
+            None => self.local(s, limit),
+        }
+    }
+}
+
 /// Successors already looked up from the current state: most models
 /// reach the same few states through several updates (e.g. moves into a
 /// wall), and a short linear scan is cheaper than a hash-table probe.
@@ -279,8 +449,8 @@ pub(super) struct RecentSuccessors {
 /// `s`, otherwise interned into `store` (and remembered); `Err(())` when the
 /// state limit is hit.
 #[inline]
-pub(super) fn lookup(
-    store: &mut StateStore,
+pub(super) fn lookup<S: Interner>(
+    store: &mut S,
     recent: &mut RecentSuccessors,
     s: &[u64],
     limit: u64,
@@ -334,8 +504,8 @@ impl RecentSuccessors {
 /// The index of successor `s` (dense slot `slot`), added if new: through
 /// the dense index, or the recent successors and the hash table.
 #[inline(always)]
-pub(super) fn intern_successor(
-    store: &mut StateStore,
+pub(super) fn intern_successor<S: Interner>(
+    store: &mut S,
     recent: &mut RecentSuccessors,
     slot: usize,
     s: &[u64],
