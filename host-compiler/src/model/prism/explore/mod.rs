@@ -162,6 +162,9 @@ struct Paths {
     threads: usize,
     /// The smallest frontier expanded in parallel.
     parallel_from: u32,
+    /// Whether rounds are timed to choose between the threads and one
+    /// thread (`false`: always the threads; see [`parallel`]).
+    adaptive: bool,
 }
 
 impl Paths {
@@ -172,6 +175,7 @@ impl Paths {
         one_word: true,
         threads: 1,
         parallel_from: parallel::PARALLEL_FROM,
+        adaptive: true,
     };
 }
 
@@ -557,7 +561,8 @@ endmodule
         );
     }
 
-    /// The sequential BFS and the parallel one on 2 and 3 threads, with
+    /// The sequential BFS and the parallel one on 2 and 3 threads (and
+    /// on 2 with timed rounds), with
     /// rounds from a frontier of `from` states on: the same MDP (rows,
     /// probability bits, labels, valuations) and the same UMB bytes, or
     /// the same error. Returns the sequential result and the counts of
@@ -580,10 +585,13 @@ endmodule
                 ..Paths::FASTEST
             };
             let seq = explore_with(prog, opts, one);
-            for threads in [2, 3] {
+            // Always in rounds on 2 and 3 threads, and rounds timed to
+            // choose between the threads and one (modes mixed in one run).
+            for (threads, adaptive) in [(2, false), (3, false), (2, true)] {
                 let paths = Paths {
                     threads,
                     parallel_from: from,
+                    adaptive,
                     ..one
                 };
                 let par = explore_with(prog, opts, paths);

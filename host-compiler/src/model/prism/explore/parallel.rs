@@ -71,6 +71,10 @@
 //! states either way; in a round, the count of found states it reports
 //! includes the new states of the block being merged.
 //!
+//! Whether a round runs on the threads or state by state on the calling
+//! thread is decided by timing ([`Mode`]): the second core of the shared
+//! machine is often busy, and then the rounds are slower than one thread.
+//!
 //! The number of threads is the available parallelism (at most 8), or
 //! the value of the environment variable [`THREADS_VAR`] when it is a
 //! positive number (`SHIELDC_EXPLORE_THREADS=1` forces the sequential
@@ -129,6 +133,48 @@ thread_local! {
     /// again by this thread's explorations (tests check that the parallel
     /// BFS and its fallback ran).
     pub(super) static COUNTS: std::cell::Cell<[u64; 3]> = const { std::cell::Cell::new([0; 3]) };
+}
+
+/// Whether the next round runs on the threads or state by state on the
+/// calling thread: measured, not guessed, since it depends on whether the
+/// other cores are free (on the shared 2-core machine they often are not),
+/// as `synth::quant::sweep::ThreadChoice` does for sweeps. The first round
+/// runs on the threads, the second on one, then the faster mode per state
+/// is used, the other re-timed every [`Mode::REPROBE`] rounds. Both modes
+/// give the same rows, so the choice only changes the time.
+#[derive(Debug, Default)]
+struct Mode {
+    /// Latest time per state on one thread (`[0]`) and on the threads.
+    seen: [Option<f64>; 2],
+    /// The faster mode so far.
+    parallel: bool,
+    /// Rounds timed so far.
+    rounds: u32,
+}
+
+impl Mode {
+    /// Rounds between two timings of the mode not in use.
+    const REPROBE: u32 = 16;
+
+    /// The mode of the next round.
+    fn next_parallel(&self) -> bool {
+        match self.seen {
+            [_, None] => true,
+            [None, _] => false,
+            _ if self.rounds.is_multiple_of(Self::REPROBE) => !self.parallel,
+            _ => self.parallel,
+        }
+    }
+
+    /// Records a round of `states` states that took `took` in mode
+    /// `parallel`.
+    fn record(&mut self, parallel: bool, took: std::time::Duration, states: u32) {
+        self.seen[usize::from(parallel)] = Some(took.as_secs_f64() / f64::from(states.max(1)));
+        self.rounds += 1;
+        if let [Some(one), Some(many)] = self.seen {
+            self.parallel = many < one;
+        }
+    }
 }
 
 /// The buffers of one block of a round, handed from the calling thread to
@@ -217,6 +263,7 @@ pub(super) fn bfs(
             })
             .collect();
         let mut cache = InternCache::default();
+        let mut mode = Mode::default();
         let mut i = 0u32;
         while i < ex.store.len {
             let frontier = ex.store.len - i;
@@ -227,6 +274,17 @@ pub(super) fn bfs(
                 continue;
             }
             let round = frontier.min(threads.saturating_mul(CHUNK));
+            let started = std::time::Instant::now();
+            if paths.adaptive && !mode.next_parallel() {
+                // The same states one by one: the same result.
+                for k in i..i + round {
+                    ex.expand_stored(k, simple)?;
+                    progress(options, k + 1, ex.store.len);
+                }
+                mode.record(false, started.elapsed(), round);
+                i += round;
+                continue;
+            }
             let per = round.div_ceil(threads);
             let blocks: Vec<(u32, u32)> = (0..threads)
                 .map(|k| (i + k * per, (i + (k + 1) * per).min(i + round)))
@@ -272,6 +330,7 @@ pub(super) fn bfs(
                 merge(ex, fragment, block, base, &mut cache, simple, options)?;
             }
             spare.extend(fragments);
+            mode.record(true, started.elapsed(), round);
             i += round;
             #[cfg(test)]
             COUNTS.with(|c| {

@@ -393,7 +393,11 @@ impl Overlay<'_> {
         let data = &new.data;
         match new.table.entry(
             hash_state(s),
-            |&k| &data[k as usize * w..k as usize * w + w] == s,
+            // One word (the common case) without `memcmp`.
+            |&k| match s {
+                [x] => data[k as usize] == *x,
+                _ => &data[k as usize * w..k as usize * w + w] == s,
+            },
             |&k| hash_state(&data[k as usize * w..k as usize * w + w]),
         ) {
             hashbrown::hash_table::Entry::Occupied(o) => Ok(first + *o.get()),
