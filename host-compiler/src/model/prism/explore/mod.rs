@@ -7,7 +7,8 @@
 //! state costs `8 * words + ~5` bytes during exploration. Indices are
 //! assigned in discovery order, so processing indices in increasing order
 //! *is* the BFS and the CSR arrays can be appended to directly (through
-//! the [`MdpBuilder`]).
+//! the [`MdpBuilder`]). Large frontiers may be expanded in rounds on
+//! several threads with the same numbering and rows ([`parallel`]).
 //!
 //! This module holds the explorer itself (its state, the BFS loop and the
 //! initial states); the parts are, by concept:
@@ -19,7 +20,9 @@
 //!   products of updates, interval choices, DTMCs);
 //! * [`single`]: the fast path of single commands with constant
 //!   probabilities and the test for simple programs;
-//! * [`labels`]: labels and valuations of the explored states.
+//! * [`labels`]: labels and valuations of the explored states;
+//! * [`parallel`]: the BFS loop, sequential or in parallel rounds
+//!   (`SHIELDC_EXPLORE_THREADS=1` forces the sequential one).
 
 mod choices;
 mod guards;

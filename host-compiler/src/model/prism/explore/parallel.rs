@@ -255,13 +255,13 @@ pub(super) fn bfs(
             });
             workers.push((job_tx, done_rx));
         }
-        let mut spare: Vec<Fragment> = (0..threads)
-            .map(|_| Fragment {
-                b: ex.b.fragment(0),
-                new: NewStates::default(),
-                ok: false,
-            })
-            .collect();
+        let new_fragment = |b: &MdpBuilder| Fragment {
+            b: b.fragment(0),
+            new: NewStates::default(),
+            ok: false,
+        };
+        // One per block; every round hands them all back.
+        let mut spare: Vec<Fragment> = (0..threads).map(|_| new_fragment(&ex.b)).collect();
         let mut cache = InternCache::default();
         let mut mode = Mode::default();
         let mut i = 0u32;
@@ -297,7 +297,7 @@ pub(super) fn bfs(
             ));
             let mut fragments = Vec::with_capacity(blocks.len());
             for (k, &block) in blocks.iter().enumerate().skip(1) {
-                let Some(fragment) = spare.pop() else { break };
+                let fragment = spare.pop().unwrap_or_else(|| new_fragment(&ex.b));
                 let job = Job {
                     store: Arc::clone(&store),
                     fragment,
@@ -309,12 +309,11 @@ pub(super) fn bfs(
                     panic!("an exploration thread stopped");
                 }
             }
-            if let Some(mut first) = spare.pop() {
-                expand_block(
-                    prog, t, &store, &mut first, blocks[0], limit, one_word, simple,
-                );
-                fragments.push(first);
-            }
+            let mut first = spare.pop().unwrap_or_else(|| new_fragment(&ex.b));
+            expand_block(
+                prog, t, &store, &mut first, blocks[0], limit, one_word, simple,
+            );
+            fragments.push(first);
             for (_, done) in workers.iter().take(blocks.len() - 1) {
                 match done.recv() {
                     Ok(f) => fragments.push(f),
