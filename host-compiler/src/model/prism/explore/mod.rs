@@ -678,11 +678,12 @@ label \"top\" = x = N;
             assert!(counts[1] > 1000, "{kind}: {counts:?}");
             assert!(counts[2] > 0, "{kind}: no state expanded again: {counts:?}");
         }
-        // The default threshold on a grid large enough to cross it.
+        // With the default threshold, the grid's thin frontier (one
+        // diagonal) stays on one thread.
         let (seq, counts) =
             compare_parallel(&grid(400), &LoadOptions::default(), parallel::PARALLEL_FROM);
         assert_eq!(seq.expect("explores").num_states, 160_000);
-        assert!(counts[0] > 0, "{counts:?}");
+        assert_eq!(counts[0], 0, "{counts:?}");
     }
 
     /// Errors found by a worker are the sequential run's first error: the

@@ -93,8 +93,10 @@ use crate::model::{ExploreProgress, InternCache, LoadOptions, ProgressHook};
 
 /// A frontier of fewer states is expanded state by state on the calling
 /// thread: a round's blocks would be too small to pay for the hand-over.
-/// (The grid world's frontier is one diagonal, about `N` states.)
-pub(super) const PARALLEL_FROM: u32 = 1 << 8;
+/// The grid world's frontier is one diagonal (about `N` states), and its
+/// rounds of about 1,000 states were 0.65–0.75× the speed of one thread
+/// (`docs/benchmarks/explore.md`), so it stays below this.
+pub(super) const PARALLEL_FROM: u32 = 1 << 12;
 
 /// The most states of one block of a round (a round also ends where the
 /// frontier ends). Larger blocks mean fewer rounds (hand-overs and waits)
