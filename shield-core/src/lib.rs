@@ -49,6 +49,7 @@ pub mod encoder;
 mod error;
 pub mod failsafe;
 pub mod header;
+pub mod mavlink;
 pub mod security;
 mod shield;
 pub mod slcan;
