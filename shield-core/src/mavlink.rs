@@ -50,14 +50,17 @@
 //!
 //! **Why not the `mavlink` crate on the target.** The crate (0.21) is the
 //! test oracle of this module (`shield-core/tests/mavlink_oracle.rs`), but
-//! not a dependency of it: its generated dialect code parses every message
-//! of the dialect into an enum of structs (the common dialect has a few
-//! hundred messages; `MavMessage::parse` is one match over all of them, so
-//! the linker keeps every parser), while a shield gateway needs eight
-//! messages' lengths and CRC_EXTRA bytes and a handful of fields at fixed
-//! offsets. This module is a few hundred lines with a 280-byte parser
-//! buffer; the gateway firmware's budget (40 KiB, 37 KiB used) has no room
-//! for a dialect.
+//! not a dependency of it. Its generated common dialect (about 1.6 MB of
+//! Rust) turns every frame into an enum of a few hundred message structs,
+//! and `MavMessage::parse` is one match over all of them, so the linker
+//! keeps every message's decoder; a gateway needs eight messages' lengths
+//! and CRC_EXTRA bytes and a handful of fields at fixed offsets. This whole
+//! module is about 2.7 KiB of Thumb code (`thumbv7em-none-eabihf`,
+//! opt-level "s", every public function, before LTO drops the ones a
+//! gateway does not call), a 64-byte table, and about 300 bytes of RAM per
+//! [`Parser`] and per [`FrameBuf`]; the gateway firmware's 40 KiB budget
+//! has 3 KiB left. (The crate's size on the target was not measured: the
+//! structure above rules it out first.)
 //!
 //! ```
 //! use shield_core::mavlink::{common, FrameBuf, Header, Messages, Parser, RxError};
@@ -1033,6 +1036,14 @@ mod tests {
         let crc = Crc::new().update(&f[1..]).update(&[info.crc_extra]).value();
         f.extend(crc.to_le_bytes());
         f
+    }
+
+    #[test]
+    fn sizes() {
+        // About 300 bytes each on a 32-bit target (the module docs say so).
+        let w = core::mem::size_of::<usize>();
+        assert!(core::mem::size_of::<Parser<'static>>() <= MAX_FRAME + 6 * w);
+        assert!(core::mem::size_of::<FrameBuf>() <= HEADER_V2 + MAX_PAYLOAD + 3 * w);
     }
 
     #[test]
