@@ -3,8 +3,9 @@
 //! fields, and a writer that rewrites or builds frames.
 //!
 //! This is the layer a MAVLink binding stands on (the analogue of
-//! [`crate::dronecan`]). It follows the MAVLink serialization rules as the
-//! C library (`mavlink_helpers.h`) implements them:
+//! [`crate::dronecan`]). It follows the MAVLink serialization rules (the
+//! protocol's serialization and signing guides), checked against
+//! rust-mavlink, this module's test oracle:
 //!
 //! * a MAVLink 2 frame is `0xFD`, payload length, incompat flags, compat
 //!   flags, sequence, system ID, component ID, a 24-bit message ID
@@ -22,7 +23,8 @@
 //!
 //! What the [`Parser`] checks: the start byte, the incompat flags (only
 //! "signed" is known; a frame with another flag is dropped, since its
-//! layout is unknown: the C library drops it too), the CRC with the
+//! layout is unknown, as the MAVLink C library drops it; rust-mavlink's
+//! own 32-bit system ID flag, 0x02, is one such), the CRC with the
 //! CRC_EXTRA of [`Messages`], and the payload length against the message's
 //! definition. What it does not: the signature (that needs the link's
 //! secret key and SHA-256; a signed frame is delivered with its signature
@@ -50,17 +52,21 @@
 //!
 //! **Why not the `mavlink` crate on the target.** The crate (0.21) is the
 //! test oracle of this module (`shield-core/tests/mavlink_oracle.rs`), but
-//! not a dependency of it. Its generated common dialect (about 1.6 MB of
-//! Rust) turns every frame into an enum of a few hundred message structs,
-//! and `MavMessage::parse` is one match over all of them, so the linker
-//! keeps every message's decoder; a gateway needs eight messages' lengths
-//! and CRC_EXTRA bytes and a handful of fields at fixed offsets. This whole
-//! module is about 2.7 KiB of Thumb code (`thumbv7em-none-eabihf`,
-//! opt-level "s", every public function, before LTO drops the ones a
-//! gateway does not call), a 64-byte table, and about 300 bytes of RAM per
-//! [`Parser`] and per [`FrameBuf`]; the gateway firmware's 40 KiB budget
-//! has 3 KiB left. (The crate's size on the target was not measured: the
-//! structure above rules it out first.)
+//! not a dependency of it. Its generated common dialect turns every frame
+//! into an enum of a few hundred message structs, and `MavMessage::parse`
+//! is one match over all of them, so the linker keeps every message's
+//! decoder. Measured for `thumbv7em-none-eabihf` at opt-level "s"
+//! (`features = ["dialect-common", "embedded"]`, no extension fields):
+//! `MavMessage::parse` is 11 KiB and the decoders it calls 71 KiB, twice
+//! the gateway firmware's whole 40 KiB budget, of which 3 KiB are left. A
+//! gateway needs eight messages' lengths and CRC_EXTRA bytes and a handful
+//! of fields at fixed offsets: this whole module is about 2.7 KiB of Thumb
+//! code (same target and level, every public function, before LTO drops
+//! the ones a gateway does not call), a 64-byte table, and about 300 bytes
+//! of RAM per [`Parser`] and per [`FrameBuf`]. Using only `mavlink-core`'s
+//! raw frame types (4.4 KiB) and the eight messages' own decoders would fit,
+//! but would add little to what this module does (and the generated
+//! encoders panic on a short buffer).
 //!
 //! ```
 //! use shield_core::mavlink::{common, FrameBuf, Header, Messages, Parser, RxError};
