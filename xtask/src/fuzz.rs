@@ -28,6 +28,7 @@ pub const TARGETS: &[(&str, usize)] = &[
     ("candump", 4096),
     ("slcan", 1024),
     ("dronecan", 2048),
+    ("mavlink", 2048),
 ];
 
 /// Parses the arguments of `cargo xtask fuzz` and runs the targets.
