@@ -72,9 +72,15 @@ impl Layout {
         self.lsb_position(frame_len).is_some()
     }
 
-    /// The mask of `len` low bits.
+    /// The mask of `len` low bits: the values the signal can carry.
+    ///
+    /// ```
+    /// use shield_core::binding::{ByteOrder, Layout};
+    /// let counter = Layout { start: 8, len: 4, order: ByteOrder::Intel, signed: false };
+    /// assert_eq!(counter.mask(), 0xF);
+    /// ```
     #[inline(always)]
-    fn mask(&self) -> u64 {
+    pub fn mask(&self) -> u64 {
         // `len` is in 1..=64 for a validated layout; the `min`/`max` keep the
         // shift in range for any value without a branch.
         u64::MAX >> (64 - (self.len as u32).clamp(1, 64))

@@ -974,23 +974,9 @@ impl PerFrame {
                 ))
             }
             PerFrame::Acc => {
-                let shieldc = crate::bench::release_shieldc()?;
                 let root = crate::util::repo_root().join("examples/acc");
-                let out = dir.join("per-frame-acc.bin");
-                let status = Command::new(&shieldc)
-                    .arg("compile")
-                    .arg(root.join("shield.toml"))
-                    .arg("-o")
-                    .arg(&out)
-                    .stdout(Stdio::null())
-                    .status()
-                    .map_err(|e| format!("could not start {}: {e}", shieldc.display()))?;
-                if !status.success() {
-                    return Err(format!(
-                        "shieldc compile examples/acc/shield.toml: {status}"
-                    ));
-                }
-                let table = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+                let table =
+                    shieldc_compile(&root.join("shield.toml"), &dir.join("per-frame-acc.bin"))?;
                 let text = std::fs::read_to_string(root.join("trace.candump"))
                     .map_err(|e| format!("examples/acc/trace.candump: {e}"))?;
                 let mut trace = Vec::new();
@@ -1019,6 +1005,28 @@ impl PerFrame {
             }
         }
     }
+}
+
+/// `shieldc compile SHIELD_TOML -o OUT` with the release `shieldc`; the
+/// table's bytes, or the command's error output.
+pub(super) fn shieldc_compile(shield_toml: &Path, out: &Path) -> Result<Vec<u8>, String> {
+    let shieldc = crate::bench::release_shieldc()?;
+    let o = Command::new(&shieldc)
+        .arg("compile")
+        .arg(shield_toml)
+        .arg("-o")
+        .arg(out)
+        .stdout(Stdio::null())
+        .output()
+        .map_err(|e| format!("could not start {}: {e}", shieldc.display()))?;
+    if !o.status.success() {
+        return Err(format!(
+            "shieldc compile {}: {}",
+            shield_toml.display(),
+            String::from_utf8_lossy(&o.stderr)
+        ));
+    }
+    std::fs::read(out).map_err(|e| format!("{}: {e}", out.display()))
 }
 
 /// The most instructions the gateway may execute for one received frame

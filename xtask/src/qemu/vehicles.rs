@@ -13,7 +13,6 @@
 //! The vehicle cases are skipped, visibly, when the DBC files are absent.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 use shield_core::binding::{
     BindingSpec, ChecksumSpec, CounterMode, Event, Frame, Gateway, Layout, Source,
@@ -137,11 +136,11 @@ impl RecordFrame {
                 self.len
             ));
         }
-        if self.command.extract(d) != self.raw & mask(&self.command) {
+        if self.command.extract(d) != self.raw & self.command.mask() {
             return Err(format!(
                 "the command signal carries raw {}, not the fail-safe action's {}",
                 self.command.extract(d),
-                self.raw & mask(&self.command)
+                self.raw & self.command.mask()
             ));
         }
         if let Some(c) = self.counter {
@@ -250,15 +249,6 @@ enum Counter {
     Peek,
 }
 
-/// The `len` low bits of a signal.
-fn mask(l: &Layout) -> u64 {
-    if l.len >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << l.len) - 1
-    }
-}
-
 /// Builds a vehicle's frames from its compiled binding: the valuation of
 /// the model variables written into the observed signals, alive counters
 /// numbered per message, checksums applied.
@@ -346,7 +336,7 @@ impl<'a> Frames<'a> {
     /// The counter value for the next frame of message `m`.
     fn counter(&mut self, m: usize, how: Counter) -> Option<u64> {
         let c = self.spec.messages[m].counter?;
-        let mask = mask(&c.layout);
+        let mask = c.layout.mask();
         let last = self.counters[m].wrapping_sub(1) & mask;
         Some(match how {
             Counter::Next => {
@@ -967,25 +957,8 @@ fn compile(v: &Vehicle, dbc: &Path, dir: &Path) -> Result<Vec<u8>, String> {
         binding.display().to_string()
     );
     std::fs::write(&shield, text).map_err(|e| format!("{}: {e}", shield.display()))?;
-    let out = dir.join(format!("vehicle-{slug}.bin"));
-    let shieldc = crate::bench::release_shieldc()?;
-    let o = Command::new(&shieldc)
-        .arg("compile")
-        .arg(&shield)
-        .arg("-o")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .output()
-        .map_err(|e| format!("could not start {}: {e}", shieldc.display()))?;
-    if !o.status.success() {
-        return Err(format!(
-            "shieldc compile {} ({}): {}",
-            shield.display(),
-            v.name,
-            String::from_utf8_lossy(&o.stderr)
-        ));
-    }
-    std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))
+    super::gateway_cases::shieldc_compile(&shield, &dir.join(format!("vehicle-{slug}.bin")))
+        .map_err(|e| format!("{} binding: {e}", v.name))
 }
 
 /// The cases of every vehicle whose DBC file is present (a visible `SKIP:`
