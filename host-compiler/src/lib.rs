@@ -21,3 +21,4 @@ pub mod pipeline;
 pub mod propositions;
 pub mod signing;
 pub mod synth;
+pub mod tlog;

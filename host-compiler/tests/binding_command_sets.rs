@@ -127,6 +127,8 @@ fn be(start: u8, len: u8, signed: bool) -> Layout {
         len,
         order: ByteOrder::Motorola,
         signed,
+        offset: 0,
+        float: false,
     }
 }
 
@@ -136,6 +138,8 @@ const TOYOTA: ChecksumSpec = ChecksumSpec {
         len: 8,
         order: ByteOrder::Motorola,
         signed: false,
+        offset: 0,
+        float: false,
     },
     kind: ChecksumKind::Toyota,
     init: 0,
@@ -170,6 +174,8 @@ fn an_emitted_action_writes_every_set_signal() {
         len: 1,
         order: ByteOrder::Intel,
         signed: false,
+        offset: 0,
+        float: false,
     };
     assert_eq!(brake_req.decode(&f), 1, "BRAKE_REQ");
     assert_eq!(f[6], 0x77, "unshielded bytes keep the controller's value");

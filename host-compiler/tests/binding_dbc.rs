@@ -66,7 +66,9 @@ fn toyota_signals_have_their_dbc_layouts() {
             start: 47,
             len: 16,
             order: ByteOrder::Motorola,
-            signed: false
+            signed: false,
+            offset: 0,
+            float: false,
         })
     );
     assert_eq!((s.factor, s.offset, s.unit.as_str()), (0.01, 0.0, "km/h"));
@@ -79,7 +81,9 @@ fn toyota_signals_have_their_dbc_layouts() {
             start: 7,
             len: 16,
             order: ByteOrder::Motorola,
-            signed: true
+            signed: true,
+            offset: 0,
+            float: false,
         })
     );
     assert_eq!(a.factor, 0.001);

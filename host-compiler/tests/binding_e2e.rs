@@ -174,6 +174,8 @@ fn le(start: u8, len: u8) -> Layout {
         len,
         order: ByteOrder::Intel,
         signed: false,
+        offset: 0,
+        float: false,
     }
 }
 
@@ -212,6 +214,8 @@ fn command(milli: i16, n: u8) -> Frame {
         len: 16,
         order: ByteOrder::Motorola,
         signed: true,
+        offset: 0,
+        float: false,
     }
     .insert(&mut d, milli as i64 as u64);
     d[6] = n & 0x0F;

@@ -29,6 +29,8 @@ const TOYOTA: ChecksumSpec = ChecksumSpec {
         len: 8,
         order: ByteOrder::Motorola,
         signed: false,
+        offset: 0,
+        float: false,
     },
     kind: ChecksumKind::Toyota,
     init: 0,
@@ -38,12 +40,16 @@ const SPEED: Layout = Layout {
     len: 16,
     order: ByteOrder::Motorola,
     signed: false,
+    offset: 0,
+    float: false,
 };
 const ACCEL: Layout = Layout {
     start: 7,
     len: 16,
     order: ByteOrder::Motorola,
     signed: true,
+    offset: 0,
+    float: false,
 };
 
 fn frame(id: u32, layout: Layout, raw: i64) -> Frame {

@@ -212,6 +212,7 @@ impl Crc16 {
 /// Why a frame did not continue or complete a transfer. The reassembly is
 /// reset in every case but [`RxError::Empty`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum RxError {
     /// A frame without data (no tail byte).

@@ -190,16 +190,12 @@ impl<'a> FailSafeRecord<'a> {
     }
 
     fn layout(start: u8, len: u8, order: u8) -> Layout {
-        Layout {
-            start,
-            len,
-            order: if order == 1 {
-                ByteOrder::Motorola
-            } else {
-                ByteOrder::Intel
-            },
-            signed: false,
-        }
+        let order = if order == 1 {
+            ByteOrder::Motorola
+        } else {
+            ByteOrder::Intel
+        };
+        Layout::dbc(start, len, order, false)
     }
 
     /// Number of frames.
@@ -555,6 +551,8 @@ mod tests {
             len: 4,
             order: ByteOrder::Motorola,
             signed: false,
+            offset: 0,
+            float: false,
         }
     }
 

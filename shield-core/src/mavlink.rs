@@ -886,6 +886,11 @@ impl FrameBuf {
         })
     }
 
+    /// The (untrimmed) payload, to write fields of any layout into.
+    pub fn payload_mut(&mut self) -> &mut [u8] {
+        &mut self.payload[..self.len]
+    }
+
     /// The fields of the (untrimmed) payload.
     pub fn fields(&self) -> Fields<'_> {
         Fields::new(&self.payload[..self.len], self.len)

@@ -80,11 +80,18 @@ pub fn certify_command(
             continue;
         }
         let sent = c.send_raw(a);
-        for base in [[0u8; 8], [0xFF; 8]] {
+        const LEN: usize = shield_core::binding::MAX_MESSAGE_LEN;
+        for base in [[0u8; LEN], [0xFF; LEN]] {
             let mut data = base;
             c.layout.insert(&mut data, sent);
             let raw = c.layout.decode(&data);
-            if raw as u64 != sent {
+            // A float field carries the bits; it reads as their key.
+            let back = if c.layout.float {
+                c.layout.extract(&data)
+            } else {
+                raw as u64
+            };
+            if back != sent {
                 return Err(BindingFileError::Table(format!(
                     "the raw value sent for `{}` ({}) does not fit the command signal: it \
                      reads back as {raw}",

@@ -72,6 +72,8 @@ impl DbcSignal {
             len: u8::try_from(self.len).ok()?,
             order: self.order,
             signed: self.signed,
+            offset: 0,
+            float: false,
         };
         layout.fits(8).then_some(layout)
     }

@@ -13,6 +13,10 @@ pub struct BindingFile {
     /// Format version, 1.
     #[serde(default)]
     pub version: Option<Spanned<u32>>,
+    /// What carries the messages: `"can"` (default), `"mavlink"` or
+    /// `"dronecan"`.
+    #[serde(default)]
+    pub transport: Option<Spanned<TransportDecl>>,
     /// A DBC file (relative to the binding file) to take signals from.
     #[serde(default)]
     pub dbc: Option<Spanned<String>>,
@@ -33,6 +37,18 @@ pub struct BindingFile {
     pub variable: Vec<VariableDecl>,
     /// The command signal.
     pub command: Spanned<CommandDecl>,
+}
+
+/// The binding file's `transport`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TransportDecl {
+    /// CAN frames with DBC signals.
+    Can,
+    /// MAVLink 2 messages of the common dialect.
+    Mavlink,
+    /// DroneCAN (UAVCAN v0) message transfers.
+    Dronecan,
 }
 
 /// What to do with frames of unknown identifiers.

@@ -11,12 +11,14 @@
 //! * [`states`]: the table state a compiled binding reports for each model
 //!   state (for `shieldc check --binding`).
 
+pub mod catalog;
 pub mod certify;
 pub mod compile;
 pub mod dbc;
 pub mod error;
 pub mod file;
 pub mod simulate;
+pub mod simulate_drone;
 pub mod states;
 
 pub use compile::{compile_binding, load, parse, BindingTarget, LoadedBinding};

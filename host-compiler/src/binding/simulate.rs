@@ -80,7 +80,7 @@ pub enum SimError {
 }
 
 /// The bus names of `trace` under `buses`.
-fn bus_names(trace: &[LogEntry], buses: &Buses) -> Result<Vec<String>, SimError> {
+pub(crate) fn bus_names(trace: &[LogEntry], buses: &Buses) -> Result<Vec<String>, SimError> {
     match buses {
         Buses::Pair(a, b) => {
             let names = vec![a.clone(), b.clone()];

@@ -225,6 +225,8 @@ impl ChecksumSpec {
         let aligned = match l.order {
             ByteOrder::Intel => l.start.is_multiple_of(8),
             ByteOrder::Motorola => l.start % 8 == 7,
+            // Not a CAN layout (refused at load for checksums).
+            ByteOrder::Dsdl => false,
         };
         if l.len == 8 && aligned && l.start < 64 {
             (l.start / 8) as usize

@@ -23,7 +23,7 @@ use super::checksum::{ChecksumKind, ChecksumSpec, DataIdMode, DATA_ID_LIST_LEN};
 use super::layout::{ByteOrder, Layout};
 use super::spec::{
     AffineSpec, BindingSpec, CommandSpec, CounterMode, CounterSpec, MessageSpec, SignalSpec,
-    Source, VariableSpec, AFFINE_DIM,
+    Source, Transport, VariableSpec, AFFINE_DIM,
 };
 use super::BindingError;
 
@@ -120,11 +120,14 @@ impl<'a> Reader<'a> {
         Ok(Layout {
             start: self.u8()?,
             len: self.u8()?,
-            order: match self.variant(2)? {
+            order: match self.variant(3)? {
                 0 => ByteOrder::Intel,
-                _ => ByteOrder::Motorola,
+                1 => ByteOrder::Motorola,
+                _ => ByteOrder::Dsdl,
             },
             signed: self.bool()?,
+            offset: self.u8()?,
+            float: self.bool()?,
         })
     }
 
@@ -190,6 +193,7 @@ impl<'a> Reader<'a> {
             len,
             checksum,
             counter,
+            signature: self.varint(64)?,
         })
     }
 
@@ -267,6 +271,7 @@ impl<'a> BindingSpec<'a> {
         BindingSpec {
             version: 0,
             options: 0,
+            transport: Transport::Can,
             messages: heapless::Vec::new(),
             signals: heapless::Vec::new(),
             variables: heapless::Vec::new(),
@@ -274,12 +279,7 @@ impl<'a> BindingSpec<'a> {
             thresholds: &[],
             command: CommandSpec {
                 message: 0,
-                layout: Layout {
-                    start: 0,
-                    len: 0,
-                    order: ByteOrder::Intel,
-                    signed: false,
-                },
+                layout: Layout::dbc(0, 0, ByteOrder::Intel, false),
                 descending: false,
                 thresholds: &[],
                 bin_action: heapless::Vec::new(),
@@ -304,6 +304,11 @@ impl<'a> BindingSpec<'a> {
             return Err(BindingError::UnsupportedVersion(self.version));
         }
         self.options = r.u8()?;
+        self.transport = match r.variant(3)? {
+            0 => Transport::Can,
+            1 => Transport::Mavlink,
+            _ => Transport::DroneCan,
+        };
         read_vec(&mut r, &mut self.messages, Reader::message)?;
         read_vec(&mut r, &mut self.signals, Reader::signal)?;
         read_vec(&mut r, &mut self.variables, Reader::variable)?;
@@ -359,18 +364,22 @@ mod tests {
     }
 
     fn layouts() -> impl Strategy<Value = Layout> {
-        (any::<u8>(), any::<u8>(), any::<bool>(), any::<bool>()).prop_map(
-            |(start, len, m, signed)| Layout {
+        (
+            any::<u8>(),
+            any::<u8>(),
+            0u8..3,
+            any::<bool>(),
+            any::<u8>(),
+            any::<bool>(),
+        )
+            .prop_map(|(start, len, order, signed, offset, float)| Layout {
                 start,
                 len,
-                order: if m {
-                    ByteOrder::Motorola
-                } else {
-                    ByteOrder::Intel
-                },
+                order: [ByteOrder::Intel, ByteOrder::Motorola, ByteOrder::Dsdl][order as usize],
                 signed,
-            },
-        )
+                offset,
+                float,
+            })
     }
 
     fn messages() -> impl Strategy<Value = MessageSpec> {
@@ -379,8 +388,9 @@ mod tests {
             any::<u8>(),
             proptest::option::of((layouts(), kinds(), any::<u8>())),
             proptest::option::of((layouts(), 0u8..3, any::<u8>())),
+            any::<u64>(),
         )
-            .prop_map(|(key, len, cs, ctr)| MessageSpec {
+            .prop_map(|(key, len, cs, ctr, signature)| MessageSpec {
                 key,
                 len,
                 checksum: cs.map(|(layout, kind, init)| ChecksumSpec { layout, kind, init }),
@@ -392,6 +402,7 @@ mod tests {
                         _ => CounterMode::Check { max_gap },
                     },
                 }),
+                signature,
             })
     }
 
@@ -455,7 +466,7 @@ mod tests {
     /// from one blob): options, messages, signals, variables, affine maps,
     /// the blob, and the command's message, layout, descending and bins.
     type Parts = (
-        u8,
+        (u8, u8),
         Vec<MessageSpec>,
         Vec<(u8, Layout, u32)>,
         Vec<VariableSpec>,
@@ -466,7 +477,7 @@ mod tests {
 
     fn parts() -> impl Strategy<Value = Parts> {
         (
-            any::<u8>(),
+            (any::<u8>(), 0u8..3),
             proptest::collection::vec(messages(), 0..=16),
             proptest::collection::vec((any::<u8>(), layouts(), any::<u32>()), 0..=16),
             proptest::collection::vec(variables(), 0..=8),
@@ -486,7 +497,8 @@ mod tests {
         let blob = &p.5;
         let spec = BindingSpec {
             version: BINDING_VERSION,
-            options: p.0,
+            options: p.0 .0,
+            transport: [Transport::Can, Transport::Mavlink, Transport::DroneCan][p.0 .1 as usize],
             messages: heapless::Vec::from_slice(&p.1).unwrap(),
             signals: p
                 .2

@@ -24,6 +24,8 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
         len,
         order: ByteOrder::Motorola,
         signed,
+        offset: 0,
+        float: false,
     };
     let toyota = Some(ChecksumSpec {
         layout: be(63, 8, false),
@@ -36,12 +38,14 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
         len: 8,
         checksum: toyota,
         counter: None,
+        signature: 0,
     });
     let _ = messages.push(MessageSpec {
         key: 835,
         len: 8,
         checksum: toyota,
         counter: None,
+        signature: 0,
     });
     let mut signals = heapless::Vec::new();
     let _ = signals.push(SignalSpec {
@@ -82,6 +86,7 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
             sets: heapless::Vec::new(),
             set_send: &[],
         },
+        transport: crate::binding::Transport::Can,
     };
     let binding = postcard::to_stdvec(&spec).expect("the example binding encodes");
     // DFA of `G !fast`: q0 --fast--> q1 (bad sink). Class 0 = {}, 1 = {fast}.

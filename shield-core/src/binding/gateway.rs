@@ -1,7 +1,10 @@
 //! The CAN gateway: frames in, (possibly rewritten) frames out.
 
 use super::frame::Frame;
-use super::spec::{BindingSpec, CounterMode, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY};
+use super::spec::{
+    BindingSpec, CounterMode, Transport, MAX_MESSAGE_LEN, NO_STATE, OPT_PASS_UNKNOWN,
+    OPT_RESET_ON_RECOVERY,
+};
 use super::state::variable_values;
 use super::{BindingError, CounterSpec, MAX_MESSAGES, MAX_SIGNALS, MAX_VARIABLES};
 use crate::{ActionId, Mode, Shield, Table, Verdict};
@@ -16,6 +19,30 @@ pub struct Output {
     pub frame: Option<Frame>,
     /// What happened.
     pub event: Event,
+}
+
+/// What the gateway did with one message of a MAVLink or DroneCAN binding
+/// ([`Gateway::process_message`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MessageOutput {
+    /// What to send on.
+    pub forward: Forward,
+    /// What happened.
+    pub event: Event,
+}
+
+/// What a link sends on for one message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Forward {
+    /// The received bytes, as they came.
+    Unchanged,
+    /// The rewritten payload, framed again by the transport (a new CRC).
+    Rewritten,
+    /// Nothing: an unknown message the binding drops, or a command shorter
+    /// than its message.
+    Dropped,
 }
 
 /// The kind of frame processed and the shield's decision for commands.
@@ -98,10 +125,11 @@ pub struct Stats {
 /// messages, [`MAX_SIGNALS`] signals, [`MAX_VARIABLES`] variables and
 /// [`MAX_AFFINE_MAPS`](super::MAX_AFFINE_MAPS) affine maps of
 /// [`AFFINE_DIM`](super::AFFINE_DIM)² weights. Its size is
-/// `size_of::<Gateway>()` (about 1.8 KiB, most of it the decoded
+/// `size_of::<Gateway>()` (about 2 KiB, most of it the decoded
 /// descriptors: binding format 3 added 456 B, the 16-byte AUTOSAR data-ID
 /// list in every message descriptor and the per-message counter-check
-/// state); the large arrays stay in the table.
+/// state; format 4 about 90 B, the DroneCAN signatures and the layouts'
+/// window offsets); the large arrays stay in the table.
 ///
 /// Protocol: pass every received frame to [`process`](Gateway::process)
 /// with a monotonic timestamp in microseconds and send on the frame it
@@ -211,9 +239,8 @@ impl<'t, 'a> Gateway<'t, 'a> {
         (i < self.spec.signals.len()).then(|| self.values[i])
     }
 
-    /// The index of the message with this frame's identifier.
-    fn message_of(&self, frame: &Frame) -> Option<usize> {
-        let key = frame.key();
+    /// The index of the binding message with this key.
+    fn message_of(&self, key: u32) -> Option<usize> {
         self.spec.messages.iter().position(|m| m.key == key)
     }
 
@@ -229,37 +256,158 @@ impl<'t, 'a> Gateway<'t, 'a> {
         fresh == 1
     }
 
-    /// Processes one received frame at time `now_us` (microseconds, monotonic).
+    /// Processes one received CAN frame at time `now_us` (microseconds,
+    /// monotonic). For a binding of another transport every frame is
+    /// unknown: use the transport's link
+    /// ([`MavlinkLink`](super::MavlinkLink),
+    /// [`DroneCanLink`](super::DroneCanLink)).
     pub fn process(&mut self, frame: &Frame, now_us: u64) -> Output {
         self.stats.frames = self.stats.frames.wrapping_add(1);
-        let Some(m) = self.message_of(frame) else {
-            self.stats.unknown = self.stats.unknown.wrapping_add(1);
-            let forwarded = self.spec.options & OPT_PASS_UNKNOWN != 0;
+        let m = match self.spec.transport {
+            Transport::Can => self.message_of(frame.key()),
+            _ => None,
+        };
+        let Some(m) = m else {
+            let forwarded = self.unknown();
             return Output {
                 frame: forwarded.then_some(*frame),
                 event: Event::Unknown { forwarded },
             };
         };
+        let mut data = *frame.padded();
+        let (event, forward) = self.step(
+            m,
+            frame.id(),
+            &mut data,
+            frame.len() as usize,
+            frame.is_remote(),
+            now_us,
+        );
+        let mut out = *frame;
+        out.set_padded(data);
+        let event = match event {
+            // On CAN "rewritten" compares whole frames: the gateway's own
+            // counter and the checksum are part of the rewrite.
+            Event::Command(mut c) => {
+                c.rewritten = forward != Forward::Dropped && out != *frame;
+                Event::Command(c)
+            }
+            e => e,
+        };
+        Output {
+            frame: (forward != Forward::Dropped).then_some(out),
+            event,
+        }
+    }
+
+    /// Processes one message of a MAVLink or DroneCAN binding received at
+    /// `now_us`: `key` is the message ID (MAVLink) or the data type ID
+    /// (DroneCAN), `payload[..len]` the received payload (MAVLink 2: zero
+    /// extended to the message's full length, as the protocol defines), the
+    /// rest of `payload` zero. A command message is rewritten in place; the
+    /// caller sends `payload` on with the transport's framing
+    /// ([`Forward::Rewritten`]), the received bytes as they came
+    /// ([`Forward::Unchanged`]), or nothing ([`Forward::Dropped`]).
+    ///
+    /// This is the same step as [`process`](Gateway::process): one path
+    /// from fields to the table's row for every transport.
+    pub fn process_message(
+        &mut self,
+        key: u32,
+        payload: &mut [u8; MAX_MESSAGE_LEN],
+        len: usize,
+        now_us: u64,
+    ) -> MessageOutput {
+        self.stats.frames = self.stats.frames.wrapping_add(1);
+        let m = match self.spec.transport {
+            Transport::Can => None,
+            _ => self.message_of(key),
+        };
+        let Some(m) = m else {
+            let forwarded = self.unknown();
+            return MessageOutput {
+                forward: if forwarded {
+                    Forward::Unchanged
+                } else {
+                    Forward::Dropped
+                },
+                event: Event::Unknown { forwarded },
+            };
+        };
+        let (event, forward) = self.step(m, key, payload, len, false, now_us);
+        MessageOutput { forward, event }
+    }
+
+    /// Whether the binding names the message `key` (a link's question).
+    pub(crate) fn binding_has(&self, key: u32) -> bool {
+        self.message_of(key).is_some()
+    }
+
+    /// A frame a link could not give the gateway as a message (not of the
+    /// transport's message kind): counted as unknown; whether the binding
+    /// forwards it.
+    pub(crate) fn pass_unknown(&mut self) -> bool {
+        self.stats.frames = self.stats.frames.wrapping_add(1);
+        self.unknown()
+    }
+
+    /// A MAVLink frame whose CRC could not be checked or whose payload is
+    /// longer than its definition: refused (counted as rejected) when it is
+    /// a binding message, otherwise unknown. Whether it is sent on.
+    pub(crate) fn pass_unchecked(&mut self, key: u32) -> bool {
+        self.stats.frames = self.stats.frames.wrapping_add(1);
+        if self.binding_has(key) {
+            self.stats.rejected = self.stats.rejected.wrapping_add(1);
+            false
+        } else {
+            self.unknown()
+        }
+    }
+
+    /// Counts an unknown frame or message; whether the binding forwards it.
+    fn unknown(&mut self) -> bool {
+        self.stats.unknown = self.stats.unknown.wrapping_add(1);
+        self.spec.options & OPT_PASS_UNKNOWN != 0
+    }
+
+    /// One frame or message of binding message `m` (`data[..len]` its
+    /// payload, zero past it): takes its signals and, for the command
+    /// message, steps the shield and rewrites `data`.
+    fn step<const N: usize>(
+        &mut self,
+        m: usize,
+        id: u32,
+        data: &mut [u8; N],
+        len: usize,
+        remote: bool,
+        now_us: u64,
+    ) -> (Event, Forward) {
         let msg = self.spec.messages[m];
-        let data = frame.padded();
-        let intact = !frame.is_remote()
-            && frame.len() >= msg.len
-            && msg
-                .checksum
-                .is_none_or(|c| c.verify(frame.id(), data, frame.len()));
+        // A checksum exists on CAN messages only (checked at load), whose
+        // data is exactly eight bytes.
+        let checksum_ok = |data: &[u8; N]| {
+            msg.checksum.is_none_or(|c| {
+                <&[u8; 8]>::try_from(&data[..]).is_ok_and(|d| c.verify(id, d, len as u8))
+            })
+        };
+        let mut intact = !remote && len >= msg.len as usize && checksum_ok(data);
+        // A NaN in a float field of the message is no value.
+        for s in self.spec.signals.iter() {
+            intact &= !(s.message as usize == m && s.layout.is_nan(&data[..]));
+        }
         let accepted = match msg.counter {
             Some(
                 c @ CounterSpec {
                     mode: CounterMode::Check { max_gap },
                     ..
                 },
-            ) => intact && self.check_counter(m, &c, max_gap, data),
+            ) => intact && self.check_counter(m, &c, max_gap, &data[..]),
             _ => intact,
         };
         if accepted {
             for (i, s) in self.spec.signals.iter().enumerate() {
                 if s.message as usize == m {
-                    self.values[i] = s.layout.decode(data);
+                    self.values[i] = s.layout.decode(&data[..]);
                     self.stamp[i] = now_us;
                     self.seen |= 1 << i;
                 }
@@ -267,16 +415,14 @@ impl<'t, 'a> Gateway<'t, 'a> {
         } else {
             self.stats.rejected = self.stats.rejected.wrapping_add(1);
         }
-        if m != self.spec.command.message as usize || frame.is_remote() {
-            return Output {
-                frame: Some(*frame),
-                event: Event::Observation {
-                    message: m as u8,
-                    accepted,
-                },
+        if m != self.spec.command.message as usize || remote {
+            let event = Event::Observation {
+                message: m as u8,
+                accepted,
             };
+            return (event, Forward::Unchanged);
         }
-        self.command(frame, &msg, accepted, now_us)
+        self.command(id, data, len, &msg, accepted, now_us)
     }
 
     /// The counter check of [`CounterMode::Check`] on an intact frame of
@@ -313,7 +459,7 @@ impl<'t, 'a> Gateway<'t, 'a> {
     ///
     /// The first intact frame after start has no reference and is
     /// accepted. The check costs the same instructions for every frame.
-    fn check_counter(&mut self, m: usize, c: &CounterSpec, max_gap: u8, data: &[u8; 8]) -> bool {
+    fn check_counter(&mut self, m: usize, c: &CounterSpec, max_gap: u8, data: &[u8]) -> bool {
         let bits = (c.layout.len as u32).clamp(1, 32);
         let mask = u32::MAX >> (32 - bits);
         let value = (c.layout.extract(data) as u32) & mask;
@@ -329,14 +475,16 @@ impl<'t, 'a> Gateway<'t, 'a> {
         !seen | advanced
     }
 
-    /// One model step on a command frame.
-    fn command(
+    /// One model step on a command frame or message (`data[..len]`).
+    fn command<const N: usize>(
         &mut self,
-        frame: &Frame,
+        id: u32,
+        data: &mut [u8; N],
+        len: usize,
         msg: &super::MessageSpec,
         accepted: bool,
         now_us: u64,
-    ) -> Output {
+    ) -> (Event, Forward) {
         self.stats.commands = self.stats.commands.wrapping_add(1);
         let all_seen = self.spec.signals.len() as u32;
         let all_seen = if all_seen >= 32 {
@@ -370,8 +518,10 @@ impl<'t, 'a> Gateway<'t, 'a> {
 
         let c = &self.spec.command;
         let k = self.shield.table().num_actions();
-        let proposed = if accepted {
-            c.classify(frame.padded()).unwrap_or(k as u8)
+        // A NaN command (float field) proposes nothing: like an unreadable
+        // frame it is classified as `K`, which the shield replaces.
+        let proposed = if accepted && !c.layout.is_nan(&data[..]) {
+            c.classify(&data[..]).unwrap_or(k as u8)
         } else {
             k as u8
         };
@@ -385,28 +535,35 @@ impl<'t, 'a> Gateway<'t, 'a> {
         // timeout takes over. Rewrites are made on top of the received
         // frame's bytes: every signal the action does not set keeps the
         // controller's value.
-        let short = frame.len() < msg.len;
-        let mut data = *frame.padded();
+        let short = len < msg.len as usize;
+        let before = *data;
         let own_counter = msg.counter.filter(|c| c.mode == CounterMode::Own);
         let rewrite = decision.intervened || own_counter.is_some();
         if decision.intervened {
-            c.write_action(&mut data, decision.action);
+            c.write_action(&mut data[..], decision.action);
         }
         if let Some(counter) = own_counter {
             if !short {
-                counter.layout.insert(&mut data, self.counter as u64);
+                counter.layout.insert(&mut data[..], self.counter as u64);
                 self.counter = self.counter.wrapping_add(1);
             }
         }
         if rewrite {
             if let Some(cs) = &msg.checksum {
-                cs.apply(frame.id(), &mut data, frame.len());
+                if let Ok(d) = <&mut [u8; 8]>::try_from(&mut data[..]) {
+                    cs.apply(id, d, len as u8);
+                }
             }
         }
-        let mut out = *frame;
-        out.set_padded(data);
-        // (A short frame was counted as rejected by `process`.)
-        let rewritten = !short && out != *frame;
+        // (A short frame was counted as rejected by `step`.)
+        let rewritten = !short && *data != before;
+        let forward = if short {
+            Forward::Dropped
+        } else if rewritten {
+            Forward::Rewritten
+        } else {
+            Forward::Unchanged
+        };
 
         let verdict = decision.verdict();
         self.stats.interventions = self
@@ -418,18 +575,16 @@ impl<'t, 'a> Gateway<'t, 'a> {
             .not_safe
             .wrapping_add((verdict != Verdict::Safe) as u32);
         self.stats.stale = self.stats.stale.wrapping_add(!fresh as u32);
-        Output {
-            frame: (!short).then_some(out),
-            event: Event::Command(CommandEvent {
-                proposed,
-                action: decision.action,
-                intervened: decision.intervened,
-                rewritten,
-                verdict,
-                fresh,
-                values,
-                state,
-            }),
-        }
+        let event = Event::Command(CommandEvent {
+            proposed,
+            action: decision.action,
+            intervened: decision.intervened,
+            rewritten,
+            verdict,
+            fresh,
+            values,
+            state,
+        });
+        (event, forward)
     }
 }

@@ -33,12 +33,14 @@
 
 mod checksum;
 mod decode;
+mod dronecan_link;
 mod error;
 #[cfg(feature = "std")]
 mod example;
 mod frame;
 mod gateway;
 mod layout;
+mod mavlink_link;
 mod spec;
 mod state;
 #[cfg(test)]
@@ -47,17 +49,19 @@ mod tests;
 pub use checksum::{
     ChecksumKind, ChecksumSpec, DataIdMode, CRC8_H2F_POLY, CRC8_SAE_J1850_POLY, DATA_ID_LIST_LEN,
 };
+pub use dronecan_link::{DroneCanEvent, DroneCanLink, MAX_HELD_FRAMES, STREAMS};
 pub use error::BindingError;
 #[cfg(feature = "std")]
 #[doc(hidden)]
 pub use example::example;
 pub use frame::{Frame, MAX_DLC, MAX_EXTENDED_ID, MAX_STANDARD_ID};
-pub use gateway::{CommandEvent, Event, Gateway, Output, Stats};
+pub use gateway::{CommandEvent, Event, Forward, Gateway, MessageOutput, Output, Stats};
 pub use layout::{ByteOrder, Layout};
+pub use mavlink_link::{LinkStats, MavlinkEvent, MavlinkLink, Side};
 pub use spec::{
     AffineSpec, BindingSpec, CommandSpec, CounterMode, CounterSpec, MessageSpec, SignalSpec,
-    Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS,
-    MAX_COMMAND_SETS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE,
-    OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    Source, Transport, VariableSpec, AFFINE_DIM, AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS,
+    MAX_COMMAND_SETS, MAX_DRONECAN_PAYLOAD, MAX_MESSAGES, MAX_MESSAGE_LEN, MAX_SIGNALS,
+    MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 pub use state::variable_values;

@@ -14,7 +14,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::checksum::ChecksumSpec;
-use super::layout::Layout;
+use super::layout::{ByteOrder, Layout};
 use super::state;
 use super::BindingError;
 use crate::{Table, MAX_ACTIONS};
@@ -33,7 +33,39 @@ use crate::{Table, MAX_ACTIONS};
 /// dropped instead of being rebuilt around zero bytes. A runtime of
 /// version 2 would read such a section as malformed; the version byte
 /// makes the refusal explicit ([`BindingError::UnsupportedVersion`]).
-pub const BINDING_VERSION: u8 = 3;
+///
+/// Version 4: transports besides CAN ([`Transport`]: MAVLink 2 messages
+/// and DroneCAN transfers); a signal's window starts at a payload byte
+/// ([`Layout::offset`]), DroneCAN's DSDL bit order
+/// ([`ByteOrder::Dsdl`](super::ByteOrder::Dsdl)) and IEEE floats
+/// ([`Layout::float`]); a message carries its DroneCAN data type signature
+/// ([`MessageSpec::signature`]) and may be longer than eight bytes.
+pub const BINDING_VERSION: u8 = 4;
+
+/// The longest message payload a binding may name: a MAVLink payload.
+pub const MAX_MESSAGE_LEN: usize = 255;
+
+/// The longest DroneCAN transfer payload a binding may name (the gateway's
+/// reassembly buffers have this size; `power.BatteryInfo` with a model name
+/// of 16 characters and `ahrs.Solution` fit).
+pub const MAX_DRONECAN_PAYLOAD: usize = 64;
+
+/// What carries the binding's messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Transport {
+    /// Classic CAN frames (DBC signals); a message is a frame identifier.
+    Can,
+    /// MAVLink 2 (and 1) frames on a serial link; a message is a message ID
+    /// of [`crate::mavlink::common`], whose payload (zero-extended to the
+    /// message's full length) the layouts read. The frame CRC and sequence
+    /// number are the transport's (`crate::binding::MavlinkLink`).
+    Mavlink,
+    /// DroneCAN (UAVCAN v0) message transfers on CAN; a message is a data
+    /// type ID, its payload the reassembled transfer. The tail byte and
+    /// the transfer CRC are the transport's (`crate::binding::DroneCanLink`).
+    DroneCan,
+}
 
 /// At most this many distinct CAN messages (identifiers) in a binding.
 pub const MAX_MESSAGES: usize = 16;
@@ -76,6 +108,8 @@ pub struct BindingSpec<'a> {
     pub version: u8,
     /// `OPT_*` bits.
     pub options: u8,
+    /// What carries the messages.
+    pub transport: Transport,
     /// The messages the binding reads or writes.
     pub messages: heapless::Vec<MessageSpec, MAX_MESSAGES>,
     /// The observed signals.
@@ -95,19 +129,29 @@ pub struct BindingSpec<'a> {
     pub command: CommandSpec<'a>,
 }
 
-/// A CAN message the binding knows.
+/// A message the binding knows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MessageSpec {
-    /// The identifier, with bit 31 set for extended frames (DBC convention).
+    /// CAN: the identifier, with bit 31 set for extended frames (DBC
+    /// convention). MAVLink: the message ID. DroneCAN: the data type ID.
     pub key: u32,
-    /// The data length the message must have (shorter frames are rejected).
+    /// The payload length the message must have (shorter ones are
+    /// rejected): CAN `1..=8`; MAVLink and DroneCAN the bytes up to the
+    /// end of the last bound field (at most the MAVLink message's full
+    /// length, at most [`MAX_DRONECAN_PAYLOAD`]), so that a MAVLink 1 frame
+    /// or a DroneCAN transfer with a short tail array that holds every
+    /// bound field is read.
     pub len: u8,
     /// A checksum verified on input and recomputed on rewritten frames.
     pub checksum: Option<ChecksumSpec>,
     /// A counter field: numbered by the gateway or kept on the command
     /// message, checked on received frames ([`CounterMode::Check`]).
+    /// (CAN only: MAVLink and DroneCAN protect their frames themselves.)
     pub counter: Option<CounterSpec>,
+    /// DroneCAN: the data type signature, the seed of the transfer CRC of
+    /// multi-frame transfers. 0 on the other transports.
+    pub signature: u64,
 }
 
 /// An alive-counter field.
@@ -275,7 +319,7 @@ impl CommandSpec<'_> {
     /// }
     /// ```
     #[inline(always)]
-    pub fn classify(&self, data: &[u8; 8]) -> Option<u8> {
+    pub fn classify(&self, data: &[u8]) -> Option<u8> {
         let raw = self.layout.decode(data);
         let bins = self.bin_action.len();
         let bin = state::bin_of(
@@ -305,10 +349,10 @@ impl CommandSpec<'_> {
         i64_at(self.set_send, i) as u64
     }
 
-    /// Writes the emitted `action` into `data`: the command signal's value
-    /// and the value of every further set signal.
+    /// Writes the emitted `action` into `data` (the message's payload): the
+    /// command signal's value and the value of every further set signal.
     #[inline(always)]
-    pub fn write_action(&self, data: &mut [u8; 8], action: u8) {
+    pub fn write_action(&self, data: &mut [u8], action: u8) {
         self.layout.insert(data, self.send_raw(action));
         for (j, set) in self.sets.iter().enumerate() {
             set.insert(data, self.set_raw(action, j));
@@ -365,13 +409,48 @@ impl<'a> BindingSpec<'a> {
         use BindingError as E;
         let nmsg = self.messages.len();
         for (i, m) in self.messages.iter().enumerate() {
-            if m.len as usize > 8 || m.len == 0 {
-                return Err(E::BadLayout);
-            }
-            let id = m.key & !(1 << 31);
-            let max = if m.key >> 31 == 1 { 0x1fff_ffff } else { 0x7ff };
-            if id > max || self.messages[..i].iter().any(|o| o.key == m.key) {
+            if self.messages[..i].iter().any(|o| o.key == m.key) {
                 return Err(E::BadMessage);
+            }
+            match self.transport {
+                Transport::Can => {
+                    if m.len as usize > 8 || m.len == 0 {
+                        return Err(E::BadLayout);
+                    }
+                    let id = m.key & !(1 << 31);
+                    let max = if m.key >> 31 == 1 { 0x1fff_ffff } else { 0x7ff };
+                    if id > max || m.signature != 0 {
+                        return Err(E::BadMessage);
+                    }
+                }
+                Transport::Mavlink => {
+                    // Only messages whose CRC_EXTRA the link knows: their
+                    // frames are checked, and a rewritten one gets a CRC.
+                    let info = crate::mavlink::Messages::COMMON
+                        .get(m.key)
+                        .ok_or(E::BadMessage)?;
+                    if m.len == 0 || m.len > info.len || m.signature != 0 {
+                        return Err(E::BadMessage);
+                    }
+                }
+                Transport::DroneCan => {
+                    if m.key > 0xffff || m.len == 0 || m.len as usize > MAX_DRONECAN_PAYLOAD {
+                        return Err(E::BadMessage);
+                    }
+                }
+            }
+            if self.transport != Transport::Can && (m.checksum.is_some() || m.counter.is_some()) {
+                return Err(E::BadProtection);
+            }
+            // Checksums and counters are CAN fields: DBC orders, integers.
+            let plain = |l: &Layout| l.offset == 0 && !l.float && l.order != ByteOrder::Dsdl;
+            let protection = [
+                m.checksum.map(|c| c.layout),
+                m.checksum.and_then(|c| c.kind.counter()),
+                m.counter.map(|c| c.layout),
+            ];
+            if protection.iter().flatten().any(|l| !plain(l)) {
+                return Err(E::BadLayout);
             }
             if let Some(c) = &m.checksum {
                 if !c.layout.fits(m.len) || c.layout.len > 8 || c.layout.signed {
@@ -403,6 +482,17 @@ impl<'a> BindingSpec<'a> {
         let signal_ok = |msg: u8, layout: &Layout| -> Result<(), BindingError> {
             let m = self.messages.get(msg as usize).ok_or(E::IndexOutOfRange)?;
             if !layout.fits(m.len) || (!layout.signed && layout.len > 63) {
+                return Err(E::BadLayout);
+            }
+            // Each transport has its own bit order: DBC orders and whole
+            // frames on CAN, little-endian fields on MAVLink, DSDL streams
+            // on DroneCAN.
+            let order_ok = match self.transport {
+                Transport::Can => layout.order != ByteOrder::Dsdl && layout.offset == 0,
+                Transport::Mavlink => layout.order == ByteOrder::Intel,
+                Transport::DroneCan => layout.order == ByteOrder::Dsdl,
+            };
+            if !order_ok || (layout.float && self.transport == Transport::Can) {
                 return Err(E::BadLayout);
             }
             Ok(())
@@ -452,6 +542,10 @@ impl<'a> BindingSpec<'a> {
             for (j, &sig) in m.inputs.iter().enumerate() {
                 let range = if j < n {
                     let s = self.signals.get(sig as usize).ok_or(E::IndexOutOfRange)?;
+                    // A float key is ordered but not linear in the value.
+                    if s.layout.float {
+                        return Err(E::BadLayout);
+                    }
                     let (lo, hi) = s.layout.raw_range();
                     lo.unsigned_abs().max(hi.unsigned_abs())
                 } else {

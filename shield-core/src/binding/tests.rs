@@ -14,6 +14,8 @@ fn be(start: u8, len: u8, signed: bool) -> Layout {
         len,
         order: ByteOrder::Motorola,
         signed,
+        offset: 0,
+        float: false,
     }
 }
 
@@ -23,6 +25,8 @@ fn le(start: u8, len: u8, signed: bool) -> Layout {
         len,
         order: ByteOrder::Intel,
         signed,
+        offset: 0,
+        float: false,
     }
 }
 
@@ -32,6 +36,8 @@ const TOYOTA: ChecksumSpec = ChecksumSpec {
         len: 8,
         order: ByteOrder::Motorola,
         signed: false,
+        offset: 0,
+        float: false,
     },
     kind: ChecksumKind::Toyota,
     init: 0,
@@ -144,6 +150,8 @@ fn layouts() -> impl Strategy<Value = Layout> {
                 ByteOrder::Intel
             },
             signed,
+            offset: 0,
+            float: false,
         })
         .prop_filter("fits a frame", |l| l.fits(8))
 }
@@ -484,7 +492,9 @@ fn gateway_state_is_small() {
         usize::BITS
     );
     // Descriptors dominate; pointers are the only width-dependent part.
-    assert!(size <= 2048, "{size}");
+    // Binding format 4 added 88 bytes on a 64-bit host (each message's
+    // DroneCAN signature, each layout's window offset and float flag).
+    assert!(size <= 2176, "{size}");
 }
 
 #[test]
@@ -1138,7 +1148,7 @@ fn an_old_binding_version_is_refused_by_name() {
     assert_eq!(err, BindingError::UnsupportedVersion(2));
     let text = std::format!("{err}");
     assert!(
-        text.contains("reads version 3") && text.contains("the section is version 2"),
+        text.contains("reads version 4") && text.contains("the section is version 2"),
         "{text}"
     );
     // Even when the rest of the bytes would not decode.

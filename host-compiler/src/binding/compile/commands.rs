@@ -3,6 +3,7 @@
 //! classify back into its own action.
 
 use super::*;
+use shield_core::binding::MAX_MESSAGE_LEN;
 
 impl<'b> Compiler<'b> {
     #[allow(clippy::type_complexity)]
@@ -87,11 +88,10 @@ impl<'b> Compiler<'b> {
                 None,
             ));
         }
-        let range = r.layout.raw_range();
         let descending = r.factor < 0.0;
         let mut raw_thr = Vec::new();
         for &t in thr {
-            raw_thr.push(raw_threshold(t, r.factor, r.offset, range).map_err(|why| {
+            raw_thr.push(threshold_of(t, &r).map_err(|why| {
                 self.err(
                     thr_at.clone(),
                     format!("threshold {t} cannot separate actions: {why}"),
@@ -130,7 +130,13 @@ impl<'b> Compiler<'b> {
             };
             let x = *v.get_ref();
             let raw = self.encode_send(x, name, v, &c.signal, &r)?;
-            let bin = bin_of(raw, &raw_thr, descending);
+            // Floats are classified by their key, integers by their value.
+            let read = if r.layout.float {
+                r.layout.float_key(raw as u64)
+            } else {
+                raw
+            };
+            let bin = bin_of(read, &raw_thr, descending);
             let bins_of_action: Vec<usize> = bin_action
                 .iter()
                 .enumerate()
@@ -173,7 +179,12 @@ impl Compiler<'_> {
         signal: &Spanned<SignalRef>,
         r: &Resolved,
     ) -> Result<i64, BindingFileError> {
-        send_raw(x, r.factor, r.offset, r.layout.raw_range()).map_err(|e| {
+        let raw = if r.layout.float {
+            float_bits(x, &r.layout).map(|bits| bits as i64)
+        } else {
+            send_raw(x, r.factor, r.offset, r.layout.raw_range())
+        };
+        raw.map_err(|e| {
             let sig = signal_name(signal);
             let scale = format!("factor {:?}, offset {:?}", r.factor, r.offset);
             let shown = |p: f64| format!("{:?}", rounded(p, r.factor, r.offset));
@@ -234,7 +245,7 @@ impl Compiler<'_> {
             return Err(self.b.capacity("command sets", MAX_COMMAND_SETS));
         }
         let msg = self.messages[message as usize];
-        let mut taken: Vec<(u64, String)> =
+        let mut taken: Vec<(PayloadBits, String)> =
             vec![(frame_bits(&command), "the command signal".to_string())];
         if let Some(cs) = &msg.checksum {
             taken.push((frame_bits(&cs.layout), "the message's checksum".into()));
@@ -262,7 +273,7 @@ impl Compiler<'_> {
                 ));
             }
             let bits = frame_bits(&r.layout);
-            if let Some((_, what)) = taken.iter().find(|(t, _)| t & bits != 0) {
+            if let Some((_, what)) = taken.iter().find(|(t, _)| t.overlaps(&bits)) {
                 return Err(self.err(
                     span(&d.signal),
                     format!("this signal shares bits with {what}"),
@@ -318,22 +329,33 @@ impl Compiler<'_> {
     }
 }
 
-/// The bits of the frame that `layout` occupies, as a mask over the 8
-/// data bytes (little endian).
-fn frame_bits(layout: &Layout) -> u64 {
-    let mut data = [0u8; 8];
+/// The bits of the payload that `layout` occupies, as a mask over the
+/// longest payload.
+fn frame_bits(layout: &Layout) -> PayloadBits {
+    let mut data = [0u8; MAX_MESSAGE_LEN];
     let ones = if layout.len >= 64 {
         u64::MAX
     } else {
         (1u64 << layout.len) - 1
     };
     layout.insert(&mut data, ones);
-    u64::from_le_bytes(data)
+    PayloadBits(data)
+}
+
+/// A set of payload bits.
+#[derive(Clone, Copy)]
+struct PayloadBits([u8; MAX_MESSAGE_LEN]);
+
+impl PayloadBits {
+    /// Whether the two sets share a bit.
+    fn overlaps(&self, other: &PayloadBits) -> bool {
+        self.0.iter().zip(&other.0).any(|(a, b)| a & b != 0)
+    }
 }
 
 /// Why a `send` value has no raw value.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum SendError {
+pub(in crate::binding) enum SendError {
     /// Outside the signal's physical range `lo..=hi` (or not finite).
     OutOfRange { lo: f64, hi: f64 },
     /// Between two values of the signal (`None`: none on that side).

@@ -19,6 +19,7 @@ impl<'b> Compiler<'b> {
             len,
             checksum: None,
             counter: None,
+            signature: 0,
         });
         self.origins.push(Origin { decl: None, at });
         (self.messages.len() - 1) as u8
@@ -359,6 +360,8 @@ impl<'b> Compiler<'b> {
                         len: 0,
                         order: ByteOrder::Intel,
                         signed: false,
+                        offset: 0,
+                        float: false,
                     })
                 };
                 ChecksumKind::E2eP1 {

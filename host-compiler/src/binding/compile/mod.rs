@@ -14,6 +14,7 @@ mod protection;
 mod signals;
 mod variables;
 
+use commands::SendError;
 use signals::*;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -24,16 +25,18 @@ use miette::NamedSource;
 use nalgebra::{DMatrix, DVector};
 use shield_core::binding::{
     AffineSpec, BindingSpec, ByteOrder, ChecksumKind, ChecksumSpec, CommandSpec, CounterMode,
-    CounterSpec, Layout, MessageSpec, SignalSpec, Source, VariableSpec, AFFINE_DIM, AFFINE_FRAC,
-    BINDING_VERSION, MAX_AFFINE_MAPS, MAX_COMMAND_SETS, MAX_MESSAGES, MAX_SIGNALS, MAX_THRESHOLDS,
-    MAX_VARIABLES, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    CounterSpec, Layout, MessageSpec, SignalSpec, Source, Transport, VariableSpec, AFFINE_DIM,
+    AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS, MAX_COMMAND_SETS, MAX_MESSAGES, MAX_SIGNALS,
+    MAX_THRESHOLDS, MAX_VARIABLES, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 use toml::Spanned;
 
+use super::catalog::{self, Protocol};
 use super::dbc::Dbc;
 use super::error::BindingFileError;
 use super::file::{
-    BindingFile, FieldDecl, FieldSignal, OnRecovery, SignalRef, UnknownFrames, VariableDecl,
+    BindingFile, FieldDecl, FieldSignal, OnRecovery, SignalRef, TransportDecl, UnknownFrames,
+    VariableDecl,
 };
 use shield_core::writer::{OwnedBody, OwnedEncoder};
 
@@ -170,6 +173,9 @@ struct Resolved {
 /// Working state of one compilation.
 struct Compiler<'b> {
     b: &'b LoadedBinding,
+    /// The message catalogue of a MAVLink or DroneCAN binding (`None` on
+    /// CAN, whose messages come from the DBC or the file).
+    catalog: Option<(Protocol, Vec<catalog::Message>)>,
     messages: Vec<MessageSpec>,
     /// Where each message of `messages` comes from (same index).
     origins: Vec<Origin>,
@@ -206,8 +212,15 @@ impl LoadedBinding {
 
     /// Compiles the binding for `target` into the section bytes.
     pub fn compile(&self, target: &BindingTarget) -> Result<Vec<u8>, BindingFileError> {
+        let transport = self.transport();
+        let catalog = match transport {
+            Transport::Can => None,
+            Transport::Mavlink => Some((Protocol::Mavlink, catalog::mavlink())),
+            Transport::DroneCan => Some((Protocol::DroneCan, catalog::dronecan())),
+        };
         let spec_parts = Compiler {
             b: self,
+            catalog,
             messages: Vec::new(),
             origins: Vec::new(),
             signals: Vec::new(),
@@ -258,6 +271,7 @@ impl LoadedBinding {
                     .map_err(|_| self.capacity("command sets", MAX_COMMAND_SETS))?,
                 set_send: &set_send,
             },
+            transport,
         };
         spec.validate_for(target.variables.len(), target.action_names.len() as u32)
             .map_err(BindingFileError::Section)?;
@@ -267,6 +281,15 @@ impl LoadedBinding {
         let bytes =
             postcard::to_stdvec(&spec).map_err(|e| BindingFileError::Table(e.to_string()))?;
         Ok(bytes)
+    }
+
+    /// The file's transport (CAN unless it says otherwise).
+    fn transport(&self) -> Transport {
+        match self.file.transport.as_ref().map(|t| *t.get_ref()) {
+            None | Some(TransportDecl::Can) => Transport::Can,
+            Some(TransportDecl::Mavlink) => Transport::Mavlink,
+            Some(TransportDecl::Dronecan) => Transport::DroneCan,
+        }
     }
 
     fn capacity(&self, what: &str, max: usize) -> BindingFileError {
@@ -351,6 +374,7 @@ impl<'b> Compiler<'b> {
         if f.on_recovery.as_ref().map(|u| *u.get_ref()) == Some(OnRecovery::Reset) {
             options |= OPT_RESET_ON_RECOVERY;
         }
+        self.drone_transport_checks()?;
         self.messages()?;
 
         // Affine maps.
@@ -399,6 +423,19 @@ impl<'b> Compiler<'b> {
             let mut ranges = Vec::new();
             for (j, s) in inputs.iter().enumerate() {
                 let r = self.resolve(s)?;
+                if r.layout.float {
+                    return Err(self.err(
+                        span(s),
+                        "an affine map takes integer fields; this field is a float",
+                        "float field",
+                        Some(
+                            "bin a float field with `thresholds` in a [[variable]] instead \
+                             (the target compares floats as ordered keys; it does no float \
+                             arithmetic)"
+                                .into(),
+                        ),
+                    ));
+                }
                 sig_idx[j] = self.observed(&r, a.timeout_ms, span(s))?;
                 factors.push(r.factor);
                 offsets.push(r.offset);

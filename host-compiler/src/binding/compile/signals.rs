@@ -78,9 +78,213 @@ pub(super) fn bin_of(raw: i64, thresholds: &[i64], descending: bool) -> usize {
         .count()
 }
 
+/// The float key of the smallest value of the float field `layout` that
+/// is `>= t`: a value passes the threshold exactly when its key is `>=` the
+/// result (the key order is the value order, `Layout::float_key`).
+pub(super) fn float_threshold(t: f64, layout: &Layout) -> Result<i64, String> {
+    if !t.is_finite() {
+        return Err("a threshold must be a finite number".into());
+    }
+    let (lo, hi) = float_key_range(layout);
+    // The smallest key whose value is >= t, by bisection over the keys
+    // (values are nondecreasing in the key); +infinity passes every finite t.
+    let (mut a, mut b) = (lo, hi);
+    while a < b {
+        let mid = a + (b - a) / 2;
+        if float_value(mid, layout) >= t {
+            b = mid;
+        } else {
+            a = mid + 1;
+        }
+    }
+    if a == lo {
+        return Err(format!("every value of the field is at least {t}"));
+    }
+    Ok(a)
+}
+
+/// The keys of the non-NaN values of a float field: `-infinity..=+infinity`.
+fn float_key_range(layout: &Layout) -> (i64, i64) {
+    let inf = if layout.len == 16 {
+        0x7c00
+    } else {
+        0x7f80_0000
+    };
+    (-inf, inf)
+}
+
+/// The value of float key `key` of a float field (NaN keys excluded).
+pub(super) fn float_value(key: i64, layout: &Layout) -> f64 {
+    let magnitude = key.unsigned_abs();
+    let sign = u64::from(key < 0) << (layout.len - 1);
+    let bits = sign | magnitude;
+    if layout.len == 16 {
+        f64::from(shield_core::dronecan::float16_to_f32(bits as u16))
+    } else {
+        f64::from(f32::from_bits(bits as u32))
+    }
+}
+
+/// The IEEE bits a float field carries for `x`: the nearest value (ties to
+/// even), refused when `x` is not finite or beyond the type's largest value.
+pub(super) fn float_bits(x: f64, layout: &Layout) -> Result<u64, SendError> {
+    let (lo, hi) = float_key_range(layout);
+    let (min, max) = (float_value(lo + 1, layout), float_value(hi - 1, layout));
+    if !x.is_finite() || x < min || x > max {
+        return Err(SendError::OutOfRange { lo: min, hi: max });
+    }
+    // The nearest key: bisect for the first key whose value is >= x, then
+    // take the closer of it and its predecessor.
+    let (mut a, mut b) = (lo + 1, hi - 1);
+    while a < b {
+        let mid = a + (b - a) / 2;
+        if float_value(mid, layout) >= x {
+            b = mid;
+        } else {
+            a = mid + 1;
+        }
+    }
+    let above = a;
+    let below = (a - 1).max(lo + 1);
+    let key = if (x - float_value(below, layout)).abs() < (float_value(above, layout) - x).abs() {
+        below
+    } else {
+        above
+    };
+    let magnitude = key.unsigned_abs();
+    Ok((u64::from(key < 0) << (layout.len - 1)) | magnitude)
+}
+
+/// The raw threshold of physical threshold `t` for resolved signal `r`:
+/// the float key for float fields, the DBC formula otherwise.
+pub(super) fn threshold_of(t: f64, r: &Resolved) -> Result<i64, String> {
+    if r.layout.float {
+        float_threshold(t, &r.layout)
+    } else {
+        raw_threshold(t, r.factor, r.offset, r.layout.raw_range())
+    }
+}
+
 impl<'b> Compiler<'b> {
+    /// A MAVLink or DroneCAN binding takes its messages from the catalogue:
+    /// no DBC, no `[[message]]` (the transports protect their own frames).
+    pub(super) fn drone_transport_checks(&self) -> Result<(), BindingFileError> {
+        let Some((protocol, _)) = &self.catalog else {
+            return Ok(());
+        };
+        let what = match protocol {
+            Protocol::Mavlink => "a MAVLink binding",
+            Protocol::DroneCan => "a DroneCAN binding",
+        };
+        if let Some(d) = &self.b.file.dbc {
+            return Err(self.err(
+                span(d),
+                format!("{what} names its messages from the built-in catalogue, not a DBC file"),
+                "remove this",
+                Some("see docs/binding-format.md, \"MAVLink and DroneCAN\"".into()),
+            ));
+        }
+        if let Some(m) = self.b.file.message.first() {
+            let at = m
+                .name
+                .as_ref()
+                .map(|n| n.span())
+                .or(m.id.as_ref().map(|i| i.span()));
+            return Err(self.err(
+                at,
+                format!(
+                    "{what} has no [[message]] entries: checksums and counters are CAN fields, \
+                     and the transport checks its own frames (MAVLink's CRC, DroneCAN's \
+                     transfer CRC)"
+                ),
+                "remove this",
+                None,
+            ));
+        }
+        Ok(())
+    }
+
+    /// A `MESSAGE.field` of the MAVLink or DroneCAN catalogue.
+    fn resolve_catalog(
+        &mut self,
+        name: &str,
+        at: Option<Range<usize>>,
+    ) -> Result<Resolved, BindingFileError> {
+        let Some((protocol, messages)) = &self.catalog else {
+            unreachable!("resolve_catalog without a catalogue")
+        };
+        let protocol = *protocol;
+        let Some((msg_name, field_name)) = name.rsplit_once('.') else {
+            return Err(self.err(
+                at,
+                format!("`{name}` is not of the form MESSAGE.field"),
+                "here",
+                None,
+            ));
+        };
+        let Some(msg) = messages.iter().find(|m| m.name == msg_name) else {
+            return Err(self.err(
+                at,
+                format!("the {protocol:?} catalogue has no message `{msg_name}`"),
+                "unknown message",
+                similar(msg_name, messages.iter().map(|m| m.name)).or_else(|| {
+                    Some(format!(
+                        "the messages are: {}",
+                        messages
+                            .iter()
+                            .map(|m| m.name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ))
+                }),
+            ));
+        };
+        let Some(field) = msg.fields.iter().find(|f| f.name == field_name) else {
+            return Err(self.err(
+                at,
+                format!("message `{msg_name}` has no field `{field_name}`"),
+                "unknown field",
+                similar(field_name, msg.fields.iter().map(|f| f.name.as_str())),
+            ));
+        };
+        let layout = field.layout(protocol).ok_or_else(|| {
+            self.err(
+                at.clone(),
+                format!("`{name}` lies past the payload bytes a binding can address"),
+                "here",
+                None,
+            )
+        })?;
+        let (key, signature, end) = (msg.key, msg.signature, field.end_byte() as u8);
+        let m = self.message(key, end, at);
+        let spec = &mut self.messages[m as usize];
+        // The message's length: up to the end of its last bound field.
+        spec.len = spec.len.max(end);
+        spec.signature = signature;
+        Ok(Resolved {
+            message: m,
+            layout,
+            factor: 1.0,
+            offset: 0.0,
+        })
+    }
+
     pub(super) fn resolve(&mut self, r: &Spanned<SignalRef>) -> Result<Resolved, BindingFileError> {
         let at = span(r);
+        if self.catalog.is_some() {
+            return match r.get_ref() {
+                SignalRef::Name(name) => self.resolve_catalog(name, at),
+                SignalRef::Inline(_) => Err(self.err(
+                    at,
+                    "a MAVLink or DroneCAN binding names its fields as MESSAGE.field",
+                    "inline signal",
+                    Some(
+                        "the catalogue lists the messages and fields (docs/binding-format.md)"
+                            .into(),
+                    ),
+                )),
+            };
+        }
         match r.get_ref() {
             SignalRef::Name(name) => {
                 let dbc = self.dbc_for(at.clone())?;
@@ -147,6 +351,8 @@ impl<'b> Compiler<'b> {
                     len: u8::try_from(s.length).unwrap_or(u8::MAX),
                     order,
                     signed: s.signed,
+                    offset: 0,
+                    float: false,
                 };
                 let max = if s.extended { 0x1fff_ffff } else { 0x7ff };
                 if s.message > max {
@@ -273,6 +479,8 @@ impl<'b> Compiler<'b> {
                     )
                 })?,
                 signed: l.signed,
+                offset: 0,
+                float: false,
             },
         };
         if !layout.fits(m.len) {

@@ -53,16 +53,14 @@ impl<'b> Compiler<'b> {
                 let signal = self.observed(&r, v.timeout_ms, span(sig))?;
                 let first = thresholds.len();
                 for &t in thr.get_ref() {
-                    let raw = raw_threshold(t, r.factor, r.offset, r.layout.raw_range()).map_err(
-                        |why| {
-                            self.err(
-                                span(thr),
-                                format!("threshold {t} cannot separate values: {why}"),
-                                "here",
-                                None,
-                            )
-                        },
-                    )?;
+                    let raw = threshold_of(t, &r).map_err(|why| {
+                        self.err(
+                            span(thr),
+                            format!("threshold {t} cannot separate values: {why}"),
+                            "here",
+                            None,
+                        )
+                    })?;
                     thresholds.push(raw);
                 }
                 Ok(Source::Bins {
