@@ -145,12 +145,18 @@ pub fn parse(name: &str, text: String, base_dir: &Path) -> Result<LoadedBinding,
         src: src.clone(),
         help: None,
     })?;
+    let can = file
+        .transport
+        .as_ref()
+        .is_none_or(|t| *t.get_ref() == TransportDecl::Can);
     let dbc = match &file.dbc {
-        Some(p) => {
+        // A drone binding naming a DBC is refused with a span when it is
+        // compiled; the file is not read.
+        Some(p) if can => {
             let path: PathBuf = base_dir.join(p.get_ref());
             Some(Dbc::load(&path)?)
         }
-        None => None,
+        _ => None,
     };
     Ok(LoadedBinding { file, src, dbc })
 }
