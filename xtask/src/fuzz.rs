@@ -29,6 +29,7 @@ pub const TARGETS: &[(&str, usize)] = &[
     ("slcan", 1024),
     ("dronecan", 2048),
     ("mavlink", 2048),
+    ("drone_links", 4096),
 ];
 
 /// Parses the arguments of `cargo xtask fuzz` and runs the targets.

@@ -19,6 +19,113 @@ fn le_i64(v: &[i64]) -> Vec<u8> {
 /// when slow, `fast` is losing, the fail-safe is `brake`. Signals time out
 /// after 100 ms. Returns (table bytes, binding section bytes).
 pub fn example() -> (Vec<u8>, Vec<u8>) {
+    example_for(Transport::Can)
+}
+
+/// The [`example`] table with its binding on `transport`: the same model,
+/// bins and actions, with
+///
+/// * MAVLink: `speed` from `LOCAL_POSITION_NED.vx` (float at byte 16, m/s:
+///   bins `< 20`, `< 50`, `>= 50`), the command in
+///   `SET_POSITION_TARGET_LOCAL_NED.vx` (float at byte 16: bins `< -0.5`,
+///   `< 0.5`, `>= 0.5`, representatives -1.5, 0 and 1.0);
+/// * DroneCAN: `speed` from `uavcan.equipment.gnss.Fix2.height_msl_mm`
+///   (int27 at DSDL bit 237: bins `< 2000`, `< 5000`, `>= 5000`), the
+///   command in `uavcan.equipment.esc.RawCommand.cmd[0]` (int14 at bit 0:
+///   bins `< -500`, `< 500`, `>= 500`, representatives -1500, 0, 1000).
+///
+/// Returns (table bytes, binding section bytes).
+pub fn example_for(transport: Transport) -> (Vec<u8>, Vec<u8>) {
+    match transport {
+        Transport::Can => can_example(),
+        Transport::Mavlink => {
+            let f32_at = |offset| Layout {
+                float: true,
+                offset,
+                ..Layout::dbc(0, 32, ByteOrder::Intel, false)
+            };
+            let key = |x: f32| f32_at(0).float_key(u64::from(x.to_bits()));
+            let send = [-1.5f32, 0.0, 1.0].map(|x| i64::from(x.to_bits()));
+            drone_example(
+                transport,
+                [(32, 28, 0), (84, 53, 0)],
+                f32_at(16),
+                [key(20.0), key(50.0)],
+                f32_at(16),
+                [key(-0.5), key(0.5)],
+                send,
+            )
+        }
+        Transport::DroneCan => {
+            let dsdl = |bit: u16, len| Layout {
+                offset: (bit / 8) as u8,
+                ..Layout::dbc((bit % 8) as u8, len, ByteOrder::Dsdl, true)
+            };
+            drone_example(
+                transport,
+                [
+                    (1063, 33, 0xCA41_E700_0F37_435F),
+                    (1030, 2, crate::dronecan::RawCommand::SIGNATURE),
+                ],
+                dsdl(237, 27),
+                [2000, 5000],
+                dsdl(0, 14),
+                [-500, 500],
+                [-1500, 0, 1000],
+            )
+        }
+    }
+}
+
+/// A drone example: `messages` (key, length, signature) of the observed
+/// and the command message, the observed layout with its two raw
+/// thresholds, the command layout with its two raw thresholds and the raw
+/// value sent per action.
+fn drone_example(
+    transport: Transport,
+    messages: [(u32, u8, u64); 2],
+    observed: Layout,
+    thresholds: [i64; 2],
+    command: Layout,
+    command_thresholds: [i64; 2],
+    send: [i64; 3],
+) -> (Vec<u8>, Vec<u8>) {
+    let (table, can) = can_example();
+    let mut spec = BindingSpec::from_bytes(&can).expect("the CAN example decodes");
+    spec.transport = transport;
+    spec.options = OPT_PASS_UNKNOWN;
+    for (m, (key, len, signature)) in spec.messages.iter_mut().zip(messages) {
+        *m = MessageSpec {
+            key,
+            len,
+            checksum: None,
+            counter: None,
+            signature,
+        };
+    }
+    spec.signals[0].layout = observed;
+    let thr = le_i64(&thresholds);
+    let cmd_thr = le_i64(&command_thresholds);
+    let send = le_i64(&send);
+    spec.thresholds = &thr;
+    spec.command.layout = command;
+    spec.command.thresholds = &cmd_thr;
+    spec.command.send = &send;
+    let binding = postcard::to_stdvec(&spec).expect("the example binding encodes");
+    let t = crate::Table::from_bytes(&table).expect("the example table loads");
+    let mut body = t.body().clone();
+    body.binding = Some(&binding);
+    let provenance = Provenance {
+        fingerprint: t.header().fingerprint,
+        compiler_version: t.header().compiler_version,
+    };
+    let out = crate::writer::encode(&body, provenance).expect("the example table encodes");
+    drop(body);
+    (out, binding)
+}
+
+/// The CAN example (see [`example`]).
+fn can_example() -> (Vec<u8>, Vec<u8>) {
     let be = |start, len, signed| Layout {
         start,
         len,
@@ -86,7 +193,7 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
             sets: heapless::Vec::new(),
             set_send: &[],
         },
-        transport: crate::binding::Transport::Can,
+        transport: Transport::Can,
     };
     let binding = postcard::to_stdvec(&spec).expect("the example binding encodes");
     // DFA of `G !fast`: q0 --fast--> q1 (bad sink). Class 0 = {}, 1 = {fast}.

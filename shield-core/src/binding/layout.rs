@@ -316,3 +316,80 @@ impl Layout {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dronecan::{float16_to_f32, Fields, FieldsMut};
+    use proptest::prelude::*;
+
+    fn dsdl(bit: usize, len: u8) -> Layout {
+        Layout {
+            offset: (bit / 8) as u8,
+            ..Layout::dbc((bit % 8) as u8, len, ByteOrder::Dsdl, false)
+        }
+    }
+
+    proptest! {
+        /// A DSDL layout reads and writes what `dronecan::Fields` (the
+        /// transport's own reader, checked against pydronecan) does.
+        #[test]
+        fn dsdl_layouts_agree_with_the_dronecan_fields(
+            payload in proptest::collection::vec(any::<u8>(), 1..64),
+            bit in 0usize..512,
+            len in 1u8..=56,
+            value in any::<u64>(),
+        ) {
+            let l = dsdl(bit, len);
+            let fits = bit + len as usize <= payload.len() * 8;
+            prop_assert_eq!(l.fits(payload.len() as u8), fits && bit / 8 < 256);
+            if !l.fits(payload.len() as u8) {
+                return Ok(());
+            }
+            prop_assert_eq!(Some(l.extract(&payload)), Fields(&payload).uint(bit, len));
+            let mut ours = payload.clone();
+            let mut theirs = payload.clone();
+            l.insert(&mut ours, value);
+            prop_assert!(FieldsMut(&mut theirs).set_uint(bit, len, value));
+            prop_assert_eq!(ours, theirs);
+        }
+
+        /// An Intel layout at a byte offset is the little-endian value
+        /// there (MAVLink fields), zero past the payload.
+        #[test]
+        fn windows_read_little_endian_fields_at_their_offset(
+            payload in proptest::collection::vec(any::<u8>(), 1..255),
+            offset in 0u8..255,
+            bytes in 1u8..=8,
+        ) {
+            let l = Layout { offset, ..Layout::dbc(0, 8 * bytes, ByteOrder::Intel, false) };
+            let o = offset as usize;
+            let mut want = [0u8; 8];
+            for (i, w) in want.iter_mut().take(bytes as usize).enumerate() {
+                *w = payload.get(o + i).copied().unwrap_or(0);
+            }
+            prop_assert_eq!(l.extract(&payload), u64::from_le_bytes(want));
+            prop_assert_eq!(l.fits(payload.len() as u8), o + bytes as usize <= payload.len());
+        }
+
+        /// Float keys order values as the floats do (binary32 and binary16).
+        #[test]
+        fn float_keys_order_values(a in any::<u32>(), b in any::<u32>()) {
+            let l32 = Layout { float: true, ..Layout::dbc(0, 32, ByteOrder::Intel, false) };
+            let (x, y) = (f32::from_bits(a), f32::from_bits(b));
+            if !x.is_nan() && !y.is_nan() {
+                let (kx, ky) = (l32.float_key(a.into()), l32.float_key(b.into()));
+                prop_assert_eq!(x.partial_cmp(&y), kx.partial_cmp(&ky), "{} {}", x, y);
+            }
+            prop_assert_eq!(l32.is_nan(&a.to_le_bytes()), x.is_nan());
+            let l16 = Layout { float: true, ..Layout::dbc(0, 16, ByteOrder::Intel, false) };
+            let (h, k) = (a as u16, b as u16);
+            let (x, y) = (float16_to_f32(h), float16_to_f32(k));
+            if !x.is_nan() && !y.is_nan() {
+                let (kx, ky) = (l16.float_key(h.into()), l16.float_key(k.into()));
+                prop_assert_eq!(x.partial_cmp(&y), kx.partial_cmp(&ky), "{} {}", x, y);
+            }
+            prop_assert_eq!(l16.is_nan(&h.to_le_bytes()), x.is_nan());
+        }
+    }
+}

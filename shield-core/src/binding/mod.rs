@@ -40,6 +40,8 @@ mod example;
 mod frame;
 mod gateway;
 mod layout;
+#[cfg(test)]
+mod link_tests;
 mod mavlink_link;
 mod spec;
 mod state;
@@ -53,7 +55,7 @@ pub use dronecan_link::{DroneCanEvent, DroneCanLink, MAX_HELD_FRAMES, STREAMS};
 pub use error::BindingError;
 #[cfg(feature = "std")]
 #[doc(hidden)]
-pub use example::example;
+pub use example::{example, example_for};
 pub use frame::{Frame, MAX_DLC, MAX_EXTENDED_ID, MAX_STANDARD_ID};
 pub use gateway::{CommandEvent, Event, Forward, Gateway, MessageOutput, Output, Stats};
 pub use layout::{ByteOrder, Layout};

@@ -592,6 +592,37 @@ mod tests {
     use super::*;
 
     #[test]
+    fn float_thresholds_are_the_key_of_the_smallest_value_at_or_above() {
+        for len in [16u8, 32] {
+            let l = Layout {
+                float: true,
+                ..Layout::dbc(0, len, ByteOrder::Intel, false)
+            };
+            for t in [0.1, -0.1, 0.25, 0.0, -0.0, 1e-9, -3.0e4, 6.0e4, 1.0 / 3.0] {
+                let k = float_threshold(t, &l).unwrap();
+                assert!(float_value(k, &l) >= t, "{len} {t}");
+                assert!(float_value(k - 1, &l) < t, "{len} {t}");
+            }
+            // Representable values are their own thresholds; sends round to
+            // the nearest value.
+            let k = float_threshold(0.25, &l).unwrap();
+            assert_eq!(float_value(k, &l), 0.25);
+            let bits = float_bits(0.1, &l).unwrap();
+            let back = float_value(l.float_key(bits), &l);
+            assert!((back - 0.1).abs() < if len == 16 { 1e-4 } else { 1e-8 });
+            assert!(float_bits(f64::INFINITY, &l).is_err());
+        }
+        let f16 = Layout {
+            float: true,
+            ..Layout::dbc(0, 16, ByteOrder::Intel, false)
+        };
+        assert!(matches!(
+            float_bits(1e6, &f16),
+            Err(SendError::OutOfRange { .. })
+        ));
+    }
+
+    #[test]
     fn raw_thresholds_follow_the_dbc_formula_exactly() {
         // SPEED: factor 0.01, 16 bits unsigned. 20 km/h is raw 2000 even
         // though 20 / 0.01 is not exact in binary.
