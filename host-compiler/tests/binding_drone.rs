@@ -28,7 +28,7 @@ use mavlink::dialects::common::{
     MavAutopilot, MavBatteryChargeState, MavBatteryFault, MavBatteryFunction, MavBatteryMode,
     MavBatteryType, MavFrame, MavMessage, MavModeFlag, MavState, MavType, PositionTargetTypemask,
     ATTITUDE_DATA, BATTERY_STATUS_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
-    LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    LOCAL_POSITION_NED_DATA, MANUAL_CONTROL_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion};
 use shield_core::binding::{
@@ -416,6 +416,23 @@ fn mavlink_example_trace(table: &Table<'_>) -> Vec<TlogEntry> {
             }
             entries.push(TlogEntry { time_us: t, frame });
         }
+        if k == 40 {
+            // The companion tries MANUAL_CONTROL: blocked.
+            let manual = MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+                x: 1000,
+                y: 0,
+                z: 500,
+                r: 0,
+                buttons: 0,
+                target: 1,
+                ..Default::default()
+            });
+            entries.push(TlogEntry {
+                time_us: t + 3_000,
+                frame: crate_frame(1, 191, seq_cc, &manual),
+            });
+            seq_cc = seq_cc.wrapping_add(1);
+        }
         if k == 30 {
             let attitude = MavMessage::ATTITUDE(ATTITUDE_DATA {
                 time_boot_ms: (t / 1000) as u32,
@@ -527,6 +544,21 @@ fn the_mavlink_example_keeps_the_drone_inside_the_fence() {
         }
     }
     assert_eq!((bad_crc, unchecked), (1, 1));
+    let blocked: Vec<_> = report
+        .steps
+        .iter()
+        .filter(|s| {
+            s.events
+                .iter()
+                .any(|e| matches!(e, MavlinkEvent::Blocked { message_id: 69 }))
+        })
+        .collect();
+    assert_eq!(
+        blocked.len(),
+        1,
+        "the companion's MANUAL_CONTROL is blocked"
+    );
+    assert!(blocked[0].outputs.is_empty());
     assert!(commands.len() >= 70, "{}", commands.len());
     let replaced = commands.iter().filter(|(c, ..)| c.intervened).count();
     assert!(
@@ -589,6 +621,18 @@ fn dronecan_example_trace(table: &Table<'_>) -> Vec<LogEntry> {
         .unwrap();
     let mut tid_fix = 0u8;
     let mut tid_esc = 0u8;
+    // The autopilot's NodeStatus first: `can0` is the log's first
+    // interface, the controller's bus.
+    entries.push(LogEntry {
+        time_us: t0,
+        interface: "can0".into(),
+        frame: Frame::new(
+            CanId::message(30, 341, 10).0,
+            true,
+            &[0, 0, 0, 0, 0, 0, 0, 0xC0],
+        )
+        .unwrap(),
+    });
     for k in 0..60u64 {
         let t = t0 + 100_000 * (k + 1);
         if k < 55 {
@@ -609,6 +653,15 @@ fn dronecan_example_trace(table: &Table<'_>) -> Vec<LogEntry> {
                     frame: Frame::new(CanId::message(16, 1063, 20).0, true, d).unwrap(),
                 });
             }
+        }
+        if k == 35 {
+            // The autopilot tries esc.RPMCommand (1031): blocked.
+            let d = [0x10, 0x27, 0xC0 | (k as u8 % 32)];
+            entries.push(LogEntry {
+                time_us: t + 4_000,
+                interface: "can0".into(),
+                frame: Frame::new(CanId::message(8, 1031, 10).0, true, &d).unwrap(),
+            });
         }
         if k % 10 == 0 {
             // uavcan.protocol.NodeStatus of an ESC: not in the binding.
@@ -668,7 +721,8 @@ fn dronecan_report() -> (Vec<u8>, DroneCanReport) {
         &example_dir().join("dronecan.candump"),
         candump::format(&trace).as_bytes(),
     );
-    let report = simulate_dronecan(&table, &trace, Mode::Enforce, &Buses::FromLog).unwrap();
+    let buses = Buses::Pair("can0".into(), "can1".into());
+    let report = simulate_dronecan(&table, &trace, Mode::Enforce, &buses).unwrap();
     drop(table);
     (bytes, report)
 }
@@ -701,7 +755,24 @@ fn the_dronecan_example_keeps_the_drone_below_the_ceiling() {
         }
     }
     assert!(refused >= 1, "the corrupted Fix2 is refused");
-    assert_eq!(unknown, 6, "the ESCs' node status passes");
+    let blocked: Vec<_> = report
+        .steps
+        .iter()
+        .filter(|s| {
+            s.events.iter().any(|e| {
+                matches!(
+                    e,
+                    DroneCanEvent::Blocked {
+                        data_type: 1031,
+                        ..
+                    }
+                )
+            })
+        })
+        .collect();
+    assert_eq!(blocked.len(), 1, "the autopilot's RPMCommand is blocked");
+    assert!(blocked[0].outputs.is_empty());
+    assert_eq!(unknown, 7, "the node status frames pass");
     assert_eq!(held, 2, "the 8-ESC command's first two frames are held");
     assert_eq!(commands.len(), 60);
     let replaced: Vec<_> = commands.iter().filter(|(c, ..)| c.intervened).collect();
@@ -757,13 +828,15 @@ fn shieldc_simulate_replays_both_example_traces() {
         let table =
             std::env::temp_dir().join(format!("shield-sim-{transport}-{}.bin", std::process::id()));
         std::fs::write(&table, example_table(transport)).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_shieldc"))
-            .arg("simulate")
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_shieldc"));
+        cmd.arg("simulate")
             .arg(&table)
             .arg("--trace")
-            .arg(dir.join(trace))
-            .output()
-            .unwrap();
+            .arg(dir.join(trace));
+        if transport == "dronecan" {
+            cmd.args(["--buses", "can0,can1"]);
+        }
+        let out = cmd.output().unwrap();
         let _ = std::fs::remove_file(&table);
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(
@@ -804,6 +877,16 @@ fn drone_binding_errors_name_the_field() {
             "send = { retreat = -1.0, hold = 0.0, advance = 1.0 }",
             "send = { retreat = -1.0, hold = 0.0, advance = 1e39 }",
             "cannot be encoded",
+        ),
+        (
+            "block = [\"MANUAL_CONTROL\"",
+            "block = [\"SET_POSITION_TARGET_LOCAL_NED\", \"MANUAL_CONTROL\"",
+            "cannot also block it",
+        ),
+        (
+            "block = [\"MANUAL_CONTROL\"",
+            "block = [\"MANUAL_CONTROLS\"",
+            "no message `MANUAL_CONTROLS` to block",
         ),
     ] {
         assert!(base.contains(from), "{from}");

@@ -367,6 +367,26 @@ pub fn dronecan() -> Vec<Message> {
     ]
 }
 
+/// Messages a binding can name in `block` besides the catalogue's own:
+/// the other messages that command a vehicle, by name and key.
+pub fn blockable(protocol: Protocol) -> &'static [(&'static str, u32)] {
+    match protocol {
+        Protocol::Mavlink => &[
+            ("SET_MODE", 11),
+            ("MISSION_ITEM_INT", 73),
+            ("COMMAND_INT", 75),
+            ("RC_CHANNELS_OVERRIDE", 70),
+            ("SET_ATTITUDE_TARGET", 82),
+            ("SET_POSITION_TARGET_GLOBAL_INT", 86),
+            ("SET_ACTUATOR_CONTROL_TARGET", 139),
+        ],
+        Protocol::DroneCan => &[
+            ("uavcan.equipment.actuator.ArrayCommand", 1010),
+            ("uavcan.equipment.esc.RPMCommand", 1031),
+        ],
+    }
+}
+
 /// The catalogue of `protocol`.
 pub fn messages(protocol: Protocol) -> Vec<Message> {
     match protocol {

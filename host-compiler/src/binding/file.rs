@@ -23,6 +23,10 @@ pub struct BindingFile {
     /// `"pass"` (default) or `"drop"` frames of unknown identifiers.
     #[serde(default)]
     pub unknown_frames: Option<Spanned<UnknownFrames>>,
+    /// MAVLink and DroneCAN: messages dropped when they come from the
+    /// controller (names, or message IDs / data type IDs as integers).
+    #[serde(default)]
+    pub block: Option<Spanned<Vec<Spanned<BlockedMessage>>>>,
     /// `"latch"` (default) or `"reset"` after a staleness episode.
     #[serde(default)]
     pub on_recovery: Option<Spanned<OnRecovery>>,
@@ -37,6 +41,16 @@ pub struct BindingFile {
     pub variable: Vec<VariableDecl>,
     /// The command signal.
     pub command: Spanned<CommandDecl>,
+}
+
+/// An entry of `block`: a message name or its key.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum BlockedMessage {
+    /// A message name (the catalogue's, or a known command message).
+    Name(String),
+    /// A MAVLink message ID or DroneCAN data type ID.
+    Key(u32),
 }
 
 /// The binding file's `transport`.

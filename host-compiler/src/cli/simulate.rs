@@ -326,7 +326,7 @@ fn run_mavlink(args: &Args, table: &Table<'_>, mode: Mode) -> miette::Result<Exi
     let s = report.stats;
     let l = report.link;
     println!(
-        "summary: {} entries, {} messages: {} command, {observations} observation, {} unknown, {} rejected; link: {} bad CRC, {} unsupported flags, {} unchecked, {} signed commands dropped",
+        "summary: {} entries, {} messages: {} command, {observations} observation, {} unknown, {} rejected; link: {} bad CRC, {} unsupported flags, {} unchecked, {} blocked, {} signed commands dropped",
         report.steps.len(),
         s.frames,
         s.commands,
@@ -335,6 +335,7 @@ fn run_mavlink(args: &Args, table: &Table<'_>, mode: Mode) -> miette::Result<Exi
         l.bad_crc,
         l.unsupported,
         l.unchecked,
+        l.blocked,
         l.signed_dropped
     );
     debug_assert!(refused == l.bad_crc + l.unsupported);
@@ -370,7 +371,7 @@ fn run_dronecan(
     let report: DroneCanReport = simulate_dronecan(table, trace, mode, buses)
         .map_err(|e| miette!("{}: {e}", args.trace.display()))?;
     let mut tally = Tally::default();
-    let (mut observations, mut refused) = (0u32, 0u32);
+    let (mut observations, mut refused, mut blocked) = (0u32, 0u32, 0u32);
     for step in &report.steps {
         for ev in &step.events {
             match ev {
@@ -395,13 +396,14 @@ fn run_dronecan(
                 }
                 DroneCanEvent::Transfer { .. } => observations += 1,
                 DroneCanEvent::Refused { .. } => refused += 1,
+                DroneCanEvent::Blocked { .. } => blocked += 1,
                 _ => {}
             }
         }
     }
     let s = report.stats;
     println!(
-        "summary: {} frames; {} transfers: {} command, {observations} observation; {refused} frames refused by the reassembly; {} unknown frames, {} rejected transfers",
+        "summary: {} frames; {} transfers: {} command, {observations} observation; {refused} frames refused by the reassembly; {blocked} blocked frames; {} unknown frames, {} rejected transfers",
         report.steps.len(),
         s.commands + observations,
         s.commands,

@@ -287,6 +287,7 @@ impl<'a> BindingSpec<'a> {
                 sets: heapless::Vec::new(),
                 set_send: &[],
             },
+            blocked: heapless::Vec::new(),
         }
     }
 
@@ -323,6 +324,7 @@ impl<'a> BindingSpec<'a> {
         c.send = r.bytes()?;
         read_vec(&mut r, &mut c.sets, Reader::layout)?;
         c.set_send = r.bytes()?;
+        read_vec(&mut r, &mut self.blocked, Reader::u32)?;
         if !r.bytes.is_empty() {
             return Err(BAD);
         }
@@ -333,7 +335,7 @@ impl<'a> BindingSpec<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::binding::{BINDING_VERSION, MAX_COMMAND_SETS};
+    use crate::binding::{BINDING_VERSION, MAX_BLOCKED, MAX_COMMAND_SETS};
     use crate::MAX_ACTIONS;
     use proptest::prelude::*;
     use std::vec::Vec;
@@ -466,7 +468,7 @@ mod tests {
     /// from one blob): options, messages, signals, variables, affine maps,
     /// the blob, and the command's message, layout, descending and bins.
     type Parts = (
-        (u8, u8),
+        (u8, u8, Vec<u32>),
         Vec<MessageSpec>,
         Vec<(u8, Layout, u32)>,
         Vec<VariableSpec>,
@@ -477,7 +479,11 @@ mod tests {
 
     fn parts() -> impl Strategy<Value = Parts> {
         (
-            (any::<u8>(), 0u8..3),
+            (
+                any::<u8>(),
+                0u8..3,
+                proptest::collection::vec(any::<u32>(), 0..=MAX_BLOCKED),
+            ),
             proptest::collection::vec(messages(), 0..=16),
             proptest::collection::vec((any::<u8>(), layouts(), any::<u32>()), 0..=16),
             proptest::collection::vec(variables(), 0..=8),
@@ -522,6 +528,7 @@ mod tests {
                 sets: heapless::Vec::from_slice(&p.6 .4).unwrap(),
                 set_send: &blob[blob.len() * 3 / 4..],
             },
+            blocked: heapless::Vec::from_slice(&p.0 .2).unwrap(),
         };
         postcard::to_stdvec(&spec).unwrap()
     }

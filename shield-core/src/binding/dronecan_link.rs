@@ -5,6 +5,9 @@
 //! Every frame received on one side goes on to the other, as on a CAN
 //! binding, with these rules:
 //!
+//! * message frames from the controller's bus of a data type the binding
+//!   blocks (`block` in the binding file: other actuator commands, such as
+//!   `uavcan.equipment.actuator.ArrayCommand`) are dropped;
 //! * frames of data types the binding does not name, service frames,
 //!   anonymous messages and standard-identifier frames are unknown: sent on
 //!   unchanged when the binding passes unknown frames, dropped otherwise;
@@ -87,6 +90,14 @@ pub enum DroneCanEvent {
         /// Whether it was sent on (observations are).
         forwarded: bool,
     },
+    /// A frame from the controller's bus of a data type the binding
+    /// blocks (another actuator command): dropped.
+    Blocked {
+        /// Where it came from.
+        from: Side,
+        /// The data type ID.
+        data_type: u16,
+    },
     /// A frame the binding does not know.
     Unknown {
         /// Where it came from.
@@ -157,6 +168,12 @@ impl DroneCanLink {
             }
             _ => None,
         };
+        if let Some(d) = data_type {
+            if gateway.blocks(u32::from(d), from) {
+                report(DroneCanEvent::Blocked { from, data_type: d });
+                return;
+            }
+        }
         let bound = data_type.filter(|&d| gateway.binding_has(u32::from(d)));
         let Some(data_type) = bound else {
             let forwarded = gateway.pass_unknown();

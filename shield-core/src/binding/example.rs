@@ -34,6 +34,9 @@ pub fn example() -> (Vec<u8>, Vec<u8>) {
 ///   command in `uavcan.equipment.esc.RawCommand.cmd[0]` (int14 at bit 0:
 ///   bins `< -500`, `< 500`, `>= 500`, representatives -1500, 0, 1000).
 ///
+/// Both block another command message from the controller: MANUAL_CONTROL
+/// (69) and `uavcan.equipment.actuator.ArrayCommand` (1010).
+///
 /// Returns (table bytes, binding section bytes).
 pub fn example_for(transport: Transport) -> (Vec<u8>, Vec<u8>) {
     match transport {
@@ -94,6 +97,11 @@ fn drone_example(
     let mut spec = BindingSpec::from_bytes(&can).expect("the CAN example decodes");
     spec.transport = transport;
     spec.options = OPT_PASS_UNKNOWN;
+    let blocked = match transport {
+        Transport::Mavlink => 69,
+        _ => 1010,
+    };
+    let _ = spec.blocked.push(blocked);
     for (m, (key, len, signature)) in spec.messages.iter_mut().zip(messages) {
         *m = MessageSpec {
             key,
@@ -194,6 +202,7 @@ fn can_example() -> (Vec<u8>, Vec<u8>) {
             set_send: &[],
         },
         transport: Transport::Can,
+        blocked: heapless::Vec::new(),
     };
     let binding = postcard::to_stdvec(&spec).expect("the example binding encodes");
     // DFA of `G !fast`: q0 --fast--> q1 (bad sink). Class 0 = {}, 1 = {fast}.

@@ -343,6 +343,18 @@ impl<'t, 'a> Gateway<'t, 'a> {
         self.message_of(key).is_some()
     }
 
+    /// Whether message `key` from `from` is blocked
+    /// ([`BindingSpec::blocked`]: from the controller's side only); counts
+    /// it (as a frame, and as rejected) when it is.
+    pub(crate) fn blocks(&mut self, key: u32, from: super::Side) -> bool {
+        let blocked = from == super::Side::Controller && self.spec.blocked.contains(&key);
+        if blocked {
+            self.stats.frames = self.stats.frames.wrapping_add(1);
+            self.stats.rejected = self.stats.rejected.wrapping_add(1);
+        }
+        blocked
+    }
+
     /// A frame a link could not give the gateway as a message (not of the
     /// transport's message kind): counted as unknown; whether the binding
     /// forwards it.

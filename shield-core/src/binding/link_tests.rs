@@ -418,3 +418,50 @@ fn dronecan_refused_unknown_and_foreign_frames() {
         "node 11's frame is dropped"
     );
 }
+
+#[test]
+fn blocked_messages_from_the_controller_are_dropped() {
+    let (bytes, _) = example_for(Transport::Mavlink);
+    let table = Table::from_bytes(&bytes).unwrap();
+    use Side::{Controller as C, Vehicle as V};
+    let manual = mav(common::MANUAL_CONTROL, (1, 191), 0, |f| {
+        f.set_i16(0, 1000).unwrap()
+    });
+    let input = vec![(C, manual.clone(), 0), (V, manual.clone(), 1_000)];
+    let (sent, events) = run_mavlink(&table, &input);
+    // From the companion: dropped. From the autopilot: not the
+    // controller's, so it passes (as an unknown message).
+    assert_eq!(sent, vec![(C, manual)]);
+    assert!(matches!(
+        events[0],
+        MavlinkEvent::Blocked { message_id: 69 }
+    ));
+
+    let (bytes, _) = example_for(Transport::DroneCan);
+    let table = Table::from_bytes(&bytes).unwrap();
+    let array = Frame::new(CanId::message(8, 1010, 10).0, true, &[1, 2, 0xC0]).unwrap();
+    let (sent, events) = run_dronecan(&table, &[(C, array, 0), (V, array, 0)]);
+    assert_eq!(sent, vec![vec![], vec![array]]);
+    assert!(matches!(
+        events[0],
+        DroneCanEvent::Blocked {
+            data_type: 1010,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn a_blocked_message_may_not_be_a_binding_message_nor_on_can() {
+    let (bytes, binding) = example_for(Transport::Mavlink);
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut spec = BindingSpec::from_bytes(&binding).unwrap();
+    assert_eq!(spec.validate(&table), Ok(()));
+    spec.blocked.push(84).unwrap(); // the command message
+    assert_eq!(spec.validate(&table), Err(BindingError::BadMessage));
+    let (bytes, binding) = example();
+    let table = Table::from_bytes(&bytes).unwrap();
+    let mut spec = BindingSpec::from_bytes(&binding).unwrap();
+    spec.blocked.push(0x123).unwrap();
+    assert_eq!(spec.validate(&table), Err(BindingError::BadMessage));
+}

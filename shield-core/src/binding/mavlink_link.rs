@@ -20,6 +20,9 @@
 //! * a frame of a binding message whose payload is longer than the
 //!   message's definition (another dialect's definition) is dropped and
 //!   counted as rejected; one of another message is treated as unknown;
+//! * a frame **from the controller** of a message the binding blocks
+//!   (`block` in the binding file: the other messages that command the
+//!   vehicle) is dropped, checked or not;
 //! * a **signed** frame cannot be rewritten (its signature covers the
 //!   bytes and the shield holds no key): a signed command the shield must
 //!   replace is dropped ([`MavlinkEvent::SignedDropped`]); signed frames
@@ -92,6 +95,13 @@ pub enum MavlinkEvent {
         /// The gateway's decision.
         event: Event,
     },
+    /// A frame from the controller of a message the binding blocks
+    /// (another message that commands the vehicle): dropped, whether or not
+    /// its CRC could be checked.
+    Blocked {
+        /// Its message ID.
+        message_id: u32,
+    },
     /// A frame whose CRC does not match: dropped.
     BadCrc {
         /// Where it came from.
@@ -130,6 +140,8 @@ pub struct LinkStats {
     pub unchecked: u32,
     /// Signed command frames dropped because they had to be rewritten.
     pub signed_dropped: u32,
+    /// Frames of blocked messages from the controller, dropped.
+    pub blocked: u32,
 }
 
 /// A MAVLink gateway's link state: one parser per side and the buffers of
@@ -179,6 +191,7 @@ impl MavlinkLink {
                 unsupported: 0,
                 unchecked: 0,
                 signed_dropped: 0,
+                blocked: 0,
             },
         }
     }
@@ -206,6 +219,12 @@ impl MavlinkLink {
         while let Some(result) = parser.push(&mut input) {
             let mut reject = false;
             match result {
+                Ok(frame) if gateway.blocks(frame.message_id(), from) => {
+                    self.stats.blocked = self.stats.blocked.wrapping_add(1);
+                    report(MavlinkEvent::Blocked {
+                        message_id: frame.message_id(),
+                    });
+                }
                 Ok(frame) => {
                     let message_id = frame.message_id();
                     let payload = frame.payload();
@@ -264,6 +283,15 @@ impl MavlinkLink {
                         from,
                         incompat_flags,
                     });
+                }
+                Err(RxError::UnknownMessage(frame)) | Err(RxError::WrongLength(frame))
+                    if gateway.blocks(frame.message_id(), from) =>
+                {
+                    self.stats.blocked = self.stats.blocked.wrapping_add(1);
+                    report(MavlinkEvent::Blocked {
+                        message_id: frame.message_id(),
+                    });
+                    // Not sent on; its bytes are a frame, not noise.
                 }
                 Err(RxError::UnknownMessage(frame)) | Err(RxError::WrongLength(frame)) => {
                     self.stats.unchecked = self.stats.unchecked.wrapping_add(1);

@@ -63,7 +63,7 @@ pub use mavlink_link::{LinkStats, MavlinkEvent, MavlinkLink, Side};
 pub use spec::{
     AffineSpec, BindingSpec, CommandSpec, CounterMode, CounterSpec, MessageSpec, SignalSpec,
     Source, Transport, VariableSpec, AFFINE_DIM, AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS,
-    MAX_COMMAND_SETS, MAX_DRONECAN_PAYLOAD, MAX_MESSAGES, MAX_MESSAGE_LEN, MAX_SIGNALS,
-    MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    MAX_BLOCKED, MAX_COMMAND_SETS, MAX_DRONECAN_PAYLOAD, MAX_MESSAGES, MAX_MESSAGE_LEN,
+    MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES, NO_STATE, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 pub use state::variable_values;

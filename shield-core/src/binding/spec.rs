@@ -71,6 +71,8 @@ pub enum Transport {
 pub const MAX_MESSAGES: usize = 16;
 /// At most this many observed signals.
 pub const MAX_SIGNALS: usize = 16;
+/// At most this many blocked messages ([`BindingSpec::blocked`]).
+pub const MAX_BLOCKED: usize = 8;
 /// At most this many model variables (the gateway computes one value per
 /// variable of the table's state encoder).
 pub const MAX_VARIABLES: usize = 8;
@@ -127,6 +129,13 @@ pub struct BindingSpec<'a> {
     pub thresholds: &'a [u8],
     /// The command (actuator) signal.
     pub command: CommandSpec<'a>,
+    /// Messages (keys as in [`MessageSpec::key`]) that the gateway drops
+    /// when they come from the controller's side: on a drone link, the
+    /// other messages that can command the vehicle (MAVLink's
+    /// MANUAL_CONTROL and COMMAND_LONG beside a shielded setpoint), so
+    /// that the controller cannot go around the shield. MAVLink and
+    /// DroneCAN links only; empty on CAN.
+    pub blocked: heapless::Vec<u32, MAX_BLOCKED>,
 }
 
 /// A message the binding knows.
@@ -575,6 +584,16 @@ impl<'a> BindingSpec<'a> {
             }
         }
 
+        // A blocked message is no binding message (it would be both taken
+        // and dropped), and blocking is a link's: not on CAN.
+        for (i, &b) in self.blocked.iter().enumerate() {
+            if self.transport == Transport::Can
+                || self.messages.iter().any(|m| m.key == b)
+                || self.blocked[..i].contains(&b)
+            {
+                return Err(E::BadMessage);
+            }
+        }
         let c = &self.command;
         if c.message as usize >= nmsg {
             return Err(E::IndexOutOfRange);

@@ -26,8 +26,8 @@ use nalgebra::{DMatrix, DVector};
 use shield_core::binding::{
     AffineSpec, BindingSpec, ByteOrder, ChecksumKind, ChecksumSpec, CommandSpec, CounterMode,
     CounterSpec, Layout, MessageSpec, SignalSpec, Source, Transport, VariableSpec, AFFINE_DIM,
-    AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS, MAX_COMMAND_SETS, MAX_MESSAGES, MAX_SIGNALS,
-    MAX_THRESHOLDS, MAX_VARIABLES, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
+    AFFINE_FRAC, BINDING_VERSION, MAX_AFFINE_MAPS, MAX_BLOCKED, MAX_COMMAND_SETS, MAX_MESSAGES,
+    MAX_SIGNALS, MAX_THRESHOLDS, MAX_VARIABLES, OPT_PASS_UNKNOWN, OPT_RESET_ON_RECOVERY,
 };
 use toml::Spanned;
 
@@ -35,8 +35,8 @@ use super::catalog::{self, Protocol};
 use super::dbc::Dbc;
 use super::error::BindingFileError;
 use super::file::{
-    BindingFile, FieldDecl, FieldSignal, OnRecovery, SignalRef, TransportDecl, UnknownFrames,
-    VariableDecl,
+    BindingFile, BlockedMessage, FieldDecl, FieldSignal, OnRecovery, SignalRef, TransportDecl,
+    UnknownFrames, VariableDecl,
 };
 use shield_core::writer::{OwnedBody, OwnedEncoder};
 
@@ -233,6 +233,7 @@ impl LoadedBinding {
         }
         .run(target)?;
         let Parts {
+            blocked,
             options,
             messages,
             signals,
@@ -278,6 +279,8 @@ impl LoadedBinding {
                 set_send: &set_send,
             },
             transport,
+            blocked: heapless::Vec::from_slice(&blocked)
+                .map_err(|_| self.capacity("blocked messages", MAX_BLOCKED))?,
         };
         spec.validate_for(target.variables.len(), target.action_names.len() as u32)
             .map_err(BindingFileError::Section)?;
@@ -310,6 +313,7 @@ impl LoadedBinding {
 
 /// The pieces of a [`BindingSpec`] in owned form.
 struct Parts {
+    blocked: Vec<u32>,
     options: u8,
     messages: Vec<MessageSpec>,
     signals: Vec<SignalSpec>,
@@ -555,7 +559,9 @@ impl<'b> Compiler<'b> {
         let command = self.command(target)?;
         self.check_protection(command.0)?;
         let (sets, set_send) = self.command_sets(target, command.0, command.1)?;
+        let blocked = self.blocked()?;
         Ok(Parts {
+            blocked,
             options,
             messages: self.messages,
             signals: self.signals,

@@ -204,6 +204,60 @@ impl<'b> Compiler<'b> {
         Ok(())
     }
 
+    /// The keys of the file's `block` list (after the messages are known:
+    /// a blocked message may not be one the binding reads or shields).
+    pub(super) fn blocked(&self) -> Result<Vec<u32>, BindingFileError> {
+        let Some(list) = &self.b.file.block else {
+            return Ok(Vec::new());
+        };
+        let Some((protocol, messages)) = &self.catalog else {
+            return Err(self.err(
+                span(list),
+                "`block` is for MAVLink and DroneCAN bindings",
+                "here",
+                Some("a CAN binding drops unknown frames with `unknown_frames = \"drop\"`".into()),
+            ));
+        };
+        let extra = catalog::blockable(*protocol);
+        let mut keys = Vec::new();
+        for entry in list.get_ref() {
+            let key = match entry.get_ref() {
+                BlockedMessage::Key(k) => *k,
+                BlockedMessage::Name(n) => messages
+                    .iter()
+                    .map(|m| (m.name, m.key))
+                    .chain(extra.iter().copied())
+                    .find(|(name, _)| name == n)
+                    .map(|(_, k)| k)
+                    .ok_or_else(|| {
+                        let names = messages
+                            .iter()
+                            .map(|m| m.name)
+                            .chain(extra.iter().map(|e| e.0));
+                        self.err(
+                            span(entry),
+                            format!("no message `{n}` to block"),
+                            "unknown message",
+                            similar(n, names).or_else(|| Some("give its ID as a number".into())),
+                        )
+                    })?,
+            };
+            if self.messages.iter().any(|m| m.key == key) {
+                return Err(self.err(
+                    span(entry),
+                    "the binding reads or shields this message; it cannot also block it",
+                    "bound message",
+                    None,
+                ));
+            }
+            if keys.contains(&key) {
+                return Err(self.err(span(entry), "this message is blocked twice", "again", None));
+            }
+            keys.push(key);
+        }
+        Ok(keys)
+    }
+
     /// A `MESSAGE.field` of the MAVLink or DroneCAN catalogue.
     fn resolve_catalog(
         &mut self,
