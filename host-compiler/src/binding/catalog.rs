@@ -139,6 +139,24 @@ fn mavlink_message(
     }
 }
 
+/// The fields SET_POSITION_TARGET_LOCAL_NED and POSITION_TARGET_LOCAL_NED
+/// share, from the start of the payload.
+const TARGET_LOCAL: [(&str, FieldType, u32); 13] = [
+    ("time_boot_ms", U(32), 1),
+    ("x", F(32), 1),
+    ("y", F(32), 1),
+    ("z", F(32), 1),
+    ("vx", F(32), 1),
+    ("vy", F(32), 1),
+    ("vz", F(32), 1),
+    ("afx", F(32), 1),
+    ("afy", F(32), 1),
+    ("afz", F(32), 1),
+    ("yaw", F(32), 1),
+    ("yaw_rate", F(32), 1),
+    ("type_mask", U(16), 1),
+];
+
 /// The MAVLink messages a binding can name.
 pub fn mavlink() -> Vec<Message> {
     vec![
@@ -226,43 +244,19 @@ pub fn mavlink() -> Vec<Message> {
             common::SET_POSITION_TARGET_LOCAL_NED,
             "SET_POSITION_TARGET_LOCAL_NED",
             &[
-                ("time_boot_ms", U(32), 1),
-                ("x", F(32), 1),
-                ("y", F(32), 1),
-                ("z", F(32), 1),
-                ("vx", F(32), 1),
-                ("vy", F(32), 1),
-                ("vz", F(32), 1),
-                ("afx", F(32), 1),
-                ("afy", F(32), 1),
-                ("afz", F(32), 1),
-                ("yaw", F(32), 1),
-                ("yaw_rate", F(32), 1),
-                ("type_mask", U(16), 1),
-                ("target_system", U(8), 1),
-                ("target_component", U(8), 1),
-                ("coordinate_frame", U(8), 1),
-            ],
+                TARGET_LOCAL.as_slice(),
+                &[
+                    ("target_system", U(8), 1),
+                    ("target_component", U(8), 1),
+                    ("coordinate_frame", U(8), 1),
+                ],
+            ]
+            .concat(),
         ),
         mavlink_message(
             common::POSITION_TARGET_LOCAL_NED,
             "POSITION_TARGET_LOCAL_NED",
-            &[
-                ("time_boot_ms", U(32), 1),
-                ("x", F(32), 1),
-                ("y", F(32), 1),
-                ("z", F(32), 1),
-                ("vx", F(32), 1),
-                ("vy", F(32), 1),
-                ("vz", F(32), 1),
-                ("afx", F(32), 1),
-                ("afy", F(32), 1),
-                ("afz", F(32), 1),
-                ("yaw", F(32), 1),
-                ("yaw_rate", F(32), 1),
-                ("type_mask", U(16), 1),
-                ("coordinate_frame", U(8), 1),
-            ],
+            &[TARGET_LOCAL.as_slice(), &[("coordinate_frame", U(8), 1)]].concat(),
         ),
         mavlink_message(
             common::BATTERY_STATUS,

@@ -136,40 +136,14 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         _ => miette!("{}: {e}", args.trace.display()),
     })?;
 
-    let name = |a: u8| match table.action_name(a) {
-        Some(n) => n.to_string(),
-        None => "(unreadable)".to_string(),
-    };
-    let mut safe = 0u32;
-    let mut violated = 0u32;
-    let mut out_of_model = 0u32;
+    let mut tally = Tally::default();
     let mut observations = 0u32;
     for step in &report.steps {
         match step.event {
             Event::Command(c) => {
-                match c.verdict {
-                    Verdict::Safe => safe += 1,
-                    Verdict::Violated => violated += 1,
-                    _ => out_of_model += 1,
-                }
+                tally.add(c.verdict);
                 if !args.quiet {
-                    let state = if c.state == shield_core::binding::NO_STATE {
-                        "-".to_string()
-                    } else {
-                        c.state.to_string()
-                    };
-                    println!(
-                        "{}.{:06} {:>8X} proposed={:<12} emitted={:<12} {:<10} verdict={}{} state={}",
-                        step.time_us / 1_000_000,
-                        step.time_us % 1_000_000,
-                        step.input.id(),
-                        name(c.proposed),
-                        name(c.action),
-                        if c.intervened { "INTERVENED" } else { "kept" },
-                        verdict_text(c.verdict),
-                        if c.fresh { "" } else { " (stale)" },
-                        state,
-                    );
+                    print_command(&table, step.time_us, &format!("{:X}", step.input.id()), &c);
                 }
             }
             Event::Observation { .. } => observations += 1,
@@ -195,15 +169,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         },
         s.rejected
     );
-    let pct = if s.commands == 0 {
-        0.0
-    } else {
-        100.0 * s.interventions as f64 / s.commands as f64
-    };
-    println!(
-        "summary: {} interventions in {} command frames ({pct:.1}%); verdicts: {safe} safe, {violated} violated, {out_of_model} out of model ({} with stale signals)",
-        s.interventions, s.commands, s.stale
-    );
+    print_summary(&s, &tally, "frames");
     if report.buses.len() == 2 {
         let on = |bus: &str| report.emitted.iter().filter(|e| e.interface == bus).count();
         let (a, b) = (&report.buses[0], &report.buses[1]);
@@ -244,7 +210,7 @@ impl Tally {
     }
 }
 
-/// One command line of the report (`what` names the message).
+/// One command line of the report (`what` names the frame or message).
 fn print_command(table: &Table<'_>, time_us: u64, what: &str, c: &CommandEvent) {
     let name = |a: u8| match table.action_name(a) {
         Some(n) => n.to_string(),
