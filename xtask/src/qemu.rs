@@ -44,6 +44,7 @@
 
 mod budgets;
 mod checks;
+mod drone;
 pub(crate) mod elf;
 pub(crate) mod gateway;
 mod gateway_cases;
@@ -191,6 +192,7 @@ pub fn run() -> Result<(), String> {
         }
         outcomes.extend(gateway_tests(board, &dir, &keys));
         outcomes.extend(table_in_ram_tests(board, &dir, &keys, &key_file));
+        outcomes.extend(drone::dronecan_tests(board, &dir, &keys, &key_file));
         let (p, f) = report(board, &outcomes);
         passed += p;
         failed += f;

@@ -37,6 +37,13 @@
 //!   forwarded. A stale signal, an unknown state or a state outside
 //!   the winning region sends the table's fail-safe action. Every fault is
 //!   logged and reported in the status frame ([`status`]).
+//! * Built with the `dronecan` feature, a table whose binding's transport
+//!   is DroneCAN runs through `shield_core::binding::DroneCanLink`
+//!   (transfers reassembled, command transfers held until complete, then
+//!   sent on unchanged, re-split rewritten, or dropped). A table whose
+//!   transport the build does not serve (DroneCAN without the feature,
+//!   MAVLink on any CAN build) is refused like a missing binding: the
+//!   fail-safe of last resort, with the fault logged.
 #![no_std]
 #![no_main]
 
@@ -54,7 +61,9 @@ use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::OutputPin;
 use heapless::Deque;
 use shield_boards::can::CanFrame;
-use shield_core::binding::{BindingError, Event, Gateway, NO_STATE};
+use shield_core::binding::{BindingError, CommandEvent, Event, Gateway, Transport, NO_STATE};
+#[cfg(feature = "dronecan")]
+use shield_core::binding::{DroneCanEvent, DroneCanLink, Side, MAX_HELD_FRAMES};
 use shield_core::{Table, Verdict};
 
 use boot::Boot;
@@ -69,8 +78,13 @@ pub const INDICATOR_MS: u32 = 50;
 
 /// What decides on command frames.
 enum Mode<'t, 'a> {
-    /// A valid table with a valid binding.
+    /// A valid table with a valid CAN binding.
     Shielded(Gateway<'t, 'a>),
+    /// A valid table with a valid DroneCAN binding (the link that
+    /// reassembles its transfers lives in `serve`'s frame: a `Mode` is
+    /// moved during the boot, and the link is about 1 KiB).
+    #[cfg(feature = "dronecan")]
+    DroneCan(Gateway<'t, 'a>),
     /// No usable table: the fail-safe of last resort, and why.
     FailSafe(FailSafe, Fault),
 }
@@ -168,12 +182,25 @@ fn start(boot: &Boot) -> Mode<'_, 'static> {
     };
     match make_gateway(table) {
         Ok(gw) => {
+            let transport = gw.binding().transport;
+            if !serves(transport) {
+                error!(
+                    "table's binding transport {} is not served by this build: fail-safe commands only",
+                    transport
+                );
+                return Mode::FailSafe(FailSafe::new(boot.failsafe), Fault::BadBinding);
+            }
             info!(
                 "table loaded: {=u32} states, {=u32} actions, fingerprint {=u64:#x}",
                 table.num_states(),
                 table.num_actions(),
                 table.header().fingerprint
             );
+            #[cfg(feature = "dronecan")]
+            if transport == Transport::DroneCan {
+                info!("DroneCAN gateway mode");
+                return Mode::DroneCan(gw);
+            }
             Mode::Shielded(gw)
         }
         Err(e) => {
@@ -183,6 +210,28 @@ fn start(boot: &Boot) -> Mode<'_, 'static> {
             );
             Mode::FailSafe(FailSafe::new(boot.failsafe), Fault::BadBinding)
         }
+    }
+}
+
+/// Whether this build runs tables whose binding has `transport`: CAN
+/// always, DroneCAN with the `dronecan` feature, MAVLink never (its
+/// gateway is another firmware).
+fn serves(transport: Transport) -> bool {
+    match transport {
+        Transport::Can => true,
+        Transport::DroneCan => cfg!(feature = "dronecan"),
+        _ => false,
+    }
+}
+
+/// The most frames one received frame can make the gateway send: one on
+/// CAN; on DroneCAN the held frames of a command transfer and the frame
+/// that completes it.
+fn max_emit(mode: &Mode<'_, '_>) -> usize {
+    match mode {
+        #[cfg(feature = "dronecan")]
+        Mode::DroneCan(..) => MAX_HELD_FRAMES + 1,
+        _ => 1,
     }
 }
 
@@ -238,7 +287,15 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
     let mut closed = [false; 2];
     let (verdict, fault) = match mode {
         Mode::Shielded(gw) => (status::verdict_code(gw.shield().verdict()), Fault::None),
+        #[cfg(feature = "dronecan")]
+        Mode::DroneCan(gw) => (status::verdict_code(gw.shield().verdict()), Fault::None),
         Mode::FailSafe(_, fault) => (status::NO_SHIELD, *fault),
+    };
+    let room = max_emit(mode);
+    #[cfg(feature = "dronecan")]
+    let mut link = match mode {
+        Mode::DroneCan(gw) => Some(DroneCanLink::new(gw)),
+        _ => None,
     };
     let health = Health::default();
     let mut status = Status {
@@ -289,11 +346,25 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
             let mut progress = false;
             for from in [CONTROLLER, VEHICLE] {
                 let to = 1 - from;
-                if tx[to].is_full() {
+                if tx[to].capacity() - tx[to].len() < room {
                     continue;
                 }
                 if let Some(frame) = rx[from].pop_front() {
                     progress = true;
+                    #[cfg(feature = "dronecan")]
+                    if let (Mode::DroneCan(gw), Some(link)) = (&mut *mode, link.as_mut()) {
+                        decide_dronecan(
+                            gw,
+                            link,
+                            from,
+                            &frame,
+                            uptime_us,
+                            ms,
+                            &mut status,
+                            &mut tx[to],
+                        );
+                        continue;
+                    }
                     if let Some(f) = decide(mode, &frame, uptime_us, ms, &mut status) {
                         // Cannot fail: `tx[to]` had room.
                         if tx[to].push_back(f).is_err() {
@@ -345,6 +416,8 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
             );
             match mode {
                 Mode::Shielded(gw) => info!("channel closed: {}", gw.stats()),
+                #[cfg(feature = "dronecan")]
+                Mode::DroneCan(gw) => info!("channel closed: {}", gw.stats()),
                 Mode::FailSafe(fs, _) => {
                     info!(
                         "channel closed: {=u32} commands replaced, {=u32} frames blocked (no table)",
@@ -432,40 +505,12 @@ fn decide(
             let out = gw.process(frame.inner(), uptime_us);
             if let Event::Command(c) = out.event {
                 let k = gw.shield().table().num_actions();
-                let fault = command_fault(&c, k, status.fault);
-                if c.intervened {
-                    status.lit_until = Some(ms.wrapping_add(INDICATOR_MS));
-                    status.replaced = status.replaced.wrapping_add(1);
-                    info!(
-                        "intervened: proposed {=u8} -> {=u8} ({})",
-                        c.proposed, c.action, c.verdict
-                    );
-                }
-                if fault != status.fault {
-                    match fault {
-                        Fault::StaleSignal => warn!(
-                            "stale signal: shield out of model, fail-safe {=u8}",
-                            c.action
-                        ),
-                        Fault::UnknownState => warn!(
-                            "unknown state (valuation not in the model): shield out of model, fail-safe {=u8}",
-                            c.action
-                        ),
-                        Fault::OutsideWinningRegion => {
-                            warn!("outside the winning region: fail-safe {=u8}", c.action)
-                        }
-                        Fault::UnreadableCommand => {
-                            warn!("unreadable command frame: fail-safe {=u8}", c.action)
-                        }
-                        Fault::None => info!("back inside the winning region"),
-                        _ => {}
-                    }
-                }
-                status.verdict = status::verdict_code(c.verdict);
-                status.fault = fault;
+                note_command(&c, k, ms, status);
             }
             out.frame.map(CanFrame)
         }
+        #[cfg(feature = "dronecan")]
+        Mode::DroneCan(..) => None,
         Mode::FailSafe(fs, _) => {
             let before = fs.replaced;
             let out = fs.process(frame);
@@ -482,10 +527,109 @@ fn decide(
     }
 }
 
+/// The status, indicator and logs of one command decision (the CAN
+/// frame's or the DroneCAN transfer's).
+#[inline(always)]
+fn note_command(c: &CommandEvent, k: u32, ms: u32, status: &mut Status) {
+    let fault = command_fault(c, k, status.fault);
+    if c.intervened {
+        status.lit_until = Some(ms.wrapping_add(INDICATOR_MS));
+        status.replaced = status.replaced.wrapping_add(1);
+        info!(
+            "intervened: proposed {=u8} -> {=u8} ({})",
+            c.proposed, c.action, c.verdict
+        );
+    }
+    if fault != status.fault {
+        match fault {
+            Fault::StaleSignal => warn!(
+                "stale signal: shield out of model, fail-safe {=u8}",
+                c.action
+            ),
+            Fault::UnknownState => warn!(
+                "unknown state (valuation not in the model): shield out of model, fail-safe {=u8}",
+                c.action
+            ),
+            Fault::OutsideWinningRegion => {
+                warn!("outside the winning region: fail-safe {=u8}", c.action)
+            }
+            Fault::UnreadableCommand => {
+                warn!("unreadable command frame: fail-safe {=u8}", c.action)
+            }
+            Fault::None => info!("back inside the winning region"),
+            _ => {}
+        }
+    }
+    status.verdict = status::verdict_code(c.verdict);
+    status.fault = fault;
+}
+
+/// One received frame on DroneCAN: every frame the link sends goes into
+/// `tx` (the other bus's queue, which has room for
+/// [`MAX_HELD_FRAMES`]` + 1` frames: see `serve`), and a completed
+/// command transfer updates the status like a CAN command frame.
+#[cfg(feature = "dronecan")]
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn decide_dronecan(
+    gw: &mut Gateway<'_, '_>,
+    link: &mut DroneCanLink,
+    from: usize,
+    frame: &CanFrame,
+    uptime_us: u64,
+    ms: u32,
+    status: &mut Status,
+    tx: &mut Deque<CanFrame, QUEUE>,
+) {
+    let side = if from == CONTROLLER {
+        Side::Controller
+    } else {
+        Side::Vehicle
+    };
+    let k = gw.shield().table().num_actions();
+    let mut command = None;
+    let mut refused = None;
+    let mut dropped = 0u32;
+    link.push(
+        gw,
+        side,
+        frame.inner(),
+        uptime_us,
+        |_, f| {
+            if tx.push_back(CanFrame(*f)).is_err() {
+                dropped += 1;
+            }
+        },
+        |e| match e {
+            DroneCanEvent::Transfer {
+                event: Event::Command(c),
+                ..
+            } => command = Some(c),
+            DroneCanEvent::Refused {
+                data_type, error, ..
+            } => refused = Some((data_type, error)),
+            _ => {}
+        },
+    );
+    if dropped != 0 {
+        // Cannot happen: `serve` leaves room for the most a push sends.
+        status.health.dropped = status.health.dropped.wrapping_add(dropped);
+    }
+    if let Some((data_type, error)) = refused {
+        warn!(
+            "DroneCAN transfer of data type {=u16} refused: {}",
+            data_type, error
+        );
+    }
+    if let Some(c) = command {
+        note_command(&c, k, ms, status);
+    }
+}
+
 /// The fault a command decision reports. `previous` is kept while the
 /// shield stays out of model after a stale signal, an unknown state or a
 /// violation (the verdict is latched; the fault says why).
-fn command_fault(c: &shield_core::binding::CommandEvent, k: u32, previous: Fault) -> Fault {
+fn command_fault(c: &CommandEvent, k: u32, previous: Fault) -> Fault {
     if !c.fresh {
         Fault::StaleSignal
     } else if c.state == NO_STATE {

@@ -23,6 +23,12 @@ pub(super) fn report_footprint(board: Board) -> Result<String, String> {
 /// gateway targets has far more flash (STM32F407: 1 MiB; the gateway's
 /// FLASH region is 640 KiB), so this guards growth, not a device limit.
 pub(super) const GATEWAY_FLASH_MAX: u64 = 40 * 1024;
+/// Flash budget of the gateway built with its `dronecan` feature (CAN and
+/// DroneCAN bindings; the car image's budget is [`GATEWAY_FLASH_MAX`]):
+/// the CAN image plus the DroneCAN link (reassembly router, transfer CRC,
+/// re-splitting of rewritten commands) and its service path: 44.5 KiB
+/// measured with the first DroneCAN gateway (issue 19), so 48 KiB.
+pub(super) const DRONECAN_FLASH_MAX: u64 = 48 * 1024;
 /// Symbols of the signature verifier (mangled-name fragments): salty, its
 /// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
 /// `ed25519` module and the gateway's `boot::verify`, into which LTO

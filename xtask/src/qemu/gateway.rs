@@ -632,11 +632,12 @@ pub fn expected_outputs(
 }
 
 /// The frames each bus must carry for `trace` given the per-step outputs
-/// `outputs` ([`expected_outputs`]): `[controller bus, vehicle bus]`.
-pub fn per_bus(trace: &[Step], outputs: &[Option<String>]) -> [Vec<String>; 2] {
+/// `outputs` (the frames each step makes the gateway send, in order:
+/// [`expected_outputs`] has at most one): `[controller bus, vehicle bus]`.
+pub fn per_bus(trace: &[Step], outputs: &[Vec<String>]) -> [Vec<String>; 2] {
     let mut buses = [Vec::new(), Vec::new()];
     for (s, o) in trace.iter().zip(outputs) {
-        if let Some(line) = o {
+        for line in o {
             buses[1 - s.bus as usize].push(line.clone());
         }
     }
@@ -659,8 +660,8 @@ pub struct Run {
 /// Runs the gateway `elf` on `board` with the slot images `slots` (A, B,
 /// the security record region and the fail-safe record region; None:
 /// erased) loaded, feeding `trace` over the simulated buses and
-/// closing both with `C`. `emits[i]`: whether trace step `i` makes the
-/// gateway emit a frame (the host's [`expected_outputs`]), which the host
+/// closing both with `C`. `emits[i]`: how many frames trace step `i` makes
+/// the gateway emit (the host's [`expected_outputs`]), which the host
 /// uses to keep the order across buses (see the module documentation).
 /// `extra_args` go to QEMU as they are (the instruction trace of the
 /// gateway's step-count test).
@@ -668,7 +669,7 @@ pub fn run(
     board: Board,
     elf: &Path,
     slots: [Option<&Path>; 4],
-    (trace, emits): (&[Step], &[bool]),
+    (trace, emits): (&[Step], &[usize]),
     dir: &Path,
     stem: &str,
     extra_args: &[std::ffi::OsString],
@@ -694,7 +695,7 @@ pub fn run_logged_after_boot(
     board: Board,
     elf: &Path,
     slots: [Option<&Path>; 4],
-    (trace, emits): (&[Step], &[bool]),
+    (trace, emits): (&[Step], &[usize]),
     (dir, stem): (&Path, &str),
     extra_args: &[std::ffi::OsString],
     log_items: &str,
@@ -775,7 +776,7 @@ fn run_inner(
     board: Board,
     elf: &Path,
     slots: [Option<&Path>; 4],
-    (trace, emits): (&[Step], Option<&[bool]>),
+    (trace, emits): (&[Step], Option<&[usize]>),
     (dir, stem): (&Path, &str),
     (extra_args, log_after_boot): (&[std::ffi::OsString], Option<&str>),
     real_pause_ms: u64,
@@ -786,7 +787,7 @@ fn run_inner(
             return Err("emits and trace differ in length".into());
         }
         for i in 1..trace.len() {
-            if trace[i].bus != trace[i - 1].bus && !e[i - 1] {
+            if trace[i].bus != trace[i - 1].bus && e[i - 1] == 0 {
                 return Err(format!(
                     "trace step {} emits nothing right before a switch of buses: the order \
                      across buses could not be enforced",
@@ -930,8 +931,8 @@ fn run_inner(
         if let Some(b) = batches.last_mut() {
             b.bytes.extend_from_slice(&buf[..n]);
         }
-        if emits.is_some_and(|e| e[i]) {
-            carried[1 - s.bus as usize] += 1;
+        if let Some(e) = emits {
+            carried[1 - s.bus as usize] += e[i];
         }
     }
     let final_wait = emits.map(|_| carried);

@@ -503,6 +503,7 @@ pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) 
     let mut out = Vec::new();
     let cases = match gateway_cases(keys).and_then(|mut c| {
         c.extend(vehicles::vehicle_cases(dir, keys)?);
+        c.push(drone::can_build_refuses_dronecan(dir, keys)?);
         Ok(c)
     }) {
         Ok(c) => c,
@@ -632,9 +633,9 @@ pub(super) fn run_gateway_step_count(
         "-D".into(),
         log.clone().into(),
     ];
-    let emits: Vec<bool> = gateway::expected_outputs(Some(&table), None, &[], &case.trace)?
+    let emits: Vec<usize> = gateway::expected_outputs(Some(&table), None, &[], &case.trace)?
         .iter()
-        .map(Option::is_some)
+        .map(|o| usize::from(o.is_some()))
         .collect();
     let run = gateway::run(
         board,
@@ -751,13 +752,51 @@ pub(super) fn run_gateway_case(
     case: &GatewayCase,
     keys: &gateway::TestKeys,
 ) -> Result<(String, u64), String> {
+    run_case_on(board, dir, (elf, Build::Can), stem, case, keys)
+}
+
+/// Which gateway build an ELF is: what transports it serves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Build {
+    /// The default build: CAN bindings only.
+    Can,
+    /// Built with the `dronecan` feature: CAN and DroneCAN bindings.
+    DroneCan,
+}
+
+impl Build {
+    /// Whether the build runs a table whose binding has `transport`
+    /// (`serves` in `firmware/gateway/src/main.rs`).
+    pub(super) fn serves(self, transport: shield_core::binding::Transport) -> bool {
+        use shield_core::binding::Transport;
+        match transport {
+            Transport::Can => true,
+            Transport::DroneCan => self == Build::DroneCan,
+            _ => false,
+        }
+    }
+}
+
+/// [`run_gateway_case`] on the gateway `elf` of `build`: a table whose
+/// transport the build does not serve is refused like a missing binding,
+/// and a DroneCAN table's frames are computed by the host's
+/// `DroneCanLink` (one frame may make several).
+pub(super) fn run_case_on(
+    board: Board,
+    dir: &Path,
+    (elf, build): (&Path, Build),
+    stem: &str,
+    case: &GatewayCase,
+    keys: &gateway::TestKeys,
+) -> Result<(String, u64), String> {
     let paths = case_files(dir, stem, case)?;
     let (mut chosen, active, sequence, mut boot_fault) = host_boot(case, keys);
     // A chosen table without a usable binding: the firmware runs the
     // fail-safe of last resort (the fail-safe record).
     let unusable = chosen.as_deref().is_some_and(|t| {
         Table::from_bytes(t).map_or(true, |table| {
-            shield_core::binding::Gateway::new(&table).is_err()
+            shield_core::binding::Gateway::new(&table)
+                .map_or(true, |gw| !build.serves(gw.binding().transport))
         })
     });
     if unusable {
@@ -773,16 +812,37 @@ pub(super) fn run_gateway_case(
             case.boot
         ));
     }
-    let outputs = gateway::expected_outputs(
-        chosen.as_deref(),
-        case.failsafe.as_deref(),
-        &keys.gateway_keys(),
-        &case.trace,
-    )?;
-    vehicles::check_expectations(case, chosen.as_deref(), &outputs)?;
-    let emits: Vec<bool> = outputs.iter().map(Option::is_some).collect();
+    let dronecan = chosen.as_deref().is_some_and(|t| {
+        Table::from_bytes(t).ok().and_then(|table| {
+            shield_core::binding::Gateway::new(&table)
+                .ok()
+                .map(|gw| gw.binding().transport)
+        }) == Some(shield_core::binding::Transport::DroneCan)
+    });
+    let outputs: Vec<Vec<String>> = match chosen.as_deref() {
+        Some(t) if dronecan => {
+            if !case.expect.is_empty() || !case.fail_safe_at.is_empty() {
+                return Err("DroneCAN cases check their traces when they are built".into());
+            }
+            drone::host_run(t, &case.trace)?.lines
+        }
+        _ => {
+            let outputs = gateway::expected_outputs(
+                chosen.as_deref(),
+                case.failsafe.as_deref(),
+                &keys.gateway_keys(),
+                &case.trace,
+            )?;
+            vehicles::check_expectations(case, chosen.as_deref(), &outputs)?;
+            outputs
+                .into_iter()
+                .map(|o| o.into_iter().collect())
+                .collect()
+        }
+    };
+    let emits: Vec<usize> = outputs.iter().map(Vec::len).collect();
     let expected = gateway::per_bus(&case.trace, &outputs);
-    if let Some(t) = &chosen {
+    if let Some(t) = chosen.as_deref().filter(|_| !dronecan) {
         let decisions = gateway::host_commands(t, &case.trace)?;
         let fail_safe = Table::from_bytes(t).map_err(|e| e.to_string())?.fail_safe();
         for &at in &case.fail_safe_at {
@@ -1058,9 +1118,9 @@ fn run_gateway_frame_count(
     let stem = "gateway-per-frame";
     let slot = dir.join(format!("{stem}.slota.bin"));
     write(&slot, &shield_core::slot::image(1, table))?;
-    let emits: Vec<bool> = gateway::expected_outputs(Some(table), None, &[], trace)?
+    let emits: Vec<usize> = gateway::expected_outputs(Some(table), None, &[], trace)?
         .iter()
-        .map(Option::is_some)
+        .map(|o| usize::from(o.is_some()))
         .collect();
     let log = dir.join(format!("{stem}.trace.log"));
     let _ = std::fs::remove_file(&log);
