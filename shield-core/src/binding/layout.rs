@@ -233,14 +233,17 @@ impl Layout {
     /// bits wrap; the host compiler refuses to bind them.)
     pub fn decode(&self, data: &[u8]) -> i64 {
         let bits = self.extract(data);
+        if self.float {
+            // A table constant: integer signals (every CAN signal) do not
+            // pay for the key (the per-frame budget, docs/firmware.md).
+            return self.float_key(bits);
+        }
         let sh = 64 - (self.len as u32).clamp(1, 64);
         let signed = ((bits << sh) as i64) >> sh;
         let unsigned = bits as i64;
-        // Branch-free choices on table constants.
+        // Branch-free choice on a table constant.
         let m = 0i64.wrapping_sub(self.signed as i64);
-        let int = (signed & m) | (unsigned & !m);
-        let f = 0i64.wrapping_sub(self.float as i64);
-        (self.float_key(bits) & f) | (int & !f)
+        (signed & m) | (unsigned & !m)
     }
 
     /// The float key of the raw bits `bits` of this float field: `+m` or
@@ -266,12 +269,18 @@ impl Layout {
     /// Whether a float field holds a NaN (always false for integers).
     #[inline(always)]
     pub fn is_nan(&self, data: &[u8]) -> bool {
+        if !self.float {
+            // A table constant: an integer field is never NaN, and the
+            // gateway asks for every signal of every frame, so it does not
+            // read the field (the per-frame budget, docs/firmware.md).
+            return false;
+        }
         let bits = self.extract(data);
         let magnitude = bits & (self.mask() >> 1);
         // The all-ones exponent with a zero mantissa is infinity; above it
         // is NaN (binary32: 8 exponent bits, binary16: 5).
         let infinity = if self.len == 16 { 0x7c00 } else { 0x7f80_0000 };
-        self.float & (magnitude > infinity)
+        magnitude > infinity
     }
 
     /// Writes the `len` low bits of `raw` into `data`, leaving every other
