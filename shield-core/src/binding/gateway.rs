@@ -403,9 +403,13 @@ impl<'t, 'a> Gateway<'t, 'a> {
             })
         };
         let mut intact = !remote && len >= msg.len as usize && checksum_ok(data);
-        // A NaN in a float field of the message is no value.
-        for s in self.spec.signals.iter() {
-            intact &= !(s.message as usize == m && s.layout.is_nan(&data[..]));
+        // A NaN in a float field of the message is no value. (CAN has no
+        // float fields, checked at load: the loop is skipped on a table
+        // constant, which keeps the CAN frame path as it was.)
+        if self.spec.transport != Transport::Can {
+            for s in self.spec.signals.iter() {
+                intact &= !(s.message as usize == m && s.layout.is_nan(&data[..]));
+            }
         }
         let accepted = match msg.counter {
             Some(

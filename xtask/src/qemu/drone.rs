@@ -405,6 +405,16 @@ pub(super) fn dronecan_cases(
             d[last] ^= 0x20;
         }
     })?;
+    // esc.RPMCommand (1031) from the autopilot: the binding blocks it.
+    // (Followed by a frame of the same bus that goes out: the harness
+    // orders the buses by what comes out.)
+    let blocked = t.steps.len();
+    t.raw(
+        gateway::CONTROLLER,
+        CanId::message(8, 1031, AUTOPILOT).0,
+        true,
+        &[0x10, 0x27, TailByte::new(true, true, false, 1).0],
+    )?;
     let unknown = t.steps.len();
     // uavcan.protocol.NodeStatus (341) from the autopilot: not in the binding.
     t.raw(
@@ -504,9 +514,23 @@ pub(super) fn dronecan_cases(
                 ));
             }
         }
+        let was_blocked = run.events[blocked].iter().any(|e| {
+            matches!(
+                e,
+                DroneCanEvent::Blocked {
+                    data_type: 1031,
+                    ..
+                }
+            )
+        });
+        if !was_blocked || !run.lines[blocked].is_empty() {
+            return Err(format!(
+                "trace 2: the blocked RPMCommand at step {blocked} went through"
+            ));
+        }
     }
     cases.push(case(
-        "DroneCAN: bad transfer CRC, wrong toggle, unknown data type, service frame",
+        "DroneCAN: bad transfer CRC, wrong toggle, unknown data type, service frame, blocked command",
         steps,
         vec![NONE],
         &["DroneCAN transfer of data type 1063 refused", "refused"],

@@ -1094,10 +1094,15 @@ pub(super) fn shieldc_compile(shield_toml: &Path, out: &Path) -> Result<Vec<u8>,
 /// and the frame's logs), per board: set at the measured worst frame of the
 /// example bindings (M4F: 2 875, a command frame of `examples/acc`) plus
 /// about 20 %; the vehicle bindings measured since (M3: 3 221, the
-/// Hyundai command after a violation) leave 8 % (docs/firmware.md,
-/// "Per-frame instruction budget"). The SLCAN or bxCAN port's own work is
-/// not included.
-pub(super) const PER_FRAME_MAX: [(&str, u64); 2] = [("cortex-m4", 3_500), ("cortex-m3", 3_500)];
+/// Hyundai command after a violation) left 8 % (docs/firmware.md,
+/// "Per-frame instruction budget"). Binding format 4 (layouts on payload
+/// windows for the MAVLink and DroneCAN transports) raised the CAN frames'
+/// worst case by about 8 % (M4F: 3 480, an `examples/acc` command frame
+/// whose path depends on the trace's timing, measured once at 3 629 before
+/// the layout's integer fast path), so the budget is 4 000: about 15 %
+/// over the worst measured frame. The SLCAN or bxCAN port's own work is not
+/// included.
+pub(super) const PER_FRAME_MAX: [(&str, u64); 2] = [("cortex-m4", 4_000), ("cortex-m3", 4_000)];
 
 /// The per-frame instruction count: runs `trace` through the gateway
 /// under QEMU's instruction trace, restricted (`-dfilter`) to the
