@@ -180,16 +180,18 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         );
     }
     if let Some(out) = &args.out {
-        std::fs::write(out, candump::format(&report.emitted))
-            .into_diagnostic()
-            .wrap_err_with(|| format!("cannot write {}", out.display()))?;
-        println!(
-            "summary: {} emitted frames written to {}",
-            report.emitted.len(),
-            out.display()
-        );
+        write_emitted(out, &candump::format(&report.emitted), report.emitted.len())?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the emitted frames (`bytes`, `n` frames) to `out` for `--out`.
+fn write_emitted(out: &std::path::Path, bytes: &[u8], n: usize) -> miette::Result<()> {
+    std::fs::write(out, bytes)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot write {}", out.display()))?;
+    println!("summary: {n} emitted frames written to {}", out.display());
+    Ok(())
 }
 
 /// The verdict counts of a run.
@@ -314,14 +316,7 @@ fn run_mavlink(args: &Args, table: &Table<'_>, mode: Mode) -> miette::Result<Exi
     );
     if let Some(out) = &args.out {
         let entries: Vec<_> = report.emitted.iter().map(|(_, e)| e.clone()).collect();
-        std::fs::write(out, tlog::format(&entries))
-            .into_diagnostic()
-            .wrap_err_with(|| format!("cannot write {}", out.display()))?;
-        println!(
-            "summary: {} emitted frames written to {}",
-            entries.len(),
-            out.display()
-        );
+        write_emitted(out, &tlog::format(&entries), entries.len())?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -378,14 +373,7 @@ fn run_dronecan(
     );
     print_summary(&s, &tally, "transfers");
     if let Some(out) = &args.out {
-        std::fs::write(out, candump::format(&report.emitted))
-            .into_diagnostic()
-            .wrap_err_with(|| format!("cannot write {}", out.display()))?;
-        println!(
-            "summary: {} emitted frames written to {}",
-            report.emitted.len(),
-            out.display()
-        );
+        write_emitted(out, &candump::format(&report.emitted), report.emitted.len())?;
     }
     Ok(ExitCode::SUCCESS)
 }

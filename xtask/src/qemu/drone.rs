@@ -657,21 +657,16 @@ pub(super) fn dronecan_tests(
     {
         return out;
     }
-    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
-    let can_elf = elf.with_file_name("shield-gateway-dronecan");
-    let built = build_package_with(board, "shield-gateway", key_file, &["dronecan"])
-        .and_then(|()| {
-            std::fs::copy(&elf, &can_elf)
-                .map_err(|e| format!("{} → {}: {e}", elf.display(), can_elf.display()))
-        })
-        .and_then(|_| build_package(board, "shield-gateway", key_file));
-    if let Err(e) = built {
-        out.push(Outcome {
-            name: format!("{PREFIX}build"),
-            result: Err(e),
-        });
-        return out;
-    }
+    let can_elf = match build_gateway_variant(board, key_file, "dronecan") {
+        Ok(path) => path,
+        Err(e) => {
+            out.push(Outcome {
+                name: format!("{PREFIX}build"),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
     let mut peak = 0u64;
     for (i, case) in cases.iter().enumerate() {
         let name = format!("{PREFIX}{}", case.name);

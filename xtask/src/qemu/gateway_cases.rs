@@ -1236,21 +1236,17 @@ pub(super) fn table_in_ram_tests(
     {
         return out;
     }
-    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
-    let ram_elf = elf.with_file_name("shield-gateway-table-in-ram");
-    let built = build_package_with(board, "shield-gateway", key_file, &["table-in-ram"])
-        .and_then(|()| {
-            std::fs::copy(&elf, &ram_elf)
-                .map_err(|e| format!("{} → {}: {e}", elf.display(), ram_elf.display()))
-        })
-        .and_then(|_| build_package(board, "shield-gateway", key_file));
-    if let Err(e) = built {
-        out.push(Outcome {
-            name: format!("{PREFIX}build"),
-            result: Err(e),
-        });
-        return out;
-    }
+    let built = build_gateway_variant(board, key_file, "table-in-ram");
+    let ram_elf = match built {
+        Ok(path) => path,
+        Err(e) => {
+            out.push(Outcome {
+                name: format!("{PREFIX}build"),
+                result: Err(e),
+            });
+            return out;
+        }
+    };
     for (i, case) in cases.into_iter().enumerate() {
         let name = format!("{PREFIX}{}", case.name);
         if !selected(&name) {
@@ -1273,4 +1269,21 @@ pub(super) fn table_in_ram_tests(
         }
     }
     out
+}
+
+/// Builds the gateway with `feature` for `board`, keeps that image as
+/// `shield-gateway-FEATURE` beside the default one, and builds the default
+/// image again (the other cases run it). Returns the variant's path.
+pub(super) fn build_gateway_variant(
+    board: Board,
+    key_file: &std::ffi::OsStr,
+    feature: &str,
+) -> Result<PathBuf, String> {
+    let elf = toolchain::firmware_binary(board.target, "shield-gateway");
+    let variant = elf.with_file_name(format!("shield-gateway-{feature}"));
+    build_package_with(board, "shield-gateway", key_file, &[feature])?;
+    std::fs::copy(&elf, &variant)
+        .map_err(|e| format!("{} → {}: {e}", elf.display(), variant.display()))?;
+    build_package(board, "shield-gateway", key_file)?;
+    Ok(variant)
 }
