@@ -180,7 +180,11 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
         );
     }
     if let Some(out) = &args.out {
-        write_emitted(out, &candump::format(&report.emitted), report.emitted.len())?;
+        write_emitted(
+            out,
+            candump::format(&report.emitted).as_bytes(),
+            report.emitted.len(),
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -373,7 +377,11 @@ fn run_dronecan(
     );
     print_summary(&s, &tally, "transfers");
     if let Some(out) = &args.out {
-        write_emitted(out, &candump::format(&report.emitted), report.emitted.len())?;
+        write_emitted(
+            out,
+            candump::format(&report.emitted).as_bytes(),
+            report.emitted.len(),
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }
