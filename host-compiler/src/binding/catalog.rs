@@ -175,15 +175,8 @@ pub fn mavlink() -> Vec<Message> {
         mavlink_message(
             common::LOCAL_POSITION_NED,
             "LOCAL_POSITION_NED",
-            &[
-                ("time_boot_ms", U(32), 1),
-                ("x", F(32), 1),
-                ("y", F(32), 1),
-                ("z", F(32), 1),
-                ("vx", F(32), 1),
-                ("vy", F(32), 1),
-                ("vz", F(32), 1),
-            ],
+            // time_boot_ms, x, y, z, vx, vy, vz: the setpoints' first fields.
+            &TARGET_LOCAL[..7],
         ),
         mavlink_message(
             common::GLOBAL_POSITION_INT,

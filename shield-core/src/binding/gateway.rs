@@ -283,17 +283,11 @@ impl<'t, 'a> Gateway<'t, 'a> {
             frame.is_remote(),
             now_us,
         );
+        // `step` compares the bytes before and after the rewrite, the
+        // gateway's own counter and the checksum included, so its
+        // `rewritten` is whether this frame differs from the received one.
         let mut out = *frame;
         out.set_padded(data);
-        let event = match event {
-            // On CAN "rewritten" compares whole frames: the gateway's own
-            // counter and the checksum are part of the rewrite.
-            Event::Command(mut c) => {
-                c.rewritten = forward != Forward::Dropped && out != *frame;
-                Event::Command(c)
-            }
-            e => e,
-        };
         Output {
             frame: (forward != Forward::Dropped).then_some(out),
             event,
