@@ -225,7 +225,8 @@ pub fn build_body(
                 let q = product.dfa_state[p as usize] as usize;
                 let row = rows.map_or(s, |r| r.block[s as usize]) as usize;
                 for (i, &a) in used.iter().enumerate() {
-                    values[(row * q_n + q) * k + i] = qr.quantised(&synth.groups, product, p, a);
+                    values[(row * q_n + q) * k + i] =
+                        qr.quantised(mdp, &synth.groups, product, p, a);
                 }
             }
             Some((qr.horizon.unwrap_or(0), values))

@@ -41,7 +41,7 @@ fn bounds(syn: &Synthesis, m: &Mdp, s: u32, name: &str) -> (f64, f64) {
     syn.quant
         .as_ref()
         .unwrap()
-        .action_value(&syn.groups, &syn.product, p, a)
+        .action_value(m, &syn.groups, &syn.product, p, a)
         .expect("the name is available")
 }
 
@@ -468,7 +468,7 @@ proptest! {
             prop_assert!(hi - lo <= precision + SLACK);
             for (a, name) in NAMES.iter().enumerate() {
                 let cs: Vec<&Vec<(u32, f64)>> = choices[s].iter().filter(|c| c.0 == a).map(|c| &c.1).collect();
-                let got = q.action_value(&syn.groups, p, i, a as u32);
+                let got = q.action_value(&m, &syn.groups, p, i, a as u32);
                 prop_assert_eq!(got.is_some(), !cs.is_empty());
                 let Some((lo, hi)) = got else { continue };
                 let v = cs.iter().map(|d| d.iter().map(|&(t, pr)| pr * x[t as usize]).sum::<f64>()).fold(f64::INFINITY, f64::min);

@@ -219,8 +219,12 @@ fn interval_drn_is_read_solved_robustly_and_written_back() {
     // State 1: nature sends 0.5 to bad, so 0.5. State 0, `stay`: nature
     // would rather leave to state 1 as soon as it can (staying forever is
     // safe): x = 0.5 x + 0.5 · 0.5, so 0.5; `risky`: 0.2 · x(0) = 0.1.
-    let stay = q.action_value(&syn.groups, &syn.product, p0, 0).unwrap();
-    let risky = q.action_value(&syn.groups, &syn.product, p0, 1).unwrap();
+    let stay = q
+        .action_value(&m, &syn.groups, &syn.product, p0, 0)
+        .unwrap();
+    let risky = q
+        .action_value(&m, &syn.groups, &syn.product, p0, 1)
+        .unwrap();
     assert!(
         (stay.0 - 0.5).abs() < 1e-8 && (stay.1 - 0.5).abs() < 1e-8,
         "{stay:?}"

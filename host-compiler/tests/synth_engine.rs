@@ -125,7 +125,7 @@ fn shared_action_names_are_resolved_adversarially() {
     let syn = synthesize(&m, &d, &quant(Threshold::None, None), &mut NoProgress).unwrap();
     let q = syn.quant.as_ref().unwrap();
     let (lo, hi) = q
-        .action_value(&syn.groups, &syn.product, x0 as u32, 0)
+        .action_value(&m, &syn.groups, &syn.product, x0 as u32, 0)
         .unwrap();
     assert!(lo <= 1e-9 && hi <= 1e-9, "{lo} {hi}");
 }
@@ -160,15 +160,17 @@ fn interval_iteration_matches_closed_form() {
     let safe = m.action_names.iter().position(|n| n == "safe").unwrap() as u32;
     let risky = m.action_names.iter().position(|n| n == "risky").unwrap() as u32;
     let (l, h) = q
-        .action_value(&syn.groups, &syn.product, x0, risky)
+        .action_value(&m, &syn.groups, &syn.product, x0, risky)
         .unwrap();
     assert!(l <= 0.5 && 0.5 <= h && h - l < 1e-8, "{l} {h}");
-    let (l, h) = q.action_value(&syn.groups, &syn.product, x0, safe).unwrap();
+    let (l, h) = q
+        .action_value(&m, &syn.groups, &syn.product, x0, safe)
+        .unwrap();
     assert!(l <= 0.45 && 0.45 <= h && h - l < 1e-8, "{l} {h}");
     assert!(q.state_lo[x0 as usize] <= 0.5 && q.state_hi[x0 as usize] >= 0.5);
     // Quantised values round down: floor(0.5 * 65535) = 32767.
-    assert_eq!(q.quantised(&syn.groups, &syn.product, x0, risky), 32767);
-    assert!(q.quantised(&syn.groups, &syn.product, x0, safe) <= 29490);
+    assert_eq!(q.quantised(&m, &syn.groups, &syn.product, x0, risky), 32767);
+    assert!(q.quantised(&m, &syn.groups, &syn.product, x0, safe) <= 29490);
 }
 
 #[test]
@@ -202,10 +204,12 @@ fn finite_horizon_values_are_exact_steps() {
     let safe = m.action_names.iter().position(|n| n == "safe").unwrap() as u32;
     let risky = m.action_names.iter().position(|n| n == "risky").unwrap() as u32;
     // Two steps: safe then (best of) 0.9·max(0.9, 0.5) = 0.81; risky: 0.5.
-    let (l, _) = q.action_value(&syn.groups, &syn.product, x0, safe).unwrap();
+    let (l, _) = q
+        .action_value(&m, &syn.groups, &syn.product, x0, safe)
+        .unwrap();
     assert!((l - 0.81).abs() < 1e-9, "{l}");
     let (l, _) = q
-        .action_value(&syn.groups, &syn.product, x0, risky)
+        .action_value(&m, &syn.groups, &syn.product, x0, risky)
         .unwrap();
     assert!((l - 0.5).abs() < 1e-9, "{l}");
 }

@@ -10,7 +10,12 @@ use host_compiler::emit::{build_body, remap_mask, write_table, EmitOptions};
 use host_compiler::ltl::dfa::{Dfa, LetterClasses};
 use host_compiler::model::{Label, Mdp};
 use host_compiler::synth::check::{check, check_mapped};
-use host_compiler::synth::{quotient, synthesize, NoProgress, Options, QuantOptions, Synthesis};
+use host_compiler::synth::groups::ActionGroups;
+use host_compiler::synth::product::Product;
+use host_compiler::synth::winning::{Winning, MAX_SWEEPS};
+use host_compiler::synth::{
+    letters, quotient, synthesize, NoProgress, Options, QuantOptions, Synthesis,
+};
 use proptest::prelude::*;
 use shield_core::Table;
 
@@ -100,6 +105,78 @@ fn build_dfa(good: usize, targets: &[usize]) -> Dfa {
     }
 }
 
+/// See `shared_products_and_sweeps_agree`; returns whether the shared
+/// product was the model.
+fn prop_assert_agree(m: &Mdp, d: &Dfa) -> Result<bool, TestCaseError> {
+    let classes = letters::state_classes(m, d).unwrap();
+    let groups = ActionGroups::new(m);
+    let shared = Product::explore_with(m, d, &classes, true, &mut NoProgress).unwrap();
+    let stored = Product::explore_with(m, d, &classes, false, &mut NoProgress).unwrap();
+    prop_assert!(!stored.is_model());
+    prop_assert_eq!(&shared.model_state, &stored.model_state);
+    prop_assert_eq!(&shared.dfa_state, &stored.dfa_state);
+    prop_assert_eq!(&shared.bad, &stored.bad);
+    prop_assert_eq!(&shared.trans_start, &stored.trans_start);
+    prop_assert_eq!(&shared.initial, &stored.initial);
+    prop_assert_eq!(shared.num_transitions(), stored.num_transitions());
+    for p in 0..stored.num_states() {
+        prop_assert_eq!(shared.row(m, p), stored.row(m, p), "row of {}", p);
+    }
+    prop_assert_eq!(
+        shared.successors(m).collect::<Vec<_>>(),
+        stored.successors(m).collect::<Vec<_>>()
+    );
+    for s in 0..m.num_states + 1 {
+        for q in 0..d.num_states + 1 {
+            prop_assert_eq!(shared.id(s, q), stored.id(s, q), "id({}, {})", s, q);
+        }
+    }
+    let reference = Winning::compute_with(m, &groups, &stored, 0, &mut NoProgress).unwrap();
+    prop_assert!(reference.reverse_edges || reference.sweeps == 0);
+    for max_sweeps in [0, 1, 2, MAX_SWEEPS, u32::MAX] {
+        for product in [&shared, &stored] {
+            let w =
+                Winning::compute_with(m, &groups, product, max_sweeps, &mut NoProgress).unwrap();
+            prop_assert_eq!(&w.winning, &reference.winning, "max_sweeps {}", max_sweeps);
+            prop_assert_eq!(&w.allowed, &reference.allowed);
+            prop_assert_eq!(&w.rank, &reference.rank);
+            prop_assert_eq!(w.groups_killed, reference.groups_killed);
+            prop_assert!(w.sweeps <= max_sweeps);
+        }
+    }
+    Ok(shared.is_model())
+}
+
+/// A chain `0 → 1 → … → 11` whose last state is bad: removal ranks 11 down
+/// to 0, so every sweep limit below 12 hands over to the reverse edges in
+/// the middle of the fixed point; the chain is numbered breadth first, so
+/// its product for `G !p` is the model.
+#[test]
+fn deep_attractors_resume_over_reverse_edges() {
+    let n = 12usize;
+    let raw: RawMdp = (
+        (0..n)
+            .map(|s| vec![(0, vec![((s + 1).min(n - 1), 1)])])
+            .collect(),
+        (0..n).map(|s| s == n - 1).collect(),
+        vec![false; n],
+    );
+    let m = build_mdp(&raw);
+    // Good state 0 stays good on `!p` and goes to the bad state 1 on `p`.
+    let d = build_dfa(1, &[0, 1, 0, 1]);
+    assert!(
+        prop_assert_agree(&m, &d).unwrap(),
+        "the chain's product is the model"
+    );
+    let classes = letters::state_classes(&m, &d).unwrap();
+    let groups = ActionGroups::new(&m);
+    let product = Product::explore(&m, &d, &classes, &mut NoProgress).unwrap();
+    let w = Winning::compute(&m, &groups, &product, &mut NoProgress).unwrap();
+    assert!(w.reverse_edges && w.sweeps == MAX_SWEEPS);
+    assert_eq!(w.rank, (0..n as u32).rev().collect::<Vec<_>>());
+    assert!(w.winning.iter().all(|&x| !x));
+}
+
 fn table_of(m: &Mdp, d: &Dfa, syn: &Synthesis) -> Vec<u8> {
     let body = build_body(m, d, syn, &EmitOptions::default(), None).unwrap();
     write_table(&body, 7).unwrap()
@@ -125,6 +202,18 @@ fn assert_certified(m: &Mdp, d: &Dfa) -> Result<(), TestCaseError> {
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// A product that shares the model's successors (stored until the first
+    /// state numbered apart from its model state) answers exactly as the
+    /// one that stores them all, and the fixed point gives the same result
+    /// with reverse edges from the start, after 1 or 2 sweeps, after the
+    /// default number, or with sweeps only.
+    #[test]
+    fn shared_products_and_sweeps_agree(raw in raw_mdp(), (good, t) in raw_dfa()) {
+        let m = build_mdp(&raw);
+        let d = build_dfa(good, &t);
+        prop_assert_agree(&m, &d)?;
+    }
 
     #[test]
     fn tables_are_closed_and_maximal(raw in raw_mdp(), (good, t) in raw_dfa()) {

@@ -80,7 +80,7 @@ pub fn run(args: Args) -> miette::Result<ExitCode> {
                 line["pmax_upper"] = q.state_hi[i as usize].into();
                 let mut per_action = serde_json::Map::new();
                 for a in 0..mdp.action_names.len() as u32 {
-                    if let Some((lo, _)) = q.action_value(&syn.groups, p, i, a) {
+                    if let Some((lo, _)) = q.action_value(mdp, &syn.groups, p, i, a) {
                         per_action.insert(mdp.action_names[a as usize].clone(), lo.into());
                     }
                 }

@@ -93,7 +93,7 @@ pub fn best_action(syn: &Synthesis, m: &Mdp, p: u32) -> Option<(u32, f64)> {
     let q = syn.quant.as_ref()?;
     (0..m.action_names.len() as u32)
         .filter_map(|a| {
-            q.action_value(&syn.groups, &syn.product, p, a)
+            q.action_value(m, &syn.groups, &syn.product, p, a)
                 .map(|v| (a, v.0))
         })
         .max_by(|x, y| x.1.total_cmp(&y.1))

@@ -58,13 +58,14 @@ impl GameProduct {
         dfa.validate()
             .map_err(|_| MultiError::Malformed("DFA arrays do not match its dimensions".into()))?;
         let state_class = state_classes(game, dfa)?;
-        let r = explore_reachable(
+        let mut r = explore_reachable(
             game.num_states,
             &game.initial,
             |s| first_trans(game, s),
             &game.succ,
             dfa,
             &state_class,
+            false,
             &mut NoProgress,
         )
         .map_err(|e| {
@@ -73,6 +74,7 @@ impl GameProduct {
                 Overflow::Transitions => "more than 2^32 product transitions".into(),
             })
         })?;
+        let (succ, index) = r.take_stored();
         Ok(GameProduct {
             dfa_states: dfa.num_states,
             state_class,
@@ -80,9 +82,9 @@ impl GameProduct {
             dfa_state: r.dfa_state,
             bad: r.bad,
             trans_start: r.trans_start,
-            succ: r.succ,
+            succ,
             initial: r.initial,
-            index: r.index,
+            index,
         })
     }
 

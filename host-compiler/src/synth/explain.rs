@@ -67,8 +67,8 @@ fn worst_successor(
     g: usize,
 ) -> Option<(u32, f64, u32)> {
     let mut best: Option<(u32, f64, u32)> = None;
-    for &c in groups.choices(g) {
-        for t in mdp.transitions(c as usize) {
+    for c in groups.choices(g) {
+        for t in mdp.transitions(c) {
             let y = product.succ_of(mdp, p, t)?;
             let r = winning.rank[y as usize];
             let better = match best {
@@ -99,8 +99,8 @@ pub fn explain(
     }
     let s = product.model_state[pi];
     let Some(g) = groups
-        .of_state(s)
-        .find(|&g| groups.group_action[g] == action)
+        .of_state(mdp, s)
+        .find(|&g| groups.action(mdp, g) == action)
     else {
         return Explanation::Unavailable;
     };
@@ -120,7 +120,7 @@ pub fn explain(
             product: cur,
             state: product.model_state[ci],
             dfa_state: product.dfa_state[ci],
-            action: Some(groups.group_action[group]),
+            action: Some(groups.action(mdp, group)),
             prob: pr,
         });
         probability *= pr;
@@ -134,7 +134,7 @@ pub fn explain(
         let s2 = product.model_state[cur as usize];
         let mut choice = None;
         let (mut best_rank, mut best_prob) = (0, 0.0);
-        for g2 in groups.of_state(s2) {
+        for g2 in groups.of_state(mdp, s2) {
             if let Some((_, p2, r2)) = worst_successor(mdp, groups, product, winning, cur, g2) {
                 // Ties: the action least likely to take the worst step.
                 if choice.is_none() || r2 > best_rank || (r2 == best_rank && p2 < best_prob) {

@@ -12,22 +12,23 @@ use crate::model::Mdp;
 /// When every group is a single choice and the groups are in choice order
 /// (no state has two choices of one name and each state's choices come in
 /// increasing action order, which is what the PRISM explorer produces for
-/// models without shared names), group `g` *is* choice `g`: the group-start
-/// and choice-to-group arrays are then left empty (8 bytes per choice
-/// saved) and [`ActionGroups::group_of`] / [`ActionGroups::choices`]
-/// answer from the identity.
+/// models without shared names), group `g` *is* choice `g`: nothing is
+/// stored then (16 bytes per choice and 4 per state saved) and the
+/// accessors answer from the model's own choice arrays, which is why they
+/// take the model the groups were made from.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ActionGroups {
+    /// Whether group `g` is choice `g` (all other fields empty).
+    identity: bool,
     /// Group ranges per state (`num_states + 1` entries).
-    pub state_groups: Vec<u32>,
+    state_groups: Vec<u32>,
     /// Action index of each group.
-    pub group_action: Vec<u32>,
-    /// Choice ranges per group into `group_choices` (`groups + 1` entries);
-    /// empty in the identity case.
+    group_action: Vec<u32>,
+    /// Choice ranges per group into `group_choices` (`groups + 1` entries).
     group_start: Vec<u32>,
     /// The choices of each group, in model order.
-    pub group_choices: Vec<u32>,
-    /// The group of each choice; empty in the identity case.
+    group_choices: Vec<u32>,
+    /// The group of each choice.
     choice_group: Vec<u32>,
 }
 
@@ -41,11 +42,8 @@ impl ActionGroups {
         });
         if sorted {
             return ActionGroups {
-                state_groups: mdp.state_choices.clone(),
-                group_action: mdp.choice_action.clone(),
-                group_start: Vec::new(),
-                group_choices: (0..mdp.num_choices() as u32).collect(),
-                choice_group: Vec::new(),
+                identity: true,
+                ..Default::default()
             };
         }
         let mut g = ActionGroups {
@@ -83,7 +81,7 @@ impl ActionGroups {
 
     /// Whether group `g` is choice `g` for every `g` (see the type docs).
     pub fn is_identity(&self) -> bool {
-        self.choice_group.is_empty() && !self.group_choices.is_empty()
+        self.identity
     }
 
     /// The group of choice `c`.
@@ -95,22 +93,48 @@ impl ActionGroups {
         }
     }
 
-    /// Number of groups.
-    pub fn num_groups(&self) -> usize {
+    /// Number of groups of `mdp`.
+    pub fn num_groups(&self, mdp: &Mdp) -> usize {
+        if self.identity {
+            return mdp.num_choices();
+        }
         self.group_action.len()
     }
 
-    /// The group range of state `s`.
-    pub fn of_state(&self, s: u32) -> std::ops::Range<usize> {
-        self.state_groups[s as usize] as usize..self.state_groups[s as usize + 1] as usize
+    /// The group range of state `s` of `mdp`.
+    #[inline]
+    pub fn of_state(&self, mdp: &Mdp, s: u32) -> std::ops::Range<usize> {
+        let starts = if self.identity {
+            &mdp.state_choices
+        } else {
+            &self.state_groups
+        };
+        starts[s as usize] as usize..starts[s as usize + 1] as usize
     }
 
-    /// The choices of group `g`.
-    pub fn choices(&self, g: usize) -> &[u32] {
-        if self.group_start.is_empty() {
-            return &self.group_choices[g..g + 1];
+    /// The action index of group `g` of `mdp`.
+    #[inline]
+    pub fn action(&self, mdp: &Mdp, g: usize) -> u32 {
+        if self.identity {
+            return mdp.choice_action[g];
         }
-        &self.group_choices[self.group_start[g] as usize..self.group_start[g + 1] as usize]
+        self.group_action[g]
+    }
+
+    /// The choices of group `g`, in model order.
+    #[inline]
+    pub fn choices(&self, g: usize) -> GroupChoices<'_> {
+        if self.identity {
+            return GroupChoices {
+                listed: [].iter(),
+                single: Some(g),
+            };
+        }
+        let r = self.group_start[g] as usize..self.group_start[g + 1] as usize;
+        GroupChoices {
+            listed: self.group_choices[r].iter(),
+            single: None,
+        }
     }
 
     /// Whether some state has two choices with the same action name.
@@ -118,6 +142,34 @@ impl ActionGroups {
         self.group_choices.len() != self.group_action.len()
     }
 }
+
+/// The choices of one group ([`ActionGroups::choices`]), as choice indices.
+#[derive(Debug, Clone)]
+pub struct GroupChoices<'a> {
+    /// The listed choices (groups of several choices or out of order).
+    listed: std::slice::Iter<'a, u32>,
+    /// The one choice of an identity group, until it is taken.
+    single: Option<usize>,
+}
+
+impl Iterator for GroupChoices<'_> {
+    type Item = usize;
+
+    #[inline]
+    fn next(&mut self) -> Option<usize> {
+        match self.single.take() {
+            Some(c) => Some(c),
+            None => self.listed.next().map(|&c| c as usize),
+        }
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let n = self.listed.len() + usize::from(self.single.is_some());
+        (n, Some(n))
+    }
+}
+
+impl ExactSizeIterator for GroupChoices<'_> {}
 
 #[cfg(test)]
 mod tests {
@@ -152,11 +204,15 @@ mod tests {
         let g = ActionGroups::new(&m);
         assert!(g.is_identity());
         assert!(!g.has_shared_names());
-        assert_eq!(g.state_groups, m.state_choices);
+        for s in 0..m.num_states {
+            assert_eq!(g.of_state(&m, s), m.choices(s));
+        }
+        assert_eq!(g.num_groups(&m), m.num_choices());
         for c in 0..m.num_choices() {
             assert_eq!(g.group_of(c), c as u32);
-            assert_eq!(g.choices(c), &[c as u32]);
-            assert_eq!(g.group_action[c], m.choice_action[c]);
+            assert_eq!(g.choices(c).collect::<Vec<_>>(), vec![c]);
+            assert_eq!(g.choices(c).len(), 1);
+            assert_eq!(g.action(&m, c), m.choice_action[c]);
         }
     }
 
@@ -166,10 +222,14 @@ mod tests {
         let g = ActionGroups::new(&m);
         assert!(!g.is_identity());
         assert!(g.has_shared_names());
-        assert_eq!(g.state_groups, vec![0, 2, 4]);
-        assert_eq!(g.group_action, vec![1, 2, 0, 2]);
-        assert_eq!(g.choices(2), &[3]);
-        assert_eq!(g.choices(3), &[2, 4]);
+        assert_eq!((g.of_state(&m, 0), g.of_state(&m, 1)), (0..2, 2..4));
+        assert_eq!(
+            (0..4).map(|k| g.action(&m, k)).collect::<Vec<_>>(),
+            vec![1, 2, 0, 2]
+        );
+        assert_eq!(g.choices(2).collect::<Vec<_>>(), vec![3]);
+        assert_eq!(g.choices(3).collect::<Vec<_>>(), vec![2, 4]);
+        assert_eq!(g.choices(3).len(), 2);
         assert_eq!(
             (0..5).map(|c| g.group_of(c)).collect::<Vec<_>>(),
             vec![0, 1, 3, 2, 3]

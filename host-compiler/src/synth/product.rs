@@ -14,6 +14,22 @@
 //! transition `t` of `s` corresponds to product transition
 //! `trans_start[p] + (t - first_trans(s))`. That is 4 bytes per product
 //! transition plus 16 bytes per product state.
+//!
+//! # Products that are the model
+//!
+//! For the usual shield formula (`G !bad`, and any DFA whose state after a
+//! letter does not depend on the state before it) every model state is
+//! reached with one DFA state only, and the breadth-first product numbers
+//! its states exactly as the model does (the model is explored breadth
+//! first too). Then product state `p` is model state `p` and its
+//! successors are the model's: storing them again would copy the model's
+//! largest array. The exploration therefore stores nothing while every
+//! product state it assigns gets the number of its model state
+//! ([`Product::is_model`]); at the first state that does not, it copies
+//! the successor blocks of the states expanded so far and goes on storing.
+//! The dense `(s, q)` index is not built either: `(s, q)` is state `s`
+//! when `q` is its DFA state. Readers go through [`Product::row`] and
+//! [`Product::successors`], which answer the same in both cases.
 
 use crate::ltl::Dfa;
 use crate::model::Mdp;
@@ -36,12 +52,17 @@ pub struct Product {
     pub bad: Vec<bool>,
     /// Successor block ranges (`num_states + 1` entries); empty for bad states.
     pub trans_start: Vec<u32>,
-    /// Product successor of each product transition.
-    pub succ: Vec<u32>,
+    /// Product successor of each product transition; empty when the product
+    /// is the model ([`Product::is_model`]): read it through [`Product::row`].
+    succ: Vec<u32>,
     /// The product state of each initial model state, in `mdp.initial` order.
     pub initial: Vec<u32>,
-    /// Dense map `s * Q + q` to the product state id, or [`UNVISITED`].
-    pub index: Vec<u32>,
+    /// Dense map `s * Q + q` to the product state id, or [`UNVISITED`];
+    /// empty when the product is the model.
+    index: Vec<u32>,
+    /// Whether product state `p` is model state `p` for every `p`, with the
+    /// model's successors (see the module docs).
+    is_model: bool,
 }
 
 /// The first transition index of model state `s` (its transitions are
@@ -65,6 +86,9 @@ pub(crate) enum Overflow {
 /// first component is a game). The
 /// transitions of state `s` are `first_trans(s)..first_trans(s + 1)` with
 /// targets `succ[t]`; `state_class` is the letter class of every state.
+/// With `may_be_model` false the successors are always stored (callers
+/// that read [`Product`]'s arrays themselves).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn explore_reachable(
     num_states: u32,
     initial: &[u32],
@@ -72,6 +96,7 @@ pub(crate) fn explore_reachable(
     succ: &[u32],
     dfa: &Dfa,
     state_class: &[u32],
+    may_be_model: bool,
     progress: &mut dyn Progress,
 ) -> Result<Product, Overflow> {
     let q_n = dfa.num_states as usize;
@@ -90,29 +115,61 @@ pub(crate) fn explore_reachable(
         dfa_state: Vec::with_capacity(n0),
         bad: Vec::with_capacity(n0),
         trans_start: Vec::with_capacity(n0 + 1),
-        succ: Vec::with_capacity(succ.len()),
+        succ: Vec::new(),
         initial: Vec::with_capacity(initial.len()),
-        index: vec![UNVISITED; cells],
+        index: if may_be_model {
+            Vec::new()
+        } else {
+            vec![UNVISITED; cells]
+        },
+        is_model: may_be_model,
     };
     p.trans_start.push(0);
+    // While the product is the model, state `(s, q)` has number `s` and the
+    // dense index is not built: `(s, q)` is known iff `s` is below the
+    // number of states and `q` is its DFA state, and a new one gets number
+    // `s` iff `s` is the next number. Any other new state leaves that mode:
+    // the index of the states so far is built and the general path goes on.
     let visit = |p: &mut Product, s: u32, q: u32| -> u32 {
+        let len = p.model_state.len() as u32;
+        if p.is_model {
+            if s < len && p.dfa_state[s as usize] == q {
+                return s;
+            }
+            if s == len {
+                p.model_state.push(s);
+                p.dfa_state.push(q);
+                p.bad.push(dfa.bad[q as usize]);
+                return s;
+            }
+            p.is_model = false;
+            p.index = vec![UNVISITED; cells];
+            for (x, &qx) in p.dfa_state.iter().enumerate() {
+                p.index[x * q_n + qx as usize] = x as u32;
+            }
+        }
         let cell = s as usize * q_n + q as usize;
         let id = p.index[cell];
         if id != UNVISITED {
             return id;
         }
-        let id = p.model_state.len() as u32;
-        p.index[cell] = id;
+        p.index[cell] = len;
         p.model_state.push(s);
         p.dfa_state.push(q);
         p.bad.push(dfa.bad[q as usize]);
-        id
+        len
     };
     for &s0 in initial {
         let q = dfa.delta[dfa.initial as usize * c_n + state_class[s0 as usize] as usize];
         let id = visit(&mut p, s0, q);
         p.initial.push(id);
     }
+    if !p.is_model {
+        p.succ.reserve(succ.len());
+    }
+    // Product transitions so far (the successors stored, unless the product
+    // is still the model).
+    let mut transitions = 0usize;
     progress.start("exploring the product", None);
     // Breadth first: product ids are assigned in visiting order, so the
     // queue is the id range itself.
@@ -121,16 +178,35 @@ pub(crate) fn explore_reachable(
         let (s, q) = (p.model_state[next], p.dfa_state[next]);
         if !p.bad[next] {
             let row = q as usize * c_n;
-            for &s2 in &succ[first_trans(s)..first_trans(s + 1)] {
+            let model_row = &succ[first_trans(s)..first_trans(s + 1)];
+            for (k, &s2) in model_row.iter().enumerate() {
                 let q2 = dfa.delta[row + state_class[s2 as usize] as usize];
+                let was_model = p.is_model;
                 let id = visit(&mut p, s2, q2);
-                p.succ.push(id);
+                if was_model && !p.is_model {
+                    // The first state numbered apart from its model state.
+                    // Until here every expanded state `x` was model state
+                    // `x` with the model's successors: copy them.
+                    p.succ.reserve(succ.len());
+                    for x in 0..next {
+                        if !p.bad[x] {
+                            let x = x as u32;
+                            p.succ
+                                .extend_from_slice(&succ[first_trans(x)..first_trans(x + 1)]);
+                        }
+                    }
+                    p.succ.extend_from_slice(&model_row[..k]);
+                }
+                if !p.is_model {
+                    p.succ.push(id);
+                }
             }
-            if p.succ.len() >= u32::MAX as usize {
+            transitions += model_row.len();
+            if transitions >= u32::MAX as usize {
                 return Err(Overflow::Transitions);
             }
         }
-        p.trans_start.push(p.succ.len() as u32);
+        p.trans_start.push(transitions as u32);
         next += 1;
         if next.is_multiple_of(65536) {
             progress.update(next as u64);
@@ -148,6 +224,19 @@ impl Product {
         state_class: &[u32],
         progress: &mut dyn Progress,
     ) -> Result<Product, SynthError> {
+        Self::explore_with(mdp, dfa, state_class, true, progress)
+    }
+
+    /// [`Product::explore`], storing the successors even when the product
+    /// is the model (`share_model` false): the same product, for tests and
+    /// measurements.
+    pub fn explore_with(
+        mdp: &Mdp,
+        dfa: &Dfa,
+        state_class: &[u32],
+        share_model: bool,
+        progress: &mut dyn Progress,
+    ) -> Result<Product, SynthError> {
         explore_reachable(
             mdp.num_states,
             &mdp.initial,
@@ -155,6 +244,7 @@ impl Product {
             &mdp.succ,
             dfa,
             state_class,
+            share_model,
             progress,
         )
         .map_err(|e| {
@@ -175,26 +265,75 @@ impl Product {
 
     /// Number of product transitions.
     pub fn num_transitions(&self) -> usize {
-        self.succ.len()
+        self.trans_start.last().map_or(0, |&t| t as usize)
+    }
+
+    /// Whether product state `p` is model state `p` for every `p`, with the
+    /// model's successors, so that none are stored (see the module docs).
+    pub fn is_model(&self) -> bool {
+        self.is_model
     }
 
     /// The product state `(s, q)`, if reachable.
     pub fn id(&self, s: u32, q: u32) -> Option<u32> {
+        if q >= self.dfa_states {
+            return None;
+        }
+        if self.is_model {
+            return (self.dfa_state.get(s as usize) == Some(&q)).then_some(s);
+        }
         let cell = (s as usize).checked_mul(self.dfa_states as usize)? + q as usize;
         match self.index.get(cell) {
-            Some(&id) if id != UNVISITED && q < self.dfa_states => Some(id),
+            Some(&id) if id != UNVISITED => Some(id),
             _ => None,
         }
+    }
+
+    /// The product successors of product state `p` (explored from `mdp`),
+    /// one per transition of its model state `s`: model transition `t` leads
+    /// to `row(mdp, p)[t - first_trans(mdp, s)]`. Empty for bad
+    /// (unexpanded) states.
+    #[inline]
+    pub fn row<'a>(&'a self, mdp: &'a Mdp, p: u32) -> &'a [u32] {
+        let p = p as usize;
+        if self.bad[p] {
+            return &[];
+        }
+        if self.is_model {
+            return &mdp.succ[first_trans(mdp, p as u32)..first_trans(mdp, p as u32 + 1)];
+        }
+        &self.succ[self.trans_start[p] as usize..self.trans_start[p + 1] as usize]
+    }
+
+    /// Every product transition's successor, in product-transition order
+    /// (the rows of the states one after the other).
+    pub fn successors<'a>(&'a self, mdp: &'a Mdp) -> impl Iterator<Item = u32> + 'a {
+        let stored = (!self.is_model).then(|| self.succ.iter().copied());
+        let rows = self
+            .is_model
+            .then(|| (0..self.num_states()).flat_map(move |p| self.row(mdp, p).iter().copied()));
+        stored
+            .into_iter()
+            .flatten()
+            .chain(rows.into_iter().flatten())
     }
 
     /// The product successor of model transition `t` taken in product state
     /// `p` (whose model state is `s`); `None` for bad (unexpanded) states.
     pub fn succ_of(&self, mdp: &Mdp, p: u32, t: usize) -> Option<u32> {
-        if self.bad[p as usize] {
-            return None;
-        }
-        let s = self.model_state[p as usize];
-        let i = self.trans_start[p as usize] as usize + (t - first_trans(mdp, s));
-        self.succ.get(i).copied()
+        let s = *self.model_state.get(p as usize)?;
+        self.row(mdp, p)
+            .get(t.checked_sub(first_trans(mdp, s))?)
+            .copied()
+    }
+
+    /// The stored arrays, for products whose successors are always stored
+    /// (`may_be_model` false in [`explore_reachable`]).
+    pub(crate) fn take_stored(&mut self) -> (Vec<u32>, Vec<u32>) {
+        debug_assert!(!self.is_model);
+        (
+            std::mem::take(&mut self.succ),
+            std::mem::take(&mut self.index),
+        )
     }
 }

@@ -66,19 +66,19 @@ pub fn bisimulation(mdp: &Mdp, groups: &ActionGroups, synth: &Synthesis) -> Part
             if !product.bad[p] {
                 let s = product.model_state[p];
                 let first = first_trans(mdp, s);
-                let base = product.trans_start[p] as usize;
-                for g in groups.of_state(s) {
+                let row = product.row(mdp, p as u32);
+                for g in groups.of_state(mdp, s) {
                     succ_blocks.clear();
-                    for &c in groups.choices(g) {
-                        for t in mdp.transitions(c as usize) {
-                            succ_blocks.push(block[product.succ[base + (t - first)] as usize]);
+                    for c in groups.choices(g) {
+                        for t in mdp.transitions(c) {
+                            succ_blocks.push(block[row[t - first] as usize]);
                         }
                     }
                     succ_blocks.sort_unstable();
                     succ_blocks.dedup();
                     // Separator so (a, [x, y]) and (a, [x]), (y, ..) differ.
                     sig.push(u32::MAX);
-                    sig.push(groups.group_action[g]);
+                    sig.push(groups.action(mdp, g));
                     sig.extend_from_slice(&succ_blocks);
                 }
             }

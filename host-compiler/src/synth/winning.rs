@@ -6,6 +6,21 @@
 //! of whose choices keep their whole support in `X`. Almost-sure and sure
 //! winning coincide for safety on finite MDPs, so only supports matter.
 //!
+//! # Sweeps first, then the linear-time worklist
+//!
+//! The fixed point is computed in *layers*: rank 0 holds the bad and the
+//! deadlocked (choice-less) product states, and rank `r + 1` the live
+//! states all of whose groups have a transition into a state of rank at
+//! most `r`. A forward *sweep* finds the next layer by reading every
+//! transition of the live states once, in order, with no memory beyond the
+//! per-state arrays; most shields' attractors are a few layers deep (the
+//! 10^6-state grid's is one), so the fixed point ends after a few sweeps
+//! without reverse edges. After [`MAX_SWEEPS`] sweeps it goes on with the
+//! worklist below from the last layer found, which walks each transition
+//! once more at most, so deep attractors stay linear. Both compute the
+//! same layers, so the ranks (and all the rest) do not depend on where the
+//! hand-over happens; a property test compares every split.
+//!
 //! # The linear-time worklist
 //!
 //! A *product group* is a pair (product state, action name of its model
@@ -21,7 +36,7 @@
 //! forwards (building the reverse CSR) and once backwards, so the phase is
 //! `O(states + transitions)`.
 //!
-//! # Memory layout
+//! # Memory layout of the worklist
 //!
 //! A reverse edge is one packed word `p << bits | i` (source product state
 //! `p`, its group `i`, `bits` wide enough for the largest group count): a
@@ -59,11 +74,21 @@ pub struct Winning {
     pub allowed: Vec<u32>,
     /// Removal rank of each losing state ([`NOT_REMOVED`] for winning ones).
     pub rank: Vec<u32>,
-    /// Number of product groups the worklist killed.
+    /// Number of product groups that died (have a transition into a
+    /// removed state).
     pub groups_killed: u64,
-    /// Number of reverse edges the worklist walked.
-    pub edges_walked: u64,
+    /// Number of forward sweeps run (see the module docs).
+    pub sweeps: u32,
+    /// Whether the fixed point went on over reverse edges after
+    /// [`MAX_SWEEPS`] sweeps.
+    pub reverse_edges: bool,
 }
+
+/// Forward sweeps before the fixed point builds reverse edges: a sweep
+/// reads every transition once, in order and without extra memory; the
+/// reverse edges cost 4–8 bytes per transition and about four sweeps' time
+/// to build, after which each transition is walked once.
+pub const MAX_SWEEPS: u32 = 4;
 
 /// A packed reverse edge `p << bits | i` (see the module docs).
 trait Edge: Copy + Default + Send {
@@ -113,6 +138,20 @@ impl Winning {
         product: &Product,
         progress: &mut dyn Progress,
     ) -> Result<Winning, SynthError> {
+        Self::compute_with(mdp, groups, product, MAX_SWEEPS, progress)
+    }
+
+    /// [`Winning::compute`] with at most `max_sweeps` forward sweeps before
+    /// the reverse edges (0: reverse edges from the start, `u32::MAX`:
+    /// sweeps only). Every choice gives the same result; this one is for
+    /// tests and measurements.
+    pub fn compute_with(
+        mdp: &Mdp,
+        groups: &ActionGroups,
+        product: &Product,
+        max_sweeps: u32,
+        progress: &mut dyn Progress,
+    ) -> Result<Winning, SynthError> {
         let n = product.num_states() as usize;
         progress.start("winning region", Some(n as u64));
         // Live groups per state; at most 32 names per state (checked before
@@ -121,7 +160,7 @@ impl Winning {
         let mut widest = 0usize;
         for p in 0..n {
             if !product.bad[p] {
-                let k = groups.of_state(product.model_state[p]).len();
+                let k = groups.of_state(mdp, product.model_state[p]).len();
                 if k > 32 {
                     return Err(SynthError::TooManyActions(k));
                 }
@@ -129,64 +168,41 @@ impl Winning {
                 widest = widest.max(k);
             }
         }
-        let bits = usize::BITS - widest.saturating_sub(1).leading_zeros();
-        let w = if (n as u64) << bits <= 1u64 << 32 {
-            Self::solve::<u32>(mdp, groups, product, alive, bits, progress)
-        } else {
-            Self::solve::<u64>(mdp, groups, product, alive, bits, progress)
+        let mut fp = Fixpoint {
+            dead: vec![0u32; n],
+            rank: vec![NOT_REMOVED; n],
+            alive,
+            killed: 0,
         };
-        progress.finish();
-        Ok(w)
-    }
-
-    /// The worklist and the allowed masks, with reverse edges of type `E`.
-    fn solve<E: Edge>(
-        mdp: &Mdp,
-        groups: &ActionGroups,
-        product: &Product,
-        mut alive: Vec<u8>,
-        bits: u32,
-        progress: &mut dyn Progress,
-    ) -> Winning {
-        let n = product.num_states() as usize;
-        let rev = Self::reverse::<E>(mdp, groups, product, bits);
-        let mut dead = vec![0u32; n];
-        let mut rank = vec![NOT_REMOVED; n];
-        let mut queue: Vec<u32> = Vec::new();
+        let mut layer: Vec<u32> = Vec::new();
         for p in 0..n {
-            if product.bad[p] || alive[p] == 0 {
-                rank[p] = 0;
-                queue.push(p as u32);
+            if product.bad[p] || fp.alive[p] == 0 {
+                fp.rank[p] = 0;
+                layer.push(p as u32);
             }
         }
-        let mut head = 0;
-        let (mut killed, mut walked) = (0u64, 0u64);
-        while head < queue.len() {
-            let x = queue[head] as usize;
-            head += 1;
-            let r = rank[x];
-            let edges = &rev.edges[rev.start[x] as usize..rev.start[x + 1] as usize];
-            walked += edges.len() as u64;
-            for &e in edges {
-                let (p, i) = e.unpack(bits);
-                let bit = 1u32 << i;
-                if dead[p] & bit != 0 {
-                    continue;
+        let mut sweeps = 0u32;
+        let mut reverse_edges = false;
+        let mut r = 0u32;
+        while !layer.is_empty() {
+            if sweeps == max_sweeps {
+                let bits = usize::BITS - widest.saturating_sub(1).leading_zeros();
+                if (n as u64) << bits <= 1u64 << 32 {
+                    fp.worklist::<u32>(mdp, groups, product, bits, layer, progress);
+                } else {
+                    fp.worklist::<u64>(mdp, groups, product, bits, layer, progress);
                 }
-                dead[p] |= bit;
-                killed += 1;
-                alive[p] -= 1;
-                if alive[p] == 0 && rank[p] == NOT_REMOVED {
-                    rank[p] = r + 1;
-                    queue.push(p as u32);
-                }
+                reverse_edges = true;
+                break;
             }
-            if head.is_multiple_of(65536) {
-                progress.update(head as u64);
-            }
+            layer = fp.sweep(mdp, groups, product, r);
+            sweeps += 1;
+            r += 1;
+            progress.update(u64::from(sweeps));
         }
-        drop(rev);
-
+        let Fixpoint {
+            dead, rank, killed, ..
+        } = fp;
         let mut allowed = vec![0u32; n];
         let mut winning = vec![false; n];
         for p in 0..n {
@@ -194,64 +210,115 @@ impl Winning {
                 continue;
             }
             winning[p] = true;
-            let gs = groups.of_state(product.model_state[p]);
+            let gs = groups.of_state(mdp, product.model_state[p]);
             for (i, g) in gs.enumerate() {
                 if dead[p] & (1 << i) == 0 {
-                    allowed[p] |= 1 << groups.group_action[g];
+                    allowed[p] |= 1 << groups.action(mdp, g);
                 }
             }
         }
-        Winning {
+        progress.finish();
+        Ok(Winning {
             winning,
             allowed,
             rank,
             groups_killed: killed,
-            edges_walked: walked,
-        }
+            sweeps,
+            reverse_edges,
+        })
     }
+}
 
-    /// Builds the reverse edges by counting sort over the successors.
-    ///
-    /// `start` has `n + 2` entries: the in-degree of `x` is counted at
-    /// `x + 2`, so after the prefix sum `start[x + 1]` is where the edges
-    /// into `x` begin and serves as the fill cursor; after the fill it has
-    /// advanced to the end of `x`'s block, which is where `x + 1`'s begins,
-    /// so `start[..=n]` is the finished CSR index.
-    fn reverse<E: Edge>(
-        mdp: &Mdp,
-        groups: &ActionGroups,
-        product: &Product,
-        bits: u32,
-    ) -> Reverse<E> {
-        let n = product.num_states() as usize;
-        let mut start = vec![0u32; n + 2];
-        for &t in &product.succ {
-            start[t as usize + 2] += 1;
-        }
-        for i in 2..n + 2 {
-            start[i] += start[i - 1];
-        }
-        let mut edges = vec![E::default(); product.succ.len()];
-        for p in 0..n {
-            if product.bad[p] {
+/// The fixed point's state: which groups are dead, how many are alive, and
+/// the removal rank of each product state.
+struct Fixpoint {
+    dead: Vec<u32>,
+    alive: Vec<u8>,
+    rank: Vec<u32>,
+    killed: u64,
+}
+
+impl Fixpoint {
+    /// One forward sweep: every group of a live state with a transition
+    /// into a state of rank at most `r` dies, and a state whose last group
+    /// dies gets rank `r + 1` (the states of rank `r + 1` are returned).
+    /// States removed in this sweep have rank `r + 1 > r`, so they do not
+    /// count within it: the sweep computes exactly the next layer.
+    fn sweep(&mut self, mdp: &Mdp, groups: &ActionGroups, product: &Product, r: u32) -> Vec<u32> {
+        let mut layer = Vec::new();
+        for p in 0..self.rank.len() {
+            if self.rank[p] != NOT_REMOVED {
                 continue;
             }
             let s = product.model_state[p];
             let first = first_trans(mdp, s);
-            let g0 = groups.state_groups[s as usize];
-            let base = product.trans_start[p] as usize;
+            let g0 = groups.of_state(mdp, s).start as u32;
+            let row = product.row(mdp, p as u32);
+            let mut dead = self.dead[p];
             for c in mdp.choices(s) {
-                let e = E::pack(p, groups.group_of(c) - g0, bits);
-                for t in mdp.transitions(c) {
-                    let cursor = &mut start[product.succ[base + (t - first)] as usize + 1];
-                    edges[*cursor as usize] = e;
-                    *cursor += 1;
+                let bit = 1u32 << (groups.group_of(c) - g0);
+                if dead & bit == 0
+                    && mdp
+                        .transitions(c)
+                        .any(|t| self.rank[row[t - first] as usize] <= r)
+                {
+                    dead |= bit;
+                    self.killed += 1;
+                    self.alive[p] -= 1;
                 }
             }
+            self.dead[p] = dead;
+            if self.alive[p] == 0 {
+                layer.push(p as u32);
+            }
         }
-        start.truncate(n + 1);
-        Reverse { start, edges }
+        for &p in &layer {
+            self.rank[p as usize] = r + 1;
+        }
+        layer
     }
+
+    /// The worklist over reverse edges of type `E`, from the states of the
+    /// last layer found (`queue`): every state of a lower rank has been
+    /// removed with all its edges' groups dead, so the worklist goes on
+    /// where the sweeps stopped and ends with the same ranks.
+    fn worklist<E: Edge>(
+        &mut self,
+        mdp: &Mdp,
+        groups: &ActionGroups,
+        product: &Product,
+        bits: u32,
+        mut queue: Vec<u32>,
+        progress: &mut dyn Progress,
+    ) {
+        let rev = reverse::<E>(mdp, groups, product, bits);
+        let mut head = 0;
+        while head < queue.len() {
+            let x = queue[head] as usize;
+            head += 1;
+            let r = self.rank[x];
+            for &e in &rev.edges[rev.start[x] as usize..rev.start[x + 1] as usize] {
+                let (p, i) = e.unpack(bits);
+                let bit = 1u32 << i;
+                if self.dead[p] & bit != 0 {
+                    continue;
+                }
+                self.dead[p] |= bit;
+                self.killed += 1;
+                self.alive[p] -= 1;
+                if self.alive[p] == 0 && self.rank[p] == NOT_REMOVED {
+                    self.rank[p] = r + 1;
+                    queue.push(p as u32);
+                }
+            }
+            if head.is_multiple_of(65536) {
+                progress.update(head as u64);
+            }
+        }
+    }
+}
+
+impl Winning {
     /// Whether product state `p` is winning.
     pub fn is_winning(&self, p: u32) -> bool {
         self.winning[p as usize]
@@ -261,4 +328,42 @@ impl Winning {
     pub fn num_winning(&self) -> usize {
         self.winning.iter().filter(|&&w| w).count()
     }
+}
+
+/// Builds the reverse edges by counting sort over the successors.
+///
+/// `start` has `n + 2` entries: the in-degree of `x` is counted at
+/// `x + 2`, so after the prefix sum `start[x + 1]` is where the edges
+/// into `x` begin and serves as the fill cursor; after the fill it has
+/// advanced to the end of `x`'s block, which is where `x + 1`'s begins,
+/// so `start[..=n]` is the finished CSR index.
+fn reverse<E: Edge>(mdp: &Mdp, groups: &ActionGroups, product: &Product, bits: u32) -> Reverse<E> {
+    let n = product.num_states() as usize;
+    let mut start = vec![0u32; n + 2];
+    for t in product.successors(mdp) {
+        start[t as usize + 2] += 1;
+    }
+    for i in 2..n + 2 {
+        start[i] += start[i - 1];
+    }
+    let mut edges = vec![E::default(); product.num_transitions()];
+    for p in 0..n {
+        if product.bad[p] {
+            continue;
+        }
+        let s = product.model_state[p];
+        let first = first_trans(mdp, s);
+        let g0 = groups.of_state(mdp, s).start as u32;
+        let row = product.row(mdp, p as u32);
+        for c in mdp.choices(s) {
+            let e = E::pack(p, groups.group_of(c) - g0, bits);
+            for t in mdp.transitions(c) {
+                let cursor = &mut start[row[t - first] as usize + 1];
+                edges[*cursor as usize] = e;
+                *cursor += 1;
+            }
+        }
+    }
+    start.truncate(n + 1);
+    Reverse { start, edges }
 }

@@ -145,10 +145,10 @@ impl Deflation {
     fn stays(&self, mdp: &Mdp, product: &Product, p: usize, c: usize) -> bool {
         let s = product.model_state[p];
         let first = first_trans(mdp, s);
-        let base = product.trans_start[p] as usize;
+        let row = product.row(mdp, p as u32);
         let b = self.block[p];
         mdp.transitions(c)
-            .all(|t| self.block[product.succ[base + (t - first)] as usize] == b)
+            .all(|t| self.block[row[t - first] as usize] == b)
     }
 
     /// The maximal end components of the kept names (into `block`).
@@ -181,18 +181,15 @@ impl Deflation {
                 let p = self.members[i] as usize;
                 let s = product.model_state[p];
                 let first = first_trans(mdp, s);
-                let base = product.trans_start[p] as usize;
+                let row = product.row(mdp, p as u32);
                 let start = adj.len();
-                for (k, g) in groups.of_state(s).enumerate() {
+                for (k, g) in groups.of_state(mdp, s).enumerate() {
                     if self.kept[p] & (1 << k) == 0 {
                         continue;
                     }
-                    for &c in groups.choices(g) {
-                        if self.stays(mdp, product, p, c as usize) {
-                            adj.extend(
-                                mdp.transitions(c as usize)
-                                    .map(|t| product.succ[base + (t - first)]),
-                            );
+                    for c in groups.choices(g) {
+                        if self.stays(mdp, product, p, c) {
+                            adj.extend(mdp.transitions(c).map(|t| row[t - first]));
                         }
                     }
                 }
@@ -229,25 +226,25 @@ impl Deflation {
             let p = p as usize;
             let s = product.model_state[p];
             let first = first_trans(mdp, s);
-            let base = product.trans_start[p] as usize;
+            let row = product.row(mdp, p as u32);
             let b = self.block[p] as usize;
-            for (i, g) in groups.of_state(s).enumerate() {
+            for (i, g) in groups.of_state(mdp, s).enumerate() {
                 if self.kept[p] & (1 << i) == 0 {
                     continue;
                 }
                 let cs = groups.choices(g);
                 // Only names with a choice inside the component are its
                 // names at `p` (the others are the chooser's exits).
-                if !cs.iter().any(|&c| self.stays(mdp, product, p, c as usize)) {
+                if !cs.clone().any(|c| self.stays(mdp, product, p, c)) {
                     continue;
                 }
-                for &c in cs {
-                    if self.stays(mdp, product, p, c as usize) {
+                for c in cs {
+                    if self.stays(mdp, product, p, c) {
                         continue;
                     }
                     let mut sum = 0.0;
-                    for t in mdp.transitions(c as usize) {
-                        sum += mdp.prob[t] * lo[product.succ[base + (t - first)] as usize];
+                    for t in mdp.transitions(c) {
+                        sum += mdp.prob[t] * lo[row[t - first] as usize];
                     }
                     best[b] = best[b].min(sum);
                 }

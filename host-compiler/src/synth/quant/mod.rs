@@ -164,6 +164,7 @@ impl QuantResult {
     /// model state has no choice named `a` (or `p` is bad).
     pub fn action_value(
         &self,
+        mdp: &Mdp,
         groups: &ActionGroups,
         product: &Product,
         p: u32,
@@ -172,17 +173,24 @@ impl QuantResult {
         let s = product.model_state[p as usize];
         let base = self.group_start[p as usize] as usize;
         let len = self.group_start[p as usize + 1] as usize - base;
-        let gs = groups.of_state(s);
+        let gs = groups.of_state(mdp, s);
         gs.take(len)
             .enumerate()
-            .find(|&(_, g)| groups.group_action[g] == a)
+            .find(|&(_, g)| groups.action(mdp, g) == a)
             .map(|(i, _)| (self.lo[base + i], self.hi[base + i]))
     }
 
     /// `floor(lo · 65535)` of action `a` in product state `p` (0 when the
     /// action is not available): the table's conservative quantised value.
-    pub fn quantised(&self, groups: &ActionGroups, product: &Product, p: u32, a: u32) -> u16 {
-        self.action_value(groups, product, p, a)
+    pub fn quantised(
+        &self,
+        mdp: &Mdp,
+        groups: &ActionGroups,
+        product: &Product,
+        p: u32,
+        a: u32,
+    ) -> u16 {
+        self.action_value(mdp, groups, product, p, a)
             .map_or(0, |(lo, _)| quantise_down(lo))
     }
 }
@@ -246,13 +254,13 @@ fn group_values_with(
     out.clear();
     let s = product.model_state[p];
     let first = first_trans(mdp, s);
-    let base = product.trans_start[p] as usize;
-    for g in groups.of_state(s) {
+    let row = product.row(mdp, p as u32);
+    for g in groups.of_state(mdp, s) {
         let mut v = f64::INFINITY;
-        for &c in groups.choices(g) {
+        for c in groups.choices(g) {
             let mut sum = 0.0;
-            for t in mdp.transitions(c as usize) {
-                sum += prob(t) * x(product.succ[base + (t - first)] as usize);
+            for t in mdp.transitions(c) {
+                sum += prob(t) * x(row[t - first] as usize);
             }
             v = v.min(sum);
         }
@@ -351,8 +359,7 @@ pub fn compute(
         let mut scratch = Vec::new();
         let counts = (b.sweeps, b.deflations, 0);
         return Ok(finish(
-            groups,
-            product,
+            (mdp, groups, product),
             winning,
             options,
             (b.lo, b.hi),
@@ -500,8 +507,7 @@ pub fn compute(
     }
 
     Ok(finish(
-        groups,
-        product,
+        (mdp, groups, product),
         winning,
         options,
         (lo, hi),
@@ -515,8 +521,7 @@ pub fn compute(
 /// product state `p` under state values `x` (exact or robust). `counts`:
 /// sweeps, deflations and parallel sweeps.
 fn finish(
-    groups: &ActionGroups,
-    product: &Product,
+    (mdp, groups, product): (&Mdp, &ActionGroups, &Product),
     winning: &Winning,
     options: &QuantOptions,
     (lo, hi): (Vec<f64>, Vec<f64>),
@@ -535,8 +540,8 @@ fn finish(
             let s = product.model_state[p];
             values(p, &lo, &mut buf);
             values(p, &hi, &mut buf2);
-            for (i, g) in groups.of_state(s).enumerate() {
-                let a = groups.group_action[g];
+            for (i, g) in groups.of_state(mdp, s).enumerate() {
+                let a = groups.action(mdp, g);
                 if winning.winning[p] && winning.allowed[p] & (1 << a) != 0 {
                     // Known exactly: the action keeps the play inside W.
                     glo.push(1.0);
@@ -566,12 +571,12 @@ fn finish(
             (0..n)
                 .map(|p| {
                     let r = group_start[p] as usize..group_start[p + 1] as usize;
-                    let gs = groups.of_state(product.model_state[p]);
+                    let gs = groups.of_state(mdp, product.model_state[p]);
                     threshold_mask(
                         t,
                         &glo[r.clone()],
                         &ghi[r],
-                        gs.map(|g| groups.group_action[g]),
+                        gs.map(|g| groups.action(mdp, g)),
                     )
                 })
                 .collect(),

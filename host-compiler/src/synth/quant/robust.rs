@@ -80,13 +80,13 @@ impl Robust<'_> {
         out.clear();
         let s = self.product.model_state[p];
         let first = first_trans(self.mdp, s);
-        let base = self.product.trans_start[p] as usize;
-        for g in self.groups.of_state(s) {
+        let row = self.product.row(self.mdp, p as u32);
+        for g in self.groups.of_state(self.mdp, s) {
             let mut v = f64::INFINITY;
-            for &c in self.groups.choices(g) {
+            for c in self.groups.choices(g) {
                 scratch.clear();
-                for t in self.mdp.transitions(c as usize) {
-                    let q = self.product.succ[base + (t - first)] as usize;
+                for t in self.mdp.transitions(c) {
+                    let q = row[t - first] as usize;
                     scratch.push((x[q], self.iv.lo[t], self.iv.hi[t]));
                 }
                 v = v.min(worst_expectation(scratch));
@@ -265,11 +265,11 @@ impl Deflation {
     fn stays(&self, r: Robust<'_>, p: usize, c: usize) -> bool {
         let s = r.product.model_state[p];
         let first = first_trans(r.mdp, s);
-        let base = r.product.trans_start[p] as usize;
+        let row = r.product.row(r.mdp, p as u32);
         let b = self.block[p];
         let mut inside_hi = 0.0;
         for t in r.mdp.transitions(c) {
-            let q = r.product.succ[base + (t - first)] as usize;
+            let q = row[t - first] as usize;
             if self.block[q] == b {
                 inside_hi += r.iv.hi[t];
             } else if r.iv.lo[t] > 0.0 {
@@ -302,19 +302,19 @@ impl Deflation {
                 let p = self.members[i] as usize;
                 let s = r.product.model_state[p];
                 let first = first_trans(r.mdp, s);
-                let base = r.product.trans_start[p] as usize;
+                let row = r.product.row(r.mdp, p as u32);
                 let start = adj.len();
-                for (k, g) in r.groups.of_state(s).enumerate() {
+                for (k, g) in r.groups.of_state(r.mdp, s).enumerate() {
                     if self.kept[p] & (1 << k) == 0 {
                         continue;
                     }
-                    for &c in r.groups.choices(g) {
-                        if self.stays(r, p, c as usize) {
+                    for c in r.groups.choices(g) {
+                        if self.stays(r, p, c) {
                             let b = self.block[p];
                             adj.extend(
                                 r.mdp
-                                    .transitions(c as usize)
-                                    .map(|t| r.product.succ[base + (t - first)])
+                                    .transitions(c)
+                                    .map(|t| row[t - first])
                                     .filter(|&q| self.block[q as usize] == b),
                             );
                         }
@@ -354,21 +354,20 @@ impl Deflation {
             let p = p as usize;
             let s = r.product.model_state[p];
             let first = first_trans(r.mdp, s);
-            let base = r.product.trans_start[p] as usize;
+            let row = r.product.row(r.mdp, p as u32);
             let b = self.block[p] as usize;
-            for (i, g) in r.groups.of_state(s).enumerate() {
+            for (i, g) in r.groups.of_state(r.mdp, s).enumerate() {
                 if self.kept[p] & (1 << i) == 0 {
                     continue;
                 }
                 let cs = r.groups.choices(g);
-                if !cs.iter().any(|&c| self.stays(r, p, c as usize)) {
+                if !cs.clone().any(|c| self.stays(r, p, c)) {
                     continue;
                 }
-                for &c in cs {
-                    let c = c as usize;
+                for c in cs {
                     sorted.clear();
                     for t in r.mdp.transitions(c) {
-                        let q = r.product.succ[base + (t - first)] as usize;
+                        let q = row[t - first] as usize;
                         sorted.push((lo[q], r.iv.lo[t], r.iv.hi[t], self.block[q] as usize != b));
                     }
                     sorted.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));

@@ -50,14 +50,14 @@ impl ReverseChoices {
         }
         let npc = pc_start[n];
         let mut rev_start = vec![0usize; n + 1];
-        for &t in &product.succ {
+        for t in product.successors(mdp) {
             rev_start[t as usize + 1] += 1;
         }
         for i in 0..n {
             rev_start[i + 1] += rev_start[i];
         }
         let mut fill = rev_start.clone();
-        let mut rev = vec![0u32; product.succ.len()];
+        let mut rev = vec![0u32; product.num_transitions()];
         let mut pc_state = vec![0u32; npc];
         let mut pc_choice = vec![0u32; npc];
         for p in 0..n {
@@ -67,13 +67,13 @@ impl ReverseChoices {
             let s = product.model_state[p];
             let first = first_trans(mdp, s);
             let c0 = mdp.state_choices[s as usize] as usize;
-            let base = product.trans_start[p] as usize;
+            let row = product.row(mdp, p as u32);
             for c in mdp.choices(s) {
                 let pc = pc_start[p] + (c - c0);
                 pc_state[pc] = p as u32;
                 pc_choice[pc] = c as u32;
                 for t in mdp.transitions(c) {
-                    let target = product.succ[base + (t - first)] as usize;
+                    let target = row[t - first] as usize;
                     rev[fill[target]] = pc as u32;
                     fill[target] += 1;
                 }
@@ -167,7 +167,7 @@ pub(super) fn positive_in_game(mdp: &Mdp, groups: &ActionGroups, product: &Produ
         let k = if product.bad[p] {
             0
         } else {
-            groups.of_state(product.model_state[p]).len()
+            groups.of_state(mdp, product.model_state[p]).len()
         };
         pg_start.push(pg_start[p] + k);
     }
@@ -218,7 +218,7 @@ pub(super) fn positive_in_game(mdp: &Mdp, groups: &ActionGroups, product: &Produ
                 }
                 let s = product.model_state[p];
                 let g = groups.group_of(rc.pc_choice[pc] as usize) as usize;
-                let pg = pg_start[p] + (g - groups.of_state(s).start);
+                let pg = pg_start[p] + (g - groups.of_state(mdp, s).start);
                 if pg_done[pg] {
                     continue;
                 }
