@@ -243,7 +243,10 @@ fn model_variables(
     }
     // Two states with one valuation but different rows cannot be told
     // apart from their variables.
-    let mut seen: FxHashMap<&[i32], u32> = FxHashMap::default();
+    // Sized for every state up front: growing by rehashing costs more than
+    // the check itself and holds two tables at once while it copies.
+    let mut seen: FxHashMap<&[i32], u32> =
+        FxHashMap::with_capacity_and_hasher(n, Default::default());
     for (key, &r_s) in val.values.chunks_exact(v).zip(row) {
         if let Some(&r) = seen.get(key) {
             if r != r_s {
@@ -270,10 +273,13 @@ impl Diagram {
     /// key, keys unique; keys not listed map to no row), over `key_bits`
     /// bits. Returns the root and the nodes.
     fn build(items: &[(u64, u32)], key_bits: u32) -> (u32, Vec<[u32; 3]>) {
+        // A reduced diagram has about one node per item or fewer (one leaf
+        // per row and the nodes that tell the items apart): sized for that
+        // up front instead of rehashing as it grows.
         let mut d = Diagram {
             key_bits,
-            nodes: Vec::new(),
-            unique: FxHashMap::default(),
+            nodes: Vec::with_capacity(items.len()),
+            unique: FxHashMap::with_capacity_and_hasher(items.len(), Default::default()),
         };
         let root = d.node(items, 0);
         (root, d.nodes)

@@ -357,15 +357,22 @@ pub fn validate(mdp: &Mdp, dfa: &Dfa) -> Result<(), SynthError> {
     if mdp.choice_trans[nc] as usize != nt || mdp.prob.len() != nt {
         return bad("transition arrays do not match choice_trans");
     }
-    if mdp.succ.iter().any(|&s| s >= mdp.num_states)
-        || mdp.initial.iter().any(|&s| s >= mdp.num_states)
+    // A max reduction (which vectorises) rather than a short-circuit scan.
+    let largest = |v: &[u32]| v.iter().copied().fold(0, u32::max);
+    if !mdp.succ.is_empty() && largest(&mdp.succ) >= mdp.num_states
+        || largest(&mdp.initial) >= mdp.num_states
     {
         return bad("a successor or initial state is out of range");
     }
     let out_of_range = |p: f64| !(p > 0.0 && p <= 1.0);
     let bad_probability = match mdp.prob.view() {
         ProbView::Table { values, index } => {
-            index.iter().any(|&i| out_of_range(values[i as usize]))
+            // One flag per table slot (64 KiB, in cache), then one load per
+            // transition instead of a read of the 512 KiB value table.
+            let bad_slot: Vec<bool> = values.iter().map(|&p| out_of_range(p)).collect();
+            index
+                .iter()
+                .fold(false, |any, &i| any | bad_slot[i as usize])
         }
         ProbView::Raw(v) => v.iter().any(|&p| out_of_range(p)),
     };
