@@ -14,7 +14,10 @@
 //! anti-rollback record ([`security_record`]), a monotonic millisecond clock with
 //! an `embedded-hal` 1.0 `DelayNs` (MPS2: the FPGA counter; STM32: SysTick), an `OutputPin` for the intervention
 //! indicator, and a CAN port of `embedded-can` frames (on the QEMU boards:
-//! SLCAN over the CMSDK UART; on the STM32: bxCAN).
+//! SLCAN over the CMSDK UART; on the STM32: bxCAN) for each of the two
+//! buses; with the `raw-uart` feature (the MAVLink gateway) two raw byte
+//! UARTs with the `embedded-hal-nb` serial traits instead (MPS2: UART0 and
+//! UART2; STM32F407: USART2 and USART3).
 #![no_std]
 
 #[cfg(all(target_os = "none", any(feature = "mps2", feature = "stm32f407")))]

@@ -12,6 +12,24 @@
 //! 32 kHz LSI oscillator) resets the chip when the service loop stops
 //! feeding it.
 //!
+//! Built with `raw-uart` (the MAVLink gateway) the two links are USARTs
+//! instead, raw bytes at [`LINK_BAUD`], 8N1, through `stm32f4xx-hal`'s
+//! polled serial driver (`Serial`, which implements the `embedded-hal-nb`
+//! serial traits the gateway uses):
+//!
+//! | link | USART | TX | RX |
+//! |---|---|---|---|
+//! | controller link (companion computer) | USART2 | PA2 | PA3 |
+//! | vehicle link (autopilot, e.g. TELEM2) | USART3 | PD8 | PD9 |
+//!
+//! 3.3 V logic levels (a companion computer's UART or an autopilot's
+//! TELEM port directly, TX to RX, RX to TX, common ground). The receive
+//! side has a one-byte holding register and is polled: the service loop
+//! must come back to each USART within one byte time (87 µs at
+//! 115 200 baud), or the byte is lost (an overrun, counted as a receive
+//! error). Not measured on a board; an interrupt- or DMA-driven receive
+//! ring is the sturdier design for a busy link.
+//!
 //! Clocks: 8 MHz HSE (the Discovery's crystal; CAN needs a crystal's
 //! accuracy), SYSCLK 168 MHz, APB1 42 MHz; both buses at 500 kbit/s.
 //!
@@ -33,11 +51,66 @@ use crate::clock::Clock;
 pub const CORE_HZ: u32 = 168_000_000;
 /// bxCAN bit timing for 500 kbit/s from a 42 MHz APB1: prescaler 6,
 /// BS1 = 11 tq, BS2 = 2 tq, SJW = 1 (sample point 85.7 %).
+#[cfg(not(feature = "raw-uart"))]
 const BTR_500K_AT_42MHZ: u32 = 0x001a_0005;
 /// The first filter bank of CAN2: banks 0-13 filter CAN1, 14-27 CAN2.
+#[cfg(not(feature = "raw-uart"))]
 const CAN2_FIRST_BANK: u8 = 14;
 
+/// The baud rate of both USART links of the `raw-uart` build (both sides
+/// must run at the same rate: the gateway does not buffer a rate change).
+#[cfg(feature = "raw-uart")]
+pub const LINK_BAUD: u32 = 115_200;
+
+/// The peripherals the raw-byte (MAVLink) gateway uses.
+#[cfg(feature = "raw-uart")]
+pub struct Parts {
+    /// The controller link (companion computer): USART2.
+    pub controller: stm32f4xx_hal::serial::Serial<pac::USART2>,
+    /// The vehicle link (autopilot): USART3.
+    pub vehicle: stm32f4xx_hal::serial::Serial<pac::USART3>,
+    /// The intervention indicator.
+    pub led: PD12<Output<PushPull>>,
+    /// The millisecond clock.
+    pub clock: Clock,
+    /// The independent watchdog, not started yet ([`Watchdog::start`]).
+    pub watchdog: Watchdog,
+}
+
+/// Brings up clocks, USART2 and USART3 at [`LINK_BAUD`], the LED and
+/// SysTick. `None` if the device peripherals were already taken (or a
+/// USART refused its configuration, which cannot happen at this baud rate).
+#[cfg(feature = "raw-uart")]
+pub fn init(core: cortex_m::Peripherals) -> Option<Parts> {
+    use stm32f4xx_hal::serial::{config::Config as SerialConfig, SerialExt};
+    let dp = pac::Peripherals::take()?;
+    let mut rcc = dp
+        .RCC
+        .freeze(Config::hse(8.MHz()).sysclk(CORE_HZ.Hz()).pclk1(42.MHz()));
+    let gpioa = dp.GPIOA.split(&mut rcc);
+    let gpiod = dp.GPIOD.split(&mut rcc);
+    let config = SerialConfig::default().baudrate(LINK_BAUD.bps());
+    let controller = dp
+        .USART2
+        .serial((gpioa.pa2, gpioa.pa3), config, &mut rcc)
+        .ok()?;
+    let vehicle = dp
+        .USART3
+        .serial((gpiod.pd8, gpiod.pd9), config, &mut rcc)
+        .ok()?;
+    Some(Parts {
+        controller,
+        vehicle,
+        led: gpiod.pd12.into_push_pull_output(),
+        clock: Clock::start(core.SYST, CORE_HZ),
+        watchdog: Watchdog {
+            iwdg: IndependentWatchdog::new(dp.IWDG),
+        },
+    })
+}
+
 /// The peripherals the gateway uses.
+#[cfg(not(feature = "raw-uart"))]
 pub struct Parts {
     /// The controller bus: bxCAN1.
     pub controller: BxCanPort<pac::CAN1>,
@@ -53,6 +126,7 @@ pub struct Parts {
 
 /// Brings up clocks, CAN1 and CAN2 (both accepting every frame), the LED
 /// and SysTick. `None` if the device peripherals were already taken.
+#[cfg(not(feature = "raw-uart"))]
 pub fn init(core: cortex_m::Peripherals) -> Option<Parts> {
     let dp = pac::Peripherals::take()?;
     let mut rcc = dp
@@ -149,6 +223,7 @@ where
     I: stm32f4xx_hal::can::Instance,
     stm32f4xx_hal::can::Can<I>: bxcan::Instance,
 {
+    #[cfg_attr(feature = "raw-uart", allow(dead_code))] // CAN builds only
     fn new(can: bxcan::Can<stm32f4xx_hal::can::Can<I>>) -> Self {
         BxCanPort {
             can,

@@ -1,15 +1,26 @@
 //! The board the gateway runs on (selected by feature).
 
 #[cfg(feature = "mps2")]
-pub use shield_boards::mps2::{init, Parts, PortError};
+pub use shield_boards::mps2::{init, Parts};
+#[cfg(all(feature = "mps2", not(feature = "mavlink")))]
+pub use shield_boards::mps2::PortError;
 
 /// Whether a port error means the host closed the channel (QEMU: SLCAN `C`).
-#[cfg(feature = "mps2")]
+#[cfg(all(feature = "mps2", not(feature = "mavlink")))]
 pub fn is_close(e: &PortError) -> bool {
     *e == PortError::Closed
 }
 
-/// Ends the session after `C` (QEMU: exit status 0).
+/// The QEMU tests' session-end command of the MAVLink build (UART1's
+/// receiver, `shield_boards::mps2::SessionEnd`): the byte counts of the
+/// controller and the vehicle link after which the session ends.
+#[cfg(all(feature = "mps2", feature = "mavlink"))]
+pub fn session_end(parts: &mut Parts) -> Option<[u32; 2]> {
+    parts.session.poll()
+}
+
+/// Ends the session after `C`, or the MAVLink build's session-end command
+/// (QEMU: exit status 0).
 #[cfg(feature = "mps2")]
 pub fn end_session() -> ! {
     shield_boards::mps2::exit(0)
@@ -25,7 +36,9 @@ pub fn halt() -> ! {
 use defmt_rtt as _;
 
 #[cfg(feature = "stm32f407")]
-pub use shield_boards::stm32f4::{Parts, PortError};
+pub use shield_boards::stm32f4::Parts;
+#[cfg(all(feature = "stm32f407", not(feature = "mavlink")))]
+pub use shield_boards::stm32f4::PortError;
 
 /// Brings up the board (resets via `halt` if its peripherals were taken).
 #[cfg(feature = "stm32f407")]
@@ -37,12 +50,18 @@ pub fn init(core: cortex_m::Peripherals) -> shield_boards::stm32f4::Parts {
 }
 
 /// bxCAN has no "close": the session never ends on a real bus.
-#[cfg(feature = "stm32f407")]
+#[cfg(all(feature = "stm32f407", not(feature = "mavlink")))]
 pub fn is_close(_: &PortError) -> bool {
     false
 }
 
-/// Never reached on the real board (see [`is_close`]).
+/// A real board has no session-end channel: the gateway serves forever.
+#[cfg(all(feature = "stm32f407", feature = "mavlink"))]
+pub fn session_end(_: &mut Parts) -> Option<[u32; 2]> {
+    None
+}
+
+/// Never reached on the real board (no session end).
 #[cfg(feature = "stm32f407")]
 pub fn end_session() -> ! {
     halt()

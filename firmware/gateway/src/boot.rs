@@ -24,6 +24,7 @@ pub struct Boot {
     /// The chosen slot and its table; `None`: no usable table.
     pub table: Option<(SlotId, SlotHeader, Table<'static>)>,
     /// For the status frame.
+    #[cfg_attr(feature = "mavlink", allow(dead_code))] // the status frame's (CAN builds)
     pub info: BootInfo,
     /// Why there is no table ([`Fault::None`] when there is one).
     pub fault: Fault,

@@ -22,7 +22,10 @@
 //!   and fall back to their own timeout behaviour, instead of receiving an
 //!   unshielded command. (`docs/firmware.md`, "Fail-safe semantics".)
 
-use defmt::{error, info, warn};
+use defmt::info;
+#[cfg(not(feature = "mavlink"))]
+use defmt::{error, warn};
+#[cfg(not(feature = "mavlink"))]
 use shield_boards::can::CanFrame;
 use shield_core::failsafe::{FailSafeError, FailSafeRecord, Replacer};
 
@@ -31,17 +34,22 @@ use crate::boot::{PRODUCT_ID, PUBLIC_KEYS};
 /// The gateway without a table.
 pub struct FailSafe {
     /// The replacer over the checked record, or why there is none (then
-    /// nothing is forwarded).
+    /// nothing is forwarded). Unused by the MAVLink build, whose fail-safe
+    /// of last resort needs no record (`mavlink.rs`).
+    #[cfg_attr(feature = "mavlink", allow(dead_code))]
     record: Result<Replacer<'static>, FailSafeError>,
-    /// Command frames replaced so far.
+    /// Command frames replaced so far (the MAVLink build replaces none).
+    #[cfg_attr(feature = "mavlink", allow(dead_code))]
     pub replaced: u32,
-    /// Frames dropped because there is no valid record.
+    /// Frames dropped because there is no valid record (the MAVLink build:
+    /// bytes from the companion computer dropped).
     pub blocked: u32,
 }
 
 impl FailSafe {
     /// The fail-safe over the record [`check_region`] gave at boot.
     pub fn new(record: Result<FailSafeRecord<'static>, FailSafeError>) -> Self {
+        #[cfg(not(feature = "mavlink"))]
         if let Err(e) = &record {
             error!("no valid fail-safe record ({}): no frame is forwarded", e);
         }
@@ -53,6 +61,7 @@ impl FailSafe {
     }
 
     /// The frame to send for a received `frame` (`None`: drop it).
+    #[cfg(not(feature = "mavlink"))]
     pub fn process(&mut self, frame: &CanFrame) -> Option<CanFrame> {
         let Ok(replacer) = &mut self.record else {
             self.blocked = self.blocked.wrapping_add(1);
@@ -79,10 +88,15 @@ pub fn check_region() -> Result<FailSafeRecord<'static>, FailSafeError> {
                 ""
             }
         ),
+        #[cfg(not(feature = "mavlink"))]
         Err(e) => warn!(
             "no valid fail-safe record ({}): without a valid table no frame is forwarded",
             e
         ),
+        // The record names CAN frames: the MAVLink gateway's fail-safe of
+        // last resort does not use it (`mavlink.rs`).
+        #[cfg(feature = "mavlink")]
+        Err(e) => info!("no fail-safe record ({}): not used by the MAVLink gateway", e),
     }
     record
 }

@@ -44,34 +44,56 @@
 //!   transport the build does not serve (DroneCAN without the feature,
 //!   MAVLink on any CAN build) is refused like a missing binding: the
 //!   fail-safe of last resort, with the fault logged.
+//! * Built with the `mavlink` feature, the gateway is a MAVLink 2 gateway
+//!   instead ([`mavlink`]): its two links are raw byte UARTs (companion
+//!   computer and autopilot), every byte goes through
+//!   `shield_core::binding::MavlinkLink`, and only MAVLink tables are
+//!   served (CAN and DroneCAN tables are refused). Without a usable table
+//!   nothing from the companion computer is forwarded and the autopilot's
+//!   bytes pass unchanged. Status and health are reported in the defmt log
+//!   only (no frames of the gateway's own on the links).
 #![no_std]
 #![no_main]
+
+#[cfg(all(feature = "mavlink", feature = "dronecan"))]
+compile_error!("the `mavlink` and `dronecan` features exclude each other (UART links vs CAN ports)");
 
 mod board;
 mod boot;
 mod failsafe;
+#[cfg(feature = "mavlink")]
+mod mavlink;
 mod status;
 #[cfg(feature = "table-in-ram")]
 mod table_ram;
 
 use cortex_m_rt::{entry, exception};
 use defmt::{error, info, warn};
+#[cfg(not(feature = "mavlink"))]
 use embedded_can::nb::Can;
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::OutputPin;
+#[cfg(not(feature = "mavlink"))]
 use heapless::Deque;
+#[cfg(not(feature = "mavlink"))]
 use shield_boards::can::CanFrame;
-use shield_core::binding::{BindingError, CommandEvent, Event, Gateway, Transport, NO_STATE};
+#[cfg(not(feature = "mavlink"))]
+use shield_core::binding::Event;
+use shield_core::binding::{BindingError, CommandEvent, Gateway, Transport, NO_STATE};
 #[cfg(feature = "dronecan")]
 use shield_core::binding::{DroneCanEvent, DroneCanLink, Side, MAX_HELD_FRAMES};
 use shield_core::{Table, Verdict};
 
 use boot::Boot;
 use failsafe::FailSafe;
+#[cfg(not(feature = "mavlink"))]
 use shield_boards::can::BusHealth;
-use status::{Fault, Health, Reporter};
+use status::Fault;
+#[cfg(not(feature = "mavlink"))]
+use status::{Health, Reporter};
 
 /// Frames buffered in each direction.
+#[cfg(not(feature = "mavlink"))]
 const QUEUE: usize = 16;
 /// How long the intervention indicator stays lit after an intervention.
 pub const INDICATOR_MS: u32 = 50;
@@ -79,12 +101,17 @@ pub const INDICATOR_MS: u32 = 50;
 /// What decides on command frames.
 enum Mode<'t, 'a> {
     /// A valid table with a valid CAN binding.
+    #[cfg(not(feature = "mavlink"))]
     Shielded(Gateway<'t, 'a>),
     /// A valid table with a valid DroneCAN binding (the link that
     /// reassembles its transfers lives in `serve`'s frame: a `Mode` is
     /// moved during the boot, and the link is about 1 KiB).
     #[cfg(feature = "dronecan")]
     DroneCan(Gateway<'t, 'a>),
+    /// A valid table with a valid MAVLink binding (the link, about 1.1 KiB,
+    /// lives in the frame of [`mavlink::serve`], like the DroneCAN link).
+    #[cfg(feature = "mavlink")]
+    Mavlink(Gateway<'t, 'a>),
     /// No usable table: the fail-safe of last resort, and why.
     FailSafe(FailSafe, Fault),
 }
@@ -128,12 +155,15 @@ fn main() -> ! {
         env!("CARGO_PKG_VERSION"),
         shield_boards::BOARD
     );
+    #[cfg(not(feature = "mavlink"))]
     info!(
         "RAM: Table {=usize} B, Gateway {=usize} B, queues 2 x {=usize} B",
         core::mem::size_of::<Table>(),
         core::mem::size_of::<Gateway>(),
         core::mem::size_of::<Deque<CanFrame, QUEUE>>()
     );
+    #[cfg(feature = "mavlink")]
+    mavlink::log_sizes();
     // Boot and service are separate, non-inlined functions so that the
     // temporaries of checking the slots (the Ed25519 verifier's frame) and
     // of decoding the binding are never on the stack together, nor with
@@ -148,6 +178,7 @@ fn main() -> ! {
 #[inline(never)]
 fn run(parts: &mut board::Parts, boot: &Boot) -> ! {
     let mut mode = start(boot);
+    #[cfg(not(feature = "mavlink"))]
     let mut reporter = Reporter::new(boot.info);
     // Boot (verifying, decoding the binding) and service have different
     // peaks: log the boot peak, then measure the service loop on its own.
@@ -165,7 +196,10 @@ fn run(parts: &mut board::Parts, boot: &Boot) -> ! {
             parts.clock.delay_ms(20);
         }
     }
-    serve(parts, &mut mode, &mut reporter)
+    #[cfg(not(feature = "mavlink"))]
+    serve(parts, &mut mode, &mut reporter);
+    #[cfg(feature = "mavlink")]
+    mavlink::serve(parts, &mut mode);
 }
 
 /// The gateway for the table the boot chose, or the fail-safe of last
@@ -201,7 +235,15 @@ fn start(boot: &Boot) -> Mode<'_, 'static> {
                 info!("DroneCAN gateway mode");
                 return Mode::DroneCan(gw);
             }
-            Mode::Shielded(gw)
+            // `serves`: the MAVLink build runs MAVLink tables only.
+            #[cfg(feature = "mavlink")]
+            let mode = {
+                info!("MAVLink gateway mode");
+                Mode::Mavlink(gw)
+            };
+            #[cfg(not(feature = "mavlink"))]
+            let mode = Mode::Shielded(gw);
+            mode
         }
         Err(e) => {
             error!(
@@ -213,20 +255,21 @@ fn start(boot: &Boot) -> Mode<'_, 'static> {
     }
 }
 
-/// Whether this build runs tables whose binding has `transport`: CAN
-/// always, DroneCAN with the `dronecan` feature, MAVLink never (its
-/// gateway is another firmware).
+/// Whether this build runs tables whose binding has `transport`: CAN on
+/// every CAN build, DroneCAN with the `dronecan` feature, MAVLink only on
+/// the `mavlink` build (whose links are UARTs: it runs nothing else).
 fn serves(transport: Transport) -> bool {
     match transport {
-        Transport::Can => true,
+        Transport::Can => !cfg!(feature = "mavlink"),
         Transport::DroneCan => cfg!(feature = "dronecan"),
-        _ => false,
+        Transport::Mavlink => cfg!(feature = "mavlink"),
     }
 }
 
 /// The most frames one received frame can make the gateway send: one on
 /// CAN; on DroneCAN the held frames of a command transfer and the frame
 /// that completes it.
+#[cfg(not(feature = "mavlink"))]
 fn max_emit(mode: &Mode<'_, '_>) -> usize {
     match mode {
         #[cfg(feature = "dronecan")]
@@ -256,8 +299,10 @@ struct Status {
     replaced: u32,
     /// A status frame and its health frame that did not fit into the
     /// controller bus's outgoing queue yet (sent in this order).
+    #[cfg(not(feature = "mavlink"))]
     pending: [Option<CanFrame>; 2],
     /// The health frame's counters.
+    #[cfg(not(feature = "mavlink"))]
     health: Health,
 }
 
@@ -272,6 +317,7 @@ const VEHICLE: usize = 1;
 /// transmission.
 pub const WATCHDOG_MS: u32 = 1000;
 
+#[cfg(not(feature = "mavlink"))]
 /// Receives, decides and transmits forever (QEMU: until the host closes
 /// both channels).
 ///
@@ -431,6 +477,7 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
     }
 }
 
+#[cfg(not(feature = "mavlink"))]
 /// Moves what `port` has received into `rx` while there is room (`closed`:
 /// the host closed this channel; QEMU only).
 fn receive<P: Can<Frame = CanFrame, Error = board::PortError>>(
@@ -455,6 +502,7 @@ fn receive<P: Can<Frame = CanFrame, Error = board::PortError>>(
     }
 }
 
+#[cfg(not(feature = "mavlink"))]
 /// Hands the frames of `tx` to `port` while it takes them.
 ///
 /// bxCAN's transmit may put a frame into the mailbox of a pending frame of
@@ -491,6 +539,7 @@ fn transmit<P: Can<Frame = CanFrame>>(
     }
 }
 
+#[cfg(not(feature = "mavlink"))]
 /// One received frame: the frame to send on (if any), with its logs.
 #[inline(never)]
 fn decide(
@@ -652,6 +701,7 @@ fn command_fault(c: &CommandEvent, k: u32, previous: Fault) -> Fault {
     }
 }
 
+#[cfg(not(feature = "mavlink"))]
 /// A port error's kind, for the log (without `core::fmt`, which would
 /// cost kilobytes of flash).
 fn error_name(e: &impl embedded_can::Error) -> &'static str {

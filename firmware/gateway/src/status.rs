@@ -1,3 +1,4 @@
+#![cfg_attr(feature = "mavlink", allow(dead_code))] // the status and health frames are CAN frames: the MAVLink build logs instead
 //! The status CAN frame: what the gateway is doing, for a supervisor on the
 //! bus (a dashboard, a data logger, the vehicle's diagnostic ECU).
 //!

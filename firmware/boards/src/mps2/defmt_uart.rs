@@ -38,6 +38,10 @@ static STATE_CELL: Cell = Cell(UnsafeCell::new(State {
     encoder: defmt::Encoder::new(),
     restore: critical_section::RestoreState::invalid(),
 }));
+/// `CTRL` of UART1: the transmitter; with `raw-uart` also the receiver,
+/// which takes the QEMU tests' session-end command ([`super::SessionEnd`]).
+const CTRL_BITS: u32 = if cfg!(feature = "raw-uart") { 0b11 } else { 0b01 };
+
 static TAKEN: AtomicBool = AtomicBool::new(false);
 static READY: AtomicBool = AtomicBool::new(false);
 
@@ -69,7 +73,7 @@ unsafe impl defmt::Logger for Logger {
         }
         if !READY.swap(true, Ordering::Relaxed) {
             BAUDDIV.write(CORE_HZ / 115_200);
-            CTRL.write(1); // transmitter on
+            CTRL.write(CTRL_BITS);
         }
         // SAFETY: inside the critical section, exclusive (see `Cell`).
         let state = unsafe { &mut *STATE_CELL.0.get() };

@@ -1,4 +1,6 @@
-//! The CMSDK APB UART: polled, byte-wise, with `embedded-io` traits.
+//! The CMSDK APB UART: polled, byte-wise, with `embedded-io` traits and
+//! the non-blocking `embedded-hal-nb` serial traits (the MAVLink gateway's
+//! raw byte links).
 //!
 //! QEMU connects UART0 to the first `-serial` character device. The receive
 //! side holds one byte; QEMU only delivers the next byte once the firmware
@@ -46,6 +48,16 @@ impl Uart {
         } else {
             None
         }
+    }
+
+    /// Sends one byte if the transmit buffer has room (`false`: full, try
+    /// again later).
+    pub fn try_write_byte(&mut self, byte: u8) -> bool {
+        if self.reg(STATE).read() & STATE_TX_FULL != 0 {
+            return false;
+        }
+        self.reg(DATA).write(byte as u32);
+        true
     }
 
     /// Sends one byte, waiting while the transmit buffer is full.
@@ -101,5 +113,35 @@ impl embedded_io::Write for Uart {
             core::hint::spin_loop();
         }
         Ok(())
+    }
+}
+
+impl embedded_hal_nb::serial::ErrorType for Uart {
+    type Error = core::convert::Infallible;
+}
+
+impl embedded_hal_nb::serial::Read<u8> for Uart {
+    /// The next received byte, or `WouldBlock` when none is waiting.
+    fn read(&mut self) -> nb::Result<u8, Infallible> {
+        self.try_read_byte().ok_or(nb::Error::WouldBlock)
+    }
+}
+
+impl embedded_hal_nb::serial::Write<u8> for Uart {
+    /// Queues one byte, or `WouldBlock` while the transmit buffer is full.
+    fn write(&mut self, byte: u8) -> nb::Result<(), Infallible> {
+        if self.try_write_byte(byte) {
+            Ok(())
+        } else {
+            Err(nb::Error::WouldBlock)
+        }
+    }
+
+    fn flush(&mut self) -> nb::Result<(), Infallible> {
+        if self.reg(STATE).read() & STATE_TX_FULL != 0 {
+            Err(nb::Error::WouldBlock)
+        } else {
+            Ok(())
+        }
     }
 }
