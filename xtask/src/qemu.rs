@@ -48,6 +48,7 @@ mod drone;
 pub(crate) mod elf;
 pub(crate) mod gateway;
 mod gateway_cases;
+mod mavlink;
 mod script;
 pub(crate) mod tables;
 mod trace;
@@ -193,6 +194,7 @@ pub fn run() -> Result<(), String> {
         outcomes.extend(gateway_tests(board, &dir, &keys));
         outcomes.extend(table_in_ram_tests(board, &dir, &keys, &key_file));
         outcomes.extend(drone::dronecan_tests(board, &dir, &keys, &key_file));
+        outcomes.extend(mavlink::mavlink_tests(board, &dir, &keys, &key_file));
         let (p, f) = report(board, &outcomes);
         passed += p;
         failed += f;

@@ -29,6 +29,9 @@ pub(super) const GATEWAY_FLASH_MAX: u64 = 40 * 1024;
 /// re-splitting of rewritten commands) and its service path: 44.5 KiB
 /// measured with the first DroneCAN gateway (issue 19), so 48 KiB.
 pub(super) const DRONECAN_FLASH_MAX: u64 = 48 * 1024;
+/// Flash budget of the gateway built with its `mavlink` feature (MAVLink
+/// tables only, two raw byte UARTs): PLACEHOLDER until measured.
+pub(super) const MAVLINK_FLASH_MAX: u64 = 48 * 1024;
 /// Symbols of the signature verifier (mangled-name fragments): salty, its
 /// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
 /// `ed25519` module and the gateway's `boot::verify`, into which LTO

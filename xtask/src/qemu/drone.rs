@@ -42,18 +42,45 @@ const STALE_PAUSE_MS: u64 = 1_000;
 /// The fence table compiled with the example's binding `which`
 /// (`dronecan` or `mavlink`): the unsigned table.
 pub(super) fn fence_table(dir: &Path, which: &str) -> Result<Vec<u8>, String> {
+    fence_table_with(dir, which, None)
+}
+
+/// [`fence_table`] with the binding's signal timeout (300 ms in the
+/// example) replaced by `timeout_ms`, if given: the per-frame counts run
+/// the gateway under QEMU's instruction trace, which slows it so much that
+/// the example's timeout would make its decisions depend on the speed of
+/// the machine.
+pub(super) fn fence_table_with(
+    dir: &Path,
+    which: &str,
+    timeout_ms: Option<u32>,
+) -> Result<Vec<u8>, String> {
     let root = crate::util::repo_root().join("examples/drone-gateway");
-    let shield = dir.join(format!("drone-{which}.shield.toml"));
+    let mut binding = root.join(format!("{which}.binding.toml"));
+    let mut stem = format!("drone-{which}");
+    if let Some(ms) = timeout_ms {
+        let text = std::fs::read_to_string(&binding)
+            .map_err(|e| format!("{}: {e}", binding.display()))?;
+        if !text.contains("timeout_ms = 300\n") {
+            return Err(format!("{}: no `timeout_ms = 300`", binding.display()));
+        }
+        stem = format!("drone-{which}-timeout{ms}");
+        binding = dir.join(format!("{stem}.binding.toml"));
+        write(
+            &binding,
+            text.replace("timeout_ms = 300\n", &format!("timeout_ms = {ms}\n"))
+                .as_bytes(),
+        )?;
+    }
+    let shield = dir.join(format!("{stem}.shield.toml"));
     let text = format!(
         "model = {:?}\nbinding = {:?}\nformula = \"G !outside\"\n\
          fallback = [\"retreat\", \"hold\", \"advance\"]\nfail-safe = \"retreat\"\n",
         root.join("fence.prism").display().to_string(),
-        root.join(format!("{which}.binding.toml"))
-            .display()
-            .to_string()
+        binding.display().to_string()
     );
     write(&shield, text.as_bytes())?;
-    gateway_cases::shieldc_compile(&shield, &dir.join(format!("drone-{which}.bin")))
+    gateway_cases::shieldc_compile(&shield, &dir.join(format!("{stem}.bin")))
 }
 
 /// Builds DroneCAN traces: transfer IDs per (data type, node).
@@ -601,19 +628,23 @@ pub(super) fn dronecan_cases(
     Ok(cases)
 }
 
-/// The CAN gateway's refusal of a DroneCAN table (the default build does
-/// not serve it): a case for the default image.
-pub(super) fn can_build_refuses_dronecan(
+/// The CAN gateway's refusal of a drone table (`which`: `dronecan` or
+/// `mavlink`; the default build serves neither): a case for the default
+/// image.
+pub(super) fn can_build_refuses(
     dir: &Path,
     keys: &gateway::TestKeys,
+    which: &str,
 ) -> Result<GatewayCase, String> {
-    let table = gateway::sign(&fence_table(dir, "dronecan")?, &keys.trusted)?;
+    let table = gateway::sign(&fence_table(dir, which)?, &keys.trusted)?;
     let mut t = Trace::new();
     t.command(0, HOLD, 4, keep)?;
     t.raw(gateway::CONTROLLER, 0x123, false, &[1])?;
+    let name = if which == "mavlink" { "MAVLink" } else { "DroneCAN" };
     Ok(GatewayCase {
-        name: "fault: DroneCAN table on the CAN build → refused (bad binding, nothing forwarded)"
-            .into(),
+        name: format!(
+            "fault: {name} table on the CAN build → refused (bad binding, nothing forwarded)"
+        ),
         slots: [Some(shield_core::slot::image(1, &table)), None],
         record: None,
         failsafe: None,

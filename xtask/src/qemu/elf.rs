@@ -30,13 +30,20 @@ pub fn read(path: &std::path::Path) -> Result<Vec<u8>, String> {
 }
 
 /// The range of the one function whose mangled name contains `needle`
-/// (e.g. `6Shield7observe` for `shield_core::shield::Shield::observe`).
+/// (e.g. `6Shield7observe` for `shield_core::shield::Shield::observe`), or
+/// with a trailing `$`, whose name ends with the rest of `needle` (a
+/// function, not its closures).
 pub fn function(elf: &[u8], needle: &str) -> Result<Range, String> {
     let file = object::File::parse(elf).map_err(|e| format!("not an ELF file: {e}"))?;
     let found: Vec<Range> = file
         .symbols()
         .filter(|s| s.kind() == object::SymbolKind::Text && s.size() > 0)
-        .filter(|s| s.name().is_ok_and(|n| n.contains(needle)))
+        .filter(|s| {
+            s.name().is_ok_and(|n| match needle.strip_suffix('$') {
+                Some(end) => n.ends_with(end),
+                None => n.contains(needle),
+            })
+        })
         .map(|s| {
             let start = s.address() & !1;
             Range {

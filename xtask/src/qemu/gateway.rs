@@ -42,7 +42,7 @@ use shield_core::slot::{self, SlotError, SlotId};
 use shield_core::{slcan, Security, Table, TableError};
 
 use super::tables::Rng;
-use super::{Board, FAILSAFE_ADDR, SECURITY_ADDR, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
+use super::{write, Board, FAILSAFE_ADDR, SECURITY_ADDR, SLOT_B_ADDR, TABLE_ADDR, TABLE_LEN};
 
 /// Identifier of the gateway's status frame (`firmware/gateway/src/status.rs`).
 pub const STATUS_ID: u32 = 0x6F5;
@@ -332,7 +332,7 @@ pub struct Step {
 /// Pauses at least this long are really waited out, so that the firmware's
 /// clock sees them too (shorter gaps are sent back to back, and both sides
 /// see all signals fresh).
-const REAL_PAUSE_MS: u64 = 100;
+pub const REAL_PAUSE_MS: u64 = 100;
 
 /// The signal timeout of the test table. Long against the gaps between
 /// frames sent back to back (a few ms, more on a loaded machine), so that
@@ -745,19 +745,126 @@ pub fn run_paced(
 /// bus switch.
 const SYNC_TIMEOUT: Duration = Duration::from_secs(20);
 
-/// Lines read from one bus, and how many of them are not the gateway's own.
-#[derive(Default)]
+/// How the two simulated links carry bytes, which decides how the host
+/// counts what came out, how it knows the gateway booted and how it ends
+/// the session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wire {
+    /// CAN frames as SLCAN lines (the CAN and DroneCAN builds): counted in
+    /// lines that are not the gateway's status or health frames; booted
+    /// once the boot status frame came out; ended by SLCAN's close `C\r`
+    /// on both buses. UART1 (the defmt log) is written to a file.
+    Slcan,
+    /// Raw bytes (the MAVLink build): counted in bytes; booted once the
+    /// defmt log says `stack high-water at boot`; ended by the session-end
+    /// command on UART1's receiver (`firmware/boards/src/mps2/session.rs`:
+    /// the byte counts written to each link, two little-endian `u32`s), so
+    /// UART1 is a socket whose output the host reads as the defmt log.
+    Raw,
+}
+
+/// A run of bytes written on one bus: first wait until each bus carried
+/// `wait_for` units (lines or bytes, see [`Wire`]; None: do not wait),
+/// then `pause_ms`.
+pub struct Batch {
+    /// The pause to wait out before the bytes.
+    pub pause_ms: u64,
+    /// What each bus must have carried first.
+    pub wait_for: Option<[usize; 2]>,
+    /// The bus ([`CONTROLLER`] or [`VEHICLE`]).
+    pub bus: usize,
+    /// The bytes.
+    pub bytes: Vec<u8>,
+}
+
+/// One trace item for [`plan`]: its pause, bus, wire bytes, and what it
+/// makes the gateway emit on the other bus (units of the [`Wire`]).
+pub struct Item<'a> {
+    /// Time since the previous item (ms).
+    pub pause_ms: u64,
+    /// The bus it is written on.
+    pub bus: u8,
+    /// Its bytes on the wire.
+    pub bytes: &'a [u8],
+}
+
+/// The writer's plan for `items`: runs of bytes per bus, a new run at
+/// every bus switch and before every pause of at least `real_pause_ms`
+/// (which is waited out). With `emits` (per item, what it makes the
+/// gateway emit), each run first waits until everything before it came
+/// out, and the final wait is returned; an item right before a bus switch
+/// that emits nothing is refused (the order across buses could not be
+/// enforced).
+pub fn plan(
+    items: &[Item<'_>],
+    emits: Option<&[usize]>,
+    real_pause_ms: u64,
+) -> Result<(Vec<Batch>, Option<[usize; 2]>), String> {
+    if let Some(e) = emits {
+        if e.len() != items.len() {
+            return Err("emits and trace differ in length".into());
+        }
+        for i in 1..items.len() {
+            if items[i].bus != items[i - 1].bus && e[i - 1] == 0 {
+                return Err(format!(
+                    "trace step {} emits nothing right before a switch of buses: the order \
+                     across buses could not be enforced",
+                    i - 1
+                ));
+            }
+        }
+    }
+    let mut batches: Vec<Batch> = Vec::new();
+    let mut carried = [0usize; 2];
+    for (i, s) in items.iter().enumerate() {
+        let switch = i > 0 && items[i - 1].bus != s.bus;
+        let pause = s.pause_ms >= real_pause_ms;
+        if i == 0 || switch || pause {
+            batches.push(Batch {
+                pause_ms: if pause { s.pause_ms } else { 0 },
+                wait_for: emits.map(|_| carried),
+                bus: s.bus as usize,
+                bytes: Vec::new(),
+            });
+        }
+        if let Some(b) = batches.last_mut() {
+            b.bytes.extend_from_slice(s.bytes);
+        }
+        if let Some(e) = emits {
+            carried[1 - s.bus as usize] += e[i];
+        }
+    }
+    Ok((batches, emits.map(|_| carried)))
+}
+
+/// Bytes read from one bus, and how many units ([`Wire`]) of them are not
+/// the gateway's own.
 struct Received {
+    wire: Wire,
     bytes: Vec<u8>,
-    /// Complete lines that are not status or health frames.
+    /// Complete lines that are not status or health frames (SLCAN), or
+    /// bytes (raw).
     forwarded: usize,
     /// Length of the complete lines counted so far.
     scanned: usize,
 }
 
 impl Received {
+    fn new(wire: Wire) -> Received {
+        Received {
+            wire,
+            bytes: Vec::new(),
+            forwarded: 0,
+            scanned: 0,
+        }
+    }
+
     fn push(&mut self, chunk: &[u8]) {
         self.bytes.extend_from_slice(chunk);
+        if self.wire == Wire::Raw {
+            self.forwarded = self.bytes.len();
+            return;
+        }
         while let Some(end) = self.bytes[self.scanned..].iter().position(|&b| b == b'\r') {
             let line = String::from_utf8_lossy(&self.bytes[self.scanned..self.scanned + end])
                 .trim()
@@ -768,6 +875,44 @@ impl Received {
             self.scanned += end + 1;
         }
     }
+}
+
+/// One QEMU session of the gateway: what to run and what to write.
+pub struct Session<'a> {
+    /// The board.
+    pub board: Board,
+    /// The gateway image.
+    pub elf: &'a Path,
+    /// Slot A, slot B, the security record and the fail-safe record
+    /// region (None: erased).
+    pub slots: [Option<&'a Path>; 4],
+    /// The run's directory and file stem.
+    pub files: (&'a Path, &'a str),
+    /// Further QEMU arguments.
+    pub extra_args: &'a [std::ffi::OsString],
+    /// QEMU log items switched on through the monitor once the gateway
+    /// booted (see [`run_logged_after_boot`]).
+    pub log_after_boot: Option<&'a str>,
+    /// How the links carry bytes.
+    pub wire: Wire,
+    /// What to write ([`plan`]).
+    pub batches: Vec<Batch>,
+    /// What each bus must carry before the session is ended (None: end
+    /// right after the last batch).
+    pub final_wait: Option<[usize; 2]>,
+    /// The pauses waited out in total (the run's time limit grows by it).
+    pub waited_ms: u64,
+}
+
+/// What a [`Session`] produced: the bytes each bus carried, the decoded
+/// defmt log and QEMU's exit status.
+pub struct SessionRun {
+    /// Bytes sent by the firmware, `[controller bus, vehicle bus]`.
+    pub bytes: [Vec<u8>; 2],
+    /// The decoded defmt log, one message per entry.
+    pub log: Vec<String>,
+    /// QEMU's exit status.
+    pub status: i32,
 }
 
 /// The run behind [`run`] and [`run_paced`]; `emits` None: no
@@ -781,26 +926,87 @@ fn run_inner(
     (extra_args, log_after_boot): (&[std::ffi::OsString], Option<&str>),
     real_pause_ms: u64,
 ) -> Result<Run, String> {
+    let lines: Vec<Vec<u8>> = trace
+        .iter()
+        .map(|s| {
+            let mut buf = [0u8; slcan::MAX_LINE];
+            let n = slcan::encode(&s.frame, &mut buf);
+            buf[..n].to_vec()
+        })
+        .collect();
+    let items: Vec<Item<'_>> = trace
+        .iter()
+        .zip(&lines)
+        .map(|(s, l)| Item {
+            pause_ms: s.pause_ms,
+            bus: s.bus,
+            bytes: l,
+        })
+        .collect();
+    let (batches, final_wait) = plan(&items, emits, real_pause_ms)?;
+    let waited_ms = trace
+        .iter()
+        .filter(|s| s.pause_ms >= real_pause_ms)
+        .map(|s| s.pause_ms)
+        .sum();
+    let run = run_session(Session {
+        board,
+        elf,
+        slots,
+        files: (dir, stem),
+        extra_args,
+        log_after_boot,
+        wire: Wire::Slcan,
+        batches,
+        final_wait,
+        waited_ms,
+    })?;
+    let buses: [Vec<String>; 2] = run.bytes.map(|bytes| {
+        String::from_utf8_lossy(&bytes)
+            .split(['\r', '\n'])
+            .filter(|l| !l.is_empty())
+            .map(str::to_string)
+            .collect()
+    });
+    Ok(Run {
+        lines: buses.concat(),
+        buses,
+        log: run.log,
+        status: run.status,
+    })
+}
+
+/// Runs one gateway session under QEMU: connects to the links' sockets,
+/// writes the batches (keeping the order across buses by waiting for
+/// what each must have carried), ends the session as its [`Wire`] does
+/// and collects what came out.
+pub fn run_session(session: Session<'_>) -> Result<SessionRun, String> {
     use std::sync::{Arc, Mutex};
-    if let Some(e) = emits {
-        if e.len() != trace.len() {
-            return Err("emits and trace differ in length".into());
-        }
-        for i in 1..trace.len() {
-            if trace[i].bus != trace[i - 1].bus && e[i - 1] == 0 {
-                return Err(format!(
-                    "trace step {} emits nothing right before a switch of buses: the order \
-                     across buses could not be enforced",
-                    i - 1
-                ));
-            }
-        }
-    }
+    let Session {
+        board,
+        elf,
+        slots,
+        files: (dir, stem),
+        extra_args,
+        log_after_boot,
+        wire,
+        batches,
+        final_wait,
+        waited_ms,
+    } = session;
+    let raw = wire == Wire::Raw;
+    let elf_bytes = super::elf::read(elf)?;
     let defmt_path = dir.join(format!("{stem}.defmt.bin"));
     let _ = std::fs::remove_file(&defmt_path);
     // In the temporary directory: a Unix socket path must stay under 108
-    // bytes, which a deep checkout's target directory may not.
-    let sockets: Vec<std::path::PathBuf> = ["ctl", "veh"]
+    // bytes, which a deep checkout's target directory may not. The raw
+    // wire adds UART1's socket (the defmt log and the session-end command).
+    let names: &[&str] = if raw {
+        &["ctl", "veh", "log"]
+    } else {
+        &["ctl", "veh"]
+    };
+    let sockets: Vec<std::path::PathBuf> = names
         .iter()
         .map(|bus| {
             std::env::temp_dir().join(format!(
@@ -823,10 +1029,14 @@ fn run_inner(
         ));
     }
     // UART0: controller bus, UART1: defmt log, UART2: vehicle bus.
-    cmd.args(["-serial", "chardev:can0"])
-        .arg("-serial")
-        .arg(format!("file:{}", defmt_path.display()))
-        .args(["-serial", "chardev:can1"])
+    cmd.args(["-serial", "chardev:can0"]);
+    if raw {
+        cmd.args(["-serial", "chardev:can2"]);
+    } else {
+        cmd.arg("-serial")
+            .arg(format!("file:{}", defmt_path.display()));
+    }
+    cmd.args(["-serial", "chardev:can1"])
         .args(["-semihosting-config", "enable=on,target=native"])
         .arg("-kernel")
         .arg(elf);
@@ -877,13 +1087,21 @@ fn run_inner(
                 Err(e) => {
                     let _ = child.kill();
                     let _ = child.wait();
-                    return Err(format!("cannot connect to QEMU's CAN socket: {e}"));
+                    return Err(format!("cannot connect to QEMU's socket: {e}"));
                 }
             }
         };
         streams.push(stream);
     }
-    let received: [Arc<Mutex<Received>>; 2] = Default::default();
+    // Index 2 (raw wire): UART1's output, the defmt log.
+    let received: Vec<Arc<Mutex<Received>>> = (0..streams.len())
+        .map(|_| Arc::new(Mutex::new(Received::new(Wire::Raw))))
+        .collect();
+    for r in received.iter().take(2) {
+        if let Ok(mut r) = r.lock() {
+            r.wire = wire;
+        }
+    }
     let mut writers = Vec::new();
     let mut readers = Vec::new();
     for (i, st) in streams.into_iter().enumerate() {
@@ -904,40 +1122,16 @@ fn run_inner(
             }
         }));
     }
-    // The writer's plan: runs of SLCAN bytes per bus; before each run, the
-    // pause to wait out and the number of frames each bus must have
-    // carried (None: do not wait).
-    struct Batch {
-        pause_ms: u64,
-        wait_for: Option<[usize; 2]>,
-        bus: usize,
-        bytes: Vec<u8>,
-    }
-    let mut batches: Vec<Batch> = Vec::new();
-    let mut carried = [0usize; 2];
-    for (i, s) in trace.iter().enumerate() {
-        let switch = i > 0 && trace[i - 1].bus != s.bus;
-        let pause = s.pause_ms >= real_pause_ms;
-        if i == 0 || switch || pause {
-            batches.push(Batch {
-                pause_ms: if pause { s.pause_ms } else { 0 },
-                wait_for: emits.map(|_| carried),
-                bus: s.bus as usize,
-                bytes: Vec::new(),
-            });
-        }
-        let mut buf = [0u8; slcan::MAX_LINE];
-        let n = slcan::encode(&s.frame, &mut buf);
-        if let Some(b) = batches.last_mut() {
-            b.bytes.extend_from_slice(&buf[..n]);
-        }
-        if let Some(e) = emits {
-            carried[1 - s.bus as usize] += e[i];
-        }
-    }
-    let final_wait = emits.map(|_| carried);
+    let written: [u32; 2] = [0, 1].map(|bus| {
+        batches
+            .iter()
+            .filter(|b| b.bus == bus)
+            .map(|b| b.bytes.len() as u32)
+            .sum()
+    });
     let counts = received.clone();
     let log_command = log_after_boot.map(|items| (monitor.clone(), format!("log {items}\n")));
+    let boot_elf = elf_bytes.clone();
     let writer = std::thread::spawn(move || -> std::io::Result<()> {
         let wait = |target: [usize; 2]| {
             let until = Instant::now() + SYNC_TIMEOUT;
@@ -953,9 +1147,21 @@ fn run_inner(
         // Let the firmware boot and validate its table first.
         std::thread::sleep(Duration::from_millis(200));
         if let Some((path, command)) = &log_command {
-            // Booted: the boot status frame is out on the controller bus.
+            // Booted: the boot status frame is out on the controller bus
+            // (SLCAN), or the log says the boot is done (raw).
+            let booted = || {
+                if raw {
+                    counts[2].lock().is_ok_and(|r| {
+                        decode_defmt(&boot_elf, &r.bytes).is_ok_and(|log| {
+                            log.iter().any(|l| l.contains("stack high-water at boot"))
+                        })
+                    })
+                } else {
+                    counts[0].lock().is_ok_and(|r| !r.bytes.is_empty())
+                }
+            };
             let until = Instant::now() + SYNC_TIMEOUT;
-            while Instant::now() < until && counts[0].lock().map_or(true, |r| r.bytes.is_empty()) {
+            while Instant::now() < until && !booted() {
                 std::thread::sleep(Duration::from_millis(5));
             }
             let mut mon = UnixStream::connect(path)?;
@@ -983,9 +1189,16 @@ fn run_inner(
         if let Some(target) = final_wait {
             wait(target);
         }
-        for w in writers.iter_mut() {
-            w.write_all(b"C\r")?;
-            w.flush()?;
+        if raw {
+            let mut end = written[0].to_le_bytes().to_vec();
+            end.extend_from_slice(&written[1].to_le_bytes());
+            writers[2].write_all(&end)?;
+            writers[2].flush()?;
+        } else {
+            for w in writers.iter_mut() {
+                w.write_all(b"C\r")?;
+                w.flush()?;
+            }
         }
         Ok(())
     });
@@ -994,12 +1207,7 @@ fn run_inner(
         let _ = stdout.read_to_end(&mut s);
         s
     });
-    let waited: u64 = trace
-        .iter()
-        .filter(|s| s.pause_ms >= real_pause_ms)
-        .map(|s| s.pause_ms)
-        .sum();
-    let limit = Duration::from_secs(60) + Duration::from_millis(waited);
+    let limit = Duration::from_secs(60) + Duration::from_millis(waited_ms);
     let started = Instant::now();
     let status = loop {
         match child.try_wait() {
@@ -1018,27 +1226,26 @@ fn run_inner(
         r.join().map_err(|_| "reader thread panicked")?;
     }
     let _ = log_reader.join();
-    let defmt_bytes =
-        std::fs::read(&defmt_path).map_err(|e| format!("{}: {e}", defmt_path.display()))?;
+    let take = |i: usize| {
+        received[i]
+            .lock()
+            .map(|r| r.bytes.clone())
+            .unwrap_or_default()
+    };
+    let defmt_bytes = if raw {
+        let bytes = take(2);
+        write(&defmt_path, &bytes)?;
+        bytes
+    } else {
+        std::fs::read(&defmt_path).map_err(|e| format!("{}: {e}", defmt_path.display()))?
+    };
     for s in &sockets {
         let _ = std::fs::remove_file(s);
     }
     let _ = std::fs::remove_file(&monitor);
-    let buses: [Vec<String>; 2] = [0, 1].map(|b| {
-        let bytes = received[b]
-            .lock()
-            .map(|r| r.bytes.clone())
-            .unwrap_or_default();
-        String::from_utf8_lossy(&bytes)
-            .split(['\r', '\n'])
-            .filter(|l| !l.is_empty())
-            .map(str::to_string)
-            .collect()
-    });
-    let log = decode_defmt(&super::elf::read(elf)?, &defmt_bytes)?;
-    Ok(Run {
-        lines: buses.concat(),
-        buses,
+    let log = decode_defmt(&elf_bytes, &defmt_bytes)?;
+    Ok(SessionRun {
+        bytes: [take(0), take(1)],
         log,
         status: status.code().unwrap_or(-1),
     })

@@ -503,7 +503,8 @@ pub(super) fn gateway_tests(board: Board, dir: &Path, keys: &gateway::TestKeys) 
     let mut out = Vec::new();
     let cases = match gateway_cases(keys).and_then(|mut c| {
         c.extend(vehicles::vehicle_cases(dir, keys)?);
-        c.push(drone::can_build_refuses_dronecan(dir, keys)?);
+        c.push(drone::can_build_refuses(dir, keys, "dronecan")?);
+        c.push(drone::can_build_refuses(dir, keys, "mavlink")?);
         Ok(c)
     }) {
         Ok(c) => c,
@@ -967,26 +968,7 @@ pub(super) fn run_case_on(
             println!("    {l}");
         }
     }
-    let stack_of = |what: &str| {
-        run.log
-            .iter()
-            .find_map(|l| l.split(what).nth(1))
-            .and_then(|r| r.split(' ').next())
-            .and_then(|n| n.parse::<u64>().ok())
-            .ok_or_else(|| format!("no `{what}` in the log:\n{log_text}"))
-    };
-    let boot = stack_of("stack high-water at boot ")?;
-    let service = stack_of("stack high-water in service ")?;
-    let fp = elf::footprint(&elf::read(elf)?)?;
-    let ram = fp.static_ram + service;
-    let peak = fp.static_ram + boot.max(service);
-    if peak > GATEWAY_RAM_MAX {
-        return Err(format!(
-            "RAM {peak} B (static {} + stack at boot {boot}, in service {service}) \
-             exceeds the budget of {GATEWAY_RAM_MAX} B",
-            fp.static_ram
-        ));
-    }
+    let (ram, peak) = ram_from_log(elf, &run.log)?;
     Ok((
         format!(
             "{} + {} frames (controller → vehicle bus + vehicle → controller bus) bit-identical \
@@ -1002,6 +984,32 @@ pub(super) fn run_case_on(
         ),
         peak,
     ))
+}
+
+/// The RAM a gateway run used, from its log's stack high-water marks and
+/// the ELF's static RAM: (in service, peak of boot and service), checked
+/// against [`GATEWAY_RAM_MAX`].
+pub(super) fn ram_from_log(elf: &Path, log: &[String]) -> Result<(u64, u64), String> {
+    let stack_of = |what: &str| {
+        log.iter()
+            .find_map(|l| l.split(what).nth(1))
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse::<u64>().ok())
+            .ok_or_else(|| format!("no `{what}` in the log:\n{}", log.join("\n")))
+    };
+    let boot = stack_of("stack high-water at boot ")?;
+    let service = stack_of("stack high-water in service ")?;
+    let fp = elf::footprint(&elf::read(elf)?)?;
+    let ram = fp.static_ram + service;
+    let peak = fp.static_ram + boot.max(service);
+    if peak > GATEWAY_RAM_MAX {
+        return Err(format!(
+            "RAM {peak} B (static {} + stack at boot {boot}, in service {service}) \
+             exceeds the budget of {GATEWAY_RAM_MAX} B",
+            fp.static_ram
+        ));
+    }
+    Ok((ram, peak))
 }
 
 /// The bindings whose per-frame cost the qemu stage measures.
@@ -1117,16 +1125,104 @@ fn run_gateway_frame_count(
     trace: &[gateway::Step],
     _keys: &gateway::TestKeys,
 ) -> Result<String, String> {
-    let elf_bytes = elf::read(elf_path)?;
-    let decide = elf::function(&elf_bytes, "14shield_gateway6decide")?;
-    let reach = elf::reachable(&elf_bytes, decide)?;
-    let stem = "gateway-per-frame";
-    let slot = dir.join(format!("{stem}.slota.bin"));
-    write(&slot, &shield_core::slot::image(1, table))?;
     let emits: Vec<usize> = gateway::expected_outputs(Some(table), None, &[], trace)?
         .iter()
         .map(|o| usize::from(o.is_some()))
         .collect();
+    count_frames_on(
+        (board, dir, elf_path, "gateway-per-frame"),
+        "14shield_gateway6decide",
+        table,
+        trace,
+        &emits,
+    )
+}
+
+/// [`run_gateway_frame_count`] for the function `root` (a mangled-name
+/// fragment: `decide`, `decide_dronecan`), which the gateway calls once
+/// per received frame of `trace`; `emits`: what each frame makes it send.
+pub(super) fn count_frames_on(
+    (board, dir, elf_path, stem): (Board, &Path, &Path, &str),
+    root: &str,
+    table: &[u8],
+    trace: &[gateway::Step],
+    emits: &[usize],
+) -> Result<String, String> {
+    let slot = dir.join(format!("{stem}.slota.bin"));
+    write(&slot, &shield_core::slot::image(1, table))?;
+    let (calls, functions) = count_root_calls_in(
+        (board, dir, elf_path, stem),
+        root,
+        |args, log_items| {
+            let run = gateway::run_logged_after_boot(
+                board,
+                elf_path,
+                [Some(&slot), None, None, None],
+                (trace, emits),
+                (dir, stem),
+                args,
+                log_items,
+            )?;
+            Ok((run.status, run.log))
+        },
+    )?;
+    if calls.len() != trace.len() {
+        return Err(format!(
+            "{} calls of the frame function for {} received frames",
+            calls.len(),
+            trace.len()
+        ));
+    }
+    let (worst_at, worst) = calls
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by_key(|&(_, n)| n)
+        .unwrap_or((0, 0));
+    let median = median(&calls);
+    let budget = per_frame_budget(board);
+    let summary = format!(
+        "worst frame {worst} instructions (trace frame {worst_at}, id {:#x}), median {median}, \
+         over {} frames; {functions} functions on the frame path; budget {budget}",
+        trace[worst_at].frame.id(),
+        calls.len(),
+    );
+    println!("  gateway per-frame path on {}: {summary}", board.cpu);
+    if worst > budget {
+        return Err(format!("over the per-frame budget: {summary}"));
+    }
+    Ok(summary)
+}
+
+/// [`PER_FRAME_MAX`] of `board`'s core.
+pub(super) fn per_frame_budget(board: Board) -> u64 {
+    PER_FRAME_MAX
+        .iter()
+        .find(|(cpu, _)| *cpu == board.cpu)
+        .map_or(0, |(_, b)| *b)
+}
+
+/// The median of `counts` (0 when empty).
+pub(super) fn median(counts: &[u64]) -> u64 {
+    let mut sorted = counts.to_vec();
+    sorted.sort_unstable();
+    sorted.get(sorted.len() / 2).copied().unwrap_or(0)
+}
+
+/// The instruction count of every call of the gateway function `root`
+/// (a mangled-name fragment) with its callees: `run` runs the gateway
+/// with the QEMU arguments and log items it is given (logging switched on
+/// after the boot: `gateway::run_logged_after_boot` or a raw-wire session)
+/// and returns its exit status and defmt log. Returns the calls' counts
+/// and the number of functions on the path.
+pub(super) fn count_root_calls_in(
+    (_board, dir, elf_path, stem): (Board, &Path, &Path, &str),
+    root: &str,
+    run: impl FnOnce(&[std::ffi::OsString], &str) -> Result<(i32, Vec<String>), String>,
+) -> Result<(Vec<u64>, usize), String> {
+    let elf_bytes = elf::read(elf_path)?;
+    let decide = elf::function(&elf_bytes, root)?;
+    let reach = elf::reachable(&elf_bytes, decide)?;
     let log = dir.join(format!("{stem}.trace.log"));
     let _ = std::fs::remove_file(&log);
     let ranges: Vec<String> = reach
@@ -1144,57 +1240,17 @@ fn run_gateway_frame_count(
         "-D".into(),
         log.clone().into(),
     ];
-    let run = gateway::run_logged_after_boot(
-        board,
-        elf_path,
-        [Some(&slot), None, None, None],
-        (trace, &emits),
-        (dir, stem),
-        &args,
-        "exec,nochain",
-    )?;
-    if run.status != 0 {
+    let (status, defmt_log) = run(&args, "exec,nochain")?;
+    if status != 0 {
         return Err(format!(
-            "the traced gateway exited with {}; log:\n{}",
-            run.status,
-            run.log.join("\n")
+            "the traced gateway exited with {status}; log:\n{}",
+            defmt_log.join("\n")
         ));
     }
     let text = std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
     let _ = std::fs::remove_file(&log);
     let (calls, _outside) = trace::count_root_calls(&text, decide);
-    if calls.len() != trace.len() {
-        return Err(format!(
-            "{} calls of decide for {} received frames",
-            calls.len(),
-            trace.len()
-        ));
-    }
-    let (worst_at, worst) = calls
-        .iter()
-        .copied()
-        .enumerate()
-        .max_by_key(|&(_, n)| n)
-        .unwrap_or((0, 0));
-    let mut sorted = calls.clone();
-    sorted.sort_unstable();
-    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0);
-    let budget = PER_FRAME_MAX
-        .iter()
-        .find(|(cpu, _)| *cpu == board.cpu)
-        .map_or(0, |(_, b)| *b);
-    let summary = format!(
-        "worst frame {worst} instructions (trace frame {worst_at}, id {:#x}), median {median}, \
-         over {} frames; {} functions on the frame path; budget {budget}",
-        trace[worst_at].frame.id(),
-        calls.len(),
-        reach.len()
-    );
-    println!("  gateway per-frame path on {}: {summary}", board.cpu);
-    if worst > budget {
-        return Err(format!("over the per-frame budget: {summary}"));
-    }
-    Ok(summary)
+    Ok((calls, reach.len()))
 }
 
 /// The gateway built with `table-in-ram` (the verified table copied into
