@@ -38,10 +38,17 @@ pub fn run() -> Result<(), String> {
 /// The gateway for the real board: STM32F407 (bxCAN1), Cortex-M4F; first
 /// with `table-in-ram` (the table copied into the CCM RAM), then with
 /// `dronecan` (the DroneCAN gateway mode, on the same two bxCAN ports),
-/// then the default build, which is the one left in the target directory.
+/// then with `mavlink` (the MAVLink gateway mode: USART2 and USART3
+/// instead of the CAN ports), then the default build, which is the one
+/// left in the target directory.
 pub fn build_real_board() -> Result<(), String> {
     let target = "thumbv7em-none-eabihf";
-    for features in ["stm32f407,table-in-ram", "stm32f407,dronecan", "stm32f407"] {
+    for features in [
+        "stm32f407,table-in-ram",
+        "stm32f407,dronecan",
+        "stm32f407,mavlink",
+        "stm32f407",
+    ] {
         println!("cross: gateway firmware for stm32f407 (bxCAN), features {features}");
         let mut cmd = toolchain::cargo_build(target)?;
         cmd.args([

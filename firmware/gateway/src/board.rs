@@ -1,9 +1,9 @@
 //! The board the gateway runs on (selected by feature).
 
-#[cfg(feature = "mps2")]
-pub use shield_boards::mps2::{init, Parts};
 #[cfg(all(feature = "mps2", not(feature = "mavlink")))]
 pub use shield_boards::mps2::PortError;
+#[cfg(feature = "mps2")]
+pub use shield_boards::mps2::{init, Parts};
 
 /// Whether a port error means the host closed the channel (QEMU: SLCAN `C`).
 #[cfg(all(feature = "mps2", not(feature = "mavlink")))]

@@ -96,7 +96,10 @@ pub fn check_region() -> Result<FailSafeRecord<'static>, FailSafeError> {
         // The record names CAN frames: the MAVLink gateway's fail-safe of
         // last resort does not use it (`mavlink.rs`).
         #[cfg(feature = "mavlink")]
-        Err(e) => info!("no fail-safe record ({}): not used by the MAVLink gateway", e),
+        Err(e) => info!(
+            "no fail-safe record ({}): not used by the MAVLink gateway",
+            e
+        ),
     }
     record
 }

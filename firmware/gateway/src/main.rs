@@ -56,7 +56,9 @@
 #![no_main]
 
 #[cfg(all(feature = "mavlink", feature = "dronecan"))]
-compile_error!("the `mavlink` and `dronecan` features exclude each other (UART links vs CAN ports)");
+compile_error!(
+    "the `mavlink` and `dronecan` features exclude each other (UART links vs CAN ports)"
+);
 
 mod board;
 mod boot;

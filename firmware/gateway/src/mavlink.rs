@@ -276,10 +276,16 @@ fn decide(
                 command = Some(c);
             }
             MavlinkEvent::Blocked { message_id } => {
-                warn!("blocked message {=u32} from the companion computer: dropped", message_id)
+                warn!(
+                    "blocked message {=u32} from the companion computer: dropped",
+                    message_id
+                )
             }
             MavlinkEvent::BadCrc { message_id, .. } => {
-                warn!("MAVLink frame with a bad CRC (message {=u32}): dropped", message_id)
+                warn!(
+                    "MAVLink frame with a bad CRC (message {=u32}): dropped",
+                    message_id
+                )
             }
             MavlinkEvent::UnsupportedFlags { incompat_flags, .. } => warn!(
                 "MAVLink frame with incompat flags {=u8:#x}: dropped",

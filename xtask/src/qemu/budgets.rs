@@ -30,8 +30,14 @@ pub(super) const GATEWAY_FLASH_MAX: u64 = 40 * 1024;
 /// measured with the first DroneCAN gateway (issue 19), so 48 KiB.
 pub(super) const DRONECAN_FLASH_MAX: u64 = 48 * 1024;
 /// Flash budget of the gateway built with its `mavlink` feature (MAVLink
-/// tables only, two raw byte UARTs): PLACEHOLDER until measured.
-pub(super) const MAVLINK_FLASH_MAX: u64 = 48 * 1024;
+/// tables only, two raw byte UARTs instead of the CAN ports, the MAVLink
+/// parser and writer, `MavlinkLink`): measured with the first MAVLink
+/// gateway (issue 19) at 39 632 B on the M4F and 38 984 B on the M3
+/// (about the CAN image's size: the SLCAN ports, status and health frames
+/// and the CAN fail-safe replacer are left out), so 44 KiB: about 14 %
+/// over the larger. Its RAM budget is [`GATEWAY_RAM_MAX`] (measured peak
+/// 8 292 B on the M4F, 8 372 B on the M3).
+pub(super) const MAVLINK_FLASH_MAX: u64 = 44 * 1024;
 /// Symbols of the signature verifier (mangled-name fragments): salty, its
 /// Cortex-M4 assembly field arithmetic (`fe25519_*`), shield-core's
 /// `ed25519` module and the gateway's `boot::verify`, into which LTO

@@ -59,8 +59,8 @@ pub(super) fn fence_table_with(
     let mut binding = root.join(format!("{which}.binding.toml"));
     let mut stem = format!("drone-{which}");
     if let Some(ms) = timeout_ms {
-        let text = std::fs::read_to_string(&binding)
-            .map_err(|e| format!("{}: {e}", binding.display()))?;
+        let text =
+            std::fs::read_to_string(&binding).map_err(|e| format!("{}: {e}", binding.display()))?;
         if !text.contains("timeout_ms = 300\n") {
             return Err(format!("{}: no `timeout_ms = 300`", binding.display()));
         }
@@ -640,7 +640,11 @@ pub(super) fn can_build_refuses(
     let mut t = Trace::new();
     t.command(0, HOLD, 4, keep)?;
     t.raw(gateway::CONTROLLER, 0x123, false, &[1])?;
-    let name = if which == "mavlink" { "MAVLink" } else { "DroneCAN" };
+    let name = if which == "mavlink" {
+        "MAVLink"
+    } else {
+        "DroneCAN"
+    };
     Ok(GatewayCase {
         name: format!(
             "fault: {name} table on the CAN build → refused (bad binding, nothing forwarded)"
@@ -681,10 +685,12 @@ pub(super) fn dronecan_tests(
         }
     };
     let footprint = format!("{PREFIX}footprint");
+    let per_frame = format!("{PREFIX}per-frame: traces 1 and 2");
     if !cases
         .iter()
         .any(|c| selected(&format!("{PREFIX}{}", c.name)))
         && !selected(&footprint)
+        && !selected(&per_frame)
     {
         return out;
     }
@@ -721,6 +727,12 @@ pub(super) fn dronecan_tests(
             result: result.map(|(detail, _)| detail),
         });
     }
+    if selected(&per_frame) {
+        out.push(Outcome {
+            result: dronecan_frame_count(board, dir, &can_elf, keys, &cases),
+            name: per_frame,
+        });
+    }
     if selected(&footprint) {
         out.push(Outcome {
             name: footprint,
@@ -728,6 +740,48 @@ pub(super) fn dronecan_tests(
         });
     }
     out
+}
+
+/// The most instructions the DroneCAN gateway may execute for one
+/// received frame (`decide_dronecan` with its callees: the reassembly and
+/// its transfer CRC, the gateway on a completed transfer, the re-split of
+/// a rewritten command, the logs): the first measurement (M4F 8 214, M3
+/// 8 144: the last frame of an 8-ESC command, its transfer CRC checked and
+/// the rewritten command split again into three frames) plus about 16 %;
+/// the median frame is about 750 (docs/firmware.md, "Per-frame
+/// instruction budget").
+pub(super) const DRONECAN_PER_FRAME_MAX: u64 = 9_500;
+
+/// The per-frame count of the DroneCAN path: the frames of cases 1 and 2
+/// (no stale pause) with the Fix2 timeout raised to 10 s (the instruction
+/// trace slows the gateway), run under QEMU's instruction trace restricted
+/// to `decide_dronecan` and its callees, each call checked against
+/// [`DRONECAN_PER_FRAME_MAX`].
+fn dronecan_frame_count(
+    board: Board,
+    dir: &Path,
+    elf_path: &Path,
+    keys: &gateway::TestKeys,
+    cases: &[GatewayCase],
+) -> Result<String, String> {
+    let unsigned = fence_table_with(dir, "dronecan", Some(10_000))?;
+    let table = gateway::sign(&unsigned, &keys.trusted)?;
+    let trace: Vec<gateway::Step> = cases
+        .iter()
+        .take(2)
+        .flat_map(|c| c.trace.iter().copied())
+        .collect();
+    let emits: Vec<usize> = host_run(&unsigned, &trace)?
+        .lines
+        .iter()
+        .map(Vec::len)
+        .collect();
+    gateway_cases::count_frames_on(
+        (board, dir, elf_path, "dronecan-per-frame"),
+        "14shield_gateway15decide_dronecan",
+        (&table, &trace, &emits),
+        DRONECAN_PER_FRAME_MAX,
+    )
 }
 
 /// Flash and RAM of a drone gateway image against `flash_max` and

@@ -1132,28 +1132,25 @@ fn run_gateway_frame_count(
     count_frames_on(
         (board, dir, elf_path, "gateway-per-frame"),
         "14shield_gateway6decide",
-        table,
-        trace,
-        &emits,
+        (table, trace, &emits),
+        per_frame_budget(board),
     )
 }
 
 /// [`run_gateway_frame_count`] for the function `root` (a mangled-name
 /// fragment: `decide`, `decide_dronecan`), which the gateway calls once
-/// per received frame of `trace`; `emits`: what each frame makes it send.
+/// per received frame of `trace`; `emits`: what each frame makes it send;
+/// `budget`: the most instructions a frame may take.
 pub(super) fn count_frames_on(
     (board, dir, elf_path, stem): (Board, &Path, &Path, &str),
     root: &str,
-    table: &[u8],
-    trace: &[gateway::Step],
-    emits: &[usize],
+    (table, trace, emits): (&[u8], &[gateway::Step], &[usize]),
+    budget: u64,
 ) -> Result<String, String> {
     let slot = dir.join(format!("{stem}.slota.bin"));
     write(&slot, &shield_core::slot::image(1, table))?;
-    let (calls, functions) = count_root_calls_in(
-        (board, dir, elf_path, stem),
-        root,
-        |args, log_items| {
+    let (calls, functions) =
+        count_root_calls_in((board, dir, elf_path, stem), root, |args, log_items| {
             let run = gateway::run_logged_after_boot(
                 board,
                 elf_path,
@@ -1164,8 +1161,7 @@ pub(super) fn count_frames_on(
                 log_items,
             )?;
             Ok((run.status, run.log))
-        },
-    )?;
+        })?;
     if calls.len() != trace.len() {
         return Err(format!(
             "{} calls of the frame function for {} received frames",
@@ -1180,7 +1176,6 @@ pub(super) fn count_frames_on(
         .max_by_key(|&(_, n)| n)
         .unwrap_or((0, 0));
     let median = median(&calls);
-    let budget = per_frame_budget(board);
     let summary = format!(
         "worst frame {worst} instructions (trace frame {worst_at}, id {:#x}), median {median}, \
          over {} frames; {functions} functions on the frame path; budget {budget}",

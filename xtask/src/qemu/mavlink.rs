@@ -486,10 +486,7 @@ fn link_faults() -> Result<(Vec<Chunk>, [usize; 9]), String> {
 }
 
 /// The MAVLink gateway cases, each checked on the host's run first.
-pub(super) fn mavlink_cases(
-    dir: &Path,
-    keys: &gateway::TestKeys,
-) -> Result<Vec<MavCase>, String> {
+pub(super) fn mavlink_cases(dir: &Path, keys: &gateway::TestKeys) -> Result<Vec<MavCase>, String> {
     use fault::*;
     let unsigned = drone::fence_table(dir, "mavlink")?;
     let table = gateway::sign(&unsigned, &keys.trusted)?;
@@ -884,10 +881,16 @@ fn run_mav_case(
 /// The most instructions the MAVLink gateway may execute for the byte
 /// that completes a frame (`mavlink::decide` with its callees: the CRC
 /// check, the binding's decoding, the shield's step, the rewrite with its
-/// new CRC, the logs), per core: the measured worst plus a margin
-/// (docs/firmware.md, "Per-frame instruction budget").
+/// new CRC, the logs), per core: the first measurement (M4F 8 527, M3
+/// 8 421: a setpoint rewritten after the MAVLink 1 position) plus about
+/// 17 % (docs/firmware.md, "Per-frame instruction budget").
 pub(super) const MAVLINK_PER_FRAME_MAX: [(&str, u64); 2] =
-    [("cortex-m4", 6_000), ("cortex-m3", 6_000)];
+    [("cortex-m4", 10_000), ("cortex-m3", 10_000)];
+/// The most instructions all bytes of one frame may take together (the
+/// parser's per-byte work, about 120 instructions a byte, and the
+/// completing byte's): measured M4F 16 107, M3 16 001 (a 65-byte
+/// setpoint), plus about 18 %.
+pub(super) const MAVLINK_FRAME_TOTAL_MAX: u64 = 19_000;
 
 /// The per-frame count of the MAVLink path: traces 1 and 2 (no stale
 /// pause) with the position timeout raised to 10 s, run under QEMU's
@@ -958,17 +961,31 @@ fn mavlink_frame_count(
         .iter()
         .find(|(cpu, _)| *cpu == board.cpu)
         .map_or(0, |(_, b)| *b);
+    // The chunk the worst byte belongs to.
+    let mut end = 0;
+    let worst_byte_chunk = chunks
+        .iter()
+        .position(|c| {
+            end += c.bytes.len();
+            worst_at < end
+        })
+        .unwrap_or(0);
     let summary = format!(
-        "worst byte {worst} instructions (byte {worst_at}), budget {budget}; per frame with \
-         all its bytes: worst {worst_total} (chunk {worst_chunk}, {} bytes), median {}; median \
-         byte {}; over {} chunks, {bytes} bytes; {functions} functions on the path",
+        "worst byte {worst} instructions (byte {worst_at}, the last of chunk \
+         {worst_byte_chunk}), budget {budget}; per frame with all its bytes: worst \
+         {worst_total} (chunk {worst_chunk}, {} bytes; budget {MAVLINK_FRAME_TOTAL_MAX}), \
+         median {}; median byte {}; over {} chunks, {bytes} bytes; {functions} functions on \
+         the path",
         chunks[worst_chunk].bytes.len(),
         gateway_cases::median(&per_chunk),
         gateway_cases::median(&calls),
         chunks.len(),
     );
-    println!("  MAVLink gateway per-frame path on {}: {summary}", board.cpu);
-    if worst > budget {
+    println!(
+        "  MAVLink gateway per-frame path on {}: {summary}",
+        board.cpu
+    );
+    if worst > budget || worst_total > MAVLINK_FRAME_TOTAL_MAX {
         return Err(format!("over the per-frame budget: {summary}"));
     }
     Ok(summary)

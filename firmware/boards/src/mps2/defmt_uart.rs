@@ -40,7 +40,11 @@ static STATE_CELL: Cell = Cell(UnsafeCell::new(State {
 }));
 /// `CTRL` of UART1: the transmitter; with `raw-uart` also the receiver,
 /// which takes the QEMU tests' session-end command ([`super::SessionEnd`]).
-const CTRL_BITS: u32 = if cfg!(feature = "raw-uart") { 0b11 } else { 0b01 };
+const CTRL_BITS: u32 = if cfg!(feature = "raw-uart") {
+    0b11
+} else {
+    0b01
+};
 
 static TAKEN: AtomicBool = AtomicBool::new(false);
 static READY: AtomicBool = AtomicBool::new(false);
