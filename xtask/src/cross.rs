@@ -49,7 +49,7 @@ pub fn build_real_board() -> Result<(), String> {
         "stm32f407,mavlink",
         "stm32f407",
     ] {
-        println!("cross: gateway firmware for stm32f407 (bxCAN), features {features}");
+        println!("cross: gateway firmware for stm32f407, features {features}");
         let mut cmd = toolchain::cargo_build(target)?;
         cmd.args([
             "--release",

@@ -34,7 +34,11 @@
 //! 8. measures the per-frame path (`decide` with everything it calls) of
 //!    the example binding and of `examples/acc` under the instruction
 //!    trace and fails when the worst frame exceeds its budget
-//!    (`gateway_cases::PER_FRAME_MAX`).
+//!    (`gateway_cases::PER_FRAME_MAX`);
+//! 9. builds the drone gateways (the `dronecan` and `mavlink` features)
+//!    and runs their cases on generated traces against the host's
+//!    `DroneCanLink` and `MavlinkLink` ([`drone`], [`mavlink`]), with
+//!    their footprints and per-frame counts.
 //!
 //! `SHIELD_QEMU_BOARDS=mps2-an386` and `SHIELD_QEMU_ONLY=gateway:,per-frame`
 //! (substrings of test names) restrict a run for quick iteration.
