@@ -663,42 +663,96 @@ pub(super) fn can_build_refuses(
 
 /// The DroneCAN gateway tests: builds the gateway with its `dronecan`
 /// feature (kept as `shield-gateway-dronecan` beside the default image,
-/// which is built again afterwards), runs [`dronecan_cases`] on it and
-/// checks its footprint against [`DRONECAN_FLASH_MAX`] and
-/// [`GATEWAY_RAM_MAX`].
+/// which is built again afterwards), runs [`dronecan_cases`] on it,
+/// measures its per-frame path and checks its footprint against
+/// [`DRONECAN_FLASH_MAX`] and [`GATEWAY_RAM_MAX`].
 pub(super) fn dronecan_tests(
     board: Board,
     dir: &Path,
     keys: &gateway::TestKeys,
     key_file: &std::ffi::OsStr,
 ) -> Vec<Outcome> {
-    const PREFIX: &str = "gateway (dronecan): ";
+    variant_tests(
+        Variant {
+            board,
+            key_file,
+            prefix: "gateway (dronecan): ",
+            feature: "dronecan",
+            what: "DroneCAN gateway",
+            flash_max: DRONECAN_FLASH_MAX,
+        },
+        dronecan_cases(dir, keys),
+        |c| &c.name,
+        |elf, i, case| {
+            gateway_cases::run_case_on(
+                board,
+                dir,
+                (elf, gateway_cases::Build::DroneCan),
+                &format!("gateway-dronecan{i}"),
+                case,
+                keys,
+            )
+        },
+        |elf, cases| dronecan_frame_count(board, dir, elf, keys, cases),
+    )
+}
+
+/// A feature build of the gateway whose cases [`variant_tests`] runs.
+pub(super) struct Variant<'a> {
+    /// The board.
+    pub board: Board,
+    /// The public keys the gateway is built with.
+    pub key_file: &'a std::ffi::OsStr,
+    /// The prefix of the tests' names.
+    pub prefix: &'a str,
+    /// The gateway feature.
+    pub feature: &'a str,
+    /// What the image is called in the footprint line.
+    pub what: &'a str,
+    /// Its flash budget.
+    pub flash_max: u64,
+}
+
+/// The tests of a feature build of the gateway (the drone gateways):
+/// builds it ([`build_gateway_variant`]) if any of its tests is
+/// selected, runs each case (`run_case`: the image, the case's index and
+/// the case; the detail line and the RAM peak), the per-frame count
+/// (`per_frame`, named `per-frame: traces 1 and 2`) and the footprint
+/// against the variant's flash budget and [`GATEWAY_RAM_MAX`].
+pub(super) fn variant_tests<C>(
+    v: Variant<'_>,
+    cases: Result<Vec<C>, String>,
+    name_of: impl Fn(&C) -> &str,
+    run_case: impl Fn(&Path, usize, &C) -> Result<(String, u64), String>,
+    per_frame: impl FnOnce(&Path, &[C]) -> Result<String, String>,
+) -> Vec<Outcome> {
+    let prefix = v.prefix;
     let mut out = Vec::new();
-    let cases = match dronecan_cases(dir, keys) {
+    let cases = match cases {
         Ok(c) => c,
         Err(e) => {
             out.push(Outcome {
-                name: format!("{PREFIX}test cases"),
+                name: format!("{prefix}test cases"),
                 result: Err(e),
             });
             return out;
         }
     };
-    let footprint = format!("{PREFIX}footprint");
-    let per_frame = format!("{PREFIX}per-frame: traces 1 and 2");
+    let footprint = format!("{prefix}footprint");
+    let per_frame_name = format!("{prefix}per-frame: traces 1 and 2");
     if !cases
         .iter()
-        .any(|c| selected(&format!("{PREFIX}{}", c.name)))
+        .any(|c| selected(&format!("{prefix}{}", name_of(c))))
         && !selected(&footprint)
-        && !selected(&per_frame)
+        && !selected(&per_frame_name)
     {
         return out;
     }
-    let can_elf = match build_gateway_variant(board, key_file, "dronecan") {
+    let elf = match build_gateway_variant(v.board, v.key_file, v.feature) {
         Ok(path) => path,
         Err(e) => {
             out.push(Outcome {
-                name: format!("{PREFIX}build"),
+                name: format!("{prefix}build"),
                 result: Err(e),
             });
             return out;
@@ -706,19 +760,11 @@ pub(super) fn dronecan_tests(
     };
     let mut peak = 0u64;
     for (i, case) in cases.iter().enumerate() {
-        let name = format!("{PREFIX}{}", case.name);
+        let name = format!("{prefix}{}", name_of(case));
         if !selected(&name) {
             continue;
         }
-        let stem = format!("gateway-dronecan{i}");
-        let result = gateway_cases::run_case_on(
-            board,
-            dir,
-            (&can_elf, gateway_cases::Build::DroneCan),
-            &stem,
-            case,
-            keys,
-        );
+        let result = run_case(&elf, i, case);
         if let Ok((_, ram)) = &result {
             peak = peak.max(*ram);
         }
@@ -727,16 +773,16 @@ pub(super) fn dronecan_tests(
             result: result.map(|(detail, _)| detail),
         });
     }
-    if selected(&per_frame) {
+    if selected(&per_frame_name) {
         out.push(Outcome {
-            result: dronecan_frame_count(board, dir, &can_elf, keys, &cases),
-            name: per_frame,
+            result: per_frame(&elf, &cases),
+            name: per_frame_name,
         });
     }
     if selected(&footprint) {
         out.push(Outcome {
             name: footprint,
-            result: image_footprint("DroneCAN gateway", &can_elf, DRONECAN_FLASH_MAX, peak),
+            result: image_footprint(v.what, &elf, v.flash_max, peak),
         });
     }
     out

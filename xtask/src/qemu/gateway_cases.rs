@@ -957,18 +957,7 @@ pub(super) fn run_case_on(
         }
     }
     let last = status.last().copied().unwrap_or(first);
-    for w in &case.log {
-        if !run.log.iter().any(|l| l.contains(w.as_str())) {
-            return Err(format!("defmt log lacks `{w}`:\n{log_text}"));
-        }
-    }
-    if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
-        println!("  defmt log of `{}`:", case.name);
-        for l in &run.log {
-            println!("    {l}");
-        }
-    }
-    let (ram, peak) = ram_from_log(elf, &run.log)?;
+    let (ram, peak) = check_log(case, elf, &run.log)?;
     Ok((
         format!(
             "{} + {} frames (controller → vehicle bus + vehicle → controller bus) bit-identical \
@@ -984,6 +973,28 @@ pub(super) fn run_case_on(
         ),
         peak,
     ))
+}
+
+/// Checks that the defmt `log` of a run of `case` on `elf` has every
+/// message the case names (and prints it with `SHIELD_QEMU_VERBOSE`);
+/// returns [`ram_from_log`].
+pub(super) fn check_log(
+    case: &GatewayCase,
+    elf: &Path,
+    log: &[String],
+) -> Result<(u64, u64), String> {
+    for w in &case.log {
+        if !log.iter().any(|l| l.contains(w.as_str())) {
+            return Err(format!("defmt log lacks `{w}`:\n{}", log.join("\n")));
+        }
+    }
+    if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
+        println!("  defmt log of `{}`:", case.name);
+        for l in log {
+            println!("    {l}");
+        }
+    }
+    ram_from_log(elf, log)
 }
 
 /// The RAM a gateway run used, from its log's stack high-water marks and
@@ -1169,12 +1180,7 @@ pub(super) fn count_frames_on(
             trace.len()
         ));
     }
-    let (worst_at, worst) = calls
-        .iter()
-        .copied()
-        .enumerate()
-        .max_by_key(|&(_, n)| n)
-        .unwrap_or((0, 0));
+    let (worst_at, worst) = worst(&calls);
     let median = median(&calls);
     let summary = format!(
         "worst frame {worst} instructions (trace frame {worst_at}, id {:#x}), median {median}, \
@@ -1195,6 +1201,15 @@ pub(super) fn per_frame_budget(board: Board) -> u64 {
         .iter()
         .find(|(cpu, _)| *cpu == board.cpu)
         .map_or(0, |(_, b)| *b)
+}
+
+/// The largest of `counts` and its index (the first one; (0, 0) when
+/// empty).
+pub(super) fn worst(counts: &[u64]) -> (usize, u64) {
+    counts.iter().copied().enumerate().fold(
+        (0, 0),
+        |best, (i, n)| if n > best.1 { (i, n) } else { best },
+    )
 }
 
 /// The median of `counts` (0 when empty).

@@ -851,18 +851,7 @@ fn run_mav_case(
             ));
         }
     }
-    for w in &mc.case.log {
-        if !run.log.iter().any(|l| l.contains(w.as_str())) {
-            return Err(format!("defmt log lacks `{w}`:\n{log_text}"));
-        }
-    }
-    if std::env::var_os("SHIELD_QEMU_VERBOSE").is_some() {
-        println!("  defmt log of `{}`:", mc.case.name);
-        for l in &run.log {
-            println!("    {l}");
-        }
-    }
-    let (ram, peak) = gateway_cases::ram_from_log(elf, &run.log)?;
+    let (ram, peak) = gateway_cases::check_log(&mc.case, elf, &run.log)?;
     let frames = host.out.iter().filter(|o| !o.is_empty()).count();
     Ok((
         format!(
@@ -945,18 +934,8 @@ fn mavlink_frame_count(
         per_chunk.push(calls[at..at + n].iter().sum::<u64>());
         at += n;
     }
-    let (worst_at, worst) = calls
-        .iter()
-        .copied()
-        .enumerate()
-        .max_by_key(|&(_, n)| n)
-        .unwrap_or((0, 0));
-    let (worst_chunk, worst_total) = per_chunk
-        .iter()
-        .copied()
-        .enumerate()
-        .max_by_key(|&(_, n)| n)
-        .unwrap_or((0, 0));
+    let (worst_at, worst) = gateway_cases::worst(&calls);
+    let (worst_chunk, worst_total) = gateway_cases::worst(&per_chunk);
     let budget = MAVLINK_PER_FRAME_MAX
         .iter()
         .find(|(cpu, _)| *cpu == board.cpu)
@@ -993,73 +972,27 @@ fn mavlink_frame_count(
 
 /// The MAVLink gateway tests: builds the gateway with its `mavlink`
 /// feature (kept as `shield-gateway-mavlink` beside the default image,
-/// which is built again afterwards), runs [`mavlink_cases`] on it, checks
-/// its footprint against [`MAVLINK_FLASH_MAX`] and [`GATEWAY_RAM_MAX`]
-/// and measures its per-frame path.
+/// which is built again afterwards), runs [`mavlink_cases`] on it,
+/// measures its per-frame path and checks its footprint against
+/// [`MAVLINK_FLASH_MAX`] and [`GATEWAY_RAM_MAX`].
 pub(super) fn mavlink_tests(
     board: Board,
     dir: &Path,
     keys: &gateway::TestKeys,
     key_file: &std::ffi::OsStr,
 ) -> Vec<Outcome> {
-    const PREFIX: &str = "gateway (mavlink): ";
-    let mut out = Vec::new();
-    let cases = match mavlink_cases(dir, keys) {
-        Ok(c) => c,
-        Err(e) => {
-            out.push(Outcome {
-                name: format!("{PREFIX}test cases"),
-                result: Err(e),
-            });
-            return out;
-        }
-    };
-    let footprint = format!("{PREFIX}footprint");
-    let per_frame = format!("{PREFIX}per-frame: traces 1 and 2");
-    if !cases
-        .iter()
-        .any(|c| selected(&format!("{PREFIX}{}", c.case.name)))
-        && !selected(&footprint)
-        && !selected(&per_frame)
-    {
-        return out;
-    }
-    let elf = match build_gateway_variant(board, key_file, "mavlink") {
-        Ok(path) => path,
-        Err(e) => {
-            out.push(Outcome {
-                name: format!("{PREFIX}build"),
-                result: Err(e),
-            });
-            return out;
-        }
-    };
-    let mut peak = 0u64;
-    for (i, mc) in cases.iter().enumerate() {
-        let name = format!("{PREFIX}{}", mc.case.name);
-        if !selected(&name) {
-            continue;
-        }
-        let result = run_mav_case(board, dir, &elf, &format!("gateway-mavlink{i}"), mc, keys);
-        if let Ok((_, ram)) = &result {
-            peak = peak.max(*ram);
-        }
-        out.push(Outcome {
-            name,
-            result: result.map(|(detail, _)| detail),
-        });
-    }
-    if selected(&per_frame) {
-        out.push(Outcome {
-            result: mavlink_frame_count(board, dir, &elf, keys),
-            name: per_frame,
-        });
-    }
-    if selected(&footprint) {
-        out.push(Outcome {
-            name: footprint,
-            result: drone::image_footprint("MAVLink gateway", &elf, MAVLINK_FLASH_MAX, peak),
-        });
-    }
-    out
+    drone::variant_tests(
+        drone::Variant {
+            board,
+            key_file,
+            prefix: "gateway (mavlink): ",
+            feature: "mavlink",
+            what: "MAVLink gateway",
+            flash_max: MAVLINK_FLASH_MAX,
+        },
+        mavlink_cases(dir, keys),
+        |c| &c.case.name,
+        |elf, i, mc| run_mav_case(board, dir, elf, &format!("gateway-mavlink{i}"), mc, keys),
+        |elf, _| mavlink_frame_count(board, dir, elf, keys),
+    )
 }
