@@ -1197,7 +1197,12 @@ pub(super) fn count_frames_on(
 
 /// [`PER_FRAME_MAX`] of `board`'s core.
 pub(super) fn per_frame_budget(board: Board) -> u64 {
-    PER_FRAME_MAX
+    budget_for(board, &PER_FRAME_MAX)
+}
+
+/// The entry of `board`'s core in a per-core budget table (0: none).
+pub(super) fn budget_for(board: Board, table: &[(&str, u64)]) -> u64 {
+    table
         .iter()
         .find(|(cpu, _)| *cpu == board.cpu)
         .map_or(0, |(_, b)| *b)

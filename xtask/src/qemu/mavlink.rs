@@ -936,10 +936,7 @@ fn mavlink_frame_count(
     }
     let (worst_at, worst) = gateway_cases::worst(&calls);
     let (worst_chunk, worst_total) = gateway_cases::worst(&per_chunk);
-    let budget = MAVLINK_PER_FRAME_MAX
-        .iter()
-        .find(|(cpu, _)| *cpu == board.cpu)
-        .map_or(0, |(_, b)| *b);
+    let budget = gateway_cases::budget_for(board, &MAVLINK_PER_FRAME_MAX);
     // The chunk the worst byte belongs to.
     let mut end = 0;
     let worst_byte_chunk = chunks
