@@ -441,13 +441,7 @@ fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>, reporter: &mut Repor
         transmit(&mut parts.vehicle, &mut tx[VEHICLE], &mut status.health);
 
         // 4. The intervention indicator.
-        let lit = status
-            .lit_until
-            .is_some_and(|t| (t.wrapping_sub(ms) as i32) > 0);
-        if !lit {
-            status.lit_until = None;
-        }
-        indicate(&mut parts.led, lit);
+        show_interventions(&mut parts.led, &mut status, ms);
 
         let drained = rx.iter().chain(tx.iter()).all(|q| q.is_empty());
         if closed == [true, true] && drained && status.pending == [None, None] {
@@ -717,6 +711,18 @@ fn error_name(e: &impl embedded_can::Error) -> &'static str {
         K::Acknowledge => "no acknowledge",
         _ => "other",
     }
+}
+
+/// Lights the intervention indicator while the last intervention is less
+/// than [`INDICATOR_MS`] old (at `ms`).
+fn show_interventions(led: &mut impl OutputPin, status: &mut Status, ms: u32) {
+    let lit = status
+        .lit_until
+        .is_some_and(|t| (t.wrapping_sub(ms) as i32) > 0);
+    if !lit {
+        status.lit_until = None;
+    }
+    indicate(led, lit);
 }
 
 /// Drives the intervention indicator through the `embedded-hal` 1.0 trait

@@ -46,7 +46,9 @@ use shield_core::mavlink::MAX_FRAME;
 use shield_core::Table;
 
 use crate::status::{self, Fault};
-use crate::{board, indicate, note_command, Mode, Status, CONTROLLER, VEHICLE, WATCHDOG_MS};
+use crate::{
+    board, note_command, show_interventions, Mode, Status, CONTROLLER, VEHICLE, WATCHDOG_MS,
+};
 
 /// Bytes queued for each link's transmitter.
 pub const TX_QUEUE: usize = 1024;
@@ -136,13 +138,7 @@ pub fn serve(parts: &mut board::Parts, mode: &mut Mode<'_, '_>) -> ! {
         transmit(&mut parts.controller, &mut tx[1], &mut counters, CONTROLLER);
 
         // 3. The intervention indicator.
-        let lit = status
-            .lit_until
-            .is_some_and(|t| (t.wrapping_sub(ms) as i32) > 0);
-        if !lit {
-            status.lit_until = None;
-        }
-        indicate(&mut parts.led, lit);
+        show_interventions(&mut parts.led, &mut status, ms);
 
         // 4. QEMU: the session ends once everything announced was handled.
         if let Some(total) = board::session_end(parts) {
