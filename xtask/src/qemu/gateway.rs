@@ -23,6 +23,12 @@
 //! how many frames each bus must carry); a trace whose frame before a bus
 //! switch emits nothing is refused (its order could not be enforced).
 //!
+//! The MAVLink build's links carry raw bytes instead ([`Wire::Raw`]):
+//! the same session runner ([`run_session`]) writes them, counts what
+//! comes out in bytes, reads the defmt log from UART1's socket and ends
+//! the session with the byte counts on UART1's receiver (MAVLink has no
+//! close command).
+//!
 //! The gateway under test is built with a test public key
 //! ([`TestKeys`]); its tables are signed, placed in slot images
 //! (`shield_core::slot`) and loaded into slot A and/or B. The host mirrors
@@ -1277,4 +1283,54 @@ pub fn decode_defmt(elf: &[u8], bytes: &[u8]) -> Result<Vec<String>, String> {
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn item(pause_ms: u64, bus: u8, bytes: &[u8]) -> Item<'_> {
+        Item {
+            pause_ms,
+            bus,
+            bytes,
+        }
+    }
+
+    #[test]
+    fn plan_splits_at_bus_switches_and_long_pauses_and_waits_for_what_came_out() {
+        let items = [
+            item(0, VEHICLE, b"ab"),
+            item(0, VEHICLE, b"c"),
+            item(0, CONTROLLER, b"de"),
+            item(500, CONTROLLER, b"f"),
+            item(0, VEHICLE, b"g"),
+        ];
+        let (batches, last) = plan(&items, Some(&[2, 1, 2, 1, 1]), 100).unwrap();
+        let shape: Vec<(u64, Option<[usize; 2]>, usize, &[u8])> = batches
+            .iter()
+            .map(|b| (b.pause_ms, b.wait_for, b.bus, b.bytes.as_slice()))
+            .collect();
+        assert_eq!(
+            shape,
+            vec![
+                (0, Some([0, 0]), 1, &b"abc"[..]),
+                (0, Some([3, 0]), 0, &b"de"[..]),
+                (500, Some([3, 2]), 0, &b"f"[..]),
+                (0, Some([3, 3]), 1, &b"g"[..]),
+            ]
+        );
+        assert_eq!(last, Some([4, 3]));
+        // Without emits: no waits.
+        let (batches, last) = plan(&items, None, 100).unwrap();
+        assert!(batches.iter().all(|b| b.wait_for.is_none()) && last.is_none());
+    }
+
+    #[test]
+    fn plan_refuses_a_silent_item_before_a_bus_switch() {
+        let items = [item(0, CONTROLLER, b"a"), item(0, VEHICLE, b"b")];
+        assert!(plan(&items, Some(&[0, 1]), 100).is_err());
+        assert!(plan(&items, Some(&[1, 0]), 100).is_ok());
+        assert!(plan(&items, Some(&[1]), 100).is_err());
+    }
 }
