@@ -1307,7 +1307,8 @@ mod tests {
             item(0, VEHICLE, b"g"),
         ];
         let (batches, last) = plan(&items, Some(&[2, 1, 2, 1, 1]), 100).unwrap();
-        let shape: Vec<(u64, Option<[usize; 2]>, usize, &[u8])> = batches
+        type Shape<'a> = (u64, Option<[usize; 2]>, usize, &'a [u8]);
+        let shape: Vec<Shape<'_>> = batches
             .iter()
             .map(|b| (b.pause_ms, b.wait_for, b.bus, b.bytes.as_slice()))
             .collect();
