@@ -871,8 +871,9 @@ fn run_mav_case(
 /// that completes a frame (`mavlink::decide` with its callees: the CRC
 /// check, the binding's decoding, the shield's step, the rewrite with its
 /// new CRC, the logs), per core: the first measurement (M4F 8 527, M3
-/// 8 421: a setpoint rewritten after the MAVLink 1 position) plus about
-/// 17 % (docs/firmware.md, "Per-frame instruction budget").
+/// 8 421: the last byte of a rewritten setpoint; every rewrite in the
+/// traces costs the same) plus about 17 % (docs/firmware.md, "Drone
+/// gateways").
 pub(super) const MAVLINK_PER_FRAME_MAX: [(&str, u64); 2] =
     [("cortex-m4", 10_000), ("cortex-m3", 10_000)];
 /// The most instructions all bytes of one frame may take together (the
