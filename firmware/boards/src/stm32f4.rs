@@ -290,7 +290,7 @@ where
     fn transmit(&mut self, frame: &CanFrame) -> nb::Result<Option<CanFrame>, PortError> {
         let f: bxcan::Frame = convert(frame).ok_or(nb::Error::Other(PortError::BadFrame))?;
         match self.can.transmit(&f) {
-            Ok(status) => Ok(status.dequeued_frame().and_then(|d| convert(d))),
+            Ok(status) => Ok(status.dequeued_frame().and_then(convert)),
             Err(nb::Error::WouldBlock) => Err(nb::Error::WouldBlock),
             Err(nb::Error::Other(never)) => match never {},
         }

@@ -101,6 +101,10 @@ const QUEUE: usize = 16;
 pub const INDICATOR_MS: u32 = 50;
 
 /// What decides on command frames.
+// The gateway variants are much larger than the fail-safe: a `Mode` is
+// made once at boot and lives in `run`'s frame for good (there is no heap
+// to box it in), so the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
 enum Mode<'t, 'a> {
     /// A valid table with a valid CAN binding.
     #[cfg(not(feature = "mavlink"))]
