@@ -852,6 +852,13 @@ fn run_mav_case(
         }
     }
     let (ram, peak) = gateway_cases::check_log(&mc.case, elf, &run.log)?;
+    // Nothing lost inside the gateway or on the simulated UARTs.
+    let clean = "receive errors 0/0, transmit errors 0, no room 0";
+    if !run.log.iter().any(|l| l.contains(clean)) {
+        return Err(format!(
+            "the session's counters are not `{clean}`:\n{log_text}"
+        ));
+    }
     let frames = host.out.iter().filter(|o| !o.is_empty()).count();
     Ok((
         format!(
