@@ -42,18 +42,45 @@ const STALE_PAUSE_MS: u64 = 1_000;
 /// The fence table compiled with the example's binding `which`
 /// (`dronecan` or `mavlink`): the unsigned table.
 pub(super) fn fence_table(dir: &Path, which: &str) -> Result<Vec<u8>, String> {
+    fence_table_with(dir, which, None)
+}
+
+/// [`fence_table`] with the binding's signal timeout (300 ms in the
+/// example) replaced by `timeout_ms`, if given: the per-frame counts run
+/// the gateway under QEMU's instruction trace, which slows it so much that
+/// the example's timeout would make its decisions depend on the speed of
+/// the machine.
+pub(super) fn fence_table_with(
+    dir: &Path,
+    which: &str,
+    timeout_ms: Option<u32>,
+) -> Result<Vec<u8>, String> {
     let root = crate::util::repo_root().join("examples/drone-gateway");
-    let shield = dir.join(format!("drone-{which}.shield.toml"));
+    let mut binding = root.join(format!("{which}.binding.toml"));
+    let mut stem = format!("drone-{which}");
+    if let Some(ms) = timeout_ms {
+        let text =
+            std::fs::read_to_string(&binding).map_err(|e| format!("{}: {e}", binding.display()))?;
+        if !text.contains("timeout_ms = 300\n") {
+            return Err(format!("{}: no `timeout_ms = 300`", binding.display()));
+        }
+        stem = format!("drone-{which}-timeout{ms}");
+        binding = dir.join(format!("{stem}.binding.toml"));
+        write(
+            &binding,
+            text.replace("timeout_ms = 300\n", &format!("timeout_ms = {ms}\n"))
+                .as_bytes(),
+        )?;
+    }
+    let shield = dir.join(format!("{stem}.shield.toml"));
     let text = format!(
         "model = {:?}\nbinding = {:?}\nformula = \"G !outside\"\n\
          fallback = [\"retreat\", \"hold\", \"advance\"]\nfail-safe = \"retreat\"\n",
         root.join("fence.prism").display().to_string(),
-        root.join(format!("{which}.binding.toml"))
-            .display()
-            .to_string()
+        binding.display().to_string()
     );
     write(&shield, text.as_bytes())?;
-    gateway_cases::shieldc_compile(&shield, &dir.join(format!("drone-{which}.bin")))
+    gateway_cases::shieldc_compile(&shield, &dir.join(format!("{stem}.bin")))
 }
 
 /// Builds DroneCAN traces: transfer IDs per (data type, node).
@@ -601,19 +628,27 @@ pub(super) fn dronecan_cases(
     Ok(cases)
 }
 
-/// The CAN gateway's refusal of a DroneCAN table (the default build does
-/// not serve it): a case for the default image.
-pub(super) fn can_build_refuses_dronecan(
+/// The CAN gateway's refusal of a drone table (`which`: `dronecan` or
+/// `mavlink`; the default build serves neither): a case for the default
+/// image.
+pub(super) fn can_build_refuses(
     dir: &Path,
     keys: &gateway::TestKeys,
+    which: &str,
 ) -> Result<GatewayCase, String> {
-    let table = gateway::sign(&fence_table(dir, "dronecan")?, &keys.trusted)?;
+    let table = gateway::sign(&fence_table(dir, which)?, &keys.trusted)?;
     let mut t = Trace::new();
     t.command(0, HOLD, 4, keep)?;
     t.raw(gateway::CONTROLLER, 0x123, false, &[1])?;
+    let name = if which == "mavlink" {
+        "MAVLink"
+    } else {
+        "DroneCAN"
+    };
     Ok(GatewayCase {
-        name: "fault: DroneCAN table on the CAN build → refused (bad binding, nothing forwarded)"
-            .into(),
+        name: format!(
+            "fault: {name} table on the CAN build → refused (bad binding, nothing forwarded)"
+        ),
         slots: [Some(shield_core::slot::image(1, &table)), None],
         record: None,
         failsafe: None,
@@ -628,40 +663,96 @@ pub(super) fn can_build_refuses_dronecan(
 
 /// The DroneCAN gateway tests: builds the gateway with its `dronecan`
 /// feature (kept as `shield-gateway-dronecan` beside the default image,
-/// which is built again afterwards), runs [`dronecan_cases`] on it and
-/// checks its footprint against [`DRONECAN_FLASH_MAX`] and
-/// [`GATEWAY_RAM_MAX`].
+/// which is built again afterwards), runs [`dronecan_cases`] on it,
+/// measures its per-frame path and checks its footprint against
+/// [`DRONECAN_FLASH_MAX`] and [`GATEWAY_RAM_MAX`].
 pub(super) fn dronecan_tests(
     board: Board,
     dir: &Path,
     keys: &gateway::TestKeys,
     key_file: &std::ffi::OsStr,
 ) -> Vec<Outcome> {
-    const PREFIX: &str = "gateway (dronecan): ";
+    variant_tests(
+        Variant {
+            board,
+            key_file,
+            prefix: "gateway (dronecan): ",
+            feature: "dronecan",
+            what: "DroneCAN gateway",
+            flash_max: DRONECAN_FLASH_MAX,
+        },
+        dronecan_cases(dir, keys),
+        |c| &c.name,
+        |elf, i, case| {
+            gateway_cases::run_case_on(
+                board,
+                dir,
+                (elf, gateway_cases::Build::DroneCan),
+                &format!("gateway-dronecan{i}"),
+                case,
+                keys,
+            )
+        },
+        |elf, cases| dronecan_frame_count(board, dir, elf, keys, cases),
+    )
+}
+
+/// A feature build of the gateway whose cases [`variant_tests`] runs.
+pub(super) struct Variant<'a> {
+    /// The board.
+    pub board: Board,
+    /// The public keys the gateway is built with.
+    pub key_file: &'a std::ffi::OsStr,
+    /// The prefix of the tests' names.
+    pub prefix: &'a str,
+    /// The gateway feature.
+    pub feature: &'a str,
+    /// What the image is called in the footprint line.
+    pub what: &'a str,
+    /// Its flash budget.
+    pub flash_max: u64,
+}
+
+/// The tests of a feature build of the gateway (the drone gateways):
+/// builds it ([`build_gateway_variant`]) if any of its tests is
+/// selected, runs each case (`run_case`: the image, the case's index and
+/// the case; the detail line and the RAM peak), the per-frame count
+/// (`per_frame`, named `per-frame: traces 1 and 2`) and the footprint
+/// against the variant's flash budget and [`GATEWAY_RAM_MAX`].
+pub(super) fn variant_tests<C>(
+    v: Variant<'_>,
+    cases: Result<Vec<C>, String>,
+    name_of: impl Fn(&C) -> &str,
+    run_case: impl Fn(&Path, usize, &C) -> Result<(String, u64), String>,
+    per_frame: impl FnOnce(&Path, &[C]) -> Result<String, String>,
+) -> Vec<Outcome> {
+    let prefix = v.prefix;
     let mut out = Vec::new();
-    let cases = match dronecan_cases(dir, keys) {
+    let cases = match cases {
         Ok(c) => c,
         Err(e) => {
             out.push(Outcome {
-                name: format!("{PREFIX}test cases"),
+                name: format!("{prefix}test cases"),
                 result: Err(e),
             });
             return out;
         }
     };
-    let footprint = format!("{PREFIX}footprint");
+    let footprint = format!("{prefix}footprint");
+    let per_frame_name = format!("{prefix}per-frame: traces 1 and 2");
     if !cases
         .iter()
-        .any(|c| selected(&format!("{PREFIX}{}", c.name)))
+        .any(|c| selected(&format!("{prefix}{}", name_of(c))))
         && !selected(&footprint)
+        && !selected(&per_frame_name)
     {
         return out;
     }
-    let can_elf = match build_gateway_variant(board, key_file, "dronecan") {
+    let elf = match build_gateway_variant(v.board, v.key_file, v.feature) {
         Ok(path) => path,
         Err(e) => {
             out.push(Outcome {
-                name: format!("{PREFIX}build"),
+                name: format!("{prefix}build"),
                 result: Err(e),
             });
             return out;
@@ -669,19 +760,11 @@ pub(super) fn dronecan_tests(
     };
     let mut peak = 0u64;
     for (i, case) in cases.iter().enumerate() {
-        let name = format!("{PREFIX}{}", case.name);
+        let name = format!("{prefix}{}", name_of(case));
         if !selected(&name) {
             continue;
         }
-        let stem = format!("gateway-dronecan{i}");
-        let result = gateway_cases::run_case_on(
-            board,
-            dir,
-            (&can_elf, gateway_cases::Build::DroneCan),
-            &stem,
-            case,
-            keys,
-        );
+        let result = run_case(&elf, i, case);
         if let Ok((_, ram)) = &result {
             peak = peak.max(*ram);
         }
@@ -690,13 +773,61 @@ pub(super) fn dronecan_tests(
             result: result.map(|(detail, _)| detail),
         });
     }
+    if selected(&per_frame_name) {
+        out.push(Outcome {
+            result: per_frame(&elf, &cases),
+            name: per_frame_name,
+        });
+    }
     if selected(&footprint) {
         out.push(Outcome {
             name: footprint,
-            result: image_footprint("DroneCAN gateway", &can_elf, DRONECAN_FLASH_MAX, peak),
+            result: image_footprint(v.what, &elf, v.flash_max, peak),
         });
     }
     out
+}
+
+/// The most instructions the DroneCAN gateway may execute for one
+/// received frame (`decide_dronecan` with its callees: the reassembly and
+/// its transfer CRC, the gateway on a completed transfer, the re-split of
+/// a rewritten command, the logs): the first measurement (M4F 8 214, M3
+/// 8 144: the last frame of an 8-ESC command, its transfer CRC checked and
+/// the rewritten command split again into three frames) plus about 16 %;
+/// the median frame is about 750 (docs/firmware.md, "Per-frame
+/// instruction budget").
+pub(super) const DRONECAN_PER_FRAME_MAX: u64 = 9_500;
+
+/// The per-frame count of the DroneCAN path: the frames of cases 1 and 2
+/// (no stale pause) with the Fix2 timeout raised to 10 s (the instruction
+/// trace slows the gateway), run under QEMU's instruction trace restricted
+/// to `decide_dronecan` and its callees, each call checked against
+/// [`DRONECAN_PER_FRAME_MAX`].
+fn dronecan_frame_count(
+    board: Board,
+    dir: &Path,
+    elf_path: &Path,
+    keys: &gateway::TestKeys,
+    cases: &[GatewayCase],
+) -> Result<String, String> {
+    let unsigned = fence_table_with(dir, "dronecan", Some(10_000))?;
+    let table = gateway::sign(&unsigned, &keys.trusted)?;
+    let trace: Vec<gateway::Step> = cases
+        .iter()
+        .take(2)
+        .flat_map(|c| c.trace.iter().copied())
+        .collect();
+    let emits: Vec<usize> = host_run(&unsigned, &trace)?
+        .lines
+        .iter()
+        .map(Vec::len)
+        .collect();
+    gateway_cases::count_frames_on(
+        (board, dir, elf_path, "dronecan-per-frame"),
+        "14shield_gateway15decide_dronecan",
+        (&table, &trace, &emits),
+        DRONECAN_PER_FRAME_MAX,
+    )
 }
 
 /// Flash and RAM of a drone gateway image against `flash_max` and
