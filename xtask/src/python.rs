@@ -67,12 +67,11 @@ pub fn run_stage() -> Result<(), String> {
         .args(PACKAGES.iter().copied()))?;
     run(cargo().args(["build", "-p", "shield-core", "--example", "replay"]))?;
     run(cargo().args(["build", "-p", "host-compiler", "--bin", "shieldc"]))?;
-    let shieldc = root.join("target").join("debug").join("shieldc");
-    let replay = root
-        .join("target")
-        .join("debug")
-        .join("examples")
-        .join("replay");
+    // Where cargo put them: `CARGO_TARGET_DIR` when set (a CI runner's
+    // shared cache), not necessarily the checkout's `target/`.
+    let debug = crate::bench::target_dir().join("debug");
+    let shieldc = debug.join("shieldc");
+    let replay = debug.join("examples").join("replay");
     let wheels = root.join("target").join("python-wheels");
     // Only the wheel built now is installed.
     let _ = std::fs::remove_dir_all(&wheels);
