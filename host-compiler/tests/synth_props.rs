@@ -133,7 +133,7 @@ fn prop_assert_agree(m: &Mdp, d: &Dfa) -> Result<bool, TestCaseError> {
     }
     let reference = Winning::compute_with(m, &groups, &stored, 0, &mut NoProgress).unwrap();
     prop_assert!(reference.reverse_edges || reference.sweeps == 0);
-    for max_sweeps in [0, 1, 2, MAX_SWEEPS, u32::MAX] {
+    for max_sweeps in [0, 1, 2, 3, MAX_SWEEPS, u32::MAX] {
         for product in [&shared, &stored] {
             let w =
                 Winning::compute_with(m, &groups, product, max_sweeps, &mut NoProgress).unwrap();
@@ -206,7 +206,7 @@ proptest! {
     /// A product that shares the model's successors (stored until the first
     /// state numbered apart from its model state) answers exactly as the
     /// one that stores them all, and the fixed point gives the same result
-    /// with reverse edges from the start, after 1 or 2 sweeps, after the
+    /// with reverse edges from the start, after 1, 2 or 3 sweeps, after the
     /// default number, or with sweeps only.
     #[test]
     fn shared_products_and_sweeps_agree(raw in raw_mdp(), (good, t) in raw_dfa()) {

@@ -14,8 +14,8 @@
 //! most `r`. A forward *sweep* finds the next layer by reading every
 //! transition of the live states once, in order, with no memory beyond the
 //! per-state arrays; most shields' attractors are a few layers deep (the
-//! 10^6-state grid's is one), so the fixed point ends after a few sweeps
-//! without reverse edges. After [`MAX_SWEEPS`] sweeps it goes on with the
+//! 10^6-state grid's is one), so the fixed point often ends after a sweep
+//! or two without reverse edges. After [`MAX_SWEEPS`] sweeps it goes on with the
 //! worklist below from the last layer found, which walks each transition
 //! once more at most, so deep attractors stay linear. Both compute the
 //! same layers, so the ranks (and all the rest) do not depend on where the
@@ -84,11 +84,16 @@ pub struct Winning {
     pub reverse_edges: bool,
 }
 
-/// Forward sweeps before the fixed point builds reverse edges: a sweep
-/// reads every transition once, in order and without extra memory; the
-/// reverse edges cost 4–8 bytes per transition and about four sweeps' time
-/// to build, after which each transition is walked once.
-pub const MAX_SWEEPS: u32 = 4;
+/// Forward sweeps before the fixed point builds reverse edges. A sweep
+/// reads the transitions of the live states once, in order and without
+/// extra memory; the reverse edges cost 4–8 bytes per transition. Measured
+/// (`perf`, 2026-12-24): on the 10^6-state grid (depth 1) one sweep took
+/// about 25 ms where the reverse edges and the worklist had taken about
+/// 68 ms; on firewire (1.9·10^6 states, empty winning region, deep) a
+/// sweep took about 6 ms and the reverse edges with the worklist about
+/// 135 ms. Two sweeps cover the shallow attractors and cost a deep one at
+/// most two sweeps more than the worklist alone.
+pub const MAX_SWEEPS: u32 = 2;
 
 /// A packed reverse edge `p << bits | i` (see the module docs).
 trait Edge: Copy + Default + Send {
