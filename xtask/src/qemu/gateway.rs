@@ -906,8 +906,6 @@ pub struct Session<'a> {
     /// What each bus must carry before the session is ended (None: end
     /// right after the last batch).
     pub final_wait: Option<[usize; 2]>,
-    /// The pauses waited out in total (the run's time limit grows by it).
-    pub waited_ms: u64,
 }
 
 /// What a [`Session`] produced: the bytes each bus carried, the decoded
@@ -950,11 +948,6 @@ fn run_inner(
         })
         .collect();
     let (batches, final_wait) = plan(&items, emits, real_pause_ms)?;
-    let waited_ms = trace
-        .iter()
-        .filter(|s| s.pause_ms >= real_pause_ms)
-        .map(|s| s.pause_ms)
-        .sum();
     let run = run_session(Session {
         board,
         elf,
@@ -965,7 +958,6 @@ fn run_inner(
         wire: Wire::Slcan,
         batches,
         final_wait,
-        waited_ms,
     })?;
     let buses: [Vec<String>; 2] = run.bytes.map(|bytes| {
         String::from_utf8_lossy(&bytes)
@@ -998,8 +990,9 @@ pub fn run_session(session: Session<'_>) -> Result<SessionRun, String> {
         wire,
         batches,
         final_wait,
-        waited_ms,
     } = session;
+    // The pauses really waited out (each opens its batch) extend the time limit.
+    let waited_ms: u64 = batches.iter().map(|b| b.pause_ms).sum();
     let raw = wire == Wire::Raw;
     let elf_bytes = super::elf::read(elf)?;
     let defmt_path = dir.join(format!("{stem}.defmt.bin"));

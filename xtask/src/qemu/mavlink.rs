@@ -783,11 +783,6 @@ fn session<'a>(
         wire: Wire::Raw,
         batches,
         final_wait,
-        waited_ms: chunks
-            .iter()
-            .filter(|c| c.pause_ms >= gateway::REAL_PAUSE_MS)
-            .map(|c| c.pause_ms)
-            .sum(),
     })
 }
 
