@@ -54,8 +54,19 @@ impl Field {
     }
 
     #[inline(always)]
-    fn get(self, s: &[u64]) -> u64 {
+    pub(crate) fn get(self, s: &[u64]) -> u64 {
         (s[self.word as usize] >> self.shift) & self.mask
+    }
+
+    /// Number of bits of the field.
+    pub(crate) fn bits(self) -> u32 {
+        self.mask.count_ones()
+    }
+
+    /// Writes `x` (masked to the field's bits) into the field of `s`.
+    pub(crate) fn set(self, s: &mut [u64], x: u64) {
+        let w = &mut s[self.word as usize];
+        *w = (*w & !(self.mask << self.shift)) | ((x & self.mask) << self.shift);
     }
 }
 
@@ -206,6 +217,26 @@ impl Guard {
         self.conjuncts
             .iter()
             .all(|c| !matches!(c, Conjunct::Tree(_)))
+    }
+
+    /// The distinct fields the guard reads, in order of first use; `None`
+    /// when it has a tree part (which may read anything, and may fail).
+    pub fn fields(&self) -> Option<Vec<Field>> {
+        let mut out: Vec<Field> = Vec::new();
+        let mut add = |f: Field| {
+            if !out.contains(&f) {
+                out.push(f);
+            }
+        };
+        for c in self.conjuncts.iter() {
+            match c {
+                Conjunct::Atom(a) => add(a.field),
+                Conjunct::Mod(a) => add(a.field),
+                Conjunct::Any(xs) => xs.iter().for_each(|a| add(a.field)),
+                Conjunct::Tree(_) => return None,
+            }
+        }
+        Some(out)
     }
 
     /// Whether the guard holds in packed state `s`; the error is the one the

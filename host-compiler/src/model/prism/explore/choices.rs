@@ -62,15 +62,12 @@ impl<S: Interner> Explorer<'_, S> {
         groups: &[(u32, GuardIndex)],
     ) -> Result<(), ModelError> {
         let mut unused = 0;
+        let flat = &self.t.flat;
         for (action, g) in groups {
-            for &c in g.candidates(&self.cur) {
-                if self.t.flat[c as usize]
-                    .guard
-                    .eval(&self.cur)
-                    .map_err(|e| self.eval_err(e))?
-                {
-                    self.single_choice(*action, c, &mut unused)?;
-                }
+            let mut enabled = g.enabled(&self.cur);
+            while let Some(c) = enabled.next(flat, &self.cur) {
+                let c = c.map_err(|e| self.eval_err(e))?;
+                self.single_choice(*action, c, &mut unused)?;
             }
         }
         Ok(())
@@ -102,18 +99,14 @@ impl<S: Interner> Explorer<'_, S> {
         index: &[GuardIndex],
         dtmc_choices: &mut usize,
     ) -> Result<(), ModelError> {
+        let flat = &self.t.flat;
         for g in index {
-            let b = g.bucket(&self.cur);
-            for &c in g.buckets.get(b).map_or(&[][..], |x| x.as_slice()) {
-                if self.t.flat[c as usize]
-                    .guard
-                    .eval(&self.cur)
-                    .map_err(|e| self.eval_err(e))?
-                {
-                    self.sc.selected.clear();
-                    self.sc.selected.push(c);
-                    self.choice(0, dtmc_choices)?;
-                }
+            let mut enabled = g.enabled(&self.cur);
+            while let Some(c) = enabled.next(flat, &self.cur) {
+                let c = c.map_err(|e| self.eval_err(e))?;
+                self.sc.selected.clear();
+                self.sc.selected.push(c);
+                self.choice(0, dtmc_choices)?;
             }
         }
         Ok(())
@@ -128,14 +121,10 @@ impl<S: Interner> Explorer<'_, S> {
             let mut all = true;
             for (k, g) in mods.iter().enumerate() {
                 self.sc.enabled[k].clear();
-                for &c in g.candidates(&self.cur) {
-                    if self.t.flat[c as usize]
-                        .guard
-                        .eval(&self.cur)
-                        .map_err(|e| self.eval_err(e))?
-                    {
-                        self.sc.enabled[k].push(c);
-                    }
+                let mut enabled = g.enabled(&self.cur);
+                while let Some(c) = enabled.next(&self.t.flat, &self.cur) {
+                    let c = c.map_err(|e| self.eval_err(e))?;
+                    self.sc.enabled[k].push(c);
                 }
                 if self.sc.enabled[k].is_empty() {
                     all = false;
@@ -276,26 +265,30 @@ impl<S: Interner> Explorer<'_, S> {
         sc.odo.extend_from_slice(&sc.cmd_updates[..m]);
         let mut trans = std::mem::take(&mut sc.trans);
         trans.clear();
+        // The successors first (into `succ_states`, their probabilities into
+        // `trans`), then a touch of each one's index slot, then the lookups
+        // in the same order: the slots' cache misses overlap instead of
+        // following one another. Nothing here fails before the lookups, so
+        // the first error is the same as with one lookup per successor.
+        let w = self.prog.words;
+        sc.succ_states.clear();
         loop {
             let mut p = 1.0;
             for &u in &sc.odo {
                 p *= sc.probs[u];
             }
             if p > 0.0 {
-                self.next.copy_from_slice(&self.cur);
+                let at = sc.succ_states.len();
+                sc.succ_states.extend_from_slice(&self.cur);
+                let next = &mut sc.succ_states[at..at + w];
                 for &u in &sc.odo {
                     let (a, b) = sc.update_writes[u];
-                    for w in &sc.writes[a as usize..b as usize] {
-                        let x = &mut self.next[w.word as usize];
-                        *x = (*x & !w.clear) | w.set;
+                    for wr in &sc.writes[a as usize..b as usize] {
+                        let x = &mut next[wr.word as usize];
+                        *x = (*x & !wr.clear) | wr.set;
                     }
                 }
-                let Ok(t) = lookup(&mut self.store, &mut self.recent, &self.next, self.limit)
-                else {
-                    self.sc.trans = trans;
-                    return Err(self.too_many());
-                };
-                trans.push((t, p));
+                trans.push((0, p));
             }
             let mut k = m;
             let mut done = true;
@@ -311,6 +304,20 @@ impl<S: Interner> Explorer<'_, S> {
             if done {
                 break;
             }
+        }
+        let succ = &self.sc.succ_states;
+        for s in succ.chunks_exact(w) {
+            // The slot argument is unused by hashed indices; a dense index
+            // has no cache miss worth hiding here (neighbours are near).
+            self.store.touch_slot(0, s);
+        }
+        for (k, t) in trans.iter_mut().enumerate() {
+            let s = &succ[k * w..k * w + w];
+            let Ok(i) = lookup(&mut self.store, &mut self.recent, s, self.limit) else {
+                self.sc.trans = trans;
+                return Err(self.too_many());
+            };
+            t.0 = i;
         }
         let result = self.finish_choice(action, &mut trans, dtmc_choices);
         self.sc.trans = trans;

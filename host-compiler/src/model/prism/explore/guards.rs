@@ -5,7 +5,7 @@
 use super::super::ast::Span;
 use super::super::compile::eval_error;
 use super::super::compile::Program;
-use super::super::kernel::{AssignKernel, Guard};
+use super::super::kernel::{AssignKernel, Field, Guard};
 use super::state_string;
 use super::store::StateStore;
 use crate::model::error::ModelError;
@@ -16,13 +16,132 @@ use crate::model::error::ModelError;
 /// only evaluates the guards of the commands in its bucket. Each bucket
 /// keeps the commands in their original order (commands without such a
 /// test are in every bucket), so choices come out as without the index.
+///
+/// When every guard of the group is made of atoms (so none can fail) and
+/// they read at most [`MAX_TABLE_BITS`] bits of the state in all, the
+/// group also has a [`GuardTable`]: the enabled commands of every
+/// valuation of those bits, computed once, so that a state evaluates no
+/// guard at all (see [`GuardIndex::enabled`]).
 pub(super) struct GuardIndex {
     pub(super) var: Option<super::super::expr::VarRef>,
     pub(super) buckets: Vec<Vec<u32>>,
+    table: Option<GuardTable>,
 }
 
 /// Largest variable (in bits) a [`GuardIndex`] uses.
 pub(super) const MAX_INDEX_BITS: u32 = 12;
+
+/// Most bits of the state a [`GuardTable`] may be keyed by (its size is
+/// `8 · 2^bits` bytes: 32 KiB at most, so the tables of a model's groups
+/// stay in the second-level cache).
+pub(super) const MAX_TABLE_BITS: u32 = 12;
+
+/// The enabled commands of a group (at most 64) for every valuation of the
+/// fields its guards read. Exact because those guards read nothing else
+/// and cannot fail: entry `key(s)` has bit `j` set iff the guard of
+/// `cmds[j]` holds in `s`, for every state `s` (entries of keys beyond a
+/// variable's range are never read).
+struct GuardTable {
+    /// The fields, each with its bit offset in the key.
+    fields: Box<[(Field, u32)]>,
+    /// Per key, the enabled commands as bits of `cmds`.
+    masks: Box<[u64]>,
+    /// The group's commands, in their order.
+    cmds: Box<[u32]>,
+}
+
+impl GuardTable {
+    /// The table of the commands `cmds` of `prog`, when it exists.
+    fn new(prog: &Program, cmds: &[u32]) -> Option<GuardTable> {
+        if cmds.len() > 64 {
+            return None;
+        }
+        let guards: Vec<Guard> = cmds
+            .iter()
+            .map(|&c| Guard::new(&prog.commands[c as usize].guard))
+            .collect();
+        let mut fields: Vec<(Field, u32)> = Vec::new();
+        let mut bits = 0;
+        for g in &guards {
+            for f in g.fields()? {
+                if fields.iter().all(|(x, _)| *x != f) {
+                    fields.push((f, bits));
+                    bits += f.bits();
+                    if bits > MAX_TABLE_BITS {
+                        return None;
+                    }
+                }
+            }
+        }
+        let mut s = vec![0u64; prog.words];
+        let masks = (0..1usize << bits)
+            .map(|key| {
+                for &(f, off) in &fields {
+                    f.set(&mut s, (key >> off) as u64);
+                }
+                guards.iter().enumerate().fold(0u64, |m, (j, g)| {
+                    // `fields()` is `Some`: atoms only, which cannot fail.
+                    m | u64::from(g.eval(&s) == Ok(true)) << j
+                })
+            })
+            .collect();
+        Some(GuardTable {
+            fields: fields.into(),
+            masks,
+            cmds: cmds.into(),
+        })
+    }
+
+    /// The enabled commands in state `s`, as bits of `cmds`.
+    #[inline(always)]
+    fn mask(&self, s: &[u64]) -> u64 {
+        let key = self
+            .fields
+            .iter()
+            .fold(0usize, |k, &(f, off)| k | (f.get(s) as usize) << off);
+        self.masks[key]
+    }
+}
+
+/// The commands of one [`GuardIndex`] enabled in one state, in order:
+/// read from its table, or found by evaluating the guards of its bucket.
+/// [`Enabled::next`] takes the state and the flat commands each time, so
+/// that the caller may change other parts of the explorer in between.
+pub(super) struct Enabled<'g> {
+    cmds: &'g [u32],
+    /// Table: the enabled commands not yet returned, as bits of `cmds`.
+    mask: u64,
+    /// Bucket: the next candidate to evaluate; `None` for a table.
+    scan: Option<usize>,
+}
+
+impl Enabled<'_> {
+    /// The next enabled command, or the error of the next guard that fails.
+    #[inline]
+    pub(super) fn next(
+        &mut self,
+        flat: &[FlatCommand],
+        s: &[u64],
+    ) -> Option<Result<u32, super::super::expr::EvalError>> {
+        let Some(at) = &mut self.scan else {
+            if self.mask == 0 {
+                return None;
+            }
+            let j = self.mask.trailing_zeros();
+            self.mask &= self.mask - 1;
+            return Some(Ok(self.cmds[j as usize]));
+        };
+        while let Some(&c) = self.cmds.get(*at) {
+            *at += 1;
+            match flat[c as usize].guard.eval(s) {
+                Ok(true) => return Some(Ok(c)),
+                Ok(false) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
+    }
+}
 
 impl GuardIndex {
     /// The index of module `m`'s unlabelled commands.
@@ -64,10 +183,12 @@ impl GuardIndex {
             .into_iter()
             .filter(|(v, n)| *n >= 2 && v.mask.count_ones() <= MAX_INDEX_BITS)
             .max_by_key(|(_, n)| *n);
+        let table = GuardTable::new(prog, cmds);
         let Some((var, _)) = best else {
             return GuardIndex {
                 var: None,
                 buckets: vec![cmds.to_vec()],
+                table,
             };
         };
         let mut buckets = vec![Vec::new(); var.mask as usize + 1];
@@ -80,6 +201,25 @@ impl GuardIndex {
         GuardIndex {
             var: Some(var),
             buckets,
+            table,
+        }
+    }
+
+    /// The commands whose guards hold in state `s`, in order (see
+    /// [`Enabled`]).
+    #[inline]
+    pub(super) fn enabled(&self, s: &[u64]) -> Enabled<'_> {
+        match &self.table {
+            Some(t) => Enabled {
+                cmds: &t.cmds,
+                mask: t.mask(s),
+                scan: None,
+            },
+            None => Enabled {
+                cmds: self.candidates(s),
+                mask: 0,
+                scan: Some(0),
+            },
         }
     }
 
@@ -200,4 +340,104 @@ pub(super) struct Write {
     pub(super) word: u32,
     pub(super) clear: u64,
     pub(super) set: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::store::{StateStore, DENSE_MAX_SLOTS};
+    use super::*;
+
+    /// Guards of every kind an atom-only table takes (comparisons, `!b`, a
+    /// boolean, disjunctions, `mod`, `true`) over variables with non-zero
+    /// low bounds, two groups without a table (a tree part; too many bits),
+    /// and a synchronised action.
+    const MODEL: &str = "mdp
+module a
+  x : [-2..5] init 0;
+  b : bool init false;
+  c : [1..3] init 1;
+  [] x < 3 & !b -> (x' = x + 1);
+  [] x = 3 | x = -1 -> (b' = !b);
+  [] b & c >= 2 -> (c' = 1);
+  [] mod(x, 3) = 1 -> (c' = min(c + 1, 3));
+  [] true -> (x' = 0);
+  [go] c = 2 | c = 3 -> (x' = -2);
+  [go] x * c > 4 -> (c' = 1);
+endmodule
+module z
+  w : [0..5000] init 0;
+  [go] w < 10 & x > 0 -> (w' = w + 1);
+  [go] w = 3 -> (w' = 0);
+endmodule
+";
+
+    /// On every valuation of the variables, a group's table (where it has
+    /// one) gives the same enabled commands, in the same order, as the
+    /// evaluation of its guards one by one; the groups that must not have a
+    /// table have none.
+    #[test]
+    fn tables_agree_with_the_guards() {
+        let prog = super::super::super::compile_str("m.prism", MODEL, &[]).expect("compiles");
+        let store = StateStore::new(&prog, DENSE_MAX_SLOTS);
+        let flat: Vec<FlatCommand> = prog
+            .commands
+            .iter()
+            .map(|c| FlatCommand::new(&prog, &store, c))
+            .collect();
+        let mut groups = vec![GuardIndex::unlabelled(&prog, 0)];
+        groups.extend(
+            prog.sync
+                .iter()
+                .flatten()
+                .map(|c| GuardIndex::new(&prog, c)),
+        );
+        let tabled: Vec<bool> = groups.iter().map(|g| g.table.is_some()).collect();
+        // a's unlabelled: atoms only; a's [go]: a tree part (`x * c`); z's
+        // [go]: w has 13 bits.
+        assert_eq!(tabled, [true, false, false]);
+        let ranges: Vec<(i64, i64)> = prog.vars.iter().map(|v| (v.low, v.high)).collect();
+        let mut seen = 0u64;
+        let mut values: Vec<i64> = ranges.iter().map(|r| r.0).collect();
+        loop {
+            let mut s = vec![0u64; prog.words];
+            for (v, &x) in prog.vars.iter().zip(&values) {
+                s[v.vref.word as usize] |= ((x - v.low) as u64) << v.vref.shift;
+            }
+            for g in &groups {
+                let mut got = Vec::new();
+                let mut it = g.enabled(&s);
+                while let Some(c) = it.next(&flat, &s) {
+                    got.push(c.expect("no guard here fails"));
+                }
+                let cmds = g.table.as_ref().map_or(&g.buckets[0][..], |t| &t.cmds[..]);
+                let want: Vec<u32> = cmds
+                    .iter()
+                    .copied()
+                    .filter(|&c| flat[c as usize].guard.eval(&s) == Ok(true))
+                    .collect();
+                assert_eq!(got, want, "state {values:?}");
+                seen |= got.iter().fold(0, |m, &c| m | 1 << c);
+            }
+            // The next valuation (w only over 0..12, where its guards change).
+            let mut k = 0;
+            loop {
+                if k == values.len() {
+                    // Every command was enabled somewhere.
+                    assert_eq!(seen.count_ones() as usize, prog.commands.len());
+                    return;
+                }
+                let hi = if prog.vars[k].name == "w" {
+                    12
+                } else {
+                    ranges[k].1
+                };
+                if values[k] < hi {
+                    values[k] += 1;
+                    break;
+                }
+                values[k] = ranges[k].0;
+                k += 1;
+            }
+        }
+    }
 }

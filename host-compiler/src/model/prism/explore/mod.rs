@@ -30,6 +30,7 @@ mod labels;
 mod parallel;
 mod single;
 mod store;
+mod word_table;
 
 pub use choices::MAX_CHOICES_PER_STATE;
 

@@ -79,10 +79,11 @@ impl<S: Interner> Explorer<'_, S> {
             // back as a `usize`).
             trans.push((u as u32, p));
         }
-        for &k in &self.sc.succ_slots {
-            self.store.touch_slot(k);
-        }
         let w = prog.words;
+        for (k, &slot) in self.sc.succ_slots.iter().enumerate() {
+            self.store
+                .touch_slot(slot, &self.sc.succ_states[k * w..k * w + w]);
+        }
         let (store, recent, limit) = (&mut self.store, &mut self.recent, self.limit);
         let (succ_states, slots) = (&self.sc.succ_states, &self.sc.succ_slots);
         // Successor `k` of the scratch lists, interned.
@@ -164,8 +165,9 @@ impl<S: Interner> Explorer<'_, S> {
             updates[n] = u;
             n += 1;
         }
-        for &k in &slots[..n] {
-            self.store.touch_slot(k);
+        for k in 0..n {
+            self.store
+                .touch_slot(slots[k], std::slice::from_ref(&next[k]));
         }
         let mut order = [(0u32, 0usize); SMALL_CHOICE];
         for k in 0..n {

@@ -5,6 +5,8 @@
 
 use hashbrown::HashTable;
 
+use super::word_table::WordTable;
+
 use super::super::compile::Program;
 
 /// Largest number of slots of a [`Index::Dense`] index (128 MiB of address
@@ -48,8 +50,8 @@ pub(super) enum Index {
         strides: Vec<usize>,
     },
     /// One-word states, kept in the table next to their index, saving the
-    /// second cache miss into `data`.
-    Hash1(HashTable<(u64, u32)>),
+    /// second cache miss into `data` (see [`WordTable`]).
+    Hash1(WordTable),
     /// Longer states: the table holds indices and keys are compared
     /// against `data`.
     Hash(HashTable<u32>),
@@ -135,7 +137,7 @@ impl StateStore {
                 slots: vec![0; n as usize],
                 strides,
             },
-            None if prog.words == 1 => Index::Hash1(HashTable::new()),
+            None if prog.words == 1 => Index::Hash1(WordTable::new()),
             None => Index::Hash(HashTable::new()),
         };
         StateStore {
@@ -182,14 +184,20 @@ impl StateStore {
         }
     }
 
-    /// Loads dense slot `k` without using it. Called for all successors of
-    /// a choice before any is interned, so their (possibly missing) cache
-    /// lines are fetched in parallel rather than one miss after the other;
-    /// the interning loop then hits the cache. A no-op for hashed indices.
+    /// Loads dense slot `k` (or, for one-word states in a hashed index,
+    /// the first table slot of `s`) without using it. Called for all
+    /// successors of a choice before any is interned, so their (possibly
+    /// missing) cache lines are fetched in parallel rather than one miss
+    /// after the other; the interning loop then hits the cache. A no-op for
+    /// longer states.
     #[inline]
-    pub(super) fn touch_slot(&self, k: usize) {
-        if let Index::Dense { slots, .. } = &self.index {
-            std::hint::black_box(slots.get(k));
+    pub(super) fn touch_slot(&self, k: usize, s: &[u64]) {
+        match &self.index {
+            Index::Dense { slots, .. } => {
+                std::hint::black_box(slots.get(k));
+            }
+            Index::Hash1(table) => table.touch(s[0]),
+            Index::Hash(_) => {}
         }
     }
 
@@ -236,21 +244,11 @@ impl StateStore {
                 return self.intern_slot(k, s, limit);
             }
             Index::Hash1(table) => {
-                let key = s[0];
-                match table.entry(
-                    hash_state(s),
-                    |e| e.0 == key,
-                    |e| hash_state(std::slice::from_ref(&e.0)),
-                ) {
-                    hashbrown::hash_table::Entry::Occupied(o) => return Ok(o.get().1),
-                    hashbrown::hash_table::Entry::Vacant(v) => {
-                        if u64::from(next) >= limit {
-                            return Err(());
-                        }
-                        v.insert((key, next));
-                    }
+                let i = table.intern(s[0], next, limit)?;
+                if i != next {
+                    return Ok(i);
                 }
-                self.data.push(key);
+                self.data.push(s[0]);
             }
             Index::Hash(table) => {
                 let (w, data) = (self.words, &self.data);
@@ -284,10 +282,7 @@ impl StateStore {
                 let v = slots[slot_number(digits, s)];
                 v.checked_sub(1)
             }
-            Index::Hash1(table) => {
-                let key = s[0];
-                table.find(hash_state(s), |e| e.0 == key).map(|e| e.1)
-            }
+            Index::Hash1(table) => table.find(s[0]),
             Index::Hash(table) => {
                 let (w, data) = (self.words, &self.data);
                 table
@@ -318,7 +313,7 @@ pub(super) trait Interner {
     /// See [`StateStore::is_dense`].
     fn is_dense(&self) -> bool;
     /// See [`StateStore::touch_slot`].
-    fn touch_slot(&self, k: usize);
+    fn touch_slot(&self, k: usize, s: &[u64]);
     /// See [`StateStore::intern_slot`].
     fn intern_slot(&mut self, k: usize, s: &[u64], limit: u64) -> Result<u32, ()>;
     /// See [`StateStore::intern`].
@@ -331,8 +326,8 @@ impl Interner for StateStore {
         StateStore::is_dense(self)
     }
     #[inline(always)]
-    fn touch_slot(&self, k: usize) {
-        StateStore::touch_slot(self, k)
+    fn touch_slot(&self, k: usize, s: &[u64]) {
+        StateStore::touch_slot(self, k, s)
     }
     #[inline(always)]
     fn intern_slot(&mut self, k: usize, s: &[u64], limit: u64) -> Result<u32, ()> {
@@ -419,8 +414,8 @@ impl Interner for Overlay<'_> {
         self.base.is_dense()
     }
     #[inline(always)]
-    fn touch_slot(&self, k: usize) {
-        self.base.touch_slot(k)
+    fn touch_slot(&self, k: usize, s: &[u64]) {
+        self.base.touch_slot(k, s)
     }
     #[inline(always)]
     fn intern_slot(&mut self, k: usize, s: &[u64], limit: u64) -> Result<u32, ()> {

@@ -1,0 +1,194 @@
+//! The hash index of one-word packed states: open addressing with linear
+//! probing, each slot holding the key next to its index in 16 bytes.
+//!
+//! Why not `hashbrown`: its control bytes and its buckets sit in different
+//! cache lines, so every probe of a table far larger than the caches costs
+//! two misses (the control group, then the bucket), and an insertion writes
+//! both lines. Here a probe reads one slot and, mostly, nothing else: four
+//! slots share a cache line, and the load factor stays at most 1/2, so a
+//! probe sequence rarely leaves its first line. The slot of a key is known
+//! before the probe, so [`WordTable::touch`] can fetch it while other work
+//! goes on (the explorer touches every successor of a choice before it
+//! interns the first).
+
+/// One slot: `key` in the low 64 bits, `index + 1` in the high 64 (0: the
+/// slot is empty). A `u128` so that a table of empty slots is a zeroed
+/// allocation, which the allocator maps lazily.
+type Slot = u128;
+
+/// Slots of a new table (a power of two).
+const INITIAL_SLOTS: usize = 1 << 12;
+
+/// A map from one-word packed states to their indices (below `u32::MAX`).
+///
+/// # Examples (crate-internal)
+///
+/// ```ignore
+/// let mut t = WordTable::new();
+/// assert_eq!(t.intern(7, 0, u64::MAX), Ok(0)); // new: gets the offered index
+/// assert_eq!(t.intern(7, 1, u64::MAX), Ok(0)); // known: keeps its index
+/// assert_eq!(t.find(7), Some(0));
+/// ```
+pub(super) struct WordTable {
+    /// `slots.len()` is a power of two, at least twice `len`.
+    slots: Vec<Slot>,
+    /// Number of keys.
+    len: usize,
+}
+
+/// The slot where the probe sequence of `key` starts, in a table of
+/// `mask + 1` slots.
+#[inline(always)]
+fn home(key: u64, mask: usize) -> usize {
+    super::store::hash_state(std::slice::from_ref(&key)) as usize & mask
+}
+
+impl WordTable {
+    /// An empty table.
+    pub(super) fn new() -> Self {
+        WordTable {
+            slots: vec![0; INITIAL_SLOTS],
+            len: 0,
+        }
+    }
+
+    /// Number of keys.
+    #[cfg(test)]
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Fetches the first slot of `key`'s probe sequence into the cache,
+    /// without waiting for it.
+    #[inline(always)]
+    pub(super) fn touch(&self, key: u64) {
+        let mask = self.slots.len() - 1;
+        let slot: *const Slot = &self.slots[home(key, mask)];
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `_mm_prefetch` is a hint with no effect on memory or on
+        // the program's state, for any address (and `slot` points into
+        // `self.slots`); SSE is part of the x86_64 baseline.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(slot.cast());
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = slot;
+    }
+
+    /// The index of `key`, if it is in the table.
+    #[inline]
+    pub(super) fn find(&self, key: u64) -> Option<u32> {
+        let mask = self.slots.len() - 1;
+        let mut i = home(key, mask);
+        loop {
+            let slot = self.slots[i];
+            let stored = (slot >> 64) as u32;
+            if stored == 0 {
+                return None;
+            }
+            if slot as u64 == key {
+                return Some(stored - 1);
+            }
+            i = (i + 1) & mask;
+        }
+    }
+
+    /// The index of `key`; a new key gets index `next`, unless `next`
+    /// reaches `limit`, which is `Err(())` (the table is then unchanged).
+    /// `next` must be below `u32::MAX`.
+    #[inline]
+    pub(super) fn intern(&mut self, key: u64, next: u32, limit: u64) -> Result<u32, ()> {
+        let mask = self.slots.len() - 1;
+        let mut i = home(key, mask);
+        loop {
+            let slot = self.slots[i];
+            let stored = (slot >> 64) as u32;
+            if stored == 0 {
+                break;
+            }
+            if slot as u64 == key {
+                return Ok(stored - 1);
+            }
+            i = (i + 1) & mask;
+        }
+        if u64::from(next) >= limit {
+            return Err(());
+        }
+        debug_assert!(next < u32::MAX);
+        if 2 * (self.len + 1) > self.slots.len() {
+            self.grow();
+            let mask = self.slots.len() - 1;
+            i = home(key, mask);
+            while self.slots[i] != 0 {
+                i = (i + 1) & mask;
+            }
+        }
+        self.slots[i] = (u128::from(next + 1) << 64) | u128::from(key);
+        self.len += 1;
+        Ok(next)
+    }
+
+    /// Doubles the slots and moves every key to its place in the new ones.
+    #[cold]
+    #[inline(never)]
+    fn grow(&mut self) {
+        let bigger = vec![0; 2 * self.slots.len()];
+        let old = std::mem::replace(&mut self.slots, bigger);
+        let mask = self.slots.len() - 1;
+        for slot in old.into_iter().filter(|&s| s >> 64 != 0) {
+            let mut i = home(slot as u64, mask);
+            while self.slots[i] != 0 {
+                i = (i + 1) & mask;
+            }
+            self.slots[i] = slot;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+
+    /// Agrees with a `HashMap` through several growths, on keys that differ
+    /// in a few low bits (as packed states do) and on keys that collide in
+    /// their low bits, including 0 and `u64::MAX`.
+    #[test]
+    fn agrees_with_a_hash_map() {
+        let mut t = WordTable::new();
+        let mut m: HashMap<u64, u32> = HashMap::new();
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut keys = vec![0, u64::MAX, 1 << 63];
+        for k in 0..40_000u64 {
+            keys.push(k);
+            keys.push(k << 20);
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            keys.push(x % 50_000);
+        }
+        for &k in &keys {
+            let next = m.len() as u32;
+            let want = *m.entry(k).or_insert(next);
+            assert_eq!(t.intern(k, next, u64::MAX), Ok(want), "key {k}");
+        }
+        assert_eq!(t.len(), m.len());
+        assert!(t.slots.len() >= 2 * t.len());
+        for (&k, &i) in &m {
+            assert_eq!(t.find(k), Some(i));
+        }
+        assert_eq!(t.find(1 << 40), None);
+    }
+
+    /// A new key at the limit is refused and leaves the table as it was;
+    /// a known key is still found.
+    #[test]
+    fn the_limit_refuses_only_new_keys() {
+        let mut t = WordTable::new();
+        assert_eq!(t.intern(5, 0, 1), Ok(0));
+        assert_eq!(t.intern(6, 1, 1), Err(()));
+        assert_eq!(t.len(), 1);
+        assert_eq!(t.find(6), None);
+        assert_eq!(t.intern(5, 1, 1), Ok(0));
+    }
+}
