@@ -46,10 +46,13 @@ impl<S: Interner> Explorer<'_, S> {
         }
         let mut groups = Vec::new();
         for m in 0..prog.modules.len() as u32 {
-            groups.push((0, GuardIndex::unlabelled(prog, m)));
+            groups.push((0, GuardIndex::unlabelled(prog, m, self.t.shortcuts)));
         }
         for (a, mods) in prog.sync.iter().enumerate() {
-            groups.push((a as u32 + 1, GuardIndex::new(prog, &mods[0])));
+            groups.push((
+                a as u32 + 1,
+                GuardIndex::new(prog, &mods[0], self.t.shortcuts),
+            ));
         }
         Some(groups)
     }
@@ -204,6 +207,16 @@ impl<S: Interner> Explorer<'_, S> {
             .find(|&&c| self.t.interval_cmds[c as usize])
         {
             return self.interval_choice(action, ic);
+        }
+        if self.t.shortcuts
+            && self.prog.model_type == ModelType::Mdp
+            && self.sc.selected.iter().all(|&c| {
+                self.t.const_probs[c as usize]
+                    .as_deref()
+                    .is_some_and(|p| p.len() == 1)
+            })
+        {
+            return self.certain_choice(action);
         }
         let prog = self.prog;
         let sc = &mut self.sc;

@@ -145,17 +145,19 @@ impl Enabled<'_> {
 
 impl GuardIndex {
     /// The index of module `m`'s unlabelled commands.
-    pub(super) fn unlabelled(prog: &Program, m: u32) -> Self {
+    pub(super) fn unlabelled(prog: &Program, m: u32, tables: bool) -> Self {
         let cmds: Vec<u32> = prog
             .unlabelled
             .iter()
             .copied()
             .filter(|&c| prog.commands[c as usize].module == m)
             .collect();
-        Self::new(prog, &cmds)
+        Self::new(prog, &cmds, tables)
     }
 
-    pub(super) fn new(prog: &Program, cmds: &[u32]) -> Self {
+    /// The index of the commands `cmds`, with a [`GuardTable`] when
+    /// `tables` holds and the group has one.
+    pub(super) fn new(prog: &Program, cmds: &[u32], tables: bool) -> Self {
         use super::super::expr::BExpr;
         let atoms = |c: u32| -> Vec<(super::super::expr::VarRef, u64)> {
             match &prog.commands[c as usize].guard {
@@ -183,7 +185,7 @@ impl GuardIndex {
             .into_iter()
             .filter(|(v, n)| *n >= 2 && v.mask.count_ones() <= MAX_INDEX_BITS)
             .max_by_key(|(_, n)| *n);
-        let table = GuardTable::new(prog, cmds);
+        let table = tables.then(|| GuardTable::new(prog, cmds)).flatten();
         let Some((var, _)) = best else {
             return GuardIndex {
                 var: None,
@@ -384,12 +386,12 @@ endmodule
             .iter()
             .map(|c| FlatCommand::new(&prog, &store, c))
             .collect();
-        let mut groups = vec![GuardIndex::unlabelled(&prog, 0)];
+        let mut groups = vec![GuardIndex::unlabelled(&prog, 0, true)];
         groups.extend(
             prog.sync
                 .iter()
                 .flatten()
-                .map(|c| GuardIndex::new(&prog, c)),
+                .map(|c| GuardIndex::new(&prog, c, true)),
         );
         let tabled: Vec<bool> = groups.iter().map(|g| g.table.is_some()).collect();
         // a's unlabelled: atoms only; a's [go]: a tree part (`x * c`); z's

@@ -113,6 +113,8 @@ struct Tables {
     sync: Vec<Vec<GuardIndex>>,
     /// Per command: whether it has interval updates (`[lo, hi] : ...`).
     interval_cmds: Vec<bool>,
+    /// [`Paths::shortcuts`].
+    shortcuts: bool,
 }
 
 /// The explorer of one thread: the sequential BFS has one, with the
@@ -162,6 +164,9 @@ struct Paths {
     simple: bool,
     /// [`Explorer::single_choice_word`] for one-word states.
     one_word: bool,
+    /// Guard tables ([`guards::GuardIndex`]) and
+    /// [`Explorer::certain_choice`].
+    shortcuts: bool,
     /// Threads of the parallel BFS (1: sequential; see [`parallel`]).
     threads: usize,
     /// The smallest frontier expanded in parallel.
@@ -177,6 +182,7 @@ impl Paths {
         dense_max: DENSE_MAX_SLOTS,
         simple: true,
         one_word: true,
+        shortcuts: true,
         threads: 1,
         parallel_from: parallel::PARALLEL_FROM,
         adaptive: true,
@@ -221,17 +227,18 @@ fn explore_with(prog: &Program, options: &LoadOptions, paths: Paths) -> Result<M
         .collect();
     let tables = Tables {
         interval_cmds,
+        shortcuts: paths.shortcuts,
         flat,
         const_probs,
         unlabelled: (0..prog.modules.len() as u32)
-            .map(|m| GuardIndex::unlabelled(prog, m))
+            .map(|m| GuardIndex::unlabelled(prog, m, paths.shortcuts))
             .collect(),
         sync: prog
             .sync
             .iter()
             .map(|mods| {
                 mods.iter()
-                    .map(|cmds| GuardIndex::new(prog, cmds))
+                    .map(|cmds| GuardIndex::new(prog, cmds, paths.shortcuts))
                     .collect()
             })
             .collect(),
@@ -558,6 +565,69 @@ endmodule
         }
         let full = explore(&ok, &LoadOptions::default()).expect("explores");
         assert!(full.num_states > 20, "{} states", full.num_states);
+        let err = explore(&bad, &LoadOptions::default()).unwrap_err();
+        assert!(
+            matches!(err, ModelError::OutOfBounds { ref var, .. } if var == "y"),
+            "{err:?}"
+        );
+    }
+
+    /// Guard tables and certain choices (`Paths::shortcuts`) change
+    /// nothing: on synchronised modules whose commands have one certain
+    /// update (the shortcut; one reads the other module's variable, which
+    /// the same choice writes), several updates, or guards with tree parts
+    /// (no table), the same MDP with and without them, with the dense and
+    /// the hashed index; and the same first error, for an assignment out
+    /// of bounds in the second module of a certain choice and for a state
+    /// limit.
+    #[test]
+    fn shortcuts_change_nothing() {
+        let model = |bound: &str| {
+            format!(
+                "mdp
+module a
+  x : [0..4] init 0;
+  b : bool init false;
+  [go] x < 4 & !b -> (x' = x + 1);
+  [go] x = 4 | b -> (b' = !b) & (x' = 0);
+  [tick] true -> 0.5 : (x' = max(x - 1, 0)) + 0.5 : (b' = true);
+  [] x * 2 = 6 -> (b' = false);
+endmodule
+module c
+  y : [0..{bound}] init 0;
+  [go] y < 3 -> (y' = y + 2);
+  [go] y >= 2 -> (y' = min(x, y - 2));
+  [tick] y = 0 | y = 3 -> (y' = 1);
+  [tick] mod(y, 2) = 1 -> (y' = 0);
+endmodule
+"
+            )
+        };
+        let ok = super::super::compile_str("m.prism", &model("4"), &[]).expect("compiles");
+        // `y' = y + 2` from y = 2 leaves [0..3] on a certain `go` choice.
+        let bad = super::super::compile_str("m.prism", &model("3"), &[]).expect("compiles");
+        let limited = LoadOptions {
+            max_states: Some(7),
+            ..LoadOptions::default()
+        };
+        for prog in [&ok, &bad] {
+            for opts in [LoadOptions::default(), limited.clone()] {
+                let mut runs = Vec::new();
+                for dense_max in [DENSE_MAX_SLOTS, 0] {
+                    for shortcuts in [true, false] {
+                        let paths = Paths {
+                            dense_max,
+                            shortcuts,
+                            ..Paths::FASTEST
+                        };
+                        runs.push(format!("{:?}", explore_with(prog, &opts, paths)));
+                    }
+                }
+                assert!(runs.iter().all(|r| *r == runs[0]), "{runs:#?}");
+            }
+        }
+        let full = explore(&ok, &LoadOptions::default()).expect("explores");
+        assert!(full.num_states > 7, "{} states", full.num_states);
         let err = explore(&bad, &LoadOptions::default()).unwrap_err();
         assert!(
             matches!(err, ModelError::OutOfBounds { ref var, .. } if var == "y"),

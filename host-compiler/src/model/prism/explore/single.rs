@@ -9,7 +9,7 @@ use super::super::ast::ModelType;
 use super::super::compile::Program;
 use super::super::kernel::Guard;
 use super::choices::{insertion_sort, SMALL_CHOICE};
-use super::store::{intern_successor, push_words, Interner};
+use super::store::{copy_words, intern_successor, lookup, push_words, Interner};
 use super::Explorer;
 use crate::model::builder::MdpBuilder;
 use crate::model::distribution;
@@ -179,6 +179,41 @@ impl<S: Interner> Explorer<'_, S> {
             order[k] = (i, updates[k]);
         }
         push_small_choice(&mut self.b, action, &mut order[..n], probs)
+    }
+}
+
+impl<S: Interner> Explorer<'_, S> {
+    /// [`Self::choice`] of an MDP for synchronised commands that each have
+    /// one update of constant probability (1, after the rescaling of
+    /// [`constant_probabilities`]): one successor of probability 1, written
+    /// directly. The general path would compute the same: the product of
+    /// the probabilities is 1, its odometer has one position, and its
+    /// errors are those of the assignments, evaluated here in the same
+    /// order (command by command, each in source order, all from the
+    /// current state) before the one lookup.
+    pub(super) fn certain_choice(&mut self, action: u32) -> Result<(), ModelError> {
+        let prog = self.prog;
+        copy_words(&mut self.next, &self.cur);
+        for &c in &self.sc.selected {
+            for a in self.t.flat[c as usize].update(0) {
+                let x = a.value(prog, &self.cur)?;
+                let w = &mut self.next[a.word as usize];
+                *w = (*w & !(a.mask << a.shift)) | (((x - a.low) as u64) << a.shift);
+            }
+        }
+        let Some(&one) = self.sc.selected.first().and_then(|&c| {
+            self.t.const_probs[c as usize]
+                .as_deref()
+                .and_then(|p| p.first())
+        }) else {
+            return Ok(());
+        };
+        debug_assert_eq!(one.value(), 1.0);
+        let Ok(t) = lookup(&mut self.store, &mut self.recent, &self.next, self.limit) else {
+            return Err(self.too_many());
+        };
+        self.b.transition_interned(t, one);
+        self.b.close_choice(action)
     }
 }
 
