@@ -32,9 +32,43 @@ pub(super) struct GuardIndex {
 pub(super) const MAX_INDEX_BITS: u32 = 12;
 
 /// Most bits of the state a [`GuardTable`] may be keyed by (its size is
-/// `8 · 2^bits` bytes: 32 KiB at most, so the tables of a model's groups
-/// stay in the second-level cache).
+/// `2^bits` entries of one to eight bytes, see [`Masks`]: 4 KiB for a group
+/// of at most 8 commands, so the tables of a model's groups stay in the
+/// first- or second-level cache).
 pub(super) const MAX_TABLE_BITS: u32 = 12;
+
+/// The entries of a [`GuardTable`], in the narrowest integers that hold a
+/// bit per command: most groups have a few commands, and a table of bytes
+/// takes an eighth of the cache that one of `u64`s would.
+enum Masks {
+    U8(Box<[u8]>),
+    U16(Box<[u16]>),
+    U32(Box<[u32]>),
+    U64(Box<[u64]>),
+}
+
+impl Masks {
+    /// The entries `masks`, for a group of `n` commands.
+    fn new(n: usize, masks: Vec<u64>) -> Self {
+        // Each entry has bits below `n` only, so the casts are exact.
+        match n {
+            0..=8 => Masks::U8(masks.iter().map(|&m| m as u8).collect()),
+            9..=16 => Masks::U16(masks.iter().map(|&m| m as u16).collect()),
+            17..=32 => Masks::U32(masks.iter().map(|&m| m as u32).collect()),
+            _ => Masks::U64(masks.into()),
+        }
+    }
+
+    #[inline(always)]
+    fn get(&self, key: usize) -> u64 {
+        match self {
+            Masks::U8(m) => u64::from(m[key]),
+            Masks::U16(m) => u64::from(m[key]),
+            Masks::U32(m) => u64::from(m[key]),
+            Masks::U64(m) => m[key],
+        }
+    }
+}
 
 /// The enabled commands of a group (at most 64) for every valuation of the
 /// fields its guards read. Exact because those guards read nothing else
@@ -45,7 +79,7 @@ struct GuardTable {
     /// The fields, each with its bit offset in the key.
     fields: Box<[(Field, u32)]>,
     /// Per key, the enabled commands as bits of `cmds`.
-    masks: Box<[u64]>,
+    masks: Masks,
     /// The group's commands, in their order.
     cmds: Box<[u32]>,
 }
@@ -74,7 +108,7 @@ impl GuardTable {
             }
         }
         let mut s = vec![0u64; prog.words];
-        let masks = (0..1usize << bits)
+        let masks: Vec<u64> = (0..1usize << bits)
             .map(|key| {
                 for &(f, off) in &fields {
                     f.set(&mut s, (key >> off) as u64);
@@ -87,7 +121,7 @@ impl GuardTable {
             .collect();
         Some(GuardTable {
             fields: fields.into(),
-            masks,
+            masks: Masks::new(cmds.len(), masks),
             cmds: cmds.into(),
         })
     }
@@ -99,7 +133,7 @@ impl GuardTable {
             .fields
             .iter()
             .fold(0usize, |k, &(f, off)| k | (f.get(s) as usize) << off);
-        self.masks[key]
+        self.masks.get(key)
     }
 }
 
@@ -209,7 +243,7 @@ impl GuardIndex {
 
     /// The commands whose guards hold in state `s`, in order (see
     /// [`Enabled`]).
-    #[inline]
+    #[inline(always)]
     pub(super) fn enabled(&self, s: &[u64]) -> Enabled<'_> {
         match &self.table {
             Some(t) => Enabled {

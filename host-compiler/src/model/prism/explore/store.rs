@@ -194,7 +194,9 @@ impl StateStore {
     pub(super) fn touch_slot(&self, k: usize, s: &[u64]) {
         match &self.index {
             Index::Dense { slots, .. } => {
-                std::hint::black_box(slots.get(k));
+                if let Some(slot) = slots.get(k) {
+                    super::word_table::prefetch(slot);
+                }
             }
             Index::Hash1(table) => table.touch(s[0]),
             Index::Hash(_) => {}

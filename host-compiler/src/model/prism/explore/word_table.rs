@@ -16,6 +16,23 @@
 /// allocation, which the allocator maps lazily.
 type Slot = u128;
 
+/// Asks the processor to fetch the cache line of `x`, without waiting for
+/// it (a no-op on targets other than x86_64).
+#[inline(always)]
+pub(super) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: `_mm_prefetch` is a hint with no effect on memory or on the
+    // program's state, for any address (and this one is a live reference);
+    // SSE is part of the x86_64 baseline.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast(),
+        );
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// Slots of a new table (a power of two).
 const INITIAL_SLOTS: usize = 1 << 12;
 
@@ -63,16 +80,7 @@ impl WordTable {
     #[inline(always)]
     pub(super) fn touch(&self, key: u64) {
         let mask = self.slots.len() - 1;
-        let slot: *const Slot = &self.slots[home(key, mask)];
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `_mm_prefetch` is a hint with no effect on memory or on
-        // the program's state, for any address (and `slot` points into
-        // `self.slots`); SSE is part of the x86_64 baseline.
-        unsafe {
-            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(slot.cast());
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = slot;
+        prefetch(&self.slots[home(key, mask)]);
     }
 
     /// The index of `key`, if it is in the table.
