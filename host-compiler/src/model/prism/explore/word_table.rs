@@ -5,8 +5,11 @@
 //! cache lines, so every probe of a table far larger than the caches costs
 //! two misses (the control group, then the bucket), and an insertion writes
 //! both lines. Here a probe reads one slot and, mostly, nothing else: four
-//! slots share a cache line, and the load factor stays at most 1/2, so a
-//! probe sequence rarely leaves its first line. The slot of a key is known
+//! slots share a cache line, and the load factor stays at most 3/4, so a
+//! probe sequence mostly ends within its first line or the next (which
+//! the hardware fetches in sequence). At most 3/4 rather than 1/2: on
+//! csma.3-4 (1.46·10^6 states) that is a table of 2^21 slots rather than
+//! 2^22 (32 MiB less to fault in), and the run was no slower. The slot of a key is known
 //! before the probe, so [`WordTable::touch`] can fetch it while other work
 //! goes on (the explorer touches every successor of a choice before it
 //! interns the first).
@@ -47,7 +50,7 @@ const INITIAL_SLOTS: usize = 1 << 12;
 /// assert_eq!(t.find(7), Some(0));
 /// ```
 pub(super) struct WordTable {
-    /// `slots.len()` is a power of two, at least twice `len`.
+    /// `slots.len()` is a power of two, at least `4/3 · len`.
     slots: Vec<Slot>,
     /// Number of keys.
     len: usize,
@@ -123,7 +126,7 @@ impl WordTable {
             return Err(());
         }
         debug_assert!(next < u32::MAX);
-        if 2 * (self.len + 1) > self.slots.len() {
+        if 4 * (self.len + 1) > 3 * self.slots.len() {
             self.grow();
             let mask = self.slots.len() - 1;
             i = home(key, mask);
@@ -181,7 +184,7 @@ mod tests {
             assert_eq!(t.intern(k, next, u64::MAX), Ok(want), "key {k}");
         }
         assert_eq!(t.len(), m.len());
-        assert!(t.slots.len() >= 2 * t.len());
+        assert!(3 * t.slots.len() >= 4 * t.len());
         for (&k, &i) in &m {
             assert_eq!(t.find(k), Some(i));
         }
