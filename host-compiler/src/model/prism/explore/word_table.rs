@@ -36,6 +36,86 @@ pub(super) fn prefetch<T>(x: &T) {
     let _ = x;
 }
 
+/// Size of a huge page of the x86_64 and AArch64 Linux kernels (the
+/// transparent huge pages of `madvise`).
+const HUGE_PAGE: usize = 2 << 20;
+
+/// The zeroed slots of a table. A table of at least [`HUGE_PAGE`] bytes
+/// takes its slots from a huge-page-aligned range of a slightly larger
+/// zeroed allocation, and asks Linux to back that range with huge pages.
+///
+/// Why: probes land anywhere in the table, so with 4 KiB pages nearly
+/// every probe of a table of tens of MiB also misses the TLB, and filling
+/// the table faults in every page once. With 2 MiB pages both go: on
+/// csma.3-4 and firewire (deadline 800), whose tables are 32 and 64 MiB,
+/// `solve` ran about 8–11 % faster (docs/benchmarks/explore.md). The
+/// advice is only that: where the kernel has transparent huge pages off or
+/// no huge page free, the slots are ordinary pages and nothing else
+/// changes. The padding of one huge page is address space that is never
+/// touched (the allocation is zeroed lazily by the allocator), so it is
+/// counted by `--max-memory` but not resident.
+struct Slots {
+    buf: Vec<Slot>,
+    /// The first slot in `buf`.
+    start: usize,
+    /// Number of slots.
+    len: usize,
+}
+
+impl Slots {
+    fn zeroed(len: usize) -> Self {
+        let per_page = HUGE_PAGE / std::mem::size_of::<Slot>();
+        if len < per_page {
+            return Slots {
+                buf: vec![0; len],
+                start: 0,
+                len,
+            };
+        }
+        let buf: Vec<Slot> = vec![0; len + per_page];
+        let misalign = buf.as_ptr() as usize % HUGE_PAGE;
+        let start = (HUGE_PAGE - misalign) % HUGE_PAGE / std::mem::size_of::<Slot>();
+        let slots = Slots { buf, start, len };
+        advise_huge_pages(&slots);
+        slots
+    }
+}
+
+/// Asks the kernel to back `slots` with transparent huge pages.
+#[cfg(target_os = "linux")]
+fn advise_huge_pages(slots: &[Slot]) {
+    // SAFETY: `madvise` with `MADV_HUGEPAGE` is advice about how to back a
+    // range of this process's memory; it changes neither the contents nor
+    // the validity of any memory. The range is inside the live allocation
+    // `slots` borrows from. Its result is ignored on purpose: without huge
+    // pages the table works the same, only slower.
+    unsafe {
+        libc::madvise(
+            slots.as_ptr() as *mut libc::c_void,
+            std::mem::size_of_val(slots),
+            libc::MADV_HUGEPAGE,
+        );
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages(_: &[Slot]) {}
+
+impl std::ops::Deref for Slots {
+    type Target = [Slot];
+    #[inline(always)]
+    fn deref(&self) -> &[Slot] {
+        &self.buf[self.start..self.start + self.len]
+    }
+}
+
+impl std::ops::DerefMut for Slots {
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut [Slot] {
+        &mut self.buf[self.start..self.start + self.len]
+    }
+}
+
 /// Slots of a new table (a power of two).
 const INITIAL_SLOTS: usize = 1 << 12;
 
@@ -51,7 +131,7 @@ const INITIAL_SLOTS: usize = 1 << 12;
 /// ```
 pub(super) struct WordTable {
     /// `slots.len()` is a power of two, at least `4/3 · len`.
-    slots: Vec<Slot>,
+    slots: Slots,
     /// Number of keys.
     len: usize,
 }
@@ -67,7 +147,7 @@ impl WordTable {
     /// An empty table.
     pub(super) fn new() -> Self {
         WordTable {
-            slots: vec![0; INITIAL_SLOTS],
+            slots: Slots::zeroed(INITIAL_SLOTS),
             len: 0,
         }
     }
@@ -143,10 +223,10 @@ impl WordTable {
     #[cold]
     #[inline(never)]
     fn grow(&mut self) {
-        let bigger = vec![0; 2 * self.slots.len()];
+        let bigger = Slots::zeroed(2 * self.slots.len());
         let old = std::mem::replace(&mut self.slots, bigger);
         let mask = self.slots.len() - 1;
-        for slot in old.into_iter().filter(|&s| s >> 64 != 0) {
+        for slot in old.iter().copied().filter(|&s| s >> 64 != 0) {
             let mut i = home(slot as u64, mask);
             while self.slots[i] != 0 {
                 i = (i + 1) & mask;
