@@ -4,8 +4,17 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 /// The repository root (the parent of `xtask/`).
+///
+/// From `CARGO_MANIFEST_DIR` as `cargo run` (the `cargo xtask` alias) sets
+/// it for this run, and only without it from the value compiled in: the
+/// xtask binary is reused by every checkout that shares a cargo target
+/// directory, so the compiled-in path may name another checkout (one whose
+/// sources are older, or gone).
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    let manifest_dir = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+    manifest_dir
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."))
