@@ -539,33 +539,44 @@ endmodule
             .expect("compiles");
         let bad =
             super::super::compile_str("m.prism", &model("3", "y + 2"), &[]).expect("compiles");
+        assert!(is_simple(&ok) && is_simple(&bad), "the programs are simple");
+        let mut variants = Vec::new();
+        for dense_max in [DENSE_MAX_SLOTS, 0] {
+            for simple in [true, false] {
+                for one_word in [true, false] {
+                    variants.push(Paths {
+                        dense_max,
+                        simple,
+                        one_word,
+                        ..Paths::FASTEST
+                    });
+                }
+            }
+        }
+        assert_paths_agree(&ok, &bad, 20, &variants);
+    }
+
+    /// `ok` and `bad` explored with every one of `variants`, with the
+    /// default options and with a limit of `limit` states: the same result
+    /// (MDP or error) for every variant. `ok` has more than `limit`
+    /// states, and `bad` fails with `y` out of its bounds.
+    fn assert_paths_agree(ok: &Program, bad: &Program, limit: u64, variants: &[Paths]) {
         let limited = LoadOptions {
-            max_states: Some(20),
+            max_states: Some(limit),
             ..LoadOptions::default()
         };
-        for prog in [&ok, &bad] {
-            assert!(is_simple(prog), "the program is simple");
+        for prog in [ok, bad] {
             for opts in [LoadOptions::default(), limited.clone()] {
-                let mut runs = Vec::new();
-                for dense_max in [DENSE_MAX_SLOTS, 0] {
-                    for simple in [true, false] {
-                        for one_word in [true, false] {
-                            let paths = Paths {
-                                dense_max,
-                                simple,
-                                one_word,
-                                ..Paths::FASTEST
-                            };
-                            runs.push(format!("{:?}", explore_with(prog, &opts, paths)));
-                        }
-                    }
-                }
+                let runs: Vec<String> = variants
+                    .iter()
+                    .map(|&paths| format!("{:?}", explore_with(prog, &opts, paths)))
+                    .collect();
                 assert!(runs.iter().all(|r| *r == runs[0]), "{runs:#?}");
             }
         }
-        let full = explore(&ok, &LoadOptions::default()).expect("explores");
-        assert!(full.num_states > 20, "{} states", full.num_states);
-        let err = explore(&bad, &LoadOptions::default()).unwrap_err();
+        let full = explore(ok, &LoadOptions::default()).expect("explores");
+        assert!(full.num_states as u64 > limit, "{} states", full.num_states);
+        let err = explore(bad, &LoadOptions::default()).unwrap_err();
         assert!(
             matches!(err, ModelError::OutOfBounds { ref var, .. } if var == "y"),
             "{err:?}"
@@ -606,33 +617,17 @@ endmodule
         let ok = super::super::compile_str("m.prism", &model("4"), &[]).expect("compiles");
         // `y' = y + 2` from y = 2 leaves [0..3] on a certain `go` choice.
         let bad = super::super::compile_str("m.prism", &model("3"), &[]).expect("compiles");
-        let limited = LoadOptions {
-            max_states: Some(7),
-            ..LoadOptions::default()
-        };
-        for prog in [&ok, &bad] {
-            for opts in [LoadOptions::default(), limited.clone()] {
-                let mut runs = Vec::new();
-                for dense_max in [DENSE_MAX_SLOTS, 0] {
-                    for shortcuts in [true, false] {
-                        let paths = Paths {
-                            dense_max,
-                            shortcuts,
-                            ..Paths::FASTEST
-                        };
-                        runs.push(format!("{:?}", explore_with(prog, &opts, paths)));
-                    }
-                }
-                assert!(runs.iter().all(|r| *r == runs[0]), "{runs:#?}");
+        let mut variants = Vec::new();
+        for dense_max in [DENSE_MAX_SLOTS, 0] {
+            for shortcuts in [true, false] {
+                variants.push(Paths {
+                    dense_max,
+                    shortcuts,
+                    ..Paths::FASTEST
+                });
             }
         }
-        let full = explore(&ok, &LoadOptions::default()).expect("explores");
-        assert!(full.num_states > 7, "{} states", full.num_states);
-        let err = explore(&bad, &LoadOptions::default()).unwrap_err();
-        assert!(
-            matches!(err, ModelError::OutOfBounds { ref var, .. } if var == "y"),
-            "{err:?}"
-        );
+        assert_paths_agree(&ok, &bad, 7, &variants);
     }
 
     /// The sequential BFS and the parallel one on 2 and 3 threads (and

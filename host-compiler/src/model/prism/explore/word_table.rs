@@ -166,22 +166,30 @@ impl WordTable {
         prefetch(&self.slots[home(key, mask)]);
     }
 
-    /// The index of `key`, if it is in the table.
-    #[inline]
-    pub(super) fn find(&self, key: u64) -> Option<u32> {
+    /// The probe sequence of `key`: `Ok(index)` where it is stored, or
+    /// `Err(slot)`, the empty slot that ends the sequence (where it would
+    /// go). The table is never full (at most 3/4), so the loop ends.
+    #[inline(always)]
+    fn probe(&self, key: u64) -> Result<u32, usize> {
         let mask = self.slots.len() - 1;
         let mut i = home(key, mask);
         loop {
             let slot = self.slots[i];
             let stored = (slot >> 64) as u32;
             if stored == 0 {
-                return None;
+                return Err(i);
             }
             if slot as u64 == key {
-                return Some(stored - 1);
+                return Ok(stored - 1);
             }
             i = (i + 1) & mask;
         }
+    }
+
+    /// The index of `key`, if it is in the table.
+    #[inline]
+    pub(super) fn find(&self, key: u64) -> Option<u32> {
+        self.probe(key).ok()
     }
 
     /// The index of `key`; a new key gets index `next`, unless `next`
@@ -189,30 +197,17 @@ impl WordTable {
     /// `next` must be below `u32::MAX`.
     #[inline]
     pub(super) fn intern(&mut self, key: u64, next: u32, limit: u64) -> Result<u32, ()> {
-        let mask = self.slots.len() - 1;
-        let mut i = home(key, mask);
-        loop {
-            let slot = self.slots[i];
-            let stored = (slot >> 64) as u32;
-            if stored == 0 {
-                break;
-            }
-            if slot as u64 == key {
-                return Ok(stored - 1);
-            }
-            i = (i + 1) & mask;
-        }
+        let mut i = match self.probe(key) {
+            Ok(index) => return Ok(index),
+            Err(empty) => empty,
+        };
         if u64::from(next) >= limit {
             return Err(());
         }
         debug_assert!(next < u32::MAX);
         if 4 * (self.len + 1) > 3 * self.slots.len() {
             self.grow();
-            let mask = self.slots.len() - 1;
-            i = home(key, mask);
-            while self.slots[i] != 0 {
-                i = (i + 1) & mask;
-            }
+            i = self.first_empty(key);
         }
         self.slots[i] = (u128::from(next + 1) << 64) | u128::from(key);
         self.len += 1;
@@ -225,14 +220,22 @@ impl WordTable {
     fn grow(&mut self) {
         let bigger = Slots::zeroed(2 * self.slots.len());
         let old = std::mem::replace(&mut self.slots, bigger);
-        let mask = self.slots.len() - 1;
         for slot in old.iter().copied().filter(|&s| s >> 64 != 0) {
-            let mut i = home(slot as u64, mask);
-            while self.slots[i] != 0 {
-                i = (i + 1) & mask;
-            }
+            let i = self.first_empty(slot as u64);
             self.slots[i] = slot;
         }
+    }
+
+    /// The first empty slot of `key`'s probe sequence, for a key that is
+    /// not in the table.
+    #[inline]
+    fn first_empty(&self, key: u64) -> usize {
+        let mask = self.slots.len() - 1;
+        let mut i = home(key, mask);
+        while self.slots[i] != 0 {
+            i = (i + 1) & mask;
+        }
+        i
     }
 }
 
