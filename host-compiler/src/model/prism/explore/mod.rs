@@ -2,11 +2,14 @@
 //! explicit [`Mdp`].
 //!
 //! States are bit-packed into `words` 64-bit words and stored back to back
-//! in one vector; a `hashbrown::HashTable<u32>` maps a packed state to its
-//! index (the table holds only indices, the keys live in the vector), so a
-//! state costs `8 * words + ~5` bytes during exploration. Indices are
-//! assigned in discovery order, so processing indices in increasing order
-//! *is* the BFS and the CSR arrays can be appended to directly (through
+//! in one vector; an index maps a packed state to its number: a dense
+//! vector over the variables' ranges when they are small, a
+//! [`word_table`] for one-word states otherwise (key and number side by
+//! side, 16 bytes per slot), and a `hashbrown::HashTable<u32>` for longer
+//! states (the table holds only numbers, the keys live in the vector).
+//! Indices are assigned in discovery order, so processing indices in
+//! increasing order *is* the BFS and the CSR arrays can be appended to
+//! directly (through
 //! the [`MdpBuilder`]). Large frontiers may be expanded in rounds on
 //! several threads with the same numbering and rows ([`parallel`]).
 //!
@@ -15,11 +18,14 @@
 //!
 //! * [`store`]: the packed states and their index (dense or hashed), the
 //!   recent-successor cache;
-//! * [`guards`]: commands in flat form and the guard index;
+//! * [`word_table`]: the hashed index of one-word states;
+//! * [`guards`]: commands in flat form, the guard index and the guard
+//!   tables;
 //! * [`choices`]: the general choice generation (synchronisation,
 //!   products of updates, interval choices, DTMCs);
-//! * [`single`]: the fast path of single commands with constant
-//!   probabilities and the test for simple programs;
+//! * [`single`]: the fast paths of single commands with constant
+//!   probabilities and of certain synchronised choices, and the test for
+//!   simple programs;
 //! * [`labels`]: labels and valuations of the explored states;
 //! * [`parallel`]: the BFS loop, sequential or in parallel rounds
 //!   (`SHIELDC_EXPLORE_THREADS=1` forces the sequential one).
