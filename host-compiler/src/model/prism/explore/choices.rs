@@ -208,15 +208,8 @@ impl<S: Interner> Explorer<'_, S> {
         {
             return self.interval_choice(action, ic);
         }
-        if self.t.shortcuts
-            && self.prog.model_type == ModelType::Mdp
-            && self.sc.selected.iter().all(|&c| {
-                self.t.const_probs[c as usize]
-                    .as_deref()
-                    .is_some_and(|p| p.len() == 1)
-            })
-        {
-            return self.certain_choice(action);
+        if let Some(one) = self.certain_probability() {
+            return self.certain_choice(action, one);
         }
         let prog = self.prog;
         let sc = &mut self.sc;
@@ -319,10 +312,13 @@ impl<S: Interner> Explorer<'_, S> {
             }
         }
         let succ = &self.sc.succ_states;
-        for s in succ.chunks_exact(w) {
-            // The slot argument is unused by hashed indices; a dense index
-            // has no cache miss worth hiding here (neighbours are near).
-            self.store.touch_slot(0, s);
+        // A dense index has no miss worth hiding here (neighbours are near,
+        // and the slots are not computed on this path); the slot argument
+        // is unused by hashed indices.
+        if !self.store.is_dense() {
+            for s in succ.chunks_exact(w) {
+                self.store.touch_slot(0, s);
+            }
         }
         for (k, t) in trans.iter_mut().enumerate() {
             let s = &succ[k * w..k * w + w];

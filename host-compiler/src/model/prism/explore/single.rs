@@ -183,6 +183,23 @@ impl<S: Interner> Explorer<'_, S> {
 }
 
 impl<S: Interner> Explorer<'_, S> {
+    /// The interned probability 1 of the choice made of
+    /// `self.sc.selected` when [`Self::certain_choice`] may build it: an
+    /// MDP, shortcuts on, and every selected command (at least one) with one
+    /// update of constant probability; `None` otherwise.
+    pub(super) fn certain_probability(&self) -> Option<Interned> {
+        if !self.t.shortcuts || self.prog.model_type != ModelType::Mdp {
+            return None;
+        }
+        let single = |c: &u32| match self.t.const_probs[*c as usize].as_deref() {
+            Some(&[p]) => Some(p),
+            _ => None,
+        };
+        let (first, rest) = self.sc.selected.split_first()?;
+        let one = single(first)?;
+        rest.iter().all(|c| single(c).is_some()).then_some(one)
+    }
+
     /// [`Self::choice`] of an MDP for synchronised commands that each have
     /// one update of constant probability (1, after the rescaling of
     /// [`constant_probabilities`]): one successor of probability 1, written
@@ -190,8 +207,10 @@ impl<S: Interner> Explorer<'_, S> {
     /// the probabilities is 1, its odometer has one position, and its
     /// errors are those of the assignments, evaluated here in the same
     /// order (command by command, each in source order, all from the
-    /// current state) before the one lookup.
-    pub(super) fn certain_choice(&mut self, action: u32) -> Result<(), ModelError> {
+    /// current state) before the one lookup. `one` is the interned 1 (see
+    /// [`Self::certain_probability`]).
+    pub(super) fn certain_choice(&mut self, action: u32, one: Interned) -> Result<(), ModelError> {
+        debug_assert_eq!(one.value(), 1.0);
         let prog = self.prog;
         copy_words(&mut self.next, &self.cur);
         for &c in &self.sc.selected {
@@ -201,14 +220,6 @@ impl<S: Interner> Explorer<'_, S> {
                 *w = (*w & !(a.mask << a.shift)) | (((x - a.low) as u64) << a.shift);
             }
         }
-        let Some(&one) = self.sc.selected.first().and_then(|&c| {
-            self.t.const_probs[c as usize]
-                .as_deref()
-                .and_then(|p| p.first())
-        }) else {
-            return Ok(());
-        };
-        debug_assert_eq!(one.value(), 1.0);
         let Ok(t) = lookup(&mut self.store, &mut self.recent, &self.next, self.limit) else {
             return Err(self.too_many());
         };

@@ -48,7 +48,7 @@ const HUGE_PAGE: usize = 2 << 20;
 /// every probe of a table of tens of MiB also misses the TLB, and filling
 /// the table faults in every page once. With 2 MiB pages both go: on
 /// csma.3-4 and firewire (deadline 800), whose tables are 32 and 64 MiB,
-/// `solve` ran about 8–11 % faster (docs/benchmarks/explore.md). The
+/// `solve` ran about 5–10 % faster (docs/benchmarks/explore.md). The
 /// advice is only that: where the kernel has transparent huge pages off or
 /// no huge page free, the slots are ordinary pages and nothing else
 /// changes. The padding of one huge page is address space that is never
@@ -171,10 +171,11 @@ impl WordTable {
     /// go). The table is never full (at most 3/4), so the loop ends.
     #[inline(always)]
     fn probe(&self, key: u64) -> Result<u32, usize> {
-        let mask = self.slots.len() - 1;
+        let slots: &[Slot] = &self.slots;
+        let mask = slots.len() - 1;
         let mut i = home(key, mask);
         loop {
-            let slot = self.slots[i];
+            let slot = slots[i];
             let stored = (slot >> 64) as u32;
             if stored == 0 {
                 return Err(i);
@@ -230,9 +231,10 @@ impl WordTable {
     /// not in the table.
     #[inline]
     fn first_empty(&self, key: u64) -> usize {
-        let mask = self.slots.len() - 1;
+        let slots: &[Slot] = &self.slots;
+        let mask = slots.len() - 1;
         let mut i = home(key, mask);
-        while self.slots[i] != 0 {
+        while slots[i] != 0 {
             i = (i + 1) & mask;
         }
         i
